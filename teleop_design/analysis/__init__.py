@@ -1,0 +1,1 @@
+"""Analyses of a closed loop: poles, root loci and exact stability limits."""

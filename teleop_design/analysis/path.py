@@ -1,0 +1,196 @@
+"""What a locus varies: a gain, a tied pair of gains, or a physical parameter.
+
+A :class:`Path` gives the closed-loop pencil ``(E, A(k))`` for every value ``k`` of the varied
+quantity. Where ``A`` is affine in ``k`` with constant ``E`` (every gain, and parameters such as
+``K4``, ``B4`` or ``Ke``), the path stores ``A(k) = A0 + k A1`` and the exact methods of
+:mod:`teleop_design.analysis.crossings` apply; otherwise (masses, the reducer ratio) the path
+rebuilds the model at each value and the roots are followed by continuation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.linalg as sla
+from numpy.typing import NDArray
+
+from ..errors import ParameterError, RequestError
+from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator
+from ..params import PARAM_INFO, suggest
+
+__all__ = ["Path", "path_along", "vary_names"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Path:
+    """The pencil ``(E, A(k))`` along one varied quantity ``k``.
+
+    Attributes
+    ----------
+    name
+        What varies (``"master.Kp"``, ``"slave.Ke"``, …).
+    unit
+        Its unit.
+    nominal
+        Its value in the system as given.
+    E
+        Constant ``E`` (identity unless the loop keeps algebraic variables).
+    A0, A1
+        ``A(k) = A0 + k A1`` where the path is affine, else ``None``.
+    build
+        ``k -> (E, A(k))`` for any path (rebuilds the model for a non-affine parameter).
+    n_dynamic
+        Number of finite poles (differential states).
+    lower
+        Smallest value a range may start at: ``-inf`` for gains, 0 for parameters, and a
+        small positive value for a parameter whose zero would change the model's order.
+    """
+
+    name: str
+    unit: str
+    nominal: float
+    E: Array
+    A0: Array | None
+    A1: Array | None
+    build: Callable[[float], Array]
+    n_dynamic: int
+    lower: float
+
+    @property
+    def affine(self) -> bool:
+        """Whether ``A`` is affine in the varied quantity with constant ``E``."""
+        return self.A0 is not None
+
+    def matrix(self, k: float) -> Array:
+        """``A(k)`` in the path's own form (descriptor if ``E`` is singular)."""
+        if self.A0 is not None and self.A1 is not None:
+            return self.A0 + k * self.A1
+        return self.build(k)
+
+    def standard(self, k: float) -> Array:
+        """``A(k)`` reduced to standard form (algebraic variables eliminated)."""
+        A = self.matrix(k)
+        n = self.n_dynamic
+        if n == A.shape[0]:
+            return A
+        return A[:n, :n] - A[:n, n:] @ np.linalg.solve(A[n:, n:], A[n:, :n])
+
+    def poles(self, k: float) -> NDArray[np.complex128]:
+        """Finite closed-loop poles at ``k`` (rad/s), balanced, sorted by real part."""
+        A = self.standard(k)
+        Ab, _ = sla.matrix_balance(A, permute=False)
+        w = np.linalg.eigvals(Ab)
+        return w[np.lexsort((w.imag, w.real))]
+
+
+def vary_names(system: System) -> tuple[str, ...]:
+    """Every name :func:`path_along` accepts for this system."""
+    params = tuple(PARAM_INFO)
+    if isinstance(system, Effector):
+        return GAINS + params
+    sided = tuple(f"{side}.{n}" for side in ("master", "slave") for n in GAINS + params)
+    return sided + GAINS + params
+
+
+def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
+    """The path along ``vary`` with every other gain and parameter as given.
+
+    Parameters
+    ----------
+    system
+        An :class:`Effector` or :class:`Teleoperator`.
+    gains
+        Gain values (missing gains are 0).
+    vary
+        A gain (``Kp`` for an effector, ``master.Kp`` for a teleoperator; ``Kp`` for a
+        teleoperator ties master and slave), or a Table 1 parameter (``K4``; ``slave.Ke``,
+        or ``K4`` for both sides of a teleoperator).
+
+    Raises
+    ------
+    RequestError
+        ``vary`` names nothing this system has.
+    """
+    loop = system.closed_loop(gains)
+    side, _, base = vary.rpartition(".")
+    is_tele = isinstance(system, Teleoperator)
+    valid_side = side in (("master", "slave") if is_tele else ()) or side == ""
+    if not valid_side or (base not in GAINS and base not in PARAM_INFO):
+        raise RequestError(
+            f"cannot vary {vary!r}{suggest(vary, vary_names(system))}: name a gain "
+            + ("('master.Kp', 'slave.Kf', ...)" if is_tele else "('Kp', 'Kf', 'Kd')")
+            + " or a Table 1 parameter"
+            + (" ('slave.Ke', 'K4', ...)" if is_tele else " ('K4', 'M5', ...)")
+        )
+    if base in GAINS:
+        names = [vary] if (side or not is_tele) else [f"master.{base}", f"slave.{base}"]
+        A1 = sum((loop.A.terms[n] for n in names), np.zeros_like(loop.A.const))
+        fixed = dict(loop.gains)
+        nominal = fixed[names[0]]
+        for n in names:
+            fixed[n] = 0.0
+        A0 = loop.A.at(fixed)
+        return Path(
+            vary, GAIN_UNITS[base], nominal, loop.E, A0, A1,
+            lambda k: A0 + k * A1, loop.n_dynamic, -np.inf,
+        )
+
+    sides = [side] if side else (["master", "slave"] if is_tele else [""])
+
+    def with_value(k: float) -> System:
+        if isinstance(system, Effector):
+            return replace(system, params=system.params.replace({base: k}))
+        changes = {s: system.side_params(s).replace({base: k}) for s in sides}
+        return replace(system, **changes)
+
+    def build(k: float) -> Array:
+        return with_value(k).closed_loop(gains).realize().A
+
+    nominal = (
+        getattr(system.params, base)
+        if isinstance(system, Effector)
+        else getattr(system.side_params(sides[0]), base)
+    )
+    try:
+        A_nom = build(nominal)
+    except ParameterError as exc:  # pragma: no cover - the system was already built
+        raise RequestError(str(exc)) from None
+    n = A_nom.shape[0]
+    A0, A1 = _affine_fit(build, nominal)
+    lower = 0.0
+    if A0 is None:
+        # A parameter whose zero changes the model's order (a mass): stay above zero.
+        try:
+            keeps_order = build(0.0).shape == A_nom.shape
+        except (ParameterError, ValueError):
+            keeps_order = False
+        if not keeps_order:
+            lower = 1e-6 * (nominal if nominal > 0 else 1.0)
+    return Path(vary, PARAM_INFO[base][0], nominal, np.eye(n), A0, A1, build, n, lower)
+
+
+def _affine_fit(build: Callable[[float], Array], nominal: float) -> tuple[Array | None, Array | None]:
+    """``(A0, A1)`` if ``build`` is affine (checked at three points), else ``(None, None)``."""
+    h = nominal if nominal > 0 else 1.0
+    try:
+        Ma, Mb = build(h), build(2 * h)
+        if Ma.shape == Mb.shape:
+            # Step so that h·A1 is as large as A itself: the difference then loses no digits.
+            slope = np.max(np.abs(Mb - Ma)) / h
+            if slope > 0:
+                h = max(h, np.max(np.abs(Ma)) / slope)
+                Ma, Mb = build(h), build(2 * h)
+        Mc = build(3 * h)
+    except (ParameterError, ValueError):
+        return None, None
+    if Ma.shape != Mb.shape or Ma.shape != Mc.shape:
+        return None, None
+    A1 = (Mb - Ma) / h
+    scale = max(np.max(np.abs(Ma)), np.max(np.abs(Mc)), 1e-300)
+    if np.max(np.abs(Mc - Ma - 2 * h * A1)) > 1e-11 * scale:
+        return None, None
+    return Ma - h * A1, A1

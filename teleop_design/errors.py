@@ -1,0 +1,46 @@
+"""Exceptions raised for input a user can get wrong.
+
+Each subclasses the built-in type it refines, so callers may catch either the
+specific class or the built-in one.
+"""
+
+from __future__ import annotations
+
+__all__ = ["TeleopError", "ParameterError", "ModelError", "ProblemFileError", "RequestError"]
+
+
+class TeleopError(Exception):
+    """Base class of every error teleop-design raises on purpose."""
+
+
+class ParameterError(TeleopError, ValueError):
+    """A physical parameter is unknown, non-finite, negative or makes the model improper."""
+
+
+class ModelError(TeleopError, ValueError):
+    """A model cannot be built from the requested structure (order, channel, gains)."""
+
+
+class RequestError(TeleopError, ValueError):
+    """An analysis request cannot be met (unknown gain, empty range, ...)."""
+
+
+class ProblemFileError(TeleopError, ValueError):
+    """A problem file is missing, malformed, or names an unknown key or a bad value.
+
+    Parameters
+    ----------
+    path
+        The file the problem was found in.
+    key
+        The dotted key at fault (``"params.master.K4"``), or ``None`` for file-level errors.
+    message
+        What is wrong.
+    """
+
+    def __init__(self, path: str, key: str | None, message: str) -> None:
+        self.path = path
+        self.key = key
+        self.message = message
+        where = f"{path}: {key}" if key else path
+        super().__init__(f"{where}: {message}")

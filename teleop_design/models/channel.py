@@ -1,0 +1,131 @@
+"""Channel models: what the signals between master and slave pass through.
+
+A channel maps the position measured on one side to the desired position of the other.
+The desired velocity is the time derivative of the channel's output, so a channel adds no
+state for the velocity. Rational channels (``none``, ``lag``, ``pade``) are realised as
+state space; the pure delay ``delay`` is kept exact and enters the closed loop as a delayed
+term (``E dx/dt = A x(t) + Σ A_τ x(t − τ)``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ModelError
+
+__all__ = ["Channel", "CHANNEL_MODELS", "Realization"]
+
+ChannelModel = Literal["none", "lag", "pade", "delay"]
+CHANNEL_MODELS: tuple[str, ...] = ("none", "lag", "pade", "delay")
+"""The channel models: no channel, first-order lag, Padé approximant, pure delay."""
+
+
+@dataclass(frozen=True)
+class Realization:
+    """State-space form ``dz/dt = A z + B x``, ``y = C z + D x`` of a rational channel."""
+
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    C: NDArray[np.float64]
+    D: float
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One direction of the master–slave link.
+
+    Parameters
+    ----------
+    model
+        ``"none"`` (direct), ``"lag"`` (``T dy/dt = x − y``, the paper's section 5),
+        ``"pade"`` (Padé approximant of ``e^(−sT)`` of the given order) or ``"delay"``
+        (the pure delay ``e^(−sT)``, analysed exactly).
+    T
+        Time constant or delay, s. ``T = 0`` is the direct channel.
+    order
+        Padé order (numerator and denominator degree), 1 to 10; ignored otherwise.
+    """
+
+    model: ChannelModel = "none"
+    T: float = 0.0
+    order: int = 3
+
+    def __post_init__(self) -> None:
+        if self.model not in CHANNEL_MODELS:
+            raise ModelError(
+                f"channel model must be one of {', '.join(CHANNEL_MODELS)}, got {self.model!r}"
+            )
+        if isinstance(self.T, bool) or not isinstance(self.T, (int, float)):
+            raise ModelError(f"channel T must be a number of seconds, got {self.T!r}")
+        if not math.isfinite(self.T) or self.T < 0:
+            raise ModelError(f"channel T must be finite and non-negative (s), got {self.T!r}")
+        object.__setattr__(self, "T", float(self.T))
+        if self.model == "pade" and (
+            isinstance(self.order, bool) or not isinstance(self.order, int) or not 1 <= self.order <= 10
+        ):
+            raise ModelError(f"Padé order must be an integer from 1 to 10, got {self.order!r}")
+
+    @property
+    def delay(self) -> float:
+        """The exact delay this channel adds (s): ``T`` for ``delay``, else 0."""
+        return self.T if self.model == "delay" else 0.0
+
+    @property
+    def n_states(self) -> int:
+        """Number of states the channel adds to the model."""
+        return self.realization().A.shape[0]
+
+    def realization(self) -> Realization:
+        """State-space form of the rational part (the identity for ``none`` and ``delay``).
+
+        The Padé approximant is built in normalised time ``sT`` and rescaled, so its
+        matrices stay well conditioned for any ``T``.
+        """
+        if self.model in ("none", "delay") or self.T == 0:
+            return Realization(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), 1.0)
+        if self.model == "lag":
+            return Realization(
+                np.array([[-1.0 / self.T]]), np.array([[1.0 / self.T]]), np.array([[1.0]]), 0.0
+            )
+        num, den = pade_coefficients(self.order)
+        from scipy.signal import tf2ss
+
+        a, b, c, d = tf2ss(num, den)
+        # Normalised time: e^(−s') with s' = sT, so A scales by 1/T and B with it.
+        return Realization(a / self.T, b / self.T, c, float(d[0, 0]))
+
+    def frequency_response(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
+        """The channel's transfer function at ``s = jω`` (ω in rad/s)."""
+        s = 1j * np.asarray(omega, dtype=float)
+        if self.T == 0 or self.model == "none":
+            return np.ones_like(s)
+        if self.model == "delay":
+            return np.exp(-s * self.T)
+        if self.model == "lag":
+            return 1.0 / (1.0 + s * self.T)
+        num, den = pade_coefficients(self.order)
+        x = s * self.T
+        return np.polyval(num, x) / np.polyval(den, x)
+
+
+def pade_coefficients(order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Numerator and denominator (highest power first) of the [n/n] Padé approximant of e^(−x).
+
+    The closed form: ``a_k = (2n − k)! n! / ((2n)! k! (n − k)!)``, numerator ``Σ a_k (−x)^k``,
+    denominator ``Σ a_k x^k``.
+    """
+    n = order
+    a = np.array(
+        [
+            math.factorial(2 * n - k) * math.factorial(n)
+            / (math.factorial(2 * n) * math.factorial(k) * math.factorial(n - k))
+            for k in range(n + 1)
+        ]
+    )
+    num = a * (-1.0) ** np.arange(n + 1)
+    return num[::-1].copy(), a[::-1].copy()

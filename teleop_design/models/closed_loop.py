@@ -1,0 +1,276 @@
+"""The closed loop, affine in every gain.
+
+A plant with controls ``u``, exogenous inputs ``w``, measurements ``y`` (some of them
+delayed) and performance outputs ``z`` is closed by the static law ``u = K y`` with
+``K = Σ g_i K_i``: each gain ``g_i`` multiplies a fixed structure matrix ``K_i``. The result
+is kept in the form::
+
+    E dξ/dt = A ξ(t) + Σ_τ A_τ ξ(t − τ) + B w,      z = C ξ + D w
+
+where ``A``, ``A_τ``, ``B``, ``C`` and ``D`` are each ``M_0 + Σ g_i M_i``. Where the
+measurements feed through from the controls (the second-order effector's force sensor),
+the controls stay in ``ξ`` as algebraic variables (``E`` singular) so the form is still
+affine; otherwise ``ξ = x`` and ``E = I``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import RequestError
+from ..params import suggest
+from .lti import Signal
+
+__all__ = ["Affine", "LoopPlant", "ClosedLoop", "Realized", "close_loop"]
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Affine:
+    """A matrix ``M_0 + Σ g_i M_i`` affine in named gains."""
+
+    const: Array
+    terms: Mapping[str, Array] = field(default_factory=dict)
+
+    def at(self, gains: Mapping[str, float]) -> Array:
+        """The matrix at the given gain values (missing gains count as 0)."""
+        out = self.const.copy()
+        for name, mat in self.terms.items():
+            g = gains.get(name, 0.0)
+            if g:
+                out += g * mat
+        return out
+
+    def split(self, gains: Mapping[str, float], vary: str) -> tuple[Array, Array]:
+        """``(M at gains with vary = 0, dM/d vary)``."""
+        fixed = dict(gains)
+        fixed[vary] = 0.0
+        return self.at(fixed), self.terms.get(vary, np.zeros_like(self.const))
+
+
+@dataclass(frozen=True)
+class LoopPlant:
+    """An open-loop plant ready to be closed by ``u = K y``.
+
+    ``x' = A x + Bu u + Bw w``; ``y = Cy x + Σ_τ Cy_τ x(t − τ) + Dyu u + Dyw w``;
+    ``z = Cz x + Dzu u + Dzw w``.
+    """
+
+    A: Array
+    Bu: Array
+    Bw: Array
+    Cy: Array
+    Dyu: Array
+    Dyw: Array
+    Cz: Array
+    Dzu: Array
+    Dzw: Array
+    Cy_delayed: tuple[tuple[float, Array], ...]
+    structure: Mapping[str, Array]
+    """Gain name -> ``K_i`` (controls × measurements)."""
+    states: tuple[Signal, ...]
+    controls: tuple[Signal, ...]
+    inputs: tuple[Signal, ...]
+    outputs: tuple[Signal, ...]
+
+
+@dataclass(frozen=True)
+class Realized:
+    """The closed loop at fixed gains, reduced to standard form ``E = I``.
+
+    ``dx/dt = A x(t) + Σ_τ A_τ x(t − τ) + B w``; ``z = C x + D w``.
+    """
+
+    A: Array
+    B: Array
+    C: Array
+    D: Array
+    delayed: tuple[tuple[float, Array], ...]
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """The closed loop, affine in the gains; see the module docstring."""
+
+    E: Array
+    A: Affine
+    B: Affine
+    C: Affine
+    D: Affine
+    delayed: tuple[tuple[float, Affine], ...]
+    gains: Mapping[str, float]
+    """Nominal gain values, keyed like ``"master.Kp"`` (or ``"Kp"`` for an effector)."""
+    states: tuple[Signal, ...]
+    inputs: tuple[Signal, ...]
+    outputs: tuple[Signal, ...]
+    n_dynamic: int
+    """Number of differential states (the model order)."""
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        """Every gain this loop has, set or not."""
+        return tuple(self.A.terms)
+
+    @property
+    def descriptor(self) -> bool:
+        """Whether ``E`` is singular (controls kept as algebraic variables)."""
+        return self.n_dynamic < self.E.shape[0]
+
+    @property
+    def has_delay(self) -> bool:
+        """Whether any exact delay enters the loop."""
+        return bool(self.delayed)
+
+    def check_gain(self, name: str) -> None:
+        """Raise :class:`RequestError` if ``name`` is not a gain of this loop."""
+        if name not in self.A.terms:
+            raise RequestError(
+                f"unknown gain {name!r}{suggest(name, list(self.A.terms))} "
+                f"(gains: {', '.join(self.A.terms)})"
+            )
+
+    def with_gains(self, gains: Mapping[str, float] | None = None, **kw: float) -> ClosedLoop:
+        """The same loop with some gains changed."""
+        new = dict(self.gains)
+        for name, value in {**(gains or {}), **kw}.items():
+            self.check_gain(name)
+            new[name] = float(value)
+        return ClosedLoop(
+            self.E, self.A, self.B, self.C, self.D, self.delayed, new,
+            self.states, self.inputs, self.outputs, self.n_dynamic,
+        )
+
+    def realize(self, gains: Mapping[str, float] | None = None) -> Realized:
+        """Numerical matrices at the given gains (default: nominal), in standard form.
+
+        Raises
+        ------
+        RequestError
+            The algebraic part is singular at these gains (a pole at infinity).
+        """
+        g = self.gains if gains is None else gains
+        A = self.A.at(g)
+        B = self.B.at(g)
+        C = self.C.at(g)
+        D = self.D.at(g)
+        dl = [(tau, M.at(g)) for tau, M in self.delayed]
+        n = self.n_dynamic
+        if n == A.shape[0]:
+            return Realized(A, B, C, D, tuple(dl))
+        A11, A12, A21, A22 = A[:n, :n], A[:n, n:], A[n:, :n], A[n:, n:]
+        try:
+            S = np.linalg.solve(A22, np.hstack([A21, B[n:]] + [M[n:, :n] for _, M in dl]))
+        except np.linalg.LinAlgError:
+            raise RequestError(
+                "the loop's algebraic part is singular at these gains (a pole at infinity)"
+            ) from None
+        if not np.all(np.isfinite(S)) or np.linalg.cond(A22) > 1e14:
+            raise RequestError(
+                "the loop's algebraic part is singular at these gains (a pole at infinity)"
+            )
+        Sx, Sw = S[:, :n], S[:, n : n + B.shape[1]]
+        Sd = [S[:, n + B.shape[1] + k * n : n + B.shape[1] + (k + 1) * n] for k in range(len(dl))]
+        return Realized(
+            A11 - A12 @ Sx,
+            B[:n] - A12 @ Sw,
+            C[:, :n] - C[:, n:] @ Sx,
+            D - C[:, n:] @ Sw,
+            tuple((tau, M[:n, :n] - A12 @ Sdk) for (tau, M), Sdk in zip(dl, Sd)),
+        )
+
+    def to_statespace(self, gains: Mapping[str, float] | None = None):  # -> control.StateSpace
+        """The loop as ``control.StateSpace`` (inputs ``w``, outputs ``z``, named).
+
+        Raises
+        ------
+        RequestError
+            The loop has an exact delay, which a finite state space cannot hold.
+        """
+        import control
+
+        if self.has_delay:
+            raise RequestError(
+                "a loop with an exact delay has no finite state space; use a 'pade' channel"
+            )
+        r = self.realize(gains)
+        return control.ss(
+            r.A, r.B, r.C, r.D,
+            states=[s.name for s in self.states[: self.n_dynamic]],
+            inputs=[s.name for s in self.inputs],
+            outputs=[s.name for s in self.outputs],
+        )
+
+
+def close_loop(plant: LoopPlant, gains: Mapping[str, float]) -> ClosedLoop:
+    """Close ``plant`` with ``u = Σ g_i K_i y`` and keep the result affine in the gains.
+
+    Parameters
+    ----------
+    plant
+        The open loop and its controller structure.
+    gains
+        Nominal gain values; names not in ``plant.structure`` are errors.
+    """
+    for name in gains:
+        if name not in plant.structure:
+            raise RequestError(
+                f"unknown gain {name!r}{suggest(name, list(plant.structure))} "
+                f"(gains: {', '.join(plant.structure)})"
+            )
+    n = plant.A.shape[0]
+    m = plant.Bu.shape[1]
+    Ks = plant.structure
+    feedthrough = any(np.any(K @ plant.Dyu) for K in Ks.values())
+    # A delayed control in z would make the output equation delayed: keep u algebraic.
+    if not feedthrough and not (np.any(plant.Dzu) and plant.Cy_delayed):
+        A = Affine(plant.A, {k: plant.Bu @ K @ plant.Cy for k, K in Ks.items()})
+        B = Affine(plant.Bw, {k: plant.Bu @ K @ plant.Dyw for k, K in Ks.items()})
+        C = Affine(plant.Cz, {k: plant.Dzu @ K @ plant.Cy for k, K in Ks.items()})
+        D = Affine(plant.Dzw, {k: plant.Dzu @ K @ plant.Dyw for k, K in Ks.items()})
+        delayed = tuple(
+            (tau, Affine(np.zeros((n, n)), {k: plant.Bu @ K @ Cd for k, K in plant.structure.items()}))
+            for tau, Cd in plant.Cy_delayed
+        )
+        E = np.eye(n)
+        states = plant.states
+    else:
+        N = n + m
+        E = np.diag(np.r_[np.ones(n), np.zeros(m)])
+        A0 = np.block([[plant.A, plant.Bu], [np.zeros((m, n)), -np.eye(m)]])
+        A = Affine(
+            A0,
+            {
+                k: np.block([[np.zeros((n, N))], [K @ plant.Cy, K @ plant.Dyu]])
+                for k, K in plant.structure.items()
+            },
+        )
+        B = Affine(
+            np.vstack([plant.Bw, np.zeros((m, plant.Bw.shape[1]))]),
+            {
+                k: np.vstack([np.zeros_like(plant.Bw), K @ plant.Dyw])
+                for k, K in plant.structure.items()
+            },
+        )
+        C = Affine(np.hstack([plant.Cz, plant.Dzu]), {})
+        D = Affine(plant.Dzw, {})
+        delayed = tuple(
+            (
+                tau,
+                Affine(
+                    np.zeros((N, N)),
+                    {
+                        k: np.block([[np.zeros((n, N))], [K @ Cd, np.zeros((m, m))]])
+                        for k, K in plant.structure.items()
+                    },
+                ),
+            )
+            for tau, Cd in plant.Cy_delayed
+        )
+        states = plant.states + plant.controls
+    full = {k: float(gains.get(k, 0.0)) for k in plant.structure}
+    return ClosedLoop(E, A, B, C, D, delayed, full, states, plant.inputs, plant.outputs, n)

@@ -1,0 +1,266 @@
+"""The two systems a user analyses: one effector, or a master–slave teleoperator.
+
+Both are frozen specifications (parameters, orders, channels) that build their open-loop
+plant and close it with the gains, giving a :class:`~teleop_design.models.ClosedLoop`
+affine in every gain. Gains are named ``Kp``, ``Kf``, ``Kd`` for an effector and
+``master.Kp``, ``slave.Kf``, … for a teleoperator.
+
+The control law of each side (``../shared/docs/model.md``)::
+
+    u = Kp (x_d − Sp x3) + Kd (v_d − Sp v3) − Kf Sf F
+
+For the teleoperator, ``x_d`` is the other side's measured drive position ``Sp x3`` passed
+through the channel, and ``v_d`` its time derivative (symmetric position–position control).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import ModelError
+from ..params import Params
+from .channel import Channel
+from .closed_loop import ClosedLoop, LoopPlant, close_loop
+from .effector import effector_plant
+from .lti import Block, Signal
+
+__all__ = ["Effector", "Teleoperator", "System", "GAINS"]
+
+GAINS: tuple[str, ...] = ("Kp", "Kf", "Kd")
+"""The gains of one side: position (V/m), force (V/N), velocity (V·s/m)."""
+GAIN_UNITS: dict[str, str] = {"Kp": "V/m", "Kf": "V/N", "Kd": "V·s/m"}
+"""Unit of each gain."""
+
+_ROW = {"x3": 0, "v3": 1, "F": 2, "x5": 3, "v5": 4}
+
+
+@dataclass(frozen=True)
+class Effector:
+    """One effector under its own position, velocity and force feedback.
+
+    Exogenous inputs: ``x_d`` (m), ``v_d`` (m/s), ``F_ext`` (N, on the load). Outputs:
+    ``x3``, ``v3``, ``F``, ``x5``, ``v5``.
+    """
+
+    params: Params = field(default_factory=Params)
+    order: int = 5
+
+    def __post_init__(self) -> None:
+        effector_plant(self.params, self.order)  # validate early
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        """``("Kp", "Kf", "Kd")``."""
+        return GAINS
+
+    def plant(self) -> Block:
+        """The open-loop effector block."""
+        return effector_plant(self.params, self.order)
+
+    def loop_plant(self) -> LoopPlant:
+        """The open loop with its controller structure."""
+        P = self.plant()
+        p = self.params
+        n = P.n_states
+        # Measurements y = [x_d, v_d, x3, v3, F]; exogenous w = [x_d, v_d, F_ext].
+        Cy = np.vstack([np.zeros((2, n)), P.C[[0, 1, 2]]])
+        Dyu = np.vstack([np.zeros((2, 1)), P.D[[0, 1, 2], :1]])
+        Dyw = np.zeros((5, 3))
+        Dyw[0, 0] = Dyw[1, 1] = 1.0
+        Dyw[2:, 2] = P.D[[0, 1, 2], 1]
+        structure = {
+            "Kp": np.array([[1.0, 0.0, -p.Sp, 0.0, 0.0]]),
+            "Kd": np.array([[0.0, 1.0, 0.0, -p.Sp, 0.0]]),
+            "Kf": np.array([[0.0, 0.0, 0.0, 0.0, -p.Sf]]),
+        }
+        return LoopPlant(
+            A=P.A,
+            Bu=P.B[:, :1],
+            Bw=np.hstack([np.zeros((n, 2)), P.B[:, 1:]]),
+            Cy=Cy,
+            Dyu=Dyu,
+            Dyw=Dyw,
+            Cz=P.C,
+            Dzu=P.D[:, :1],
+            Dzw=np.hstack([np.zeros((5, 2)), P.D[:, 1:]]),
+            Cy_delayed=(),
+            structure=structure,
+            states=P.states,
+            controls=(Signal("u", "V"),),
+            inputs=(Signal("x_d", "m"), Signal("v_d", "m/s"), Signal("F_ext", "N")),
+            outputs=P.outputs,
+        )
+
+    def closed_loop(self, gains: Mapping[str, float] | None = None) -> ClosedLoop:
+        """Close the loop with the given gains (missing ones are 0)."""
+        return close_loop(self.loop_plant(), gains or {})
+
+
+@dataclass(frozen=True)
+class Teleoperator:
+    """Master and slave effectors under symmetric position–position control.
+
+    Parameters
+    ----------
+    master, slave
+        Parameters of each side.
+    master_order, slave_order
+        Effector orders (5, 3 or 2) of each side.
+    to_slave, to_master
+        The channel from master to slave (carrying the master's position) and back.
+
+    Exogenous inputs: ``F_h`` (operator force on the master's handle, N) and ``F_e``
+    (external force on the slave's load, N). Outputs: ``x_h``, ``v_h`` (handle), ``x_e``,
+    ``v_e`` (slave load), ``master.x3``, ``slave.x3``, ``master.F``, ``slave.F``.
+    """
+
+    master: Params = field(default_factory=Params)
+    slave: Params = field(default_factory=Params)
+    master_order: int = 5
+    slave_order: int = 5
+    to_slave: Channel = field(default_factory=Channel)
+    to_master: Channel = field(default_factory=Channel)
+
+    def __post_init__(self) -> None:
+        effector_plant(self.master, self.master_order)
+        effector_plant(self.slave, self.slave_order)
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        """``master.Kp``, ``master.Kf``, …, ``slave.Kd``."""
+        return tuple(f"{side}.{g}" for side in ("master", "slave") for g in GAINS)
+
+    def side_params(self, side: str) -> Params:
+        """The parameters of ``"master"`` or ``"slave"``."""
+        if side not in ("master", "slave"):
+            raise ModelError(f"side must be 'master' or 'slave', got {side!r}")
+        return self.master if side == "master" else self.slave
+
+    def loop_plant(self) -> LoopPlant:
+        """The open loop (both effectors and both channels) with its controller structure."""
+        Pm = effector_plant(self.master, self.master_order)
+        Ps = effector_plant(self.slave, self.slave_order)
+        cm = self.to_slave.realization()  # master -> slave
+        cs = self.to_master.realization()  # slave -> master
+        nm, ns, ncm, ncs = Pm.n_states, Ps.n_states, cm.A.shape[0], cs.A.shape[0]
+        n = nm + ns + ncm + ncs
+        sl_m, sl_s = slice(0, nm), slice(nm, nm + ns)
+        sl_cm, sl_cs = slice(nm + ns, nm + ns + ncm), slice(nm + ns + ncm, n)
+
+        def row(P: Block, sl: slice, name: str) -> tuple[np.ndarray, np.ndarray]:
+            c = np.zeros(n)
+            c[sl] = P.C[_ROW[name]]
+            return c, P.D[_ROW[name]]  # D columns: (u, F_ext)
+
+        A = np.zeros((n, n))
+        A[sl_m, sl_m], A[sl_s, sl_s] = Pm.A, Ps.A
+        A[sl_cm, sl_cm], A[sl_cs, sl_cs] = cm.A, cs.A
+        x3m, d = row(Pm, sl_m, "x3")
+        x3s, d2 = row(Ps, sl_s, "x3")
+        if np.any(d) or np.any(d2):
+            raise ModelError("drive position x3 must be a state")  # holds for every order
+        A[sl_cm] += cm.B @ (self.master.Sp * x3m)[None, :]
+        A[sl_cs] += cs.B @ (self.slave.Sp * x3s)[None, :]
+        Bu = np.zeros((n, 2))
+        Bw = np.zeros((n, 2))
+        Bu[sl_m, 0], Bw[sl_m, 0] = Pm.B[:, 0], Pm.B[:, 1]
+        Bu[sl_s, 1], Bw[sl_s, 1] = Ps.B[:, 0], Ps.B[:, 1]
+
+        # Measurements: per side [xd, vd, x3, v3, F]; D columns (u_m, u_s) and (F_h, F_e).
+        Cy = np.zeros((10, n))
+        Dyu = np.zeros((10, 2))
+        Dyw = np.zeros((10, 2))
+        delayed: dict[float, np.ndarray] = {}
+        sides = (
+            (0, Pm, sl_m, Ps, sl_s, cs, sl_cs, self.to_master, self.slave.Sp),
+            (1, Ps, sl_s, Pm, sl_m, cm, sl_cm, self.to_slave, self.master.Sp),
+        )
+        for k, P, sl, Po, slo, ch, slc, chan, Sp_o in sides:
+            r = 5 * k
+            xo, _ = row(Po, slo, "x3")
+            vo, dvo = row(Po, slo, "v3")
+            for j, name in enumerate(("x3", "v3", "F")):
+                c, dd = row(P, sl, name)
+                Cy[r + 2 + j] = c
+                Dyu[r + 2 + j, k] = dd[0]
+                Dyw[r + 2 + j, k] = dd[1]
+            # desired position and velocity from the other side through the channel
+            xd = np.zeros(n)
+            vd = np.zeros(n)
+            xd[slc] = ch.C[0]
+            vd[slc] = (ch.C @ ch.A)[0]
+            xd += ch.D * Sp_o * xo
+            vd += (ch.C @ ch.B)[0, 0] * Sp_o * xo if ch.A.size else 0.0
+            vd += ch.D * Sp_o * vo
+            dvd_u = ch.D * Sp_o * dvo[0]
+            dvd_w = ch.D * Sp_o * dvo[1]
+            if chan.delay > 0:
+                if dvd_u or dvd_w:
+                    raise ModelError(
+                        "an exact delay needs the drive velocity to be a state "
+                        "(a positive drive mass Jm·G² + M3)"
+                    )
+                Md = delayed.setdefault(chan.delay, np.zeros((10, n)))
+                Md[r], Md[r + 1] = xd, vd
+            else:
+                Cy[r], Cy[r + 1] = xd, vd
+                Dyu[r + 1, 1 - k] = dvd_u
+                Dyw[r + 1, 1 - k] = dvd_w
+
+        structure: dict[str, np.ndarray] = {}
+        for k, side, p in ((0, "master", self.master), (1, "slave", self.slave)):
+            r = 5 * k
+            for gain, cols in (
+                ("Kp", {r: 1.0, r + 2: -p.Sp}),
+                ("Kf", {r + 4: -p.Sf}),
+                ("Kd", {r + 1: 1.0, r + 3: -p.Sp}),
+            ):
+                K = np.zeros((2, 10))
+                for col, v in cols.items():
+                    K[k, col] = v
+                structure[f"{side}.{gain}"] = K
+
+        z_rows = [
+            row(Pm, sl_m, "x5"), row(Pm, sl_m, "v5"),
+            row(Ps, sl_s, "x5"), row(Ps, sl_s, "v5"),
+            row(Pm, sl_m, "x3"), row(Ps, sl_s, "x3"),
+            row(Pm, sl_m, "F"), row(Ps, sl_s, "F"),
+        ]
+        side_of = (0, 0, 1, 1, 0, 1, 0, 1)
+        Cz = np.array([c for c, _ in z_rows])
+        Dzu = np.zeros((8, 2))
+        Dzw = np.zeros((8, 2))
+        for i, ((_, dd), k) in enumerate(zip(z_rows, side_of)):
+            Dzu[i, k], Dzw[i, k] = dd[0], dd[1]
+
+        states = (
+            tuple(s.renamed("master") for s in Pm.states)
+            + tuple(s.renamed("slave") for s in Ps.states)
+            + tuple(Signal(f"to_slave.z{i + 1}", "m") for i in range(ncm))
+            + tuple(Signal(f"to_master.z{i + 1}", "m") for i in range(ncs))
+        )
+        return LoopPlant(
+            A=A, Bu=Bu, Bw=Bw, Cy=Cy, Dyu=Dyu, Dyw=Dyw, Cz=Cz, Dzu=Dzu, Dzw=Dzw,
+            Cy_delayed=tuple(sorted(delayed.items())),
+            structure=structure,
+            states=states,
+            controls=(Signal("master.u", "V"), Signal("slave.u", "V")),
+            inputs=(Signal("F_h", "N"), Signal("F_e", "N")),
+            outputs=(
+                Signal("x_h", "m"), Signal("v_h", "m/s"),
+                Signal("x_e", "m"), Signal("v_e", "m/s"),
+                Signal("master.x3", "m"), Signal("slave.x3", "m"),
+                Signal("master.F", "N"), Signal("slave.F", "N"),
+            ),
+        )
+
+    def closed_loop(self, gains: Mapping[str, float] | None = None) -> ClosedLoop:
+        """Close the loop with the given gains (missing ones are 0)."""
+        return close_loop(self.loop_plant(), gains or {})
+
+
+System = Effector | Teleoperator
+"""Either system."""
