@@ -50,8 +50,8 @@ class RootLocus:
     limits: StabilityLimits
 
     def plot(self, ax: Any = None, **kwargs: Any) -> Any:
-        """Draw the locus on a matplotlib axes (see :func:`teleop_design.plots.plot_locus`)."""
-        from ..plots import plot_locus
+        """Draw the locus on a matplotlib axes (see :func:`teleop_design.plots.locus.plot_locus`)."""
+        from ..plots.locus import plot_locus
 
         return plot_locus(self, ax=ax, **kwargs)
 

@@ -49,11 +49,15 @@ class Channel:
         Time constant or delay, s. ``T = 0`` is the direct channel.
     order
         Padé order (numerator and denominator degree), 1 to 10; ignored otherwise.
+    extra_delay
+        A pure delay (s) in series with the model, kept exact: how delay margins are posed
+        (the smallest extra delay that destabilizes).
     """
 
     model: ChannelModel = "none"
     T: float = 0.0
     order: int = 3
+    extra_delay: float = 0.0
 
     def __post_init__(self) -> None:
         if self.model not in CHANNEL_MODELS:
@@ -65,6 +69,10 @@ class Channel:
         if not math.isfinite(self.T) or self.T < 0:
             raise ModelError(f"channel T must be finite and non-negative (s), got {self.T!r}")
         object.__setattr__(self, "T", float(self.T))
+        d = self.extra_delay
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d < 0:
+            raise ModelError(f"channel extra_delay must be finite and non-negative (s), got {d!r}")
+        object.__setattr__(self, "extra_delay", float(d))
         if self.model == "pade" and (
             isinstance(self.order, bool) or not isinstance(self.order, int) or not 1 <= self.order <= 10
         ):
@@ -72,8 +80,8 @@ class Channel:
 
     @property
     def delay(self) -> float:
-        """The exact delay this channel adds (s): ``T`` for ``delay``, else 0."""
-        return self.T if self.model == "delay" else 0.0
+        """The exact delay this channel adds (s): ``T`` for ``delay``, plus ``extra_delay``."""
+        return (self.T if self.model == "delay" else 0.0) + self.extra_delay
 
     @property
     def n_states(self) -> int:
@@ -102,15 +110,16 @@ class Channel:
     def frequency_response(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
         """The channel's transfer function at ``s = jω`` (ω in rad/s)."""
         s = 1j * np.asarray(omega, dtype=float)
+        extra = np.exp(-s * self.extra_delay)
         if self.T == 0 or self.model == "none":
-            return np.ones_like(s)
+            return extra * np.ones_like(s)
         if self.model == "delay":
-            return np.exp(-s * self.T)
+            return extra * np.exp(-s * self.T)
         if self.model == "lag":
-            return 1.0 / (1.0 + s * self.T)
+            return extra / (1.0 + s * self.T)
         num, den = pade_coefficients(self.order)
         x = s * self.T
-        return np.polyval(num, x) / np.polyval(den, x)
+        return extra * np.polyval(num, x) / np.polyval(den, x)
 
 
 def pade_coefficients(order: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
