@@ -15,17 +15,19 @@ A problem file::
     Kp = 10000.0
     [gains.slave]
     Kp = 10000.0
-    [channel]                                 # teleoperator only
+    [channel]                                 # teleoperator only; model is required
     model = "lag"                             # none | lag | pade | delay
     T = 0.001                                 # s; T_to_slave / T_to_master per direction
-    order = 3                                 # Padé order
+    order = 3                                 # Padé order, 1 to 10 (used by "pade")
     [locus]                                   # defaults for `teleop-design locus`
     vary = "master.Kp"
     from = 0.0
     to = 1e5
 
-Missing gains are 0. Errors are :class:`~teleop_design.errors.ProblemFileError` naming the
-file and the key, with the closest known key suggested for a misspelt one.
+Missing gains are 0; a missing order is 5. ``[locus] vary`` is checked against the system
+(see :func:`~teleop_design.analysis.path.vary_names`). Errors are
+:class:`~teleop_design.errors.ProblemFileError` naming the file and the key, with the closest
+known key suggested for a misspelt one.
 """
 
 from __future__ import annotations
@@ -37,13 +39,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .analysis.path import vary_names
 from .errors import ModelError, ParameterError, ProblemFileError
 from .models.channel import CHANNEL_MODELS, Channel
 from .models.effector import ORDERS
 from .models.system import GAINS, Effector, System, Teleoperator
 from .params import PARAM_INFO, PRESETS, Params, preset, suggest
 
-__all__ = ["Problem", "LocusRequest", "load_problem", "parse_problem"]
+__all__ = ["Problem", "LocusRequest", "load_problem", "parse_problem", "vary_problem"]
 
 _TOP = ("title", "description", "system", "params", "gains", "channel", "locus", "design")
 _SYSTEM_KEYS = {
@@ -111,6 +114,8 @@ def load_problem(path: str | Path) -> Problem:
         raise ProblemFileError(src, None, "is not UTF-8 text") from None
     except OSError as exc:
         raise ProblemFileError(src, None, f"cannot be read ({exc.strerror})") from None
+    if text.startswith("\ufeff"):  # a byte-order mark, as some editors write
+        text = text[1:]
     return parse_problem(text, src, default_title=p.stem)
 
 
@@ -137,7 +142,9 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
 
     system_t = err.table(data, "system", required=True)
     kind = system_t.get("kind")
-    if kind not in _SYSTEM_KEYS:
+    if kind is None:
+        raise err("system.kind", "is missing ('effector' or 'teleoperator')")
+    if not isinstance(kind, str) or kind not in _SYSTEM_KEYS:
         raise err(
             "system.kind",
             f"must be 'effector' or 'teleoperator', got {kind!r}"
@@ -151,8 +158,14 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     base = _base_params(params_t, err, sided=kind == "teleoperator")
     if kind == "effector":
         order = _order(system_t, "order", err)
-        if channel_t:
+        if "channel" in data:
             raise err("channel", "applies to a teleoperator; an effector has no channel")
+        for side in ("master", "slave"):
+            if side in gains_t:
+                raise err(
+                    f"gains.{side}",
+                    "an effector has one set of gains: put Kp, Kf, Kd in [gains]",
+                )
         err.keys(gains_t, GAINS, "gains")
         gains = {g: err.number(gains_t, g, "gains") for g in gains_t}
         try:
@@ -168,6 +181,13 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
             if not isinstance(over, dict):
                 raise err(f"params.{side}", "must be a table of Table 1 parameters")
             sides[side] = _override(base, over, f"params.{side}", err)
+        for g in GAINS:
+            if g in gains_t:
+                raise err(
+                    f"gains.{g}",
+                    f"a teleoperator's gains are per side: put {g} in [gains.master] "
+                    "and [gains.slave]",
+                )
         err.keys(gains_t, ("master", "slave"), "gains")
         gains = {}
         for side in ("master", "slave"):
@@ -190,6 +210,9 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
         vary = lt.get("vary")
         if not isinstance(vary, str):
             raise err("locus.vary", f"must name a gain or parameter, got {vary!r}")
+        bad = vary_problem(system, vary)
+        if bad:
+            raise err("locus.vary", bad)
         low = err.number(lt, "from", "locus", allow_inf=True) if "from" in lt else 0.0
         high = err.number(lt, "to", "locus", allow_inf=True) if "to" in lt else math.inf
         if not low < high:
@@ -199,6 +222,27 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     if design is not None and not isinstance(design, dict):
         raise err("design", "must be a table")
     return Problem(source, title, system, gains, locus, design)
+
+
+def vary_problem(system: System, vary: str) -> str | None:
+    """What is wrong with ``vary`` as the quantity a locus varies, or ``None`` if nothing.
+
+    Accepts what :func:`~teleop_design.analysis.path.path_along` accepts (see
+    :func:`~teleop_design.analysis.path.vary_names`); the message suggests the closest name
+    and says so when a side (``master.``, ``slave.``) was given for an effector.
+    """
+    names = vary_names(system)
+    if vary in names:
+        return None
+    side, _, base = vary.rpartition(".")
+    kind = "effector" if isinstance(system, Effector) else "teleoperator"
+    if kind == "effector" and side in ("master", "slave") and base in names:
+        return f"cannot vary {vary!r}: an effector has no master or slave side; use {base!r}"
+    examples = "'master.Kp', 'slave.Ke', 'K4'" if kind == "teleoperator" else "'Kp', 'K4'"
+    return (
+        f"cannot vary {vary!r}: name a gain or a Table 1 parameter of this {kind} "
+        f"({examples}, ...){suggest(vary, names)}"
+    )
 
 
 class _Err:
@@ -279,7 +323,9 @@ def _channels(table: Mapping[str, Any], err: _Err) -> tuple[Channel, Channel]:
     err.keys(table, _CHANNEL_KEYS, "channel")
     if not table:
         return Channel(), Channel()
-    model = table.get("model", "none")
+    if "model" not in table:
+        raise err("channel.model", f"is missing (one of {', '.join(CHANNEL_MODELS)})")
+    model = table["model"]
     if model not in CHANNEL_MODELS:
         raise err(
             "channel.model",
@@ -290,15 +336,16 @@ def _channels(table: Mapping[str, Any], err: _Err) -> tuple[Channel, Channel]:
     t_s = err.number(table, "T_to_slave", "channel") if "T_to_slave" in table else T
     t_m = err.number(table, "T_to_master", "channel") if "T_to_master" in table else T
     order = table.get("order", 3)
+    if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= 10:
+        raise err("channel.order", f"must be an integer from 1 to 10 (Padé order), got {order!r}")
     out = []
     for key, t in (("T_to_slave", t_s), ("T_to_master", t_m)):
         if t < 0:
             raise err(f"channel.{key if key in table else 'T'}", f"must be non-negative (s), got {t}")
         if model != "none" and t == 0 and "T" not in table and key not in table:
-            raise err("channel.T", f"a '{model}' channel needs T (s)")
+            raise err("channel.T", f"a '{model}' channel needs T (s), or {key} for this direction")
         try:
             out.append(Channel(model, t, order))
         except ModelError as exc:
-            k = "channel.order" if "order" in str(exc).lower() and "Padé" in str(exc) else "channel"
-            raise err(k, str(exc)) from None
+            raise err("channel", str(exc)) from None
     return out[0], out[1]

@@ -1,0 +1,719 @@
+"""The ``teleop-design`` command: parse the command line, call the library, print the result.
+
+Three subcommands::
+
+    teleop-design analyze PROBLEM.toml [--json]
+    teleop-design locus PROBLEM.toml [--vary NAME] [--from A] [--to B] [--plot FILE] [--json]
+    teleop-design reproduce [--out DIR]
+
+The numbers come from the library (:func:`~teleop_design.analysis.poles.spectrum`,
+:func:`~teleop_design.analysis.path.path_along`, :func:`~teleop_design.analysis.locus.root_locus`,
+``teleop_design.report.write_reproduction``); this module only parses, checks the request,
+formats and prints. The reports are built by pure functions (:func:`analyze_report`,
+:func:`locus_report`) returning JSON-ready dictionaries, so a new section is one more key.
+
+Exit status: 0 on success, 2 for bad input (a missing or malformed file, an unknown key, an
+invalid value, an impossible request), reported as one line on stderr::
+
+    teleop-design: error: FILE: KEY: message
+
+and 130 when interrupted. Any other exception is a bug and surfaces with its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+import textwrap
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NoReturn, TextIO
+
+import numpy as np
+
+from . import __version__
+from .analysis.locus import RootLocus, root_locus
+from .analysis.path import Path as LocusPath
+from .analysis.path import path_along
+from .analysis.poles import damping, spectrum
+from .errors import RequestError, TeleopError
+from .models.channel import Channel
+from .models.system import GAIN_UNITS, Effector, System
+from .params import PARAM_INFO, PRESETS, Params
+from .problem_file import Problem, load_problem, vary_problem
+
+__all__ = [
+    "CommandLineError",
+    "analyze_report",
+    "build_parser",
+    "locus_report",
+    "main",
+    "write_outputs",
+]
+
+PROG = "teleop-design"
+PLOT_SUFFIXES: tuple[str, ...] = (".png", ".pdf", ".svg")
+"""File types ``locus --plot`` writes."""
+MANIFEST = ".teleop-design-outputs"
+"""File in a ``reproduce --out`` directory listing the files teleop-design wrote there."""
+
+_EPILOG = """\
+examples:
+  teleop-design analyze problems/fig4a.toml
+  teleop-design analyze problems/fig4a.toml --json
+  teleop-design locus problems/fig4a.toml --vary Kp --to inf
+  teleop-design locus problems/fig7a.toml --vary master.Kp --from 0 --to 5e4 --plot locus.png
+  teleop-design locus problems/fig7a.toml --vary slave.Ke --json
+  teleop-design reproduce --out reproduce-out
+
+Units are SI: gains Kp in V/m, Kf in V/N, Kd in V·s/m; poles in rad/s.
+Bad input exits with status 2 and one line on stderr: FILE: KEY: message.
+"""
+
+
+class CommandLineError(TeleopError, ValueError):
+    """A request that cannot be met, with the file (or directory) and key it concerns.
+
+    Parameters
+    ----------
+    where
+        The problem file, output file or directory concerned.
+    key
+        The option or problem-file key at fault (``"--vary"``, ``"locus.vary"``), or ``None``.
+    message
+        What is wrong.
+    """
+
+    def __init__(self, where: str, key: str | None, message: str) -> None:
+        self.where = where
+        self.key = key
+        self.message = message
+        super().__init__(f"{where}: {key}: {message}" if key else f"{where}: {message}")
+
+
+class _UsageError(Exception):
+    """An argparse error, turned into one line by :func:`main`."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# --------------------------------------------------------------------------- reports
+
+
+def _finite_or_none(x: float) -> float | None:
+    """``x`` as a float, ``None`` for ±inf (JSON has no infinity)."""
+    x = float(x)
+    return None if math.isinf(x) else x
+
+
+def _channel_summary(ch: Channel) -> dict[str, Any]:
+    out: dict[str, Any] = {"model": ch.model, "T": ch.T}
+    if ch.model == "pade":
+        out["order"] = ch.order
+    if ch.extra_delay:
+        out["extra_delay"] = ch.extra_delay
+    return out
+
+
+def _param_changes(params: Params) -> dict[str, float]:
+    """The parameters that differ from Table 1 (the ``paper`` preset)."""
+    ref = PRESETS["paper"].as_dict()
+    return {k: v for k, v in params.as_dict().items() if v != ref[k]}
+
+
+def system_summary(system: System) -> dict[str, Any]:
+    """The structure of ``system`` as a JSON-ready dictionary.
+
+    Keys: ``kind``; ``order`` (effector) or ``master_order``, ``slave_order`` and
+    ``channel`` (teleoperator, each direction's ``model``, ``T`` in s and Padé ``order``);
+    ``params`` (every Table 1 value, per side for a teleoperator) and ``params_changed``
+    (those differing from the ``paper`` preset).
+    """
+    if isinstance(system, Effector):
+        return {
+            "kind": "effector",
+            "order": system.order,
+            "params": system.params.as_dict(),
+            "params_changed": _param_changes(system.params),
+        }
+    return {
+        "kind": "teleoperator",
+        "master_order": system.master_order,
+        "slave_order": system.slave_order,
+        "channel": {
+            "to_slave": _channel_summary(system.to_slave),
+            "to_master": _channel_summary(system.to_master),
+        },
+        "params": {"master": system.master.as_dict(), "slave": system.slave.as_dict()},
+        "params_changed": {
+            "master": _param_changes(system.master),
+            "slave": _param_changes(system.slave),
+        },
+    }
+
+
+def _gain_unit(name: str) -> str:
+    return GAIN_UNITS[name.rpartition(".")[2]]
+
+
+def analyze_report(problem: Problem) -> dict[str, Any]:
+    """The closed loop of ``problem`` at its gains: model, poles and stability.
+
+    Returns a JSON-ready dictionary with ``title``, ``source``, ``system`` (see
+    :func:`system_summary`), ``states`` (name and unit of each differential state),
+    ``algebraic`` (variables of a descriptor loop), ``gains`` (every gain, missing ones 0),
+    ``order`` (number of finite poles), ``poles`` (``[real, imag]`` in rad/s),
+    ``natural_frequency`` (``|s|``, rad/s), ``damping`` (``−Re s / |s|``), ``stable``,
+    ``spectral_abscissa`` (rad/s), ``condition`` (largest eigenvalue condition number) and
+    ``units``. Sections are added by adding keys here.
+
+    Raises
+    ------
+    CommandLineError
+        The loop has an exact delay (its characteristic roots are not a finite set of poles),
+        or its algebraic part is singular at these gains.
+    """
+    loop = problem.system.closed_loop(problem.gains)
+    if loop.has_delay:
+        raise CommandLineError(
+            problem.source, "channel.model",
+            "an exact delay has infinitely many characteristic roots, which 'analyze' does not "
+            "compute yet; use model = 'pade' (a rational approximation) or 'lag'",
+        )
+    try:
+        spec = spectrum(loop)
+    except RequestError as exc:
+        raise CommandLineError(problem.source, "gains", str(exc)) from None
+    n = loop.n_dynamic
+    poles = spec.poles
+    return {
+        "title": problem.title,
+        "source": problem.source,
+        "system": system_summary(problem.system),
+        "states": [{"name": s.name, "unit": s.unit} for s in loop.states[:n]],
+        "algebraic": [{"name": s.name, "unit": s.unit} for s in loop.states[n:]],
+        "gains": {k: float(v) for k, v in loop.gains.items()},
+        "order": n,
+        "stable": bool(spec.stable),
+        "spectral_abscissa": float(spec.spectral_abscissa),
+        "poles": [[float(p.real), float(p.imag)] for p in poles],
+        "natural_frequency": [float(x) for x in np.abs(poles)],
+        "damping": [float(z) for z in damping(poles)],
+        "condition": float(spec.condition),
+        "units": {
+            "gains": {k: _gain_unit(k) for k in loop.gains},
+            "poles": "rad/s",
+            "natural_frequency": "rad/s",
+            "damping": "1",
+            "spectral_abscissa": "rad/s",
+            "params": {k: unit for k, (unit, _) in PARAM_INFO.items()},
+        },
+    }
+
+
+def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
+    """The root locus of ``problem`` as a JSON-ready dictionary.
+
+    Keys: ``title``, ``source``, ``vary``, ``unit``, ``range`` (``[low, high]`` actually
+    covered, ``null`` for an infinite end), ``fixed_gains``, ``crossings`` (each with
+    ``gain`` in ``unit``, ``omega`` in rad/s, ``null`` for a pole through infinity,
+    ``direction`` ``"unstable"`` or ``"stable"`` as the value increases through ``gain``, and
+    ``method``), ``stable_intervals`` (closed-open ``[low, high]``, ``null`` for an unbounded
+    end), ``n_points`` (values at which the poles were computed), ``start_poles`` and
+    ``zeros`` (``[real, imag]`` in rad/s; ``zeros`` is ``null`` where the path has none).
+    """
+    lim = locus.limits
+    base = locus.vary.rpartition(".")[2]
+    fixed = {
+        k: float(v)
+        for k, v in problem.system.closed_loop(problem.gains).gains.items()
+        if not (k == locus.vary or (base in GAIN_UNITS and k.endswith("." + locus.vary)))
+    }
+    return {
+        "title": problem.title,
+        "source": problem.source,
+        "vary": lim.vary,
+        "unit": lim.unit,
+        "range": [_finite_or_none(lim.low), _finite_or_none(lim.high)],
+        "fixed_gains": fixed,
+        "crossings": [
+            {
+                "gain": float(c.gain),
+                "omega": _finite_or_none(c.omega),
+                "direction": c.direction,
+                "method": c.method,
+            }
+            for c in lim.crossings
+        ],
+        "stable_intervals": [[_finite_or_none(a), _finite_or_none(b)] for a, b in lim.stable_intervals],
+        "n_points": int(locus.gains.size),
+        "start_poles": [[float(p.real), float(p.imag)] for p in locus.start],
+        "zeros": None if locus.zeros is None else [[float(z.real), float(z.imag)] for z in locus.zeros],
+        "units": {
+            "gain": lim.unit, "omega": "rad/s", "poles": "rad/s",
+            "fixed_gains": {k: _gain_unit(k) for k in fixed},
+        },
+    }
+
+
+# --------------------------------------------------------------------------- formatting
+
+
+def _g(x: float | None, digits: int = 6) -> str:
+    if x is None:
+        return "inf"
+    return f"{x:.{digits}g}"
+
+
+def _hz(omega: float) -> str:
+    return f"{omega / (2 * math.pi):.5g} Hz"
+
+
+def _format_params(changed: Mapping[str, float]) -> str:
+    return ", ".join(f"{k} = {_g(v)} {PARAM_INFO[k][0]}" for k, v in changed.items())
+
+
+def format_analyze(report: Mapping[str, Any]) -> str:
+    """The text form of :func:`analyze_report`."""
+    sysd = report["system"]
+    lines = [f"{report['title']}  ({report['source']})"]
+    if sysd["kind"] == "effector":
+        lines.append(f"system:      effector, order {sysd['order']}")
+        changed = _format_params(sysd["params_changed"])
+        lines.append(f"parameters:  Table 1 (paper preset){'; ' + changed if changed else ''}")
+    else:
+        lines.append(
+            f"system:      teleoperator, master order {sysd['master_order']}, "
+            f"slave order {sysd['slave_order']}"
+        )
+        for direction, label in (("to_slave", "master -> slave"), ("to_master", "slave -> master")):
+            ch = sysd["channel"][direction]
+            desc = ch["model"]
+            if ch["model"] != "none":
+                desc += f", T = {_g(ch['T'])} s"
+                if "order" in ch:
+                    desc += f", order {ch['order']}"
+            lines.append(f"channel:     {label}: {desc}")
+        for side in ("master", "slave"):
+            changed = _format_params(sysd["params_changed"][side])
+            lines.append(f"parameters:  {side}: Table 1 (paper preset){'; ' + changed if changed else ''}")
+    units = report["units"]["gains"]
+    lines.append(
+        "gains:       " + ", ".join(f"{k} = {_g(v)} {units[k]}" for k, v in report["gains"].items())
+    )
+    states = ", ".join(f"{s['name']} [{s['unit']}]" for s in report["states"])
+    lines.append(f"states:      {report['order']}: {states}")
+    if report["algebraic"]:
+        alg = ", ".join(f"{s['name']} [{s['unit']}]" for s in report["algebraic"])
+        lines.append(f"algebraic:   {alg} (descriptor form)")
+    lines.append(f"poles ({report['order']}):")
+    lines.append(f"  {'real (rad/s)':>14}  {'imag (rad/s)':>14}  {'|s| (rad/s)':>12}  {'|s| (Hz)':>10}  {'damping':>8}")
+    for (re, im), wn, z in zip(report["poles"], report["natural_frequency"], report["damping"]):
+        lines.append(
+            f"  {re:>14.6g}  {im:>14.6g}  {wn:>12.6g}  {wn / (2 * math.pi):>10.5g}  {z:>8.4f}"
+        )
+    lines.append(f"spectral abscissa: {_g(report['spectral_abscissa'])} rad/s")
+    lines.append(f"stable:      {'yes' if report['stable'] else 'no'}")
+    return "\n".join(lines)
+
+
+def format_locus(report: Mapping[str, Any]) -> str:
+    """The text form of :func:`locus_report`."""
+    unit = report["unit"]
+    vary = report["vary"]
+    low, high = report["range"]
+    lines = [f"{report['title']}  ({report['source']})"]
+    lo = "(-inf" if low is None else f"[{_g(low)}"
+    hi = "inf)" if high is None else f"{_g(high)}]"
+    lines.append(f"root locus of {vary} ({unit}) over {lo}, {hi} {unit}: {report['n_points']} values")
+    units = report["units"]["fixed_gains"]
+    if report["fixed_gains"]:
+        lines.append(
+            "fixed gains: "
+            + ", ".join(f"{k} = {_g(v)} {units[k]}" for k, v in report["fixed_gains"].items())
+        )
+    if report["crossings"]:
+        lines.append("imaginary-axis crossings:")
+        for c in report["crossings"]:
+            w = c["omega"]
+            where = "omega = inf (a pole through infinity)" if w is None else (
+                f"omega = {_g(w, 8)} rad/s ({_hz(w)})"
+            )
+            lines.append(
+                f"  {vary} = {_g(c['gain'], 10)} {unit}  {where}  becomes {c['direction']}"
+                f"  [{c['method']}]"
+            )
+    else:
+        lines.append("imaginary-axis crossings: none in the range")
+    if report["stable_intervals"]:
+        lines.append(f"stable for {vary} in:")
+        for a, b in report["stable_intervals"]:
+            lo = "(-inf" if a is None else f"[{_g(a, 10)}"
+            # closed at the end of the range, open at a crossing
+            hi = "inf)" if b is None else f"{_g(b, 10)}{']' if b == high else ')'}"
+            lines.append(f"  {lo}, {hi} {unit}")
+    else:
+        lines.append(f"stable for {vary} in: nowhere in the range")
+    if report.get("plot"):
+        lines.append(f"plot written: {report['plot']}")
+    return "\n".join(lines)
+
+
+def _print_json(report: Mapping[str, Any], out: TextIO) -> None:
+    out.write(json.dumps(report, allow_nan=False, ensure_ascii=False) + "\n")
+
+
+# --------------------------------------------------------------------------- requests
+
+
+@dataclass(frozen=True)
+class _LocusRequest:
+    vary: str
+    vary_key: str
+    low: float
+    low_key: str
+    high: float
+    high_key: str
+
+
+def _number(text: str | None, source: str, key: str) -> float | None:
+    if text is None:
+        return None
+    try:
+        x = float(text)
+    except ValueError:
+        raise CommandLineError(source, key, f"must be a number (or 'inf'), got {text!r}") from None
+    if math.isnan(x):
+        raise CommandLineError(source, key, f"must be a number, got {text!r}")
+    return x
+
+
+def _locus_request(problem: Problem, args: argparse.Namespace) -> _LocusRequest:
+    src = problem.source
+    low = _number(args.low, src, "--from")
+    high = _number(args.high, src, "--to")
+    file = problem.locus
+    if args.vary is None and file is None:
+        raise CommandLineError(
+            src, "--vary", "name what varies (the file has no [locus] table with 'vary')"
+        )
+    vary, vary_key = (args.vary, "--vary") if args.vary is not None else (file.vary, "locus.vary")
+    use_file = file is not None and file.vary == vary
+    if low is not None:
+        low_key = "--from"
+    elif use_file:
+        low, low_key = file.low, "locus.from"
+    else:
+        low, low_key = 0.0, "--from"
+    if high is not None:
+        high_key = "--to"
+    elif use_file:
+        high, high_key = file.high, "locus.to"
+    else:
+        high, high_key = math.inf, "--to"
+    if not low < high:
+        # blame what the command line set: --to if given, else --from, else the file
+        key = "--to" if args.high is not None else low_key
+        raise CommandLineError(src, key, f"the range needs from < to, got from = {low}, to = {high}")
+    return _LocusRequest(vary, vary_key, low, low_key, high, high_key)
+
+
+def _check_plot_path(text: str) -> Path:
+    path = Path(text)
+    if path.suffix.lower() not in PLOT_SUFFIXES:
+        raise CommandLineError(
+            text, "--plot",
+            f"cannot write a {path.suffix or 'suffix-less'} file; use one of {', '.join(PLOT_SUFFIXES)}",
+        )
+    parent = path.parent
+    if not parent.is_dir():
+        raise CommandLineError(text, "--plot", f"directory {str(parent)!r} does not exist")
+    if path.is_dir():
+        raise CommandLineError(text, "--plot", "is a directory")
+    return path
+
+
+def _path_for(problem: Problem, req: _LocusRequest) -> LocusPath:
+    loop = problem.system.closed_loop(problem.gains)
+    if loop.has_delay:
+        raise CommandLineError(
+            problem.source, "channel.model",
+            "a locus with an exact delay is not available yet; use model = 'pade' or 'lag'",
+        )
+    problem_with_vary = vary_problem(problem.system, req.vary)
+    if problem_with_vary:
+        raise CommandLineError(problem.source, req.vary_key, problem_with_vary)
+    try:
+        path = path_along(problem.system, problem.gains, req.vary)
+    except RequestError as exc:
+        raise CommandLineError(problem.source, req.vary_key, str(exc)) from None
+    if path.lower >= 0 and req.low < 0:
+        raise CommandLineError(
+            problem.source, req.low_key,
+            f"{req.vary} is a physical parameter ({path.unit}) and cannot be negative, "
+            f"got from = {req.low}",
+        )
+    if req.high <= path.lower:
+        raise CommandLineError(
+            problem.source, req.high_key,
+            f"must exceed the smallest value {req.vary} can take, {path.lower:g} {path.unit}",
+        )
+    return path
+
+
+def _save_plot(locus: RootLocus, path: Path, title: str) -> None:
+    from .plots.locus import save_locus_plot  # matplotlib only when a plot is asked for
+
+    try:
+        save_locus_plot(locus, path, title=title)
+    except OSError as exc:
+        raise CommandLineError(
+            str(path), "--plot", f"cannot be written ({exc.strerror or exc})"
+        ) from None
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+def _read_manifest(out_dir: Path) -> set[str]:
+    try:
+        text = (out_dir / MANIFEST).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return set()
+    return {line for line in text.splitlines() if line and not line.startswith("#")}
+
+
+def _check_out_dir(out_dir: Path) -> None:
+    if out_dir.exists() and not out_dir.is_dir():
+        raise CommandLineError(str(out_dir), "--out", "exists and is not a directory")
+
+
+def write_outputs(out_dir: Path, writer: Callable[[Path], Sequence[Path]]) -> list[Path]:
+    """Run ``writer`` on a fresh directory and move what it wrote into ``out_dir``.
+
+    ``out_dir`` is created if needed. Files there that teleop-design did not write (those
+    not listed in its :data:`MANIFEST`) are never deleted or overwritten: if ``writer``
+    produces a file of the same name the move is refused and nothing is changed. Files that
+    an earlier run wrote are overwritten. Nothing else in ``out_dir`` is touched.
+
+    Parameters
+    ----------
+    out_dir
+        Where the outputs go.
+    writer
+        Writes its files into the directory it is given and returns their paths.
+
+    Returns
+    -------
+    list of Path
+        The files now in ``out_dir``, in the order ``writer`` returned them.
+
+    Raises
+    ------
+    CommandLineError
+        ``out_dir`` is not a directory, cannot be created, or holds a file of the same name
+        as an output that teleop-design did not write.
+    """
+    _check_out_dir(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".teleop-design-", dir=out_dir))
+    except OSError as exc:
+        raise CommandLineError(str(out_dir), "--out", f"cannot be written ({exc.strerror})") from None
+    try:
+        written = [Path(p).resolve().relative_to(stage.resolve()) for p in writer(stage)]
+        ours = _read_manifest(out_dir)
+        for rel in written:
+            target = out_dir / rel
+            if target.exists() and rel.as_posix() not in ours:
+                raise CommandLineError(
+                    str(target), "--out",
+                    "exists and was not written by teleop-design; not overwriting it "
+                    "(move it or choose another --out)",
+                )
+        for rel in written:
+            (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage / rel, out_dir / rel)
+        listed = sorted(ours | {rel.as_posix() for rel in written})
+        (out_dir / MANIFEST).write_text(
+            "# files written here by teleop-design reproduce (overwritten on the next run)\n"
+            + "".join(f"{name}\n" for name in listed),
+            encoding="utf-8",
+        )
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return [out_dir / rel for rel in written]
+
+
+# --------------------------------------------------------------------------- commands
+
+
+def _cmd_analyze(args: argparse.Namespace, out: TextIO) -> int:
+    problem = load_problem(args.problem)
+    report = analyze_report(problem)
+    if args.json:
+        _print_json(report, out)
+    else:
+        out.write(format_analyze(report) + "\n")
+    return 0
+
+
+def _cmd_locus(args: argparse.Namespace, out: TextIO) -> int:
+    plot = _check_plot_path(args.plot) if args.plot is not None else None
+    problem = load_problem(args.problem)
+    req = _locus_request(problem, args)
+    path = _path_for(problem, req)
+    try:
+        locus = root_locus(path, req.low, req.high)
+    except RequestError as exc:
+        raise CommandLineError(problem.source, req.vary_key, str(exc)) from None
+    report = locus_report(problem, locus)
+    if plot is not None:
+        _save_plot(locus, plot, f"{problem.title}: root locus of {locus.vary}")
+        report["plot"] = str(plot)
+    if args.json:
+        _print_json(report, out)
+    else:
+        out.write(format_locus(report) + "\n")
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace, out: TextIO) -> int:
+    out_dir = Path(args.out)
+    _check_out_dir(out_dir)  # before the (slow) import of the report machinery
+    from .report import write_reproduction
+
+    written = write_outputs(out_dir, write_reproduction)
+    for p in written:
+        out.write(f"{p}\n")
+    out.write(f"{len(written)} files written to {args.out}\n")
+    return 0
+
+
+def _wrap(text: str) -> str:
+    return textwrap.fill(text, 88)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``teleop-design`` (errors raise instead of exiting)."""
+    parser = _Parser(
+        prog=PROG,
+        description=_wrap(
+            "Design and analyse the controller (Kp, Kf, Kd) of a force-reflecting "
+            "teleoperator from a problem file (TOML)."
+        ),
+        epilog=_EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser(
+        "analyze",
+        help="the closed loop at the file's gains: model, poles, stability",
+        description=_wrap(
+            "Print the closed-loop model of PROBLEM.toml at its gains (missing gains "
+            "are 0), its poles in rad/s with damping ratios, its spectral abscissa and whether "
+            "it is stable."
+        ),
+        epilog="example:\n  teleop-design analyze problems/fig4a.toml --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.set_defaults(func=_cmd_analyze)
+
+    p = sub.add_parser(
+        "locus",
+        help="root locus along one gain or parameter, with exact stability limits",
+        description=_wrap(
+            "Follow the closed-loop poles of PROBLEM.toml as one gain or Table 1 "
+            "parameter varies (the others fixed as in the file), and report every "
+            "imaginary-axis crossing exactly, with its frequency and direction, and the stable "
+            "intervals. Without --vary, the file's [locus] table says what varies and over "
+            "which range; its range also applies when --vary names the same quantity. "
+            "--from and --to override it."
+        ),
+        epilog="examples:\n"
+        "  teleop-design locus problems/fig4a.toml --vary Kp --from 0 --to inf\n"
+        "  teleop-design locus problems/fig7a.toml --vary master.Kp --plot fig7.png\n"
+        "  teleop-design locus problems/fig7a.toml --vary slave.Ke --json\n"
+        "  teleop-design locus problems/fig4a.toml --vary Kp --from=-1e4   (negative: use '=')",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
+    p.add_argument(
+        "--vary", metavar="NAME",
+        help="what varies: a gain (Kp, Kf, Kd for an effector; master.Kp, slave.Kf, ... for a "
+        "teleoperator, where Kp ties both sides) or a Table 1 parameter (K4, M5, slave.Ke, ...)",
+    )
+    p.add_argument("--from", dest="low", metavar="A", help="start of the range (default 0)")
+    p.add_argument("--to", dest="high", metavar="B", help="end of the range, or 'inf' (default inf)")
+    p.add_argument(
+        "--plot", metavar="FILE",
+        help=f"also draw the locus to FILE ({', '.join(PLOT_SUFFIXES)}; overwritten if it exists)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.set_defaults(func=_cmd_locus)
+
+    p = sub.add_parser(
+        "reproduce",
+        help="write the paper's figures and a report comparing its numbers",
+        description=_wrap(
+            "Write Figures 4, 5, 7, 8 and 9 of the paper (parts A and B, PNG) and a "
+            "Markdown report setting each of the paper's numbers beside the computed one. DIR is "
+            f"created if needed. Files in DIR that teleop-design did not write are never deleted "
+            f"or overwritten (the run stops instead); its own earlier outputs, listed in "
+            f"DIR/{MANIFEST}, are overwritten."
+        ),
+        epilog="example:\n  teleop-design reproduce --out reproduce-out",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", metavar="DIR", default="reproduce-out",
+                   help="output directory (default: reproduce-out)")
+    p.set_defaults(func=_cmd_reproduce)
+    return parser
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run ``teleop-design`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
+
+    0 on success (and for ``--help``/``--version``), 2 for bad input (one line on stderr),
+    130 when interrupted.
+    """
+    parser = build_parser()
+    try:
+        try:
+            args = parser.parse_args(argv)
+        except SystemExit as exc:  # --help, --version
+            return exc.code if isinstance(exc.code, int) else 0
+        return int(args.func(args, sys.stdout))
+    except _UsageError as exc:
+        print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 2
+    except TeleopError as exc:
+        print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:  # the reader went away (``| head``): not an error of ours
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

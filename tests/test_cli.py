@@ -1,0 +1,516 @@
+"""The ``teleop-design`` command: outputs checked against independent computations, and every
+kind of bad input.
+
+The independent route: the closed-loop matrices below are written by hand from the equations
+of ``../shared/docs/model.md`` (sections 1 and 2) with Table 1's values, without the library's
+models, and their eigenvalues taken by numpy. The paper's numbers (section 4.1): the effector's
+actuator/structure poles cross at Kp = 32805 V/m; the teleoperator's at Kp,master = 22806 V/m
+with Kp,slave = 10000 V/m, and the position gains add.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import teleop_design
+from teleop_design import cli
+
+DATA = Path(__file__).parent / "data"
+SCRIPT = Path(sys.executable).parent / "teleop-design"
+
+# Table 1 (model.md section 1; Km = 51.9e-3 N·m/A).
+TABLE1 = {
+    "Km": 51.9e-3, "R": 0.955, "Jm": 38.1e-6, "Bm": 17e-6, "L": 0.188e-3, "G": 108.7,
+    "M3": 0.0, "B4": 3.464, "K4": 2.83e5, "M5": 2.65, "B5": 17.32, "K5": 113.2,
+    "M6": 0.0, "B6": 0.0, "Ke": 0.0, "Sp": 1.0, "Sf": 1.0,
+}
+PAPER_EFFECTOR_LIMIT = 32805.0  # V/m, paper section 4.1 (Figure 4)
+PAPER_TELEOP_LIMIT = 22806.0  # V/m, paper section 4.1 (Figure 7), Kp,slave = 10000 V/m
+
+
+# --------------------------------------------------------------------------- independent models
+
+
+def _side_rows(p: dict, n: int, o: int, g: dict, xd: np.ndarray, vd: np.ndarray) -> dict[int, np.ndarray]:
+    """Rows of one fifth-order effector (states i, x3, v3, x5, v5 at offset o) under
+    u = Kp (xd − Sp x3) + Kd (vd − Sp v3) − Kf Sf F (model.md section 1)."""
+    e = np.eye(n)
+    kt, Md, Bd = p["Km"] * p["G"], p["Jm"] * p["G"] ** 2 + p["M3"], p["Bm"] * p["G"] ** 2
+    ML, BL, KL = p["M5"] + p["M6"], p["B5"] + p["B6"], p["K5"] + p["Ke"]
+    i, x3, v3, x5, v5 = (e[o + k] for k in range(5))
+    F = p["K4"] * (x3 - x5) + p["B4"] * (v3 - v5)
+    u = g.get("Kp", 0.0) * (xd - p["Sp"] * x3) + g.get("Kd", 0.0) * (vd - p["Sp"] * v3) - g.get("Kf", 0.0) * p["Sf"] * F
+    return {
+        o: (u - p["R"] * i - kt * v3) / p["L"],
+        o + 1: v3,
+        o + 2: (kt * i - Bd * v3 - F) / Md,
+        o + 3: v5,
+        o + 4: (F - BL * v5 - KL * x5) / ML,
+    }
+
+
+def effector5(gains: dict, **over: float) -> np.ndarray:
+    """Closed-loop A of the fifth-order effector with x_d = v_d = 0."""
+    p = {**TABLE1, **over}
+    z = np.zeros(5)
+    rows = _side_rows(p, 5, 0, gains, z, z)
+    return np.array([rows[k] for k in range(5)])
+
+
+def effector2(gains: dict, **over: float) -> np.ndarray:
+    """Closed-loop A of the second-order effector (model.md section 1, "Reduced effectors"):
+    one mass Mt = Md + M5 with damping Bd + B5 + (Km G)²/R, stiffness K5, and the force sensor
+    reading F = M5 dv/dt + B5 v + K5 x, which feeds through from u; solved for u here."""
+    p = {**TABLE1, **over}
+    kt = p["Km"] * p["G"]
+    Mt = p["Jm"] * p["G"] ** 2 + p["M3"] + p["M5"]
+    Bt = p["Bm"] * p["G"] ** 2 + p["B5"] + kt**2 / p["R"]
+    K5, M5, B5 = p["K5"], p["M5"], p["B5"]
+    Kp, Kf, Kd = (gains.get(k, 0.0) for k in ("Kp", "Kf", "Kd"))
+    # u = −Kp x − Kd v − Kf (M5 a + B5 v + K5 x),  a = (kt/R u − Bt v − K5 x)/Mt
+    den = 1.0 + Kf * M5 * kt / (p["R"] * Mt)
+    ux = (-Kp - Kf * K5 + Kf * M5 * K5 / Mt) / den
+    uv = (-Kd - Kf * B5 + Kf * M5 * Bt / Mt) / den
+    return np.array([[0.0, 1.0], [(kt / p["R"] * ux - K5) / Mt, (kt / p["R"] * uv - Bt) / Mt]])
+
+
+def teleop5(gm: dict, gs: dict, master: dict | None = None, slave: dict | None = None,
+            T_to_slave: float = 0.0, T_to_master: float = 0.0) -> np.ndarray:
+    """Closed-loop A of two fifth-order effectors under position–position control (model.md
+    section 2), each direction a first-order lag T dy/dt = x − y when T > 0. States: master
+    i, x3, v3, x5, v5; slave likewise; then the lag outputs (to slave, to master)."""
+    pm, ps = {**TABLE1, **(master or {})}, {**TABLE1, **(slave or {})}
+    n = 10 + (T_to_slave > 0) + (T_to_master > 0)
+    e = np.eye(n)
+    rows: dict[int, np.ndarray] = {}
+    zi = 10
+    sent = {}
+    for name, p_o, o_o, T in (("to_slave", pm, 0, T_to_slave), ("to_master", ps, 5, T_to_master)):
+        x_o, v_o = p_o["Sp"] * e[o_o + 1], p_o["Sp"] * e[o_o + 2]
+        if T > 0:
+            rows[zi] = (x_o - e[zi]) / T
+            sent[name] = (e[zi], rows[zi])
+            zi += 1
+        else:
+            sent[name] = (x_o, v_o)
+    rows.update(_side_rows(pm, n, 0, gm, *sent["to_master"]))
+    rows.update(_side_rows(ps, n, 5, gs, *sent["to_slave"]))
+    return np.array([rows[k] for k in range(n)])
+
+
+def assert_same_poles(got: list, want: np.ndarray, rtol: float = 1e-9) -> None:
+    """Each wanted pole matched to a distinct computed one within rtol·max(|s|, 1) rad/s."""
+    g = [complex(re, im) for re, im in got]
+    assert len(g) == len(want)
+    scale = max(1.0, float(np.max(np.abs(want))))
+    for w in want:
+        j = int(np.argmin([abs(x - w) for x in g]))
+        assert abs(g[j] - w) <= rtol * scale, (w, g[j])
+        g.pop(j)
+
+
+def unstable(A: np.ndarray) -> int:
+    return int(np.sum(np.linalg.eigvals(A).real > 0))
+
+
+# --------------------------------------------------------------------------- running
+
+
+def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+    rc = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def run_json(argv: list, capsys) -> dict:
+    rc, out, err = run([*argv, "--json"], capsys)
+    assert rc == 0, err
+    assert err == ""
+    return json.loads(out)  # exactly one JSON document on stdout
+
+
+# --------------------------------------------------------------------------- analyze
+
+
+def test_analyze_effector_json_matches_hand_built_loop(capsys) -> None:
+    r = run_json(["analyze", DATA / "effector_gains.toml"], capsys)
+    gains = {"Kp": 15000.0, "Kf": 0.5, "Kd": 40.0}
+    A = effector5(gains, M5=3.0, B5=20.0)
+    want = np.linalg.eigvals(A)
+    assert r["order"] == 5
+    assert_same_poles(r["poles"], want)
+    assert r["spectral_abscissa"] == pytest.approx(float(np.max(want.real)), rel=1e-9)
+    assert r["stable"] is bool(np.max(want.real) < 0)
+    mags = sorted(abs(complex(*p)) for p in r["poles"])
+    assert sorted(r["natural_frequency"]) == pytest.approx(mags, rel=1e-12)
+    for (re, im), z in zip(r["poles"], r["damping"]):
+        assert z == pytest.approx(-re / math.hypot(re, im), rel=1e-12)
+    assert r["gains"] == gains
+    assert r["units"]["gains"] == {"Kp": "V/m", "Kf": "V/N", "Kd": "V·s/m"}
+    assert r["units"]["poles"] == "rad/s" and r["units"]["spectral_abscissa"] == "rad/s"
+    assert r["system"]["kind"] == "effector" and r["system"]["order"] == 5
+    assert r["system"]["params_changed"] == {"M5": 3.0, "B5": 20.0}
+    # model.md section 1: states i, x3, v3, x5, v5
+    assert r["states"] == [
+        {"name": "i", "unit": "A"}, {"name": "x3", "unit": "m"}, {"name": "v3", "unit": "m/s"},
+        {"name": "x5", "unit": "m"}, {"name": "v5", "unit": "m/s"},
+    ]
+    assert r["algebraic"] == []
+
+
+def test_analyze_second_order_descriptor(capsys) -> None:
+    r = run_json(["analyze", DATA / "effector2.toml"], capsys)
+    want = np.linalg.eigvals(effector2({"Kp": 5000.0, "Kf": 0.2, "Kd": 20.0}))
+    assert r["order"] == 2
+    assert_same_poles(r["poles"], want)
+    assert r["stable"] is bool(np.max(want.real) < 0)
+    assert [s["name"] for s in r["states"]] == ["x", "v"]
+    assert r["algebraic"] == [{"name": "u", "unit": "V"}]
+
+
+def test_analyze_teleoperator_with_lags(capsys) -> None:
+    r = run_json(["analyze", DATA / "teleop_lag.toml"], capsys)
+    A = teleop5({"Kp": 5000.0, "Kd": 10.0}, {"Kp": 5000.0, "Kf": 0.1}, master={"M5": 3.0},
+                T_to_slave=0.002, T_to_master=0.001)
+    want = np.linalg.eigvals(A)
+    assert r["order"] == 12  # paper section 5: "each delay adds another order", 10 -> 12
+    assert_same_poles(r["poles"], want)
+    assert r["stable"] is bool(np.max(want.real) < 0)
+    assert r["spectral_abscissa"] == pytest.approx(float(np.max(want.real)), rel=1e-9)
+    ch = r["system"]["channel"]
+    assert ch["to_slave"] == {"model": "lag", "T": 0.002}
+    assert ch["to_master"] == {"model": "lag", "T": 0.001}
+    assert r["system"]["params_changed"] == {"master": {"M5": 3.0}, "slave": {}}
+    assert r["gains"]["slave.Kd"] == 0.0  # missing gains are 0
+
+
+def test_analyze_text_has_units(capsys) -> None:
+    rc, out, err = run(["analyze", DATA / "effector_gains.toml"], capsys)
+    assert rc == 0 and err == ""
+    assert "Kp = 15000 V/m" in out and "Kf = 0.5 V/N" in out and "Kd = 40 V·s/m" in out
+    assert "M5 = 3 kg" in out
+    assert "spectral abscissa:" in out and "rad/s" in out
+    assert "stable:      yes" in out
+    # one table row per pole
+    rows = [ln for ln in out.splitlines() if ln.strip() and ln.split()[0].lstrip("-")[:1].isdigit()]
+    assert len(rows) == 5
+
+
+# --------------------------------------------------------------------------- locus
+
+
+def test_locus_effector_paper_limit(capsys) -> None:
+    r = run_json(["locus", DATA / "effector5.toml"], capsys)  # [locus] vary = "Kp"
+    assert r["vary"] == "Kp" and r["unit"] == "V/m"
+    assert r["range"] == [0.0, None]
+    assert len(r["crossings"]) == 1
+    c = r["crossings"][0]
+    # The paper's 32805 V/m is given to the volt per metre.
+    assert c["gain"] == pytest.approx(PAPER_EFFECTOR_LIMIT, abs=1.0)
+    assert c["direction"] == "unstable" and c["method"] == "exact"
+    k, w = c["gain"], c["omega"]
+    # Independent: the hand-built loop is stable just below and unstable just above,
+    # with a pole at j·omega at the crossing.
+    assert unstable(effector5({"Kp": k * (1 - 1e-8)})) == 0
+    assert unstable(effector5({"Kp": k * (1 + 1e-8)})) == 2
+    ev = np.linalg.eigvals(effector5({"Kp": k}))
+    assert np.min(np.abs(ev - 1j * w)) <= 1e-6 * w
+    assert r["stable_intervals"] == [[0.0, k]]
+    assert isinstance(r["n_points"], int) and r["n_points"] > 10
+    assert r["fixed_gains"] == {"Kf": 0.0, "Kd": 0.0}
+
+
+def test_locus_teleoperator_paper_limit_and_sum_rule(capsys) -> None:
+    eff = run_json(["locus", DATA / "effector5.toml"], capsys)["crossings"][0]["gain"]
+    r = run_json(["locus", DATA / "teleop.toml", "--vary", "master.Kp"], capsys)
+    assert r["vary"] == "master.Kp"
+    (c,) = r["crossings"]
+    assert c["gain"] == pytest.approx(PAPER_TELEOP_LIMIT, abs=1.0)
+    # "the position gains add": Kp,master + Kp,slave at the limit equals the effector's limit.
+    assert c["gain"] + 10000.0 == pytest.approx(eff, rel=1e-9)
+    k = c["gain"]
+    assert unstable(teleop5({"Kp": k * (1 - 1e-8)}, {"Kp": 1e4})) == 0
+    assert unstable(teleop5({"Kp": k * (1 + 1e-8)}, {"Kp": 1e4})) == 2
+    assert r["fixed_gains"]["slave.Kp"] == 1e4 and "master.Kp" not in r["fixed_gains"]
+
+
+def test_locus_tied_gain(capsys) -> None:
+    # 'Kp' on a teleoperator ties master and slave: by the sum rule the limit is half the
+    # effector's; checked on the hand-built loop with both gains equal.
+    r = run_json(["locus", DATA / "teleop.toml", "--vary", "Kp"], capsys)
+    k = r["crossings"][0]["gain"]
+    assert unstable(teleop5({"Kp": k * (1 - 1e-8)}, {"Kp": k * (1 - 1e-8)})) == 0
+    assert unstable(teleop5({"Kp": k * (1 + 1e-8)}, {"Kp": k * (1 + 1e-8)})) == 2
+    assert "master.Kp" not in r["fixed_gains"] and "slave.Kp" not in r["fixed_gains"]
+
+
+def test_locus_parameter_crossings_directions(capsys) -> None:
+    r = run_json(["locus", DATA / "teleop_lag.toml", "--vary", "slave.Ke", "--to", "1e7"], capsys)
+    assert r["unit"] == "N/m" and r["range"] == [0.0, 1e7]
+    assert r["crossings"], "the lagged loop is unstable at Ke = 0 and must cross somewhere"
+
+    def count(ke: float) -> int:
+        return unstable(teleop5({"Kp": 5000.0, "Kd": 10.0}, {"Kp": 5000.0, "Kf": 0.1},
+                                master={"M5": 3.0}, slave={"Ke": ke},
+                                T_to_slave=0.002, T_to_master=0.001))
+
+    for c in r["crossings"]:
+        k = c["gain"]
+        before, after = count(k * (1 - 1e-7)), count(k * (1 + 1e-7))
+        assert (after > before) == (c["direction"] == "unstable"), c
+        assert abs(after - before) == 2 if c["omega"] else 1
+    for lo, hi in r["stable_intervals"]:
+        mid = math.sqrt(lo * hi) if lo > 0 else hi / 2
+        assert count(mid) == 0
+
+
+def test_locus_range_options(capsys, tmp_path) -> None:
+    r = run_json(["locus", DATA / "effector5.toml", "--to", "2e4"], capsys)
+    assert r["range"] == [0.0, 2e4] and r["crossings"] == [] and r["stable_intervals"] == [[0.0, 2e4]]
+    r = run_json(["locus", DATA / "effector5.toml", "--vary", "Kp", "--from", "1e3", "--to", "inf"], capsys)
+    assert r["range"] == [1e3, None] and len(r["crossings"]) == 1
+    # The file's range applies when --vary names the same quantity, not another one.
+    f = tmp_path / "ranged.toml"
+    f.write_text('[system]\nkind = "effector"\n[locus]\nvary = "Kp"\nfrom = 100.0\nto = 2e4\n')
+    assert run_json(["locus", f, "--vary", "Kp"], capsys)["range"] == [100.0, 2e4]
+    assert run_json(["locus", f, "--vary", "Kd"], capsys)["range"] == [0.0, None]
+    assert run_json(["locus", f, "--to", "3e4"], capsys)["range"] == [100.0, 3e4]
+
+
+def test_locus_text_output(capsys) -> None:
+    rc, out, err = run(["locus", DATA / "effector5.toml"], capsys)
+    assert rc == 0 and err == ""
+    assert "Kp = 32805.69" in out and "V/m" in out
+    assert "rad/s" in out and "becomes unstable" in out
+    assert "stable for Kp in:" in out and "[0, 32805.69" in out
+    rc, out, _ = run(["locus", DATA / "effector5.toml", "--to", "2e4"], capsys)
+    assert "none in the range" in out
+
+
+def test_locus_json_schema(capsys) -> None:
+    r = run_json(["locus", DATA / "teleop.toml"], capsys)
+    for key in ("vary", "unit", "crossings", "stable_intervals", "n_points", "range", "zeros"):
+        assert key in r
+    for c in r["crossings"]:
+        assert set(c) == {"gain", "omega", "direction", "method"}
+        assert c["direction"] in ("unstable", "stable")
+        assert isinstance(c["gain"], float) and (c["omega"] is None or isinstance(c["omega"], float))
+    for iv in r["stable_intervals"]:
+        assert len(iv) == 2 and isinstance(iv[0], float) and (iv[1] is None or iv[1] > iv[0])
+
+
+# --------------------------------------------------------------------------- reproduce
+
+
+def _fake_report(monkeypatch) -> list[str]:
+    calls: list[str] = []
+
+    def write_reproduction(out_dir: Path) -> list[Path]:
+        calls.append(str(out_dir))
+        (out_dir / "figs").mkdir()
+        a, b = out_dir / "figs" / "fig4A.png", out_dir / "report.md"
+        a.write_bytes(b"png")
+        b.write_text(f"run {len(calls)}\n")
+        return [a, b]
+
+    mod = types.ModuleType("teleop_design.report")
+    mod.write_reproduction = write_reproduction  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "teleop_design.report", mod)
+    return calls
+
+
+def _leftovers(d: Path) -> list[Path]:
+    return [p for p in d.iterdir() if p.name.startswith(".teleop-design-") and p.is_dir()]
+
+
+def test_reproduce_writes_and_rewrites_its_outputs(capsys, monkeypatch, tmp_path) -> None:
+    calls = _fake_report(monkeypatch)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "reproduce-out").mkdir()
+    (tmp_path / "reproduce-out" / "notes.txt").write_text("mine")
+    rc, out, err = run(["reproduce"], capsys)  # default --out reproduce-out
+    assert rc == 0 and err == ""
+    d = tmp_path / "reproduce-out"
+    assert (d / "figs" / "fig4A.png").read_bytes() == b"png"
+    assert (d / "report.md").read_text() == "run 1\n"
+    assert str(Path("reproduce-out") / "report.md") in out
+    rc, out, err = run(["reproduce", "--out", "reproduce-out"], capsys)
+    assert rc == 0 and (d / "report.md").read_text() == "run 2\n"  # our own output overwritten
+    assert (d / "notes.txt").read_text() == "mine"  # the user's file untouched
+    assert _leftovers(d) == [] and len(calls) == 2
+
+
+def test_reproduce_never_overwrites_a_users_file(capsys, monkeypatch, tmp_path) -> None:
+    _fake_report(monkeypatch)
+    d = tmp_path / "out"
+    d.mkdir()
+    (d / "report.md").write_text("the user's report")
+    rc, out, err = run(["reproduce", "--out", d], capsys)
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and str(d / "report.md") in err and "--out" in err
+    assert (d / "report.md").read_text() == "the user's report"
+    assert not (d / "figs").exists() and _leftovers(d) == []
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def _bad_files(tmp: Path) -> dict[str, Path]:
+    files = {
+        "latin1": b'title = "M\xfcller"\n[system]\nkind = "effector"\n',
+        "malformed": b"[system\nkind = 1\n",
+        "unknown": b'[system]\nkind = "effector"\n[params]\nK44 = 1.0\n',
+        "invalid": b'[system]\nkind = "effector"\n[params]\nM5 = -2.0\n',
+        "chan": b'[system]\nkind = "effector"\n[channel]\nmodel = "lag"\nT = 0.001\n',
+        "novary": b'[system]\nkind = "effector"\n',
+        "badvary": b'[system]\nkind = "effector"\n[locus]\nvary = "Kq"\n',
+        "delay": b'[system]\nkind = "teleoperator"\n[channel]\nmodel = "delay"\nT = 0.001\n',
+    }
+    out = {}
+    for name, data in files.items():
+        p = tmp / f"{name}.toml"
+        p.write_bytes(data)
+        out[name] = p
+    (tmp / "plotfile.txt").write_text("")
+    return out
+
+
+E5 = DATA / "effector5.toml"
+TELE = DATA / "teleop.toml"
+
+# (argv with {tmp} and {name} placeholders, substrings the one stderr line must hold)
+BAD = [
+    (["analyze", "{tmp}/nope.toml"], ["{tmp}/nope.toml", "no such file"]),
+    (["analyze", "{tmp}"], ["{tmp}", "is a directory"]),
+    (["analyze", "{latin1}"], ["{latin1}", "not UTF-8"]),
+    (["analyze", "{malformed}"], ["{malformed}", "not valid TOML", "line 1"]),
+    (["analyze", "{unknown}"], ["{unknown}", "params.K44", "did you mean 'K4'"]),
+    (["analyze", "{invalid}"], ["{invalid}", "params.M5", "non-negative"]),
+    (["analyze", "{chan}"], ["{chan}", ": channel:", "no channel"]),
+    (["analyze", "{delay}"], ["{delay}", "channel.model", "pade"]),
+    (["locus", "{delay}", "--vary", "master.Kp"], ["{delay}", "channel.model"]),
+    (["locus", "{tmp}/nope.toml", "--vary", "Kp"], ["nope.toml", "no such file"]),
+    (["locus", "{unknown}", "--vary", "Kp"], ["{unknown}", "params.K44"]),
+    (["locus", E5, "--vary", "Kq"], [E5, "--vary", "cannot vary 'Kq'"]),
+    (["locus", E5, "--vary", "kp"], [E5, "--vary", "did you mean 'Kp'"]),
+    (["locus", E5, "--vary", "master.Kp"], [E5, "--vary", "no master or slave side"]),
+    (["locus", TELE, "--vary", "mastr.Kp"], [TELE, "--vary", "did you mean 'master.Kp'"]),
+    (["locus", "{novary}"], ["{novary}", "--vary", "[locus]"]),
+    (["locus", "{badvary}"], ["{badvary}", "locus.vary", "cannot vary"]),
+    (["locus", E5, "--from", "5", "--to", "1"], [E5, "--to", "from < to"]),
+    (["locus", E5, "--from", "inf"], [E5, "--from", "from < to"]),
+    (["locus", E5, "--from", "abc"], [E5, "--from", "must be a number"]),
+    (["locus", E5, "--to", "nan"], [E5, "--to", "must be a number"]),
+    (["locus", E5, "--to", "1e4x"], [E5, "--to", "'1e4x'"]),
+    (["locus", E5, "--vary", "K4", "--from", "-1"], [E5, "--from", "cannot be negative"]),
+    (["locus", E5, "--plot", "{tmp}/missing/dir/locus.png"], ["locus.png", "--plot", "does not exist"]),
+    (["locus", E5, "--plot", "{tmp}/locus.jpg"], ["locus.jpg", "--plot", ".png"]),
+    (["locus", E5, "--plot", "{tmp}/locus"], ["--plot", "suffix"]),
+    (["reproduce", "--out", "{tmp}/plotfile.txt"], ["plotfile.txt", "--out", "not a directory"]),
+    (["analyze"], ["PROBLEM.toml", "required"]),
+    (["analyze", E5, "--jsn"], ["unrecognized arguments", "--jsn"]),
+    (["locus", E5, "--from"], ["--from", "expected one argument"]),
+    (["frobnicate"], ["invalid choice", "frobnicate"]),
+    ([], ["required", "COMMAND"]),
+]
+
+
+@pytest.mark.parametrize("argv, words", BAD, ids=[" ".join(map(str, a))[:60] for a, _ in BAD])
+def test_bad_input_exits_2_with_one_line(argv, words, capsys, tmp_path) -> None:
+    names = {k: str(v) for k, v in _bad_files(tmp_path).items()}
+    names["tmp"] = str(tmp_path)
+
+    def fill(x) -> str:
+        return str(x).format(**names)
+
+    rc, out, err = run([fill(a) for a in argv], capsys)
+    assert rc == 2
+    assert out == ""
+    assert err.endswith("\n") and err.count("\n") == 1, err
+    assert err.startswith("teleop-design: error: ")
+    assert "Traceback" not in err
+    for w in words:
+        assert fill(w) in err, (w, err)
+
+
+def test_unexpected_exception_surfaces(monkeypatch) -> None:
+    def broken(problem):
+        raise ZeroDivisionError("a bug")
+
+    monkeypatch.setattr(cli, "analyze_report", broken)
+    with pytest.raises(ZeroDivisionError):
+        cli.main(["analyze", str(E5)])
+
+
+def test_keyboard_interrupt_exits_130_quietly(monkeypatch, capsys) -> None:
+    def interrupted(path):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "load_problem", interrupted)
+    rc, out, err = run(["analyze", E5], capsys)
+    assert (rc, out, err) == (130, "", "")
+
+
+# --------------------------------------------------------------------------- help and version
+
+
+def test_help_and_version(capsys) -> None:
+    rc, out, _ = run(["--help"], capsys)
+    assert rc == 0
+    for word in ("analyze", "locus", "reproduce", "examples:", "V/m"):
+        assert word in out
+    rc, out, _ = run(["locus", "--help"], capsys)
+    assert rc == 0 and "--vary" in out and "--plot" in out and "example" in out
+    rc, out, _ = run(["--version"], capsys)
+    assert rc == 0 and out.strip() == f"teleop-design {teleop_design.__version__}"
+
+
+# --------------------------------------------------------------------------- installed command
+
+
+def _script(*args: str) -> subprocess.CompletedProcess[str]:
+    assert SCRIPT.exists(), f"the console script is not installed next to {sys.executable}"
+    return subprocess.run([str(SCRIPT), *args], capture_output=True, text=True, timeout=60)
+
+
+def test_installed_script_analyze_json() -> None:
+    res = _script("analyze", str(DATA / "effector_gains.toml"), "--json")
+    assert res.returncode == 0, res.stderr
+    r = json.loads(res.stdout)
+    want = np.linalg.eigvals(effector5({"Kp": 15000.0, "Kf": 0.5, "Kd": 40.0}, M5=3.0, B5=20.0))
+    assert_same_poles(r["poles"], want)
+
+
+def test_installed_script_bad_input() -> None:
+    res = _script("locus", str(E5), "--vary", "Kq")
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr.count("\n") == 1 and "--vary" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_python_dash_m() -> None:
+    res = subprocess.run(
+        [sys.executable, "-m", "teleop_design", "--version"], capture_output=True, text=True, timeout=60
+    )
+    assert res.returncode == 0 and teleop_design.__version__ in res.stdout
+
+
+# --------------------------------------------------------------------------- plots
+
+
+@pytest.mark.parametrize("suffix, magic", [(".png", b"\x89PNG\r\n\x1a\n"), (".svg", b"<?xml")])
+def test_locus_plot_writes_file(suffix, magic, capsys, tmp_path) -> None:
+    f = tmp_path / f"locus{suffix}"
+    f.write_bytes(b"old")  # the user asked for this file: it is replaced
+    r = run_json(["locus", E5, "--plot", f], capsys)
+    assert r["plot"] == str(f)
+    assert f.read_bytes().startswith(magic)
+    rc, out, err = run(["locus", E5, "--plot", f], capsys)
+    assert rc == 0 and f"plot written: {f}" in out

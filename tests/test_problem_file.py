@@ -1,0 +1,270 @@
+"""Problem files: every key, its defaults, and every error a user can make in one.
+
+The reference values are the problem files' own contents (what was written must be what is
+built) and Table 1 of the paper (``../shared/docs/model.md``, section 1) for the preset.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from teleop_design.errors import ProblemFileError
+from teleop_design.models.channel import Channel
+from teleop_design.models.system import Effector, Teleoperator
+from teleop_design.params import PARAM_INFO
+from teleop_design.problem_file import LocusRequest, Problem, load_problem, parse_problem
+
+EFFECTOR = '[system]\nkind = "effector"\n'
+TELEOP = '[system]\nkind = "teleoperator"\n'
+
+# Table 1 of the paper, as corrected in model.md section 1 (Km is 51.9e-3 N·m/A).
+TABLE1 = {
+    "Km": 51.9e-3, "R": 0.955, "Jm": 38.1e-6, "Bm": 17e-6, "L": 0.188e-3, "tau_amp": 0.0,
+    "G": 108.7, "B3": 3.46, "M3": 0.0, "B4": 3.464, "K4": 2.83e5, "M5": 2.65, "B5": 17.32,
+    "K5": 113.2, "M6": 0.0, "B6": 0.0, "Ke": 0.0, "Sp": 1.0, "Sf": 1.0,
+}
+
+
+def _new_value(name: str) -> float:
+    """A valid value different from Table 1's, for each parameter."""
+    v = TABLE1[name]
+    return v * 1.5 if v else {"tau_amp": 1e-3, "M3": 0.1, "M6": 0.5, "B6": 2.0, "Ke": 1e3}[name]
+
+
+def _error(text: str) -> ProblemFileError:
+    with pytest.raises(ProblemFileError) as info:
+        parse_problem(text, "p.toml")
+    return info.value
+
+
+# --------------------------------------------------------------------------- valid files
+
+
+def test_minimal_effector_defaults() -> None:
+    pb = parse_problem(EFFECTOR, "p.toml", default_title="p")
+    assert isinstance(pb, Problem)
+    assert isinstance(pb.system, Effector)
+    assert pb.system.order == 5
+    assert pb.system.params.as_dict() == pytest.approx(TABLE1, rel=0, abs=0)
+    assert dict(pb.gains) == {}
+    assert pb.locus is None and pb.design is None
+    assert pb.title == "p" and pb.source == "p.toml"
+
+
+def test_missing_gains_are_zero_effector() -> None:
+    # A file without [gains] builds the same loop as one with every gain written as 0.
+    bare = parse_problem(EFFECTOR)
+    zero = parse_problem(EFFECTOR + "[gains]\nKp = 0\nKf = 0\nKd = 0\n")
+    loop = bare.system.closed_loop(bare.gains)
+    assert dict(loop.gains) == {"Kp": 0.0, "Kf": 0.0, "Kd": 0.0}
+    np.testing.assert_array_equal(loop.realize().A, zero.system.closed_loop(zero.gains).realize().A)
+
+
+def test_missing_gains_are_zero_teleoperator() -> None:
+    pb = parse_problem(TELEOP + "[gains.master]\nKp = 1e4\n")
+    assert dict(pb.gains) == {"master.Kp": 1e4}
+    loop = pb.system.closed_loop(pb.gains)
+    assert dict(loop.gains) == {
+        "master.Kp": 1e4, "master.Kf": 0.0, "master.Kd": 0.0,
+        "slave.Kp": 0.0, "slave.Kf": 0.0, "slave.Kd": 0.0,
+    }
+
+
+def test_every_top_level_key() -> None:
+    text = (
+        'title = "Figure 7(A)"\ndescription = "the teleoperator locus"\n'
+        + TELEOP
+        + "master_order = 3\nslave_order = 2\n"
+        + '[params]\npreset = "paper"\nK4 = 1e5\n'
+        + "[params.master]\nM5 = 3.0\n[params.slave]\nKe = 500.0\n"
+        + "[gains.master]\nKp = 1e4\nKf = 0.1\nKd = 5.0\n[gains.slave]\nKp = 2e4\nKf = 0.2\nKd = 6.0\n"
+        + '[channel]\nmodel = "pade"\nT = 0.002\norder = 4\n'
+        + '[locus]\nvary = "slave.Ke"\nfrom = 10.0\nto = 1e6\n'
+        + '[design]\nmethod = "pareto"\n'
+    )
+    pb = parse_problem(text, "f.toml")
+    s = pb.system
+    assert isinstance(s, Teleoperator)
+    assert pb.title == "Figure 7(A)"
+    assert (s.master_order, s.slave_order) == (3, 2)
+    assert (s.master.K4, s.slave.K4) == (1e5, 1e5)
+    assert (s.master.M5, s.slave.M5) == (3.0, TABLE1["M5"])
+    assert (s.master.Ke, s.slave.Ke) == (0.0, 500.0)
+    assert dict(pb.gains) == {
+        "master.Kp": 1e4, "master.Kf": 0.1, "master.Kd": 5.0,
+        "slave.Kp": 2e4, "slave.Kf": 0.2, "slave.Kd": 6.0,
+    }
+    assert s.to_slave == Channel("pade", 0.002, 4) and s.to_master == Channel("pade", 0.002, 4)
+    assert pb.locus == LocusRequest("slave.Ke", 10.0, 1e6)
+    assert dict(pb.design or {}) == {"method": "pareto"}
+
+
+@pytest.mark.parametrize("order", [5, 3, 2])
+def test_effector_orders_and_gains(order: int) -> None:
+    pb = parse_problem(EFFECTOR + f"order = {order}\n[gains]\nKp = 1.5e4\nKf = 0.3\nKd = 12\n")
+    assert pb.system.order == order
+    assert dict(pb.gains) == {"Kp": 1.5e4, "Kf": 0.3, "Kd": 12.0}
+
+
+@pytest.mark.parametrize("name", sorted(PARAM_INFO))
+def test_every_parameter_overrides_effector(name: str) -> None:
+    value = _new_value(name)
+    pb = parse_problem(EFFECTOR + f"[params]\n{name} = {value!r}\n")
+    got = pb.system.params.as_dict()
+    assert got[name] == value
+    assert {k: v for k, v in got.items() if k != name} == {k: v for k, v in TABLE1.items() if k != name}
+
+
+@pytest.mark.parametrize("name", sorted(PARAM_INFO))
+def test_every_parameter_per_side(name: str) -> None:
+    value = _new_value(name)
+    pb = parse_problem(TELEOP + f"[params.slave]\n{name} = {value!r}\n")
+    assert getattr(pb.system.slave, name) == value
+    assert pb.system.master.as_dict() == TABLE1
+
+
+def test_side_override_wins_over_shared_value() -> None:
+    pb = parse_problem(TELEOP + "[params]\nK4 = 1e5\nM5 = 2.0\n[params.master]\nK4 = 2e5\n")
+    assert (pb.system.master.K4, pb.system.slave.K4) == (2e5, 1e5)
+    assert (pb.system.master.M5, pb.system.slave.M5) == (2.0, 2.0)
+
+
+def test_channel_per_direction_T() -> None:
+    pb = parse_problem(TELEOP + '[channel]\nmodel = "lag"\nT = 0.001\nT_to_master = 0.003\n')
+    assert pb.system.to_slave == Channel("lag", 0.001)
+    assert pb.system.to_master == Channel("lag", 0.003)
+    pb = parse_problem(TELEOP + '[channel]\nmodel = "lag"\nT_to_slave = 0.002\nT_to_master = 0.0\n')
+    assert (pb.system.to_slave.T, pb.system.to_master.T) == (0.002, 0.0)
+
+
+@pytest.mark.parametrize("model", ["none", "lag", "pade", "delay"])
+def test_channel_models(model: str) -> None:
+    T = "" if model == "none" else "T = 0.004\n"
+    pb = parse_problem(TELEOP + f'[channel]\nmodel = "{model}"\n{T}')
+    assert pb.system.to_slave.model == model and pb.system.to_master.model == model
+    assert pb.system.to_slave.T == (0.0 if model == "none" else 0.004)
+
+
+def test_no_channel_table_is_direct() -> None:
+    pb = parse_problem(TELEOP)
+    assert pb.system.to_slave == Channel() and pb.system.to_master == Channel()
+
+
+def test_locus_defaults_and_infinite_end() -> None:
+    assert parse_problem(EFFECTOR + '[locus]\nvary = "Kp"\n').locus == LocusRequest("Kp", 0.0, math.inf)
+    pb = parse_problem(EFFECTOR + '[locus]\nvary = "K4"\nfrom = 1.0\nto = inf\n')
+    assert pb.locus == LocusRequest("K4", 1.0, math.inf)
+    pb = parse_problem(TELEOP + '[locus]\nvary = "Kp"\n')  # ties master and slave
+    assert pb.locus is not None and pb.locus.vary == "Kp"
+
+
+def test_load_problem_reads_file_and_bom(tmp_path) -> None:
+    f = tmp_path / "fig4.toml"
+    f.write_bytes(("\ufeff" + EFFECTOR).encode("utf-8"))  # as some editors write
+    pb = load_problem(f)
+    assert pb.title == "fig4" and pb.source == str(f)
+
+
+# --------------------------------------------------------------------------- errors
+
+
+@pytest.mark.parametrize(
+    "text, key, words",
+    [
+        ('sytem = 1\n' + EFFECTOR, "sytem", "did you mean 'system'"),
+        ('[system]\nkind = "effector"\nordr = 5\n', "system.ordr", "did you mean 'order'"),
+        ('[system]\nkind = "efector"\n', "system.kind", "did you mean 'effector'"),
+        ("[system]\norder = 5\n", "system.kind", "missing"),
+        ('[system]\nkind = ["effector"]\n', "system.kind", "must be"),
+        (EFFECTOR + "order = 4\n", "system.order", "5, 3 or 2"),
+        (EFFECTOR + "order = true\n", "system.order", "5, 3 or 2"),
+        (TELEOP + "master_order = 1\n", "system.master_order", "5, 3 or 2"),
+        (TELEOP + "order = 5\n", "system.order", "unknown key"),
+        ("title = 3\n" + EFFECTOR, "title", "string"),
+        ("description = 3\n" + EFFECTOR, "description", "string"),
+        ("[gains]\nKp = 1\n", "system", "missing"),
+        ("system = 5\n", "system", "table"),
+        (EFFECTOR + '[params]\npreset = "papr"\n', "params.preset", "did you mean 'paper'"),
+        (EFFECTOR + "[params]\nK44 = 1.0\n", "params.K44", "did you mean 'K4'"),
+        (EFFECTOR + "[params]\nM5 = -1.0\n", "params.M5", "non-negative"),
+        (EFFECTOR + "[params]\nR = 0.0\n", "params.R", "positive"),
+        (EFFECTOR + '[params]\nK4 = "stiff"\n', "params.K4", "must be a number"),
+        (EFFECTOR + "[params]\nK4 = nan\n", "params.K4", "finite"),
+        (EFFECTOR + "[params]\nK4 = inf\n", "params.K4", "finite"),
+        (EFFECTOR + "[params]\nK4 = true\n", "params.K4", "must be a number"),
+        (EFFECTOR + "[params.master]\nM5 = 3.0\n", "params.master", "unknown key"),
+        (TELEOP + "[params.master]\nM55 = 3.0\n", "params.master.M55", "did you mean 'M5'"),
+        (TELEOP + "[params.slave]\nKe = -5.0\n", "params.slave.Ke", "non-negative"),
+        (TELEOP + "[params]\nmaster = 3\n", "params.master", "table"),
+        # The load mass and every damper at it zero: the load's equation is improper.
+        (EFFECTOR + "[params]\nM5 = 0.0\nB4 = 0.0\nB5 = 0.0\n", "params", "improper"),
+        (EFFECTOR + "[gains]\nKq = 1.0\n", "gains.Kq", "unknown key"),
+        (EFFECTOR + "[gains]\nkp = 1.0\n", "gains.kp", "did you mean 'Kp'"),
+        (EFFECTOR + "[gains]\nKp = true\n", "gains.Kp", "must be a number"),
+        (EFFECTOR + '[gains]\nKp = "1e4"\n', "gains.Kp", "must be a number"),
+        (EFFECTOR + "[gains]\nKp = inf\n", "gains.Kp", "finite"),
+        (EFFECTOR + "[gains.master]\nKp = 1.0\n", "gains.master", "[gains]"),
+        ("gains = 5\n" + EFFECTOR, "gains", "table"),
+        (TELEOP + "[gains]\nKp = 1.0\n", "gains.Kp", "[gains.master]"),
+        (TELEOP + "[gains.master]\nKpp = 1.0\n", "gains.master.Kpp", "did you mean 'Kp'"),
+        (TELEOP + "[gains.side]\nKp = 1.0\n", "gains.side", "unknown key"),
+        (EFFECTOR + '[channel]\nmodel = "lag"\nT = 0.001\n', "channel", "effector has no channel"),
+        (EFFECTOR + "[channel]\n", "channel", "effector has no channel"),
+        (TELEOP + '[channel]\nmodel = "lagg"\nT = 0.001\n', "channel.model", "did you mean 'lag'"),
+        (TELEOP + "[channel]\nT = 0.001\n", "channel.model", "missing"),
+        (TELEOP + '[channel]\nmodel = "lag"\n', "channel.T", "needs T"),
+        (TELEOP + '[channel]\nmodel = "lag"\nT_to_slave = 0.001\n', "channel.T", "T_to_master"),
+        (TELEOP + '[channel]\nmodel = "lag"\nT = -0.001\n', "channel.T", "non-negative"),
+        (TELEOP + '[channel]\nmodel = "lag"\nT = 1e-3\nT_to_master = -1.0\n', "channel.T_to_master", "non-negative"),
+        (TELEOP + '[channel]\nmodel = "lag"\nT = inf\n', "channel.T", "finite"),
+        (TELEOP + '[channel]\nmodel = "pade"\nT = 1e-3\norder = 0\n', "channel.order", "1 to 10"),
+        (TELEOP + '[channel]\nmodel = "pade"\nT = 1e-3\norder = 2.5\n', "channel.order", "integer"),
+        (TELEOP + '[channel]\nmodel = "lag"\nTT = 1e-3\n', "channel.TT", "did you mean 'T'"),
+        (EFFECTOR + '[locus]\nvary = "Kq"\n', "locus.vary", "cannot vary"),
+        (EFFECTOR + '[locus]\nvary = "master.Kp"\n', "locus.vary", "no master or slave side; use 'Kp'"),
+        (TELEOP + '[locus]\nvary = "master.Kq"\n', "locus.vary", "did you mean 'master.Kp'"),
+        (EFFECTOR + "[locus]\nvary = 3\n", "locus.vary", "must name"),
+        (EFFECTOR + "[locus]\nfrom = 1.0\n", "locus.vary", "must name"),
+        (EFFECTOR + '[locus]\nvary = "Kp"\nfrom = 5.0\nto = 1.0\n', "locus", "from < to"),
+        (EFFECTOR + '[locus]\nvary = "Kp"\nto = "big"\n', "locus.to", "must be a number"),
+        (EFFECTOR + '[locus]\nvary = "Kp"\nform = 1.0\n', "locus.form", "did you mean 'from'"),
+        ("design = 3\n" + EFFECTOR, "design", "table"),
+    ],
+)
+def test_errors_name_the_key(text: str, key: str, words: str) -> None:
+    err = _error(text)
+    assert err.path == "p.toml"
+    assert err.key == key
+    assert words in err.message
+    assert str(err).startswith(f"p.toml: {key}: ")
+    assert "\n" not in str(err)
+
+
+def test_malformed_toml_names_file_and_line() -> None:
+    err = _error("[system\nkind = 1\n")
+    assert err.path == "p.toml" and err.key is None
+    assert "not valid TOML" in err.message and "line 1" in err.message
+
+
+def test_load_errors(tmp_path) -> None:
+    cases = {
+        tmp_path / "missing.toml": "no such file",
+        tmp_path: "is a directory",
+    }
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes(b'title = "M\xfcller"\n' + EFFECTOR.encode())
+    cases[bad] = "not UTF-8"
+    for path, words in cases.items():
+        with pytest.raises(ProblemFileError) as info:
+            load_problem(path)
+        assert info.value.path == str(path) and info.value.key is None
+        assert words in info.value.message
+
+
+def test_errors_are_value_errors() -> None:
+    # Callers may catch the built-in type (style.md).
+    with pytest.raises(ValueError):
+        parse_problem(EFFECTOR + "[params]\nK4 = -1.0\n")
