@@ -15,7 +15,7 @@ from dataclasses import dataclass, fields
 
 from .errors import ParameterError
 
-__all__ = ["Params", "PARAM_INFO", "PRESETS", "preset", "suggest"]
+__all__ = ["Params", "PARAM_INFO", "POSITIVE", "PRESETS", "preset", "suggest"]
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ class Params:
                     f"parameter {f.name} must be non-negative, got {value!r} "
                     f"({PARAM_INFO[f.name][1]})"
                 )
-        for name in _POSITIVE:
+        for name in POSITIVE:
             if getattr(self, name) == 0:
                 raise ParameterError(
                     f"parameter {name} must be positive, got 0 ({PARAM_INFO[name][1]}): "
@@ -134,7 +134,8 @@ class Params:
         return self.Km * self.G
 
 
-_POSITIVE = ("Km", "R", "G", "Sp", "Sf")
+POSITIVE: tuple[str, ...] = ("Km", "R", "G", "Sp", "Sf")
+"""Parameters that must be strictly positive."""
 
 PARAM_INFO: dict[str, tuple[str, str]] = {
     "Km": ("N·m/A", "motor torque constant"),

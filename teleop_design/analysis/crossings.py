@@ -90,8 +90,7 @@ def crossings(path: Path, low: float = 0.0, high: float = np.inf) -> tuple[Cross
     """
     _check_range(low, high)
     low = max(low, path.lower)
-    if path.affine:
-        assert path.A0 is not None and path.A1 is not None
+    if path.A0 is not None and path.A1 is not None:
         rank, b, c = _rank_one(path.A1)
         if rank == 0:
             found: list[Crossing] = []
@@ -267,6 +266,7 @@ def _kronecker(A0: Array, A1: Array) -> list[Crossing]:
     A0 = A0 * sc[None, :] / sc[:, None]
     A1 = A1 * sc[None, :] / sc[:, None]
     eye = np.eye(n)
+    norm0, norm1 = np.linalg.norm(A0), np.linalg.norm(A1)
     P = np.kron(A0, eye) + np.kron(eye, A0)
     Q = np.kron(A1, eye) + np.kron(eye, A1)
     ks = sla.eigvals(P, -Q)
@@ -292,9 +292,15 @@ def _kronecker(A0: Array, A1: Array) -> list[Crossing]:
         lam = np.linalg.eigvals(A0 + k * A1)
         i = int(np.argmin(np.abs(lam.real)))
         scale = max(1.0, abs(lam[i]))
-        if abs(lam[i].real) > 1e-8 * scale:
+        if abs(lam[i].real) > 1e-8 * scale or abs(k) * norm1 > 1e8 * norm0:
+            continue  # not on the axis, or a value so large the loop is numerically meaningless
+        # The Kronecker pencil is ill-conditioned: keep only a real change of stability.
+        h = 1e-6 * abs(k) if k else 1e-12
+        below = int(np.sum(np.linalg.eigvals(A0 + (k - h) * A1).real > 0))
+        above = int(np.sum(np.linalg.eigvals(A0 + (k + h) * A1).real > 0))
+        if below == above:
             continue
-        d = _direction(eye, A0 + k * A1, A1, 1j * abs(lam[i].imag))
+        d: Direction | None = "unstable" if above > below else "stable"
         if d is not None:
             out.append(Crossing(k, float(abs(lam[i].imag)), d, "kronecker"))
     return out

@@ -64,8 +64,7 @@ def locus_poles(path: Path, gains: Array) -> CArray:
     """
     gains = np.asarray(gains, dtype=float)
     n = path.n_dynamic
-    if path.affine and n == path.E.shape[0]:
-        assert path.A0 is not None and path.A1 is not None
+    if path.A0 is not None and path.A1 is not None and n == path.E.shape[0]:
         stack = path.A0[None, :, :] + gains[:, None, None] * path.A1[None, :, :]
     else:
         stack = np.stack([path.standard(k) for k in gains])
@@ -97,18 +96,15 @@ def sort_branches(poles: CArray) -> CArray:
 
 def locus_zeros(path: Path) -> CArray | None:
     """Finite zeros of the rank-one loop ``cᵀ (sE − A0)⁻¹ b`` (where the branches end)."""
-    if not path.affine:
+    if path.A0 is None or path.A1 is None:
         return None
-    assert path.A0 is not None and path.A1 is not None
     rank, b, c = _rank_one(path.A1)
     if rank != 1:
         return None
-    n = path.A0.shape[0]
     M = np.block([[path.A0, b[:, None]], [c[None, :], np.zeros((1, 1))]])
     N = sla.block_diag(path.E, np.zeros((1, 1)))
     z = sla.eigvals(M, N)
     z = z[np.isfinite(z) & (np.abs(z) < 1e12)]
-    del n
     return z[np.lexsort((z.imag, z.real))]
 
 
@@ -165,7 +161,7 @@ def _characteristic(path: Path, limits: StabilityLimits) -> float:
     scales = [abs(c.gain) for c in limits.crossings if np.isfinite(c.gain) and c.gain != 0]
     if abs(path.nominal) > 0:
         scales.append(abs(path.nominal))
-    if path.affine and path.A0 is not None and path.A1 is not None:
+    if path.A0 is not None and path.A1 is not None:
         a1 = np.linalg.norm(path.A1)
         if a1 > 0:
             scales.append(np.linalg.norm(path.A0) / a1)

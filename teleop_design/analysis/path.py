@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from ..errors import ParameterError, RequestError
 from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator
-from ..params import PARAM_INFO, suggest
+from ..params import PARAM_INFO, POSITIVE, suggest
 
 __all__ = ["Path", "path_along", "vary_names"]
 
@@ -116,6 +116,11 @@ def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
         ``vary`` names nothing this system has.
     """
     loop = system.closed_loop(gains)
+    if loop.has_delay:
+        raise RequestError(
+            "this loop has an exact delay: its roots are not those of a matrix pencil; use "
+            "teleop_design.analysis.delay for loci and limits under the delay"
+        )
     side, _, base = vary.rpartition(".")
     is_tele = isinstance(system, Teleoperator)
     valid_side = side in (("master", "slave") if is_tele else ()) or side == ""
@@ -161,7 +166,8 @@ def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
         raise RequestError(str(exc)) from None
     n = A_nom.shape[0]
     A0, A1 = _affine_fit(build, nominal)
-    lower = 0.0
+    # A parameter that must be positive (R, Km, G, Sp, Sf) may not start at zero.
+    lower = 0.0 if base not in POSITIVE else 1e-9 * (nominal if nominal > 0 else 1.0)
     if A0 is None:
         # A parameter whose zero changes the model's order (a mass): stay above zero.
         try:

@@ -186,6 +186,9 @@ class ClosedLoop:
     def to_statespace(self, gains: Mapping[str, float] | None = None):  # -> control.StateSpace
         """The loop as ``control.StateSpace`` (inputs ``w``, outputs ``z``, named).
 
+        python-control does not allow ``.`` in signal names, so ``master.x3`` becomes
+        ``master_x3``.
+
         Raises
         ------
         RequestError
@@ -198,11 +201,15 @@ class ClosedLoop:
                 "a loop with an exact delay has no finite state space; use a 'pade' channel"
             )
         r = self.realize(gains)
+
+        def names(signals: tuple[Signal, ...]) -> list[str]:
+            return [s.name.replace(".", "_") for s in signals]
+
         return control.ss(
             r.A, r.B, r.C, r.D,
-            states=[s.name for s in self.states[: self.n_dynamic]],
-            inputs=[s.name for s in self.inputs],
-            outputs=[s.name for s in self.outputs],
+            states=names(self.states[: self.n_dynamic]),
+            inputs=names(self.inputs),
+            outputs=names(self.outputs),
         )
 
 
