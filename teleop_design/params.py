@@ -188,9 +188,11 @@ def preset(name: str = "paper") -> Params:
 
 def suggest(name: str, choices: Mapping[str, object] | list[str] | tuple[str, ...]) -> str:
     """A ``"; did you mean 'X'?"`` suffix for the closest of ``choices``, or ``""``."""
-    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
-    if not close:
-        lowered = {c.lower(): c for c in choices}
-        if name.lower() in lowered:
-            close = [lowered[name.lower()]]
+    lowered = {c.lower(): c for c in choices}
+    if name.lower() in lowered:
+        close = [lowered[name.lower()]]
+    else:
+        # Table 1 names are short: one wrong letter in a two-letter name scores 0.5.
+        cutoff = 0.5 if len(name) <= 3 else 0.6
+        close = difflib.get_close_matches(name, list(choices), n=1, cutoff=cutoff)
     return f"; did you mean {close[0]!r}?" if close else ""

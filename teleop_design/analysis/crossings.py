@@ -163,49 +163,78 @@ def _balance(E: Array, A0: Array, b: Array, c: Array) -> tuple[Array, Array, Arr
     return E * d[None, :] / d[:, None], A0 * d[None, :] / d[:, None], b / d, c * d
 
 
-def _G(E: Array, A0: Array, b: Array, c: Array, s: complex) -> tuple[complex, complex]:
-    """``G(s)`` and ``G'(s)``."""
-    M = s * E - A0
-    lu = sla.lu_factor(M)
-    x = sla.lu_solve(lu, b.astype(complex))
-    y = sla.lu_solve(lu, c.astype(complex), trans=1)  # Mᵀ y = c
-    return complex(c @ x), complex(-(y @ (E @ x)))
+def _G_batch(E: Array, A0: Array, b: Array, c: Array, s: NDArray[np.complex128]) -> tuple[
+    NDArray[np.complex128], NDArray[np.complex128]
+]:
+    """``G(s)`` and ``G'(s) = −cᵀ M⁻¹ E M⁻¹ b`` (``M = sE − A0``) at every ``s``, batched."""
+    n = A0.shape[0]
+    M = s[:, None, None] * E[None] - A0[None]
+    x = np.linalg.solve(M, np.broadcast_to(b.astype(complex), (s.size, n))[..., None])[..., 0]
+    Mt = np.swapaxes(M, 1, 2)
+    y = np.linalg.solve(Mt, np.broadcast_to(c.astype(complex), (s.size, n))[..., None])[..., 0]
+    return x @ c, -np.einsum("pi,ij,pj->p", y, E, x)
 
 
 def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list[Crossing]:
     E, A0, b, c = _balance(E, A0, b, c)
     n = A0.shape[0]
-    Z = np.zeros((n, n))
-    M = np.block(
-        [
-            [A0, Z, b[:, None]],
-            [Z, -A0, b[:, None]],
-            [c[None, :], c[None, :], np.zeros((1, 1))],
-        ]
-    )
-    N = sla.block_diag(E, E, np.zeros((1, 1)))
-    z = sla.eigvals(M, N)
-    z = z[np.isfinite(z)]
-    scale = max(1.0, float(np.max(np.abs(z)))) if z.size else 1.0
-    cand = [abs(w.imag) for w in z if abs(w.real) <= 1e-5 * max(abs(w), 1e-3 * scale)]
-    cand.append(0.0)
+    if n_dyn == n:
+        # G(s) − G(−s) = 2s cᵀ (s²I − A0²)⁻¹ b: its zeros in μ = s² are the invariant zeros
+        # of (A0², b, cᵀ), and a crossing at jω is a real negative μ = −ω².
+        M = np.block([[A0 @ A0, b[:, None]], [c[None, :], np.zeros((1, 1))]])
+        N = sla.block_diag(np.eye(n), np.zeros((1, 1)))
+        mu = sla.eigvals(M, N, check_finite=False)
+        mu = mu[np.isfinite(mu)]
+        scale = max(1.0, float(np.max(np.abs(mu)))) if mu.size else 1.0
+        keep = (np.abs(mu.imag) <= 1e-6 * np.maximum(np.abs(mu), 1e-6 * scale)) & (mu.real < 0)
+        cand = np.sqrt(-mu[keep].real)
+    else:
+        Z = np.zeros((n, n))
+        M = np.block(
+            [
+                [A0, Z, b[:, None]],
+                [Z, -A0, b[:, None]],
+                [c[None, :], c[None, :], np.zeros((1, 1))],
+            ]
+        )
+        N = sla.block_diag(E, E, np.zeros((1, 1)))
+        z = sla.eigvals(M, N, check_finite=False)
+        z = z[np.isfinite(z)]
+        scale = max(1.0, float(np.max(np.abs(z)))) if z.size else 1.0
+        on_axis = np.abs(z.real) <= 1e-5 * np.maximum(np.abs(z), 1e-3 * scale)
+        cand = np.abs(z[on_axis].imag)
+    cand = np.sort(cand[cand > 0])
+    if cand.size:
+        cand = cand[np.r_[True, np.diff(cand) > 1e-6 * cand[1:]]]
+    w = cand.copy()
+    # Newton on Im G(jω) = 0 (d/dω Im G(jω) = Re G'(jω)), every candidate at once.
+    active = np.ones(w.size, dtype=bool)
+    for _ in range(8):
+        if not np.any(active):
+            break
+        idx = np.flatnonzero(active)
+        g, dg = _G_batch(E, A0, b, c, 1j * w[idx])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = np.where(dg.real != 0, g.imag / dg.real, 0.0)
+        w[idx] -= step
+        active[idx[np.abs(step) <= 1e-13 * np.abs(w[idx])]] = False
+    ok = (w > 0) & (np.abs(w - cand) <= 1e-3 * np.maximum(cand, 1.0))
+    w = np.r_[0.0, w[ok]]
+    g, dg = _G_batch(E, A0, b, c, 1j * w)
+    norm0 = np.linalg.norm(A0)
+    bc = np.linalg.norm(b) * np.linalg.norm(c)
     out: list[Crossing] = []
-    seen: list[float] = []
-    for w0 in sorted(cand):
-        w = _newton_omega(E, A0, b, c, w0)
-        if w is None or any(abs(w - x) <= 1e-9 * max(w, 1.0) for x in seen):
+    for wi, gi, dgi in zip(w, g, dg):
+        if not (np.isfinite(gi) and np.isfinite(dgi)) or gi.real == 0 or dgi == 0:
             continue
-        seen.append(w)
-        try:
-            g, _ = _G(E, A0, b, c, 1j * w)
-        except (np.linalg.LinAlgError, ValueError):
+        if abs(gi.imag) > 1e-7 * abs(gi):
             continue
-        if not np.isfinite(g) or g.real == 0 or abs(g.imag) > 1e-7 * abs(g):
-            continue
-        k = 1.0 / g.real
-        d = _direction(E, A0 + k * np.outer(b, c), np.outer(b, c), 1j * w)
-        if d is not None:
-            out.append(Crossing(float(k), float(w), d, "exact"))
+        k = 1.0 / gi.real
+        if abs(k) * bc > 1e8 * norm0:
+            continue  # far beyond every pole: numerically meaningless
+        # 1 − k G(λ) = 0 gives dλ/dk = −G(λ) / (k G'(λ)) = −1 / (k² G'(λ))
+        dl = -1.0 / (k * k * dgi)
+        out.append(Crossing(float(k), float(wi), "unstable" if dl.real > 0 else "stable", "exact"))
     if n_dyn < n:
         # A pole through infinity where the algebraic block A22 − k b2 c2ᵀ turns singular.
         A22, b2, c2 = A0[n_dyn:, n_dyn:], b[n_dyn:], c[n_dyn:]
@@ -214,34 +243,9 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
         except np.linalg.LinAlgError:
             g_inf = 0.0
         if g_inf != 0:
-            k = 1.0 / g_inf
             # direction set by _infinite_direction from the poles on either side
-            out.append(Crossing(float(k), float("inf"), "unstable", "exact"))
+            out.append(Crossing(float(1.0 / g_inf), float("inf"), "unstable", "exact"))
     return out
-
-
-def _newton_omega(E: Array, A0: Array, b: Array, c: Array, w0: float) -> float | None:
-    """Refine ``Im G(jω) = 0`` from ``w0`` (returns ``None`` if Newton fails)."""
-    if w0 == 0.0:
-        return 0.0
-    w = w0
-    for _ in range(30):
-        try:
-            g, dg = _G(E, A0, b, c, 1j * w)
-        except (np.linalg.LinAlgError, ValueError):
-            return None
-        f, df = g.imag, dg.real  # d/dω Im G(jω) = Re G'(jω)
-        if df == 0 or not np.isfinite(df):
-            return w
-        step = f / df
-        w -= step
-        if w <= 0:
-            return None
-        if abs(step) <= 1e-15 * w:
-            break
-    if abs(w - w0) > 1e-3 * max(w0, 1.0):
-        return None
-    return w
 
 
 def _direction(E: Array, A: Array, A1: Array, s: complex) -> Direction | None:

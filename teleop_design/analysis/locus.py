@@ -151,10 +151,26 @@ def root_locus(
         ks = _initial_grid(path, low, high, limits)
         raw = locus_poles(path, ks)
         ks, raw = _refine(path, ks, raw, max_points, max_step)
+    zeros = locus_zeros(path)
+    if gains is None and not np.isfinite(high) and zeros is not None:
+        # Follow the branches until each zero near the poles has a branch within 1 % of it.
+        for _ in range(8):
+            if _ends_at_zeros(raw[-1], raw[0], zeros) or ks.size >= max_points:
+                break
+            top = ks[-1]
+            more = np.geomspace(top, 10 * top, 25)[1:] if top > 0 else np.linspace(top, top + 1, 25)[1:]
+            ks = np.concatenate([ks, more])
+            raw = np.concatenate([raw, locus_poles(path, more)])
+            ks, raw = _refine(path, ks, raw, max_points, max_step)
     poles = sort_branches(raw)
-    return RootLocus(
-        path.name, path.unit, ks, poles, poles[0].copy(), locus_zeros(path), limits
-    )
+    return RootLocus(path.name, path.unit, ks, poles, poles[0].copy(), zeros, limits)
+
+
+def _ends_at_zeros(last: CArray, start: CArray, zeros: CArray) -> bool:
+    """Whether every zero within the span of the starting poles has a pole within 1 % of it."""
+    span = float(np.max(np.abs(start))) if start.size else 0.0
+    near = zeros[np.abs(zeros) <= span]
+    return all(np.min(np.abs(last - z)) <= 0.01 * max(abs(z), 1e-9) for z in near)
 
 
 def _characteristic(path: Path, limits: StabilityLimits) -> float:

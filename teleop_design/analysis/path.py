@@ -17,10 +17,11 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 
 from ..errors import ParameterError, RequestError
+from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, POSITIVE, suggest
 
-__all__ = ["Path", "path_along", "vary_names"]
+__all__ = ["Path", "parameter_loop", "path_along", "vary_names"]
 
 Array = NDArray[np.float64]
 
@@ -200,3 +201,79 @@ def _affine_fit(build: Callable[[float], Array], nominal: float) -> tuple[Array 
     if np.max(np.abs(Mc - Ma - 2 * h * A1)) > 1e-11 * scale:
         return None, None
     return Ma - h * A1, A1
+
+
+def parameter_loop(system: System, gains: Mapping[str, float], vary: str) -> ClosedLoop:
+    """The closed loop with a physical parameter as one more affine "gain".
+
+    Where a parameter enters the loop affinely and multiplies no gain (the environment's
+    ``slave.Ke``, ``B6``, ``K5``, …), the loop is ``A = A_0 + Σ g_i A_i + p A_p``; the returned
+    :class:`~teleop_design.models.ClosedLoop` carries ``A_p`` under the name ``vary`` with the
+    parameter's value as its nominal, so every gain-based analysis (exact delay limits
+    included) applies to it unchanged.
+
+    Raises
+    ------
+    RequestError
+        ``vary`` is not a parameter of the system, does not enter affinely, or multiplies a
+        gain (its effect then depends on the gains, which is not affine jointly).
+    """
+    side, _, base = vary.rpartition(".")
+    if base not in PARAM_INFO:
+        raise RequestError(f"{vary!r} is not a Table 1 parameter{suggest(base, PARAM_INFO)}")
+    is_tele = isinstance(system, Teleoperator)
+    if (side and not is_tele) or side not in ("", "master", "slave"):
+        raise RequestError(f"cannot vary {vary!r} on this system{suggest(vary, vary_names(system))}")
+    sides = [side] if side else (["master", "slave"] if is_tele else [""])
+
+    def at(k: float) -> ClosedLoop:
+        if isinstance(system, Effector):
+            return replace(system, params=system.params.replace({base: k})).closed_loop(gains)
+        changes = {s: system.side_params(s).replace({base: k}) for s in sides}
+        return replace(system, **changes).closed_loop(gains)
+
+    nominal = (
+        getattr(system.params, base)
+        if isinstance(system, Effector)
+        else getattr(system.side_params(sides[0]), base)
+    )
+    h = nominal if nominal > 0 else 1.0
+    try:
+        la, lb, lc = at(h), at(2 * h), at(3 * h)
+    except (ParameterError, ValueError) as exc:
+        raise RequestError(f"cannot vary {vary!r}: {exc}") from None
+    if la.descriptor or la.E.shape != lb.E.shape or not np.array_equal(la.E, lb.E):
+        raise RequestError(f"{vary!r} changes the loop's structure; it cannot be an affine term")
+
+    def slope(a: Affine, b: Affine, c: Affine, what: str) -> tuple[Array, Array]:
+        for name in a.terms:
+            if not np.allclose(a.terms[name], b.terms[name], rtol=1e-12, atol=0):
+                raise RequestError(
+                    f"{vary!r} multiplies the gain {name}, so it does not enter the loop affinely"
+                )
+        d = (b.const - a.const) / h
+        scale = max(float(np.max(np.abs(a.const))), 1e-300)
+        if np.max(np.abs(c.const - a.const - 2 * h * d)) > 1e-11 * scale:
+            raise RequestError(f"{vary!r} does not enter the loop's {what} affinely")
+        return a.const - h * d, d
+
+    def extend(a: Affine, b: Affine, c: Affine, what: str) -> Affine:
+        const, d = slope(a, b, c, what)
+        return Affine(const, {**a.terms, vary: d})
+
+    if len(la.delayed) != len(lb.delayed):
+        raise RequestError(f"{vary!r} changes the loop's delays")
+    delayed = tuple(
+        (tau, extend(da, db, dc, "delayed terms"))
+        for (tau, da), (_, db), (_, dc) in zip(la.delayed, lb.delayed, lc.delayed)
+    )
+    return ClosedLoop(
+        la.E,
+        extend(la.A, lb.A, lc.A, "state matrix"),
+        extend(la.B, lb.B, lc.B, "input matrix"),
+        extend(la.C, lb.C, lc.C, "output matrix"),
+        extend(la.D, lb.D, lc.D, "feedthrough"),
+        delayed,
+        {**la.gains, vary: float(nominal)},
+        la.states, la.inputs, la.outputs, la.n_dynamic,
+    )

@@ -1,0 +1,108 @@
+"""Bode plots of the free-space impedance and of Hannaford's hybrid parameters.
+
+One figure, five columns (``Z = F_h/x_h``, ``h11``, ``h12``, ``h21``, ``h22``), magnitude above
+and phase below, each hybrid parameter beside its ideal value (``[[0, 1], [−1, 0]]``; a zero
+ideal has no place on a log axis and is stated in the panel). matplotlib is imported inside
+the functions only and the figure is built without pyplot, so nothing here touches global
+plotting state; nothing is written to disk (the caller calls ``fig.savefig``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:  # pragma: no cover - typing only
+    from matplotlib.figure import Figure
+
+    from ..analysis.twoport import HybridResponse
+    from ..models.closed_loop import ClosedLoop
+    from ..models.system import System
+
+__all__ = ["plot_impedance", "impedance_figure"]
+
+_PANELS = (
+    ("Z", "Z = F_h / x_h", "N/m", None),
+    ("h11", "h11 = F_h / v_h (input impedance)", "N·s/m", 0.0),
+    ("h12", "h12 (force reflection)", "1", 1.0),
+    ("h21", "h21 (motion tracking)", "1", -1.0),
+    ("h22", "h22 (output admittance)", "m/(N·s)", 0.0),
+)
+
+
+def plot_impedance(response: HybridResponse, fig: Figure | None = None) -> Figure:
+    """Draw the Bode plots of ``response`` on ``fig`` (a new figure if ``None``).
+
+    Parameters
+    ----------
+    response
+        From :func:`teleop_design.analysis.twoport.hybrid_response`.
+    fig
+        A matplotlib figure to draw on; its existing axes are cleared.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
+
+    if fig is None:
+        fig = Figure(figsize=(17.0, 6.5), layout="constrained")
+    else:
+        fig.clear()
+    axes = fig.subplots(2, len(_PANELS), sharex=True)
+    w = response.omega
+    for j, (attr, title, unit, ideal) in enumerate(_PANELS):
+        h = np.asarray(getattr(response, attr))
+        mag, ph = axes[0, j], axes[1, j]
+        mag.loglog(w, np.abs(h), label="model")
+        phase = np.degrees(np.unwrap(np.angle(h)))
+        ph.semilogx(w, phase)
+        if ideal is None:
+            mag.text(0.03, 0.04, "ideal: 0 (free motion)", transform=mag.transAxes, fontsize=8)
+        elif ideal == 0:
+            mag.text(0.03, 0.04, "ideal: 0", transform=mag.transAxes, fontsize=8)
+        else:
+            mag.axhline(abs(ideal), color="k", ls="--", lw=0.8, label=f"ideal {ideal:+g}")
+            # the ideal phase, shifted by whole turns to sit by the unwrapped curve
+            target = 0.0 if ideal > 0 else 180.0
+            turns = np.round((np.median(phase) - target) / 360.0)
+            ph.axhline(target + 360.0 * turns, color="k", ls="--", lw=0.8)
+            mag.legend(fontsize=8, loc="best")
+        mag.set_title(title, fontsize=9)
+        mag.set_ylabel(f"|{attr}| ({unit})")
+        ph.set_ylabel("phase (deg)")
+        ph.set_xlabel("ω (rad/s)")
+        mag.grid(True, which="both", lw=0.3)
+        ph.grid(True, which="both", lw=0.3)
+    return fig
+
+
+def impedance_figure(
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None = None,
+    omega: ArrayLike | None = None,
+) -> Figure:
+    """A figure of the free-space impedance and the hybrid parameters of a teleoperator.
+
+    Parameters
+    ----------
+    system
+        A :class:`~teleop_design.models.Teleoperator` (or its closed loop), used as given.
+    gains
+        Gain values.
+    omega
+        Frequencies in rad/s (default: the range of
+        :func:`~teleop_design.analysis.twoport.frequency_range`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Not saved: call ``fig.savefig(path)``.
+    """
+    from ..analysis.twoport import hybrid_response
+
+    return plot_impedance(hybrid_response(system, gains, omega))

@@ -1,0 +1,183 @@
+"""Stability margins against the paper, eigenvalue bisection and Padé models.
+
+Independent routes: the reference model of ``conftest.py`` (python-control, written from
+model.md without the library), whose closed-loop matrix is rebuilt at every gain value and
+judged by numpy eigenvalues; crossings are bracketed on a grid and bisected to 1e-12 relative
+(``ref.scan_crossings``). Exact delays are checked against Padé [8/8] channels of the
+reference model (python-control's ``pade``), whose error at the crossing frequencies here
+(ωT below 0.6) is far below the tolerances.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from teleop_design.analysis.delay import delay_margin
+from teleop_design.analysis.margins import (
+    Margins,
+    common_gain_margin,
+    gain_margin,
+    gain_margins,
+    margins,
+    min_damping,
+    scaled_loop,
+    spectral_abscissa,
+)
+from teleop_design.errors import RequestError
+from teleop_design.models import Channel, Effector, Teleoperator
+from teleop_design.params import preset
+
+REL = 1e-9  # exact crossings against bisection of eigenvalue counts (bisected to 1e-12)
+
+
+def test_paper_section_4_1_gain_limits():
+    """Paper §4.1: the effector's Kp limit is 32805 V/m; the teleoperator's Kp,master limit at
+    Kp,slave = 10000 V/m is 22806 V/m (both printed to the volt: |error| < 1 V/m); the position
+    gains add, so scaling tied gains of 10000 V/m each reaches 32805 V/m in sum."""
+    e = gain_margin(Effector(), {"Kp": 1e4}, "Kp")
+    assert abs(e.upper_ratio * 1e4 - 32805) < 1.0
+    t = gain_margins(Teleoperator(), {"master.Kp": 1e4, "slave.Kp": 1e4})
+    assert abs(t["master.Kp"].upper_ratio * 1e4 - 22806) < 1.0
+    assert t["slave.Kp"].upper_ratio == pytest.approx(t["master.Kp"].upper_ratio, rel=1e-12)
+    c = common_gain_margin(Teleoperator(), {"master.Kp": 1e4, "slave.Kp": 1e4})
+    assert abs(c.upper_ratio * 2e4 - 32805) < 2.0
+
+
+CASES = [
+    dict(id="paper", orders=(5, 5), gains={"master.Kp": 1e4, "slave.Kp": 1e4}),
+    dict(id="mixed", orders=(5, 5),
+         gains={"master.Kp": 8e3, "slave.Kp": 1.2e4, "master.Kf": 0.02, "slave.Kd": 2.0}),
+    dict(id="2+5-Kf", orders=(2, 5),
+         gains={"master.Kp": 6e3, "slave.Kp": 6e3, "master.Kf": 0.03, "slave.Kf": 0.01}),
+]
+
+
+def _ref_matrix(ref, case, gains):
+    p = preset()
+    return ref.teleop_loop(p, p, case["orders"], gains).A
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c["id"] for c in CASES])
+def test_gain_margins_against_bisection(ref, case):
+    """Each gain's upper stability limit against the first RHP-count change above its nominal
+    value (grid up to 20× nominal, bisected), and the lower limit likewise down to 0."""
+    t = Teleoperator(master_order=case["orders"][0], slave_order=case["orders"][1])
+    gms = gain_margins(t, case["gains"])
+    assert set(gms) == {k for k, v in case["gains"].items() if v}
+    for name, gm in gms.items():
+        nominal = case["gains"][name]
+
+        def A(k, name=name):
+            return _ref_matrix(ref, case, {**case["gains"], name: k})
+
+        assert ref.rhp_count(A(nominal)) == 0
+        up = ref.scan_crossings(A, np.geomspace(nominal, 20 * nominal, 120))
+        if up:
+            assert gm.upper_ratio * nominal == pytest.approx(up[0].gain, rel=REL)
+        else:
+            assert gm.upper_ratio > 20 or np.isinf(gm.upper_ratio)
+        down = ref.scan_crossings(A, np.linspace(0.0, nominal, 40))
+        if down:
+            assert gm.lower_ratio * nominal == pytest.approx(down[-1].gain, rel=REL)
+        else:
+            assert gm.lower_ratio <= 0
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c["id"] for c in CASES])
+def test_common_gain_margin_against_bisection(ref, case):
+    """All gains scaled by α: first loss of stability above α = 1 (grid to α = 10, bisected)."""
+    t = Teleoperator(master_order=case["orders"][0], slave_order=case["orders"][1])
+    cm = common_gain_margin(t, case["gains"])
+
+    def A(a):
+        return _ref_matrix(ref, case, {k: a * v for k, v in case["gains"].items()})
+
+    up = ref.scan_crossings(A, np.geomspace(1.0, 10.0, 150))
+    assert up, "the case should have a finite common margin"
+    assert cm.upper_ratio == pytest.approx(up[0].gain, rel=REL)
+    assert cm.name == "scale" and cm.unit == "1"
+
+
+def test_scaled_loop_is_the_loop_at_scaled_gains():
+    t = Teleoperator(master_order=2)
+    g = {"master.Kp": 6e3, "slave.Kp": 5e3, "master.Kf": 0.02, "slave.Kd": 3.0}
+    sl = scaled_loop(t.closed_loop(g))
+    for a in (0.0, 0.7, 2.5):
+        want = t.closed_loop({k: a * v for k, v in g.items()}).realize()
+        got = sl.realize({"scale": a})
+        for x, y in ((got.A, want.A), (got.B, want.B), (got.C, want.C), (got.D, want.D)):
+            np.testing.assert_allclose(x, y, rtol=1e-12, atol=1e-12 * np.max(np.abs(y)))
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c["id"] for c in CASES])
+def test_spectral_abscissa_and_damping_against_eigenvalues(ref, case):
+    t = Teleoperator(master_order=case["orders"][0], slave_order=case["orders"][1])
+    w = np.linalg.eigvals(_ref_matrix(ref, case, case["gains"]))
+    assert spectral_abscissa(t, case["gains"]) == pytest.approx(np.max(w.real), rel=1e-9)
+    c = w[np.abs(w.imag) > 1e-9 * np.abs(w)]
+    assert min_damping(t, case["gains"]) == pytest.approx(np.min(-c.real / np.abs(c)), rel=1e-8)
+
+
+def test_margins_summary_and_unstable_loop():
+    m = margins(Teleoperator(), {"master.Kp": 1e4, "slave.Kp": 1e4})
+    assert isinstance(m, Margins) and m.stable and m.delay_applicable
+    d = m.as_dict()
+    assert set(d) == {"spectral_abscissa", "min_damping", "gain_margins", "common_gain_margin",
+                      "delay_margin"}
+    assert set(d["gain_margins"]) == {"master.Kp", "slave.Kp"}
+    assert d["common_gain_margin"] == m.common.upper_ratio
+    # above the limit: unstable, no stable interval contains the gains
+    bad = margins(Teleoperator(), {"master.Kp": 3e4, "slave.Kp": 1e4})
+    assert not bad.stable and bad.spectral_abscissa > 0
+    assert all(g.upper_ratio is None and g.interval is None for g in bad.gain_margins.values())
+    assert bad.common_gain_margin is None and bad.delay_margin == 0.0
+    # an effector has no channel
+    e = margins(Effector(), {"Kp": 1e4})
+    assert e.delay_margin is None and not e.delay_applicable
+    with pytest.raises(RequestError, match="every gain is zero"):
+        common_gain_margin(Effector(), {})
+
+
+def test_delay_margin_against_pade(ref):
+    """The margin from margins() is delay.py's; at 0.98× and 1.02× of it a Padé [8/8] model of
+    the extra delay in both channels is stable and unstable (numpy eigenvalues)."""
+    t = Teleoperator()
+    g = {"master.Kp": 1e4, "slave.Kp": 1e4}
+    m = margins(t, g)
+    assert m.delay_margin == pytest.approx(delay_margin(t, g).margin, rel=1e-12)
+    p = preset()
+    for f, stable in ((0.98, True), (1.02, False)):
+        T = f * m.delay_margin
+        s = ref.teleop_loop(p, p, (5, 5), g, to_slave=("pade", T, 8), to_master=("pade", T, 8))
+        assert (ref.rhp_count(s.A) == 0) is stable
+
+
+def test_margins_with_exact_delay_against_pade(ref):
+    """With a pure-delay channel (0.5 ms each way): the spectral abscissa is the delay system's
+    rightmost root, and the common and per-gain margins are the delay system's crossings; all
+    three against a Padé [8/8] reference model (eigenvalues, bisection), 1e-7 relative."""
+    T = 0.5e-3
+    t = Teleoperator(to_slave=Channel("delay", T), to_master=Channel("delay", T))
+    g = {"master.Kp": 5e3, "slave.Kp": 5e3}
+    p = preset()
+
+    def A(gains):
+        return ref.teleop_loop(p, p, (5, 5), gains, to_slave=("pade", T, 8),
+                               to_master=("pade", T, 8)).A
+
+    assert spectral_abscissa(t, g) == pytest.approx(ref.spectral_abscissa(A(g)), rel=1e-7)
+    cm = common_gain_margin(t, g, delay_search=3.0)
+    assert cm.searched_ratio == 3.0
+    up = ref.scan_crossings(lambda a: A({k: a * v for k, v in g.items()}),
+                            np.linspace(1.0, 3.0, 200))
+    assert cm.upper_ratio == pytest.approx(up[0].gain, rel=1e-7)
+    gm = gain_margin(t, g, "master.Kp", delay_search=2.5)
+    up = ref.scan_crossings(lambda k: A({**g, "master.Kp": k}), np.linspace(5e3, 1.25e4, 200))
+    assert gm.upper_ratio * 5e3 == pytest.approx(up[0].gain, rel=1e-7)
+
+
+def test_bad_delay_search():
+    t = Teleoperator(to_slave=Channel("delay", 1e-3), to_master=Channel("delay", 1e-3))
+    with pytest.raises(RequestError, match="delay_search"):
+        common_gain_margin(t, {"master.Kp": 1e3, "slave.Kp": 1e3}, delay_search=0.5)
