@@ -1,0 +1,183 @@
+"""Evaluate a design exactly, independently of the optimizer that proposed it.
+
+Every objective and constraint of a :class:`~teleop_design.design.spec.DesignSpec` is
+computed by the analyses of :mod:`teleop_design.analysis` with their exact methods: the
+criteria from the state space at ``s = 0``; stability and damping from the rightmost
+characteristic roots of the exact delay system; the common gain margin from the exact
+crossings along the common scale of the gains; the delay range from the exact delay margin;
+the contact range from the exact crossings along ``Ke``. Each constraint is checked in every
+scenario and reported with its worst value.
+
+The smallest damping ratio is taken over the ``n`` rightmost roots (``n`` the model order):
+a delay system has infinitely many roots, whose chains far to the left have damping ratios
+tending to zero and are not modes of the mechanism.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+
+import numpy as np
+
+from ..analysis.criteria import (
+    contact_range,
+    force_bandwidth,
+    free_space_impedance,
+    intersystem_stiffness,
+)
+from ..analysis.crossings import stability_limits
+from ..analysis.delay import delay_limits, delay_margin, delay_spectrum
+from ..analysis.margins import scale_path, scaled_loop
+from ..analysis.twoport import llewellyn
+from ..errors import RequestError
+from ..models.channel import Channel
+from ..models.system import System, Teleoperator
+from .result import ConstraintValue, Evaluation
+from .spec import OBJECTIVE_UNITS, DesignSpec
+
+__all__ = ["evaluate", "objectives"]
+
+_ACTIVE_RTOL = 1e-3  # a constraint within 0.1 % of its bound counts as active
+
+
+def objectives(system: System, gains: Mapping[str, float], names: tuple[str, ...]) -> dict[str, float]:
+    """The named objectives at ``gains`` (SI: N/m, N·s/m, kg, rad/s)."""
+    out: dict[str, float] = {}
+    if "intersystem_stiffness" in names:
+        out["intersystem_stiffness"] = float(intersystem_stiffness(system, gains))
+    if "drag" in names or "mass" in names:
+        z = free_space_impedance(system, gains)
+        if "drag" in names:
+            out["drag"] = float(z.drag)
+        if "mass" in names:
+            out["mass"] = float(z.mass)
+    if "force_bandwidth" in names:
+        out["force_bandwidth"] = float(force_bandwidth(system, gains).omega)
+    return out
+
+
+def evaluate(spec: DesignSpec, gains: Mapping[str, float]) -> Evaluation:
+    """Objectives (nominal scenario) and every constraint (worst scenario) at ``gains``.
+
+    Parameters
+    ----------
+    spec
+        The design problem.
+    gains
+        A full gain set (see :meth:`DesignSpec.gains`).
+    """
+    c = spec.constraints
+    worst: dict[str, ConstraintValue] = {}
+    objs: dict[str, float] = {}
+    want = tuple(spec.objectives) + tuple(
+        n for n, lim in (("drag", c.max_drag), ("mass", c.max_mass)) if lim is not None
+    )
+    for sc in spec.scenarios:
+        values = _scenario(spec, sc.system, gains, want)
+        for cv in values:
+            cv = replace(cv, scenario=sc.name)
+            prev = worst.get(cv.name)
+            if prev is None or _worse(cv, prev):
+                worst[cv.name] = cv
+        if sc.name == "nominal":
+            try:
+                objs = objectives(sc.system, gains, tuple(spec.objectives))
+            except RequestError:
+                objs = {n: math.nan for n in spec.objectives}
+    cons = tuple(worst.values())
+    feasible = all(cv.satisfied for cv in cons) and all(math.isfinite(v) for v in objs.values())
+    return Evaluation(dict(gains), objs, cons, feasible)
+
+
+def _worse(a: ConstraintValue, b: ConstraintValue) -> bool:
+    if a.satisfied != b.satisfied:
+        return not a.satisfied
+    return a.value < b.value if a.sense == ">=" else a.value > b.value
+
+
+def _cv(name: str, value: float, limit: float, sense: str, unit: str) -> ConstraintValue:
+    ok = value >= limit if sense == ">=" else value <= limit
+    scale = max(abs(limit), 1e-12)
+    active = bool(ok and abs(value - limit) <= _ACTIVE_RTOL * scale)
+    return ConstraintValue(name, float(value), float(limit), sense, bool(ok), active, unit)  # type: ignore[arg-type]
+
+
+def _scenario(
+    spec: DesignSpec, system: System, gains: Mapping[str, float], want: tuple[str, ...]
+) -> list[ConstraintValue]:
+    c = spec.constraints
+    loop = system.closed_loop(gains)
+    out: list[ConstraintValue] = []
+    roots = delay_spectrum(loop, count=loop.n_dynamic)
+    sa = float(roots.spectral_abscissa)
+    out.append(_cv("stable", -sa, 0.0, ">=", "rad/s"))
+    if c.spectral_abscissa is not None:
+        out.append(_cv("spectral_abscissa", sa, c.spectral_abscissa, "<=", "rad/s"))
+    if c.min_damping is not None:
+        r = roots.roots[np.abs(roots.roots.imag) > 1e-9 * np.maximum(np.abs(roots.roots), 1.0)]
+        zmin = float(np.min(-r.real / np.abs(r))) if r.size else 1.0
+        out.append(_cv("min_damping", zmin, c.min_damping, ">=", "1"))
+    stable = sa < 0
+    if c.common_gain_margin is not None:
+        out.append(_cv("common_gain_margin", _common_margin(loop, c.common_gain_margin) if stable else 0.0,
+                       c.common_gain_margin, ">=", "1"))
+    if c.delay_max is not None and isinstance(system, Teleoperator):
+        out.append(_cv("delay_max", _delay_range(system, gains, c.delay_max) if stable else 0.0,
+                       c.delay_max, ">=", "s"))
+    if c.Ke_max is not None:
+        out.append(_cv("Ke_max", _contact(system, gains, c.Ke_max) if stable else 0.0,
+                       c.Ke_max, ">=", "N/m"))
+    if c.max_drag is not None or c.max_mass is not None:
+        z = free_space_impedance(system, gains)
+        if c.max_drag is not None:
+            out.append(_cv("max_drag", z.drag, c.max_drag, "<=", OBJECTIVE_UNITS["drag"]))
+        if c.max_mass is not None:
+            out.append(_cv("max_mass", z.mass, c.max_mass, "<=", OBJECTIVE_UNITS["mass"]))
+    if c.llewellyn:
+        ll = llewellyn(system, gains)
+        out.append(ConstraintValue("llewellyn", float(ll.worst_value), 1.0, ">=", bool(ll.holds),
+                                   False, "1"))
+    return out
+
+
+def _common_margin(loop, need: float) -> float:  # type: ignore[no-untyped-def]
+    """The common gain margin, searched to twice the requirement (``inf`` beyond it)."""
+    top = max(2.0 * need, 2.0)
+    if loop.has_delay:
+        lim = delay_limits(scaled_loop(loop), "scale", 1.0, top)
+    else:
+        lim = stability_limits(scale_path(loop), 1.0, np.inf)
+    ups = [x.gain for x in lim.crossings if x.gain > 1.0 and x.direction == "unstable"]
+    return float(min(ups)) if ups else math.inf
+
+
+def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float) -> float:
+    """Largest T such that every channel delay in [0, T] is stable (``inf`` if all are).
+
+    For a pure-delay channel this is the exact delay margin of the loop with no channel. For
+    lag or Padé channels the time constant is swept on a logarithmic grid up to twice ``t_max``
+    (sampled, not exact: the result is the largest sample before the first unstable one).
+    """
+    if system.to_slave.model in ("delay", "none") and system.to_master.model in ("delay", "none"):
+        bare = replace(system, to_slave=Channel(), to_master=Channel())
+        dm = delay_margin(bare, gains)
+        return math.inf if dm.margin is None else float(dm.margin)
+    last = 0.0
+    for T in np.geomspace(t_max * 1e-3, 2 * t_max, 40):
+        sys_t = replace(
+            system,
+            to_slave=replace(system.to_slave, T=float(T)),
+            to_master=replace(system.to_master, T=float(T)),
+        )
+        if delay_spectrum(sys_t.closed_loop(gains), count=1).spectral_abscissa >= 0:
+            return last
+        last = float(T)
+    return math.inf
+
+
+def _contact(system: System, gains: Mapping[str, float], ke_max: float) -> float:
+    """The smallest destabilizing Ke (N/m), searched to twice ``ke_max`` (``inf`` beyond)."""
+    cr = contact_range(system, gains, Ke_max=2.0 * ke_max)
+    return math.inf if cr.critical_Ke is None else float(cr.critical_Ke)

@@ -1,0 +1,1252 @@
+"""Structured static gains that minimise an H∞ norm under a decay rate, by iterated LMIs.
+
+The ``lmi`` design method. The loop is closed by ``u = K y`` with ``K = Σ g_i K_i``
+(:func:`~teleop_design.models.closed_loop.close_loop`), so the closed loop
+``x' = A(θ) x + B(θ) w``, ``z = C(θ) x + D(θ) w`` is affine in the design variables ``θ``.
+The problem::
+
+    minimise γ   over  θ ∈ [0, 1]^q (the gains, normalised by their bounds), P = Pᵀ, γ
+    subject to  M(P, θ, γ) = [[He(P A(θ)), P B(θ), C(θ)ᵀ], [·, −γI, D(θ)ᵀ], [·, ·, −γI]] ≺ 0
+                Λ(P, θ)    = He(P A(θ)) + 2α P ≺ 0,        P ≻ 0
+
+(``He X = X + Xᵀ``). The first is the bounded-real lemma, so ``‖G_θ‖∞ < γ``; the second the
+Lyapunov decay condition, so every closed-loop pole has ``Re s < −α``. One ``P`` serves both
+(as in Chilali and Gahinet, IEEE TAC 41(3), 1996), which is what makes the state-feedback
+bound below comparable. The products ``P A(θ)``, ``P B(θ)`` make it a BMI.
+
+Iteration (an inner convex approximation; Dinh, Gumussoy, Michiels and Diehl, "Combining
+convex–concave decompositions and linearization approaches for solving BMIs, with
+application to static output feedback", IEEE TAC 57(6), 2012; the same Young-inequality
+relaxation as the sequential LMIs surveyed by Sadabadi and Peaucelle, Annu. Rev. Control
+42, 2016). Around the current point ``(P_k, θ_k)`` write ``ΔP = P − P_k``, ``ΔN = N(θ) −
+N(θ_k)`` with ``N(θ) = [A(θ), B(θ), 0]``, and ``E = [I; 0; 0]``. Exactly,
+``P N(θ) = P N(θ_k) + P_k ΔN + ΔP ΔN``: the first two terms are linear in ``(P, θ)``; write
+``M = M_k(P, θ, γ) + He(E ΔP ΔN)`` with ``M_k`` affine. For any ``σ > 0`` (Young),
+``He(E ΔP ΔN) ⪯ σ E ΔP² Eᵀ + σ⁻¹ ΔNᵀ ΔN``, so by a Schur complement the LMI::
+
+    [[M_k(P, θ, γ), E ΔP, ΔNᵀ], [ΔP Eᵀ, −σ⁻¹ I, 0], [ΔN, 0, −σ I]] ⪯ −ε I          (Y_k)
+
+implies ``M(P, θ, γ) ⪯ −ε I`` (the Schur complement of ``Y_k + εI`` is
+``M_k + εI + U (D − εI)⁻¹ Uᵀ ⪰ M_k + εI + U D⁻¹ Uᵀ ⪰ M + εI`` with ``D = diag(σ⁻¹I, σI)``);
+``Λ`` is treated the same way. Each step solves ``min γ`` subject to ``(Y_k)``, its decay
+twin, ``εI ⪯ P ⪯ p_max I`` and the box: an SDP.
+
+Monotonicity (proof). Let ``(P_k, θ_k, γ_k)`` satisfy ``M ⪯ −εI``, ``Λ ⪯ −εI``,
+``εI ⪯ P_k ⪯ p_max I``, ``θ_k`` in the box. At ``(P, θ) = (P_k, θ_k)``, ``ΔP = 0`` and
+``ΔN = 0``, so ``(Y_k)`` is ``diag(M(P_k, θ_k, γ_k), −σ⁻¹I, −σI) ⪯ −εI``, which holds because
+``ε ≤ σ ≤ 1/ε``; the same for ``Λ``. So ``(P_k, θ_k, γ_k)`` is feasible for step ``k``, whose
+optimum therefore has ``γ_{k+1} ≤ γ_k``, and by the implication above its solution satisfies
+the exact ``M ⪯ −εI``, ``Λ ⪯ −εI`` again: the induction continues. The bounds
+``γ_k`` are non-increasing and bounded below by ``0``, so they converge. (The relaxation is
+exact at ``(P_k, θ_k)`` and its gradient matches the BMI's there, so a fixed point is a
+stationary point of the BMI problem: Dinh et al., Theorem 3.) Holds for any ``σ_k`` in
+``[ε, 1/ε]``, so ``σ`` is adapted each step (``σ = ‖ΔN‖/‖ΔP‖`` of the last step, which makes
+Young's bound tight for a step of that shape). In floating point the solver returns points a
+little off its constraints, so every iterate is checked again in float64 (the exact ``M`` and
+``Λ`` must have every eigenvalue below ``−ε/2``) and accepted only if it passes and
+``γ`` did not grow: the recorded history is monotone by construction as well.
+
+Start. From the base gains (clipped into the bounds): if the poles already lie left of
+``−α``, an LMI in ``P`` alone gives ``(P_0, γ_0)``. Otherwise a first phase minimises ``t``
+subject to ``Λ(P, θ) ⪯ tI``, ``I ⪯ P ⪯ p_max I`` by the same linearisation (monotone in ``t``
+by the same argument) until ``t < 0``; if it stalls first, the outcome is
+``INFEASIBLE_START``, with the best decay rate it reached. The iteration is local: that
+outcome says no start was found, not that none exists.
+
+Scaling. The LMIs are posed on a balanced system: a diagonal similarity ``x = T z`` from
+Osborne balancing of ``|A(θ_0)| + Σ_j |span_j ∂A/∂g_j|``, time in units of ``1/ω0`` with
+``ω0`` the spectral radius (:func:`~teleop_design.analysis.lmi._state_scaling`), the transfer
+divided by its H∞ norm at the start ``c`` and the input/output balanced by ``β``; every
+factor a power of two. The variables are ``θ_j = (g_j − low_j)/(high_j − low_j)``.
+
+Beside it, :func:`state_feedback_bound`: ``min γ`` over ``u = F x`` (every state measured, no
+structure) with the same decay rate and the same common-Lyapunov conditions, through
+``X = P⁻¹``, ``Y = F X`` (Bernussou, Peres and Geromel 1989; Boyd, El Ghaoui, Feron and
+Balakrishnan, *Linear Matrix Inequalities in System and Control Theory*, SIAM 1994, §7.2.1).
+Every structured ``(P, θ)`` feasible above gives a feasible ``(X, Y) = (P⁻¹, K(θ) C_y P⁻¹)``
+there (a congruence by ``diag(P⁻¹, I, I)``), so its optimum is a lower bound on the
+structured ``γ``: the best any controller with all states could be certified to reach.
+
+Outcomes, never exceptions, for infeasible or failed solves: :class:`LmiStatus`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from enum import Enum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..analysis.lmi import (
+    CertStatus,
+    OutputSpec,
+    SolverOptions,
+    _outcome,
+    _pow2,
+    _solve,
+    _state_scaling,
+)
+from ..analysis.poles import eigvals_scaled
+from ..errors import RequestError
+from ..models.channel import Channel
+from ..models.closed_loop import Affine, ClosedLoop, LoopPlant, close_loop
+from ..models.system import Effector, Teleoperator
+from ..params import suggest
+from .spec import Variable
+
+__all__ = [
+    "LmiStatus",
+    "LmiScaling",
+    "StateFeedbackBound",
+    "LmiDesign",
+    "lmi_design",
+    "state_feedback_bound",
+    "MISMATCH",
+]
+
+Array = NDArray[np.float64]
+
+MISMATCH: OutputSpec = {"x_h": 1.0, "x_e": -1.0}
+"""The default performance output of a teleoperator: handle minus slave load position (m).
+
+``x_h − x_e`` rather than ``master.x3 − slave.x3``: it is the mismatch between where the
+operator's hand is and where the tool is, the motion the task sees, and it is measured at
+the same ports as the project's criteria (``../shared/docs/model.md`` section 3: the
+intersystem stiffness ``F_h/x_h`` counts "everything in the path, the structures included").
+The drive mismatch ``x3`` omits the structures' deflection, which no controller removes;
+pass ``outputs=[{"master.x3": 1.0, "slave.x3": -1.0}]`` to design for it instead."""
+
+_SIGMA_RANGE = (1e-4, 1e4)
+_EXTRAPOLATE = 30
+"""Most doublings of a step tried along its direction (each one fixed-``θ`` LMI)."""
+_PROX = 1e-3
+_P1_TRACE = 1e6
+"""Phase 1 normalises ``I ⪯ P``, ``tr P ≤ n·_P1_TRACE`` (scaled)."""
+_P_MIN = 1e-12
+"""``P ⪰ _P_MIN I`` (scaled): keeps ``P`` definite; the margins below do the rest."""
+
+
+class LmiStatus(Enum):
+    """Outcome of :func:`lmi_design`."""
+
+    CONVERGED = "converged"
+    """The bound stopped decreasing (relative decrease below ``rtol``): a stationary point."""
+    MAX_ITER = "max_iter"
+    """The iteration limit was reached; the gains are the last (certified) iterate."""
+    INFEASIBLE_START = "infeasible_start"
+    """No gains in the bounds with every pole left of ``−alpha`` were found (phase 1 stalled)."""
+    SOLVER_FAILED = "solver_failed"
+    """A solve failed or returned a point failing the float64 check; see ``message``. Where an
+    earlier iterate exists, the gains are that certified iterate."""
+
+
+@dataclass(frozen=True)
+class LmiScaling:
+    """The change of variables the LMIs were posed in (every factor a power of two).
+
+    States ``x = diag(state) z``; scaled time ``t' = omega0 t``; scaled transfer
+    ``β G / output`` from ``w/β``; variables ``g_j = low_j + span_j θ_j``.
+    """
+
+    state: Array
+    """Diagonal of ``T`` (each in its state's unit)."""
+    omega0: float
+    """Time scale, rad/s (spectral radius of the balanced matrix, rounded to 2^k)."""
+    output: float
+    """Scale of the transfer ``c`` (output unit per input unit): about its H∞ norm at the start."""
+    balance: float
+    """``β``, the input/output balance factor."""
+    variable_low: tuple[float, ...]
+    variable_span: tuple[float, ...]
+    """``high − low`` of each variable (gain units)."""
+    condition: float
+    """``max(state) / min(state)``."""
+
+
+@dataclass(frozen=True)
+class StateFeedbackBound:
+    """The full state-feedback LMI bound (see the module docstring).
+
+    ``gamma`` (output unit per input unit) is the LMI's optimum: no static structured gain
+    can be certified below it by the same common-Lyapunov conditions. ``F`` (control units
+    per state unit, ``u = F x``) attains a certified ``gamma``; ``hinf_norm`` and
+    ``decay_rate`` are those of ``A + Bu F`` evaluated directly (Hamiltonian, eigenvalues).
+    The problem has no control penalty, so the infimum may need large ``F``.
+    """
+
+    status: CertStatus
+    gamma: float
+    F: Array | None
+    hinf_norm: float
+    decay_rate: float
+    """``−max Re λ(A + Bu F)``, 1/s."""
+    solve_time: float
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class LmiDesign:
+    """Result of :func:`lmi_design`.
+
+    ``gamma`` is the bound the LMI certifies at ``gains`` with ``certificate``:
+    ``P = certificate`` (SI, original coordinates) satisfies ``P ≻ 0``,
+    ``[[AᵀP + PA, PB, Cᵀ], [BᵀP, −γI, Dᵀ], [C, D, −γI]] ≺ 0`` and ``AᵀP + PA + 2αP ≺ 0`` for the
+    loop's ``(A, B, C, D)`` from ``inputs`` to ``outputs`` at ``gains`` (``loop_ports``).
+    ``hinf_norm`` is computed independently of the solver (Hamiltonian bisection of
+    Bruinsma and Steinbuch on the closed loop at ``gains``) and is ``≤ gamma``;
+    ``decay_rate`` is ``−`` the spectral abscissa from the eigenvalues, ``> alpha``.
+    """
+
+    status: LmiStatus
+    message: str
+    gains: Mapping[str, float]
+    """The full gain set (variables and fixed gains), keyed like ``"master.Kp"``."""
+    values: Mapping[str, float]
+    """Each variable's value, gain units."""
+    gamma: float
+    """Certified bound at ``gains``, output unit per input unit (``inf`` without a start)."""
+    gamma_history: tuple[float, ...]
+    """The certified bound at the start and after each accepted step: non-increasing."""
+    hinf_norm: float
+    """H∞ norm at ``gains``, verified directly (``inf`` if unstable)."""
+    peak_frequency: float
+    """Where the norm is reached, rad/s."""
+    decay_rate: float
+    """``−max Re s`` over the closed-loop poles at ``gains``, 1/s."""
+    alpha: float
+    """The requested decay rate, 1/s."""
+    unit: str
+    """Unit of ``gamma`` and ``hinf_norm`` (e.g. ``m/N``)."""
+    state_feedback: StateFeedbackBound | None
+    certificate: Array | None
+    start_gains: Mapping[str, float]
+    start_gamma: float
+    """Certified bound at the start of the second phase."""
+    start_decay_rate: float
+    """``−max Re s`` at the clipped base gains, 1/s."""
+    iterations: int
+    """Steps of the second phase (``γ``), accepted or not."""
+    start_iterations: int
+    """Steps of the first phase (decay-rate feasibility); 0 when the base gains were feasible."""
+    solve_time: float
+    """Total solver time, s."""
+    wall_time: float
+    """Total time of the call, s."""
+    iteration_times: tuple[float, ...]
+    """Solver time of each second-phase step, s."""
+    scaling: LmiScaling
+    loop: ClosedLoop
+    """The closed loop designed (pure delays replaced by their Padé approximants)."""
+    inputs: tuple[str, ...]
+    outputs: tuple[OutputSpec, ...]
+    notes: tuple[str, ...]
+    """Modelling choices made on the way (Padé replacements)."""
+
+
+# --------------------------------------------------------------------------- problem data
+
+
+@dataclass(frozen=True)
+class _Affine:
+    """Scaled ``M(θ) = M0 + Σ θ_j M_j``."""
+
+    M0: Array
+    Mj: tuple[Array, ...]
+
+    def at(self, th: Array) -> Array:
+        out = self.M0.copy()
+        for t, M in zip(th, self.Mj):
+            out = out + float(t) * M
+        return out
+
+    def expr(self, th):
+        out = self.M0
+        for j, M in enumerate(self.Mj):
+            if np.any(M):
+                out = out + th[j] * M
+        return out
+
+
+@dataclass(frozen=True)
+class _Problem:
+    A: _Affine
+    B: _Affine
+    C: _Affine
+    D: _Affine
+    alpha_hat: float
+    eps: float
+    options: SolverOptions
+
+    @property
+    def n(self) -> int:
+        return self.A.M0.shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.B.M0.shape[1]
+
+    @property
+    def p(self) -> int:
+        return self.C.M0.shape[0]
+
+    @property
+    def q(self) -> int:
+        return len(self.A.Mj)
+
+
+def _sym(M: Array) -> Array:
+    return 0.5 * (M + M.T)
+
+
+def _brl(P: Array, A: Array, B: Array, C: Array, D: Array, g: float) -> Array:
+    PA = P @ A
+    m, p = B.shape[1], C.shape[0]
+    return np.block([
+        [PA + PA.T, P @ B, C.T],
+        [B.T @ P, -g * np.eye(m), D.T],
+        [C, D, -g * np.eye(p)],
+    ])
+
+
+def _exact_margin(pr: _Problem, P: Array, th: Array, g: float) -> float:
+    """Largest eigenvalue of the exact ``M``, ``Λ`` recentred at ``P`` (``+∞`` unless ``P ≻ 0``).
+
+    With ``S = P^(−1/2)`` the congruences ``diag(S, I, I) M diag(S, I, I)`` and ``S Λ S`` have
+    the signs of ``M`` and ``Λ`` and are well scaled; ``M ⪯ −ε diag(P, I, I)`` and
+    ``Λ ⪯ −ε P`` (the margins the steps impose) read ``⪯ −ε I`` there.
+    """
+    w = np.linalg.eigvalsh(_sym(P))
+    if not w[0] > 0:
+        return math.inf
+    Si, S = _root(P)
+    A, B, C, D = pr.A.at(th), pr.B.at(th), pr.C.at(th), pr.D.at(th)
+    At, Bt, Ct = Si @ A @ S, Si @ B, C @ S
+    M = _brl(np.eye(pr.n), At, Bt, Ct, D, g)
+    L = At + At.T + 2 * pr.alpha_hat * np.eye(pr.n)
+    return max(float(np.linalg.eigvalsh(_sym(M))[-1]), float(np.linalg.eigvalsh(_sym(L))[-1]))
+
+
+# --------------------------------------------------------------------------- SDP steps
+
+
+def _young(inner, dPU, W, sigma: float):
+    """``[[inner, E ΔP U, Wᵀ], [Uᵀ ΔP Eᵀ, −σ⁻¹I, 0], [W, 0, −σI]]`` (``E`` embeds ``n`` rows).
+
+    With ``ΔN = U W`` (``U`` an orthonormal basis of the columns every ``∂N/∂θ_j`` can
+    reach: the actuators' directions), ``He(E ΔP ΔN) = He((Uᵀ ΔP Eᵀ)ᵀ W) ⪯
+    σ E ΔP U Uᵀ ΔP Eᵀ + σ⁻¹ Wᵀ W`` (Young), and this matrix ``⪯ 0`` is its Schur complement.
+    """
+    import cvxpy as cp
+
+    k = inner.shape[0]
+    n, r = dPU.shape
+    EdPU = dPU if k == n else cp.vstack([dPU, np.zeros((k - n, r))])
+    Z = np.zeros((r, r))
+    return cp.bmat([
+        [inner, EdPU, W.T],
+        [EdPU.T, -(1.0 / sigma) * np.eye(r), Z],
+        [W, Z, -sigma * np.eye(r)],
+    ])
+
+
+def _basis(mats: Sequence[Array]) -> Array:
+    """Orthonormal basis (columns) of the column spaces of ``mats`` (relative rank 1e-12)."""
+    stack = np.hstack([M for M in mats if M.size])
+    if not stack.size or not np.any(stack):
+        return np.zeros((stack.shape[0], 0))
+    U, sv, _ = np.linalg.svd(stack, full_matrices=False)
+    r = int(np.sum(sv > 1e-12 * sv[0]))
+    return U[:, :r]
+
+
+def _nsd(X, _: float = 0.0):
+    """``X ⪯ 0`` with ``X`` symmetrised for cvxpy."""
+    return 0.5 * (X + X.T) << 0
+
+
+def _root(P: Array) -> tuple[Array, Array]:
+    """``(P^(1/2), P^(−1/2))`` of a symmetric positive definite ``P``."""
+    w, V = np.linalg.eigh(_sym(P))
+    w = np.maximum(w, np.finfo(float).tiny)
+    return (V * np.sqrt(w)) @ V.T, (V / np.sqrt(w)) @ V.T
+
+
+def _step(
+    pr: _Problem,
+    Pk: Array,
+    thk: Array,
+    sigma: float,
+    *,
+    fixed: bool = False,
+    phase1: bool = False,
+) -> tuple[str, Array | None, Array | None, float, float, str]:
+    """One SDP: ``min γ`` (or ``min t`` in phase 1) around ``(P_k, θ_k)``.
+
+    Posed in recentred coordinates ``x = S x̃`` with ``S = P_k^(−1/2)``, where the current
+    Lyapunov matrix is ``P̃_k = I`` (``P̃ = Sᵀ P S``): congruence by ``diag(S, I, I)`` maps
+    each LMI to an equivalent one, and the margins ``⪯ −εI`` of the scaled coordinates become
+    ``⪯ −ε diag(P_k⁻¹, I, I)``, so the constraints are exactly those of the module docstring;
+    only the Young relaxation is taken in the recentred coordinates (a matrix weight
+    ``σ P_k⁻¹`` in the scaled ones), and it is exact at the current point as before.
+
+    ``fixed`` keeps ``θ = θ_k`` (an LMI in ``P`` alone, no relaxation). Returns
+    ``(state, P, θ, value, solver time, message)`` with ``P`` in the scaled coordinates and
+    ``state`` ``"ok"``, ``"infeasible"`` or ``"failed"``.
+    """
+    import cvxpy as cp
+
+    n, m, p, q = pr.n, pr.m, pr.p, pr.q
+    eps = pr.eps
+    Si, S = _root(Pk)  # Si = P_k^(1/2), S = P_k^(−1/2)
+    Pk_inv = S @ S
+    I_n = np.eye(n)
+    Pt = cp.Variable((n, n), symmetric=True)
+    th = thk if fixed else cp.Variable(q)
+    val = cp.Variable()
+
+    def tA(M):
+        return Si @ M @ S
+
+    Ak, Bk = tA(pr.A.at(thk)), Si @ pr.B.at(thk)
+    dP = Pt - I_n
+    if not fixed:
+        U = _basis([tA(M) for M in pr.A.Mj] + [Si @ M for M in pr.B.Mj])
+        if U.shape[1] == 0:
+            fixed = True  # nothing depends on θ
+    if fixed:
+        PA, PB = Pt @ Ak, Pt @ Bk
+    else:
+        dA = tA(pr.A.expr(th)) - Ak
+        dB = Si @ pr.B.expr(th) - Bk
+        PA = Pt @ Ak + dA
+        PB = Pt @ Bk + dB
+        dPU = dP @ U
+        WA = U.T @ dA
+    Lam = PA + PA.T + 2 * pr.alpha_hat * Pt
+    cons = []
+    if phase1:
+        inner = Lam - val * Pk_inv  # Λ(P) ⪯ t I in the scaled coordinates
+        cons += [Pt >> Pk_inv, cp.trace(Pk @ Pt) <= n * _P1_TRACE]  # I ⪯ P, tr P ≤ n p1
+        big = inner if fixed else _young(inner, dPU, WA, sigma)
+        cons.append(_nsd(big, 0.0))
+    else:
+        Cth = (pr.C.at(thk) if fixed else pr.C.expr(th)) @ S
+        Dth = pr.D.at(thk) if fixed else pr.D.expr(th)
+        # Margins ε diag(P, I, I) and ε P: in recentred coordinates ε diag(P̃, I, I), ε P̃.
+        M = cp.bmat([
+            [PA + PA.T + eps * Pt, PB, Cth.T],
+            [PB.T, -(val - eps) * np.eye(m), Dth.T],
+            [Cth, Dth, -(val - eps) * np.eye(p)],
+        ])
+        LamE = Lam + eps * Pt
+        if fixed:
+            cons += [_nsd(M, 0.0), _nsd(LamE, 0.0)]
+        else:
+            WN = cp.hstack([WA, U.T @ dB, np.zeros((U.shape[1], p))])
+            cons += [_nsd(_young(M, dPU, WN, sigma), 0.0),
+                     _nsd(_young(LamE, dPU, WA, sigma), 0.0)]
+        cons.append(Pt >> _P_MIN * Pk_inv)
+    if not fixed:
+        cons += [th >= 0, th <= 1]
+    objective = val
+    if not fixed and _PROX > 0:
+        # Proximal term (keeps P̃ near I along directions that do not change the bound);
+        # the current point has it zero, so the bound still cannot grow.
+        objective = val + _PROX * cp.sum_squares(dP)
+    prob = cp.Problem(cp.Minimize(objective), cons)
+    status, t, msg = _solve(prob, pr.options)
+    out, msg = _outcome(status, msg)
+    usable = out is None or (out is CertStatus.INACCURATE and Pt.value is not None)
+    if not usable or Pt.value is None or val.value is None:
+        state = "infeasible" if out is CertStatus.INFEASIBLE else "failed"
+        return state, None, None, math.nan, t, msg or f"solver status {status}"
+    th_val = np.array(thk if fixed else np.clip(np.asarray(th.value, float), 0.0, 1.0))
+    P = _sym(Si @ _sym(np.asarray(Pt.value, float)) @ Si)
+    return "ok", P, th_val, float(val.value), t, msg
+
+
+def _tilde_sizes(pr: _Problem, P_old: Array, P_new: Array, th_old: Array, th_new: Array
+                 ) -> tuple[float, float]:
+    """``‖Uᵀ ΔP̃‖`` and ``‖Uᵀ ΔÑ‖`` of a step in the coordinates recentred at ``P_old``."""
+    Si, S = _root(P_old)
+    U = _basis([Si @ M @ S for M in pr.A.Mj] + [Si @ M for M in pr.B.Mj])
+    dP = S @ P_new @ S - np.eye(pr.n)
+    dN = np.hstack([Si @ (pr.A.at(th_new) - pr.A.at(th_old)) @ S,
+                    Si @ (pr.B.at(th_new) - pr.B.at(th_old))])
+    return float(np.linalg.norm(U.T @ dP, 2)), float(np.linalg.norm(U.T @ dN, 2))
+
+
+def _sigma0(pr: _Problem, Pk: Array) -> float:
+    """Initial Young weight: size of a full move in ``θ`` (recentred coordinates); ``P̃_k = I``."""
+    Si, S = _root(Pk)
+    nN = max((float(np.linalg.norm(np.hstack([Si @ a @ S, Si @ b]), 2))
+              for a, b in zip(pr.A.Mj, pr.B.Mj)), default=1.0)
+    return _clip_sigma(nN if nN > 0 else 1.0)
+
+
+def _clip_sigma(s: float) -> float:
+    lo, hi = _SIGMA_RANGE
+    return float(min(max(s, lo), hi))
+
+
+# --------------------------------------------------------------------------- H∞ (independent)
+
+
+def _sigma_max(A: Array, B: Array, C: Array, D: Array, w: float) -> float:
+    n = A.shape[0]
+    G = C @ np.linalg.solve(1j * w * np.eye(n) - A, B) + D
+    return float(np.linalg.svd(G, compute_uv=False)[0])
+
+
+def _hinf(A: Array, B: Array, C: Array, D: Array, rtol: float = 1e-9) -> tuple[float, float]:
+    """H∞ norm and peak frequency of a (well-scaled) stable realization, no LMI solver.
+
+    The two-step algorithm of Bruinsma and Steinbuch (Systems & Control Letters 14, 1990):
+    for a level ``γ`` above the current lower bound, the imaginary eigenvalues ``jω_i`` of the
+    Hamiltonian ``H(γ)`` are the frequencies where ``σ_max(G(jω)) = γ``; the largest
+    ``σ_max`` at the midpoints of consecutive ``ω_i`` raises the lower bound (quadratic
+    convergence); with no imaginary eigenvalue, ``γ`` is an upper bound. Returns the lower
+    bound, within ``2 rtol`` (relative) of the norm; ``(inf, nan)`` if ``A`` is not Hurwitz.
+    """
+    ev = np.linalg.eigvals(A)
+    if ev.size and float(np.max(ev.real)) >= 0:
+        return math.inf, math.nan
+    m, p = B.shape[1], C.shape[0]
+    cands = np.unique(np.r_[0.0, np.abs(ev), np.abs(ev.imag)])
+    vals = [_sigma_max(A, B, C, D, float(w)) for w in cands]
+    i = int(np.argmax(vals))
+    gl, wp = float(vals[i]), float(cands[i])
+    sd = float(np.linalg.svd(D, compute_uv=False)[0]) if D.size else 0.0
+    if sd > gl:
+        gl, wp = sd, math.inf
+    if gl == 0.0:
+        return 0.0, 0.0
+    for _ in range(60):
+        g = (1.0 + 2.0 * rtol) * gl
+        R = D.T @ D - g * g * np.eye(m)
+        S = D @ D.T - g * g * np.eye(p)
+        Ri = np.linalg.inv(R)
+        Si = np.linalg.inv(S)
+        H = np.block([
+            [A - B @ Ri @ D.T @ C, -g * B @ Ri @ B.T],
+            [g * C.T @ Si @ C, -A.T + C.T @ D @ Ri @ B.T],
+        ])
+        lam = np.linalg.eigvals(H)
+        scale = max(1.0, float(np.max(np.abs(lam))))
+        ws = np.sort(np.abs(lam[np.abs(lam.real) <= 1e-8 * scale].imag))
+        if ws.size == 0:
+            break
+        pts = np.unique(np.r_[0.0, ws])
+        mids = 0.5 * (pts[:-1] + pts[1:]) if pts.size > 1 else pts
+        new = [(_sigma_max(A, B, C, D, float(w)), float(w)) for w in mids]
+        best = max(new)
+        if best[0] <= gl * (1.0 + rtol):
+            break
+        gl, wp = best
+    return gl, wp
+
+
+# --------------------------------------------------------------------------- set-up
+
+
+def _rational(system: object, pade_order: int) -> tuple[object, list[str]]:
+    """Replace exact delays of a teleoperator's channels by Padé approximants."""
+    notes: list[str] = []
+    if not isinstance(system, Teleoperator):
+        return system, notes
+    chans = {}
+    for name in ("to_slave", "to_master"):
+        ch: Channel = getattr(system, name)
+        total = ch.delay
+        if total == 0:
+            continue
+        if ch.model == "lag":
+            raise RequestError(
+                f"channel {name}: a lag in series with an exact delay of {ch.extra_delay:g} s "
+                "has no single rational channel model; give a 'pade' channel instead"
+            )
+        base = ch.T if ch.model == "pade" else 0.0
+        new = Channel("pade", base + (ch.delay if ch.model != "pade" else ch.extra_delay),
+                      ch.order if ch.model == "pade" else pade_order)
+        chans[name] = new
+        notes.append(
+            f"channel {name}: exact delay {total * 1e3:.6g} ms replaced by its [{new.order}/"
+            f"{new.order}] Padé approximant (T = {new.T * 1e3:.6g} ms)"
+        )
+    return (replace(system, **chans) if chans else system), notes
+
+
+def _check_variables(variables: Sequence[Variable], loop: ClosedLoop) -> None:
+    if not variables:
+        raise RequestError("the LMI design needs at least one gain to choose (variables)")
+    seen: dict[str, str] = {}
+    for v in variables:
+        if not isinstance(v, Variable):
+            raise RequestError(f"variables must be Variable objects, got {v!r}")
+        if not (math.isfinite(v.low) and math.isfinite(v.high) and v.low < v.high):
+            raise RequestError(
+                f"variable {v.name!r} needs finite bounds low < high, got {v.low!r}, {v.high!r}"
+            )
+        if not v.targets:
+            raise RequestError(f"variable {v.name!r} sets no gain")
+        for t in v.targets:
+            loop.check_gain(t)
+            if t in seen:
+                raise RequestError(f"variable {v.name!r} sets {t!r}, already set by {seen[t]!r}")
+            seen[t] = v.name
+
+
+def _selection(
+    loop: ClosedLoop, inputs: Sequence[str], outputs: Sequence[OutputSpec]
+) -> tuple[list[int], Array]:
+    in_names = [s.name for s in loop.inputs]
+    out_names = [s.name for s in loop.outputs]
+    if not inputs or not outputs:
+        raise RequestError("select at least one input and one output")
+
+    def index(names: list[str], name: str, what: str) -> int:
+        if name not in names:
+            raise RequestError(
+                f"unknown {what} {name!r}{suggest(name, names)} ({what}s: {', '.join(names)})"
+            )
+        return names.index(name)
+
+    cols = [index(in_names, s, "input") for s in inputs]
+    W = np.zeros((len(outputs), len(out_names)))
+    for i, spec in enumerate(outputs):
+        items = {spec: 1.0} if isinstance(spec, str) else dict(spec)
+        if not items:
+            raise RequestError(f"output {i} is an empty combination")
+        for name, w in items.items():
+            W[i, index(out_names, name, "output")] += float(w)
+    return cols, W
+
+
+def _scaled_ss(A: Array, B: Array, C: Array, D: Array, T: Array, w0: float
+               ) -> tuple[Array, Array, Array, Array]:
+    """The realization in ``x = diag(T) z`` and time ``ω0 t`` (same H∞ norm)."""
+    return (A * T[None, :]) / T[:, None] / w0, B / T[:, None] / w0, C * T[None, :], D
+
+
+def _control_weights(weight: float | Sequence[float], plant: LoopPlant) -> Array:
+    """``ρ`` per control (output unit per control unit), validated."""
+    mu = plant.Bu.shape[1]
+    vals = [weight] * mu if isinstance(weight, (int, float)) and not isinstance(weight, bool) \
+        else list(weight) if isinstance(weight, (list, tuple, np.ndarray)) else None
+    if vals is None or len(vals) != mu or any(
+        isinstance(v, bool) or not isinstance(v, (int, float, np.floating))
+        or not (math.isfinite(v) and v >= 0) for v in vals
+    ):
+        names = ", ".join(s.name for s in plant.controls)
+        raise RequestError(
+            f"control_weight must be a number >= 0 or one per control ({names}), got {weight!r}"
+        )
+    return np.array(vals, float)
+
+
+def _unit(loop: ClosedLoop, inputs: Sequence[str], outputs: Sequence[OutputSpec]) -> str:
+    first = outputs[0] if isinstance(outputs[0], str) else next(iter(outputs[0]))
+    u_out = {s.name: s.unit for s in loop.outputs}[first]
+    u_in = {s.name: s.unit for s in loop.inputs}[inputs[0]]
+    return f"{u_out}/{u_in}"
+
+
+@dataclass(frozen=True)
+class _GainMap:
+    """``g = fixed + Σ_j v_j coef_j`` (tied targets, force reflection)."""
+
+    fixed: Mapping[str, float]
+    coef: tuple[Mapping[str, float], ...]
+
+    def gains(self, v: Sequence[float]) -> dict[str, float]:
+        g = dict(self.fixed)
+        for vj, cj in zip(v, self.coef):
+            for t, c in cj.items():
+                g[t] = g.get(t, 0.0) + c * float(vj)
+        return g
+
+
+def _gain_map(
+    loop: ClosedLoop, base: Mapping[str, float], variables: Sequence[Variable],
+    force_reflection: float | None,
+) -> _GainMap:
+    fixed = {k: float(base.get(k, 0.0)) for k in loop.gain_names}
+    coef: list[dict[str, float]] = []
+    for v in variables:
+        for t in v.targets:
+            fixed[t] = 0.0
+        coef.append({t: 1.0 for t in v.targets})
+    if force_reflection is not None:
+        if isinstance(force_reflection, bool) or not isinstance(force_reflection, (int, float)) \
+                or not (math.isfinite(force_reflection) and force_reflection > 0):
+            raise RequestError(f"force_reflection must be a positive number, got {force_reflection!r}")
+        if "master.Kp" not in fixed or "slave.Kp" not in fixed:
+            raise RequestError("force_reflection applies to a teleoperator (master.Kp, slave.Kp)")
+        if any("slave.Kp" in v.targets for v in variables):
+            raise RequestError("force_reflection ties slave.Kp to master.Kp, so slave.Kp "
+                               "cannot also be a variable")
+        r = float(force_reflection)
+        fixed["slave.Kp"] = r * fixed["master.Kp"]
+        for c in coef:
+            if "master.Kp" in c:
+                c["slave.Kp"] = r * c["master.Kp"]
+    return _GainMap(fixed, tuple(coef))
+
+
+def _affine_in_v(aff, gm: _GainMap, rows: Array | None, cols: list[int] | None):
+    """``(M at v = 0, [∂M/∂v_j])`` of a closed-loop matrix, with an output/input selection."""
+    def sel(M: Array) -> Array:
+        out = M if rows is None else rows @ M
+        return out if cols is None else out[:, cols]
+
+    M0 = sel(aff.at(gm.fixed))
+    Mj = []
+    for c in gm.coef:
+        d = np.zeros_like(aff.const)
+        for t, k in c.items():
+            if t in aff.terms:
+                d = d + k * aff.terms[t]
+        Mj.append(sel(d))
+    return M0, Mj
+
+
+# --------------------------------------------------------------------------- main
+
+
+def lmi_design(
+    system: Teleoperator | Effector | LoopPlant,
+    base_gains: Mapping[str, float],
+    variables: Sequence[Variable],
+    *,
+    alpha: float = 1.0,
+    inputs: Sequence[str] | None = None,
+    outputs: Sequence[OutputSpec] | None = None,
+    force_reflection: float | None = None,
+    control_weight: float | Sequence[float] = 0.0,
+    pade_order: int = 3,
+    max_iter: int = 100,
+    start_iter: int = 50,
+    rtol: float = 1e-4,
+    margin: float = 1e-7,
+    state_feedback: bool = True,
+    options: SolverOptions | None = None,
+) -> LmiDesign:
+    """Structured static gains minimising the H∞ norm from ``inputs`` to ``outputs`` with
+    every pole left of ``−alpha``, by the monotone LMI iteration of the module docstring.
+
+    Parameters
+    ----------
+    system
+        A teleoperator (default objective: ``F_h`` to ``x_h − x_e``, m/N), an effector, or a
+        bare :class:`~teleop_design.models.closed_loop.LoopPlant`. Channels ``none``,
+        ``lag`` and ``pade`` are used as they are; a pure delay (``delay``, or an
+        ``extra_delay`` on a ``none``/``pade`` channel) is replaced by a Padé approximant
+        (noted in the result).
+    base_gains
+        Gains not chosen keep these values; a variable starts from its first target's value,
+        clipped into its bounds. Keyed like ``"master.Kp"`` (V/m, V/N, V·s/m).
+    variables
+        The gains to choose, with bounds (``scale`` is not used: the LMIs are affine in the
+        gains, which are normalised by their bounds). Tied targets share one value.
+    alpha
+        Decay rate, 1/s (``≥ 0``): every closed-loop pole must have ``Re s < −alpha``.
+    inputs, outputs
+        The transfer whose H∞ norm is minimised: input names and output names or
+        combinations ``{name: weight}``. Default for a teleoperator ``("F_h",)`` and
+        ``(MISMATCH,)``; required otherwise.
+    force_reflection
+        If given, ``slave.Kp = force_reflection · master.Kp`` throughout.
+    pade_order
+        Order of the Padé approximant replacing a pure delay.
+    max_iter, start_iter
+        Step limits of the second (``γ``) and first (decay-feasibility) phases.
+    rtol
+        The iteration has converged when a step lowers ``γ`` by less than ``rtol``
+        (relative) twice in a row.
+    margin
+        ``ε``: the LMIs hold with ``⪯ −ε I`` in scaled units (strictness).
+    state_feedback
+        Also compute :func:`state_feedback_bound`.
+    options
+        Clarabel settings.
+
+    Returns
+    -------
+    LmiDesign
+        With a :class:`LmiStatus`; solver trouble and infeasibility are outcomes.
+
+    Raises
+    ------
+    RequestError
+        Bad arguments, unknown names, or a loop the method cannot take (a feedthrough from
+        the controls to the measurements, i.e. a second-order effector; a lag in series with
+        an exact delay).
+    """
+    t_wall = time.perf_counter()
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not (
+        math.isfinite(alpha) and alpha >= 0
+    ):
+        raise RequestError(f"alpha must be a finite decay rate >= 0 (1/s), got {alpha!r}")
+    for name, val, lo in (("max_iter", max_iter, 1), ("start_iter", start_iter, 1),
+                          ("pade_order", pade_order, 1)):
+        if isinstance(val, bool) or not isinstance(val, int) or val < lo:
+            raise RequestError(f"{name} must be an integer >= {lo}, got {val!r}")
+    if pade_order > 10:
+        raise RequestError(f"pade_order must be at most 10, got {pade_order}")
+    for name, val in (("rtol", rtol), ("margin", margin)):
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not 0 < val < 1e-2:
+            raise RequestError(f"{name} must be a number in (0, 0.01), got {val!r}")
+    opts = options or SolverOptions(tol=1e-9)
+
+    notes: list[str] = []
+    if isinstance(system, LoopPlant):
+        plant = system
+    elif isinstance(system, (Teleoperator, Effector)):
+        system, notes = _rational(system, pade_order)
+        plant = system.loop_plant()
+    else:
+        raise RequestError(f"system must be a Teleoperator, Effector or LoopPlant, got {system!r}")
+    if plant.Cy_delayed:
+        raise RequestError("the plant has exact delays; the LMI design needs a rational loop")
+    for k in base_gains:
+        if k not in plant.structure:
+            raise RequestError(
+                f"unknown gain {k!r}{suggest(k, list(plant.structure))} "
+                f"(gains: {', '.join(plant.structure)})"
+            )
+    loop = close_loop(plant, base_gains)
+    if loop.descriptor:
+        raise RequestError(
+            "the loop has a feedthrough from the controls to the measurements (a second-order "
+            "effector's force sensor), so it is not affine in the gains in standard form; the "
+            "LMI design needs effectors of order 5 or 3"
+        )
+    if inputs is None or outputs is None:
+        if not isinstance(system, Teleoperator):
+            raise RequestError("give inputs and outputs: the default objective (F_h to "
+                               "x_h − x_e) is a teleoperator's")
+        inputs = ("F_h",) if inputs is None else inputs
+        outputs = (MISMATCH,) if outputs is None else outputs
+    inputs, outputs = tuple(inputs), tuple(outputs)
+    _check_variables(variables, loop)
+    cols, W = _selection(loop, inputs, outputs)
+    unit = _unit(loop, inputs, outputs)
+    gm = _gain_map(loop, base_gains, variables, force_reflection)
+
+    # Affine data in the variables v, then θ = (v − low)/span.
+    low = np.array([v.low for v in variables], float)
+    span = np.array([v.high - v.low for v in variables], float)
+    raw = {
+        "A": _affine_in_v(loop.A, gm, None, None),
+        "B": _affine_in_v(loop.B, gm, None, cols),
+        "C": _affine_in_v(loop.C, gm, W, None),
+        "D": _affine_in_v(loop.D, gm, W, cols),
+    }
+    rho = _control_weights(control_weight, plant)
+    if np.any(rho):
+        # z_u = ρ u with u = Σ g K (Cy x + Dyw w): rows affine in the gains as well.
+        Wu = np.diag(rho)[rho != 0]
+        n_x, n_w = plant.A.shape[0], plant.Bw.shape[1]
+        Cu = Affine(np.zeros((len(rho), n_x)), {t: K @ plant.Cy for t, K in plant.structure.items()})
+        Du = Affine(np.zeros((len(rho), n_w)), {t: K @ plant.Dyw for t, K in plant.structure.items()})
+        for key, aff, cc in (("C", Cu, None), ("D", Du, cols)):
+            M0, Mj = raw[key]
+            U0, Uj = _affine_in_v(aff, gm, Wu, cc)
+            raw[key] = (np.vstack([M0, U0]), [np.vstack([a, b]) for a, b in zip(Mj, Uj)])
+
+    def in_theta(key: str) -> tuple[Array, list[Array]]:
+        M0, Mj = raw[key]
+        M0 = M0 + sum((lo_ * M for lo_, M in zip(low, Mj)), np.zeros_like(M0))
+        return M0, [s * M for s, M in zip(span, Mj)]
+
+    At0, Atj = in_theta("A")
+    Bt0, Btj = in_theta("B")
+    Ct0, Ctj = in_theta("C")
+    Dt0, Dtj = in_theta("D")
+
+    def v_of(th: Array) -> Array:
+        return low + span * th
+
+    v0 = np.array([
+        min(max(float(base_gains.get(v.targets[0], v.low)), v.low), v.high) for v in variables
+    ])
+    th0 = (v0 - low) / span
+
+    def at(th: Array) -> tuple[Array, Array, Array, Array]:
+        return (
+            At0 + sum((t * M for t, M in zip(th, Atj)), np.zeros_like(At0)),
+            Bt0 + sum((t * M for t, M in zip(th, Btj)), np.zeros_like(Bt0)),
+            Ct0 + sum((t * M for t, M in zip(th, Ctj)), np.zeros_like(Ct0)),
+            Dt0 + sum((t * M for t, M in zip(th, Dtj)), np.zeros_like(Dt0)),
+        )
+
+    # Scaling.
+    A_start = at(th0)[0]
+    T, w0 = _state_scaling([A_start] + [M for M in Atj if np.any(M)])
+    Ti = 1.0 / T
+
+    def sA(M: Array) -> Array:
+        return (M * T[None, :]) * Ti[:, None] / w0
+
+    def sB(M: Array) -> Array:
+        return M * Ti[:, None] / w0
+
+    def sC(M: Array) -> Array:
+        return M * T[None, :]
+
+    A_s, B_s, C_s, D_s = at(th0)
+    peak0, _ = _hinf(sA(A_s), sB(B_s), sC(C_s), D_s)
+    if not math.isfinite(peak0):
+        ws = np.r_[0.0, np.abs(np.linalg.eigvals(sA(A_s)))]
+        vals = []
+        for w in ws:
+            try:
+                vals.append(_sigma_max(sA(A_s), sB(B_s), sC(C_s), D_s, float(w)))
+            except np.linalg.LinAlgError:
+                pass
+        finite = [x for x in vals if math.isfinite(x)]
+        peak0 = max(finite) if finite else 1.0
+    c = _pow2(peak0) if peak0 > 0 else 1.0
+    nb = float(np.linalg.norm(sB(B_s), 2))
+    nc = float(np.linalg.norm(sC(C_s), 2))
+    beta = _pow2(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
+
+    def scale_all(M0: Array, Mj: list[Array], f) -> _Affine:
+        return _Affine(f(M0), tuple(f(M) for M in Mj))
+
+    pr = _Problem(
+        scale_all(At0, Atj, sA),
+        scale_all(Bt0, Btj, lambda M: sB(M) / beta),
+        scale_all(Ct0, Ctj, lambda M: sC(M) * beta / c),
+        scale_all(Dt0, Dtj, lambda M: M / c),
+        float(alpha) / w0,
+        float(margin),
+        opts,
+    )
+    scaling = LmiScaling(T.copy(), float(w0), float(c), float(beta), tuple(low.tolist()),
+                         tuple(span.tolist()), float(T.max() / T.min()))
+
+    def names_values(th: Array) -> dict[str, float]:
+        return {v.name: float(x) for v, x in zip(variables, v_of(th))}
+
+    def decay(th: Array) -> float:
+        return -float(np.max(eigvals_scaled(pr.A.at(th)).real)) * w0
+
+    total_solve = 0.0
+    start_decay = decay(th0)
+    sf = None
+    if state_feedback:
+        sf = state_feedback_bound(plant, float(alpha), inputs=inputs, outputs=outputs,
+                                  control_weight=control_weight, output_scale=c,
+                                  margin=margin, options=opts)
+        total_solve += sf.solve_time
+
+    def finish(status: LmiStatus, msg: str, th: Array, P: Array | None, g: float,
+               hist: list[float], g_start: float, iters: int, iters1: int,
+               times: list[float]) -> LmiDesign:
+        Ah, Bh, Ch, Dh = pr.A.at(th), pr.B.at(th), pr.C.at(th), pr.D.at(th)
+        nrm, wp = _hinf(Ah, Bh, Ch, Dh)
+        gains = gm.gains(v_of(th))
+        cert = None
+        if P is not None:
+            cert = P * (c / (w0 * beta**2)) * Ti[:, None] * Ti[None, :]
+        return LmiDesign(
+            status, msg, gains, names_values(th), g * c, tuple(x * c for x in hist),
+            nrm * c, wp * w0, decay(th), float(alpha), unit, sf, cert,
+            gm.gains(v_of(th0)), g_start * c, start_decay, iters, iters1,
+            total_solve, time.perf_counter() - t_wall, tuple(times), scaling, loop,
+            inputs, outputs, tuple(notes),
+        )
+
+    # ---------------------------------------------------------------- phase 1: decay rate
+    th = th0.copy()
+    iters1 = 0
+    if not start_decay > alpha * (1 + 1e-9) + 1e-12 * w0:
+        state, P, _, t_val, ts, msg = _step(pr, np.eye(pr.n), th, 1.0, fixed=True, phase1=True)
+        total_solve += ts
+        if state != "ok":
+            return finish(LmiStatus.SOLVER_FAILED, f"decay-rate start: {msg}", th, None,
+                          math.inf, [], math.inf, 0, 0, [])
+        sigma = _sigma0(pr, P)
+        stall = 0
+        target = -10 * pr.eps
+        while t_val >= target and iters1 < start_iter:
+            iters1 += 1
+            state, Pn, thn, tn, ts, msg = _step(pr, P, th, sigma, phase1=True)
+            total_solve += ts
+            if state != "ok":
+                return finish(LmiStatus.SOLVER_FAILED, f"decay-rate phase, step {iters1}: {msg}",
+                              th, None, math.inf, [], math.inf, 0, iters1, [])
+            if tn > t_val:  # solver noise: no progress
+                stall += 1
+            else:
+                dPn, dNn = _tilde_sizes(pr, P, Pn, th, thn)
+                if dPn > 0 and dNn > 0:
+                    sigma = _clip_sigma(dNn / dPn)
+                stall = stall + 1 if t_val - tn <= rtol * max(abs(t_val), pr.eps) else 0
+                P, th, t_val = Pn, thn, tn
+            if stall >= 3:
+                break
+        if t_val >= target or not decay(th) > alpha:
+            return finish(
+                LmiStatus.INFEASIBLE_START,
+                f"no gains in the bounds found with every pole left of −{alpha:g} 1/s; the best "
+                f"decay rate reached is {decay(th):.6g} 1/s (a local search: not a proof)",
+                th, None, math.inf, [], math.inf, 0, iters1, [],
+            )
+
+    # ---------------------------------------------------------------- phase 2: γ
+    P = np.eye(pr.n)
+    for _ in range(2):  # the second solve, recentred at the first, is the accurate one
+        state, Pn, _, gn, ts, msg = _step(pr, P, th, 1.0, fixed=True)
+        total_solve += ts
+        if state != "ok":
+            break
+        P, g = Pn, gn
+    if state != "ok" or _exact_margin(pr, P, th, g) >= -0.5 * pr.eps:
+        why = msg if state != "ok" else "the start certificate fails the float64 check"
+        return finish(LmiStatus.SOLVER_FAILED, f"start certificate: {why}", th, None,
+                      math.inf, [], math.inf, 0, iters1, [])
+    g_start = g
+    hist = [g]
+    times: list[float] = []
+    sigma = _sigma0(pr, P)
+    small = 0
+    status, message = LmiStatus.MAX_ITER, f"{max_iter} steps"
+    iters = 0
+    while iters < max_iter:
+        iters += 1
+        state, Pn, thn, gn, ts, msg = _step(pr, P, th, sigma)
+        total_solve += ts
+        times.append(ts)
+        for retry in (10.0, 0.1, 0.0):
+            # A failed solve is retried with other Young weights, then from a fresh
+            # certificate at the same gains (a fixed-θ solve recentred at P).
+            if state == "ok":
+                break
+            P_try, s_try = P, _clip_sigma(sigma * retry)
+            if retry == 0.0:
+                st_f, Pf, _, gf, ts, _ = _step(pr, P, th, sigma, fixed=True)
+                total_solve += ts
+                if st_f != "ok" or gf > g or _exact_margin(pr, Pf, th, gf) >= -0.5 * pr.eps:
+                    break
+                P_try, s_try = Pf, _sigma0(pr, Pf)
+            state, Pn, thn, gn, ts, msg = _step(pr, P_try, th, s_try)
+            total_solve += ts
+            times[-1] += ts
+            if state == "ok":
+                P, sigma = P_try, s_try
+        if state != "ok":
+            status, message = LmiStatus.SOLVER_FAILED, f"step {iters}: {msg}"
+            break
+        if gn > g or _exact_margin(pr, Pn, thn, gn) >= -0.5 * pr.eps:
+            # Solver round-off: the step did not give a certified improvement.
+            small += 1
+            if small >= 2:
+                status, message = LmiStatus.CONVERGED, (
+                    f"no certified decrease in the last steps (step {iters})"
+                )
+                break
+            continue
+        dPn, dNn = _tilde_sizes(pr, P, Pn, th, thn)
+        if dPn > 0 and dNn > 0:
+            sigma = _clip_sigma(dNn / dPn)
+        # Extrapolation along the step: accepted only where it lowers the bound further.
+        d = thn - th
+        k = 1
+        while np.any(d != 0) and k <= _EXTRAPOLATE:
+            tht = np.clip(th + 2.0**k * d, 0.0, 1.0)
+            if np.array_equal(tht, thn):
+                break
+            state_t, Pt, _, gt, ts, _ = _step(pr, Pn, tht, sigma, fixed=True)
+            total_solve += ts
+            times[-1] += ts
+            if state_t != "ok" or not gt < gn or _exact_margin(pr, Pt, tht, gt) >= -0.5 * pr.eps:
+                break
+            Pn, thn, gn = Pt, tht, gt
+            k += 1
+        P, th, g = Pn, thn, gn
+        hist.append(g)
+        if small >= 2:
+            status, message = LmiStatus.CONVERGED, f"relative decrease below {rtol:g} ({iters} steps)"
+            break
+    # Polish: the best certificate at the final gains (θ fixed, no relaxation; monotone too).
+    state, Pp, _, gp, ts, _ = _step(pr, P, th, sigma, fixed=True)
+    total_solve += ts
+    if state == "ok" and gp <= g and _exact_margin(pr, Pp, th, gp) < -0.5 * pr.eps:
+        P, g = Pp, gp
+        hist.append(g)
+    return finish(status, message, th, P, g, hist, g_start, iters, iters1, times)
+
+
+# --------------------------------------------------------------------------- state feedback
+
+
+def _sf_lmi(Ah: Array, Buh: Array, Bwh: Array, Czh: Array, Dzuh: Array, Dzwh: Array,
+            full_info: bool, ah: float, eps: float, R: Array, options: SolverOptions):
+    """The state-feedback LMI in coordinates ``z = R⁻¹ x`` (``X̃ = R⁻¹ X R⁻ᵀ``).
+
+    Returns ``(status, X, Y, G, γ, solve time, message)`` with ``X``, ``Y = F X`` mapped back
+    to the scaled coordinates (``X = R X̃ Rᵀ``, ``Y = Ỹ Rᵀ``).
+    """
+    import cvxpy as cp
+
+    Ri = np.linalg.inv(R)
+    At, But, Bwt, Czt = Ri @ Ah @ R, Ri @ Buh, Ri @ Bwh, Czh @ R
+    n, mu = But.shape
+    m, p = Bwt.shape[1], Czt.shape[0]
+    X = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((mu, n))
+    g = cp.Variable()
+    AX = At @ X + But @ Y
+    Bcl, Dcl, G = Bwt, Dzwh, None
+    if full_info:
+        G = cp.Variable((mu, m))  # u = F x + G w
+        Bcl = Bwt + But @ G
+        Dcl = Dzwh + Dzuh @ G
+    CX = Czt @ X + Dzuh @ Y
+    # Margins ε diag(X, I, I) and ε X: what the structured margins become under X = P⁻¹.
+    M = cp.bmat([
+        [AX + AX.T + eps * X, Bcl, CX.T],
+        [Bcl.T, -(g - eps) * np.eye(m), Dcl.T],
+        [CX, Dcl, -(g - eps) * np.eye(p)],
+    ])
+    L = AX + AX.T + (2 * ah + eps) * X
+    Xmin = _P_MIN * (Ri @ Ri.T)
+    prob = cp.Problem(cp.Minimize(g), [_nsd(M), _nsd(L), X >> Xmin])
+    status, t, msg = _solve(prob, options)
+    out, msg = _outcome(status, msg)
+    if out not in (None, CertStatus.INACCURATE) or X.value is None or g.value is None:
+        return out or CertStatus.FAILED, None, None, None, math.nan, t, msg
+    Xv = R @ _sym(np.asarray(X.value, float)) @ R.T
+    Yv = np.asarray(Y.value, float) @ R.T
+    Gv = None if G is None else np.asarray(G.value, float)
+    return out, _sym(Xv), Yv, Gv, float(g.value), t, msg
+
+
+def state_feedback_bound(
+    plant: LoopPlant,
+    alpha: float,
+    *,
+    inputs: Sequence[str],
+    outputs: Sequence[OutputSpec],
+    control_weight: float | Sequence[float] = 0.0,
+    output_scale: float | None = None,
+    margin: float = 1e-7,
+    options: SolverOptions | None = None,
+) -> StateFeedbackBound:
+    """``min γ`` over static full state feedback ``u = F x`` with every pole left of ``−alpha``.
+
+    The LMI, in ``X = P⁻¹ ≻ 0`` and ``Y = F X`` (scaled as ``scaling``)::
+
+        [[He(A X + Bu Y), Bw, (Cz X + Dzu Y)ᵀ], [·, −γI, Dzwᵀ], [·, ·, −γI]] ≺ 0,
+        He(A X + Bu Y) + 2 alpha X ≺ 0
+
+    (with ``u = F x + G w`` instead when the measurements see ``w`` directly, so that static
+    output feedback stays a special case). The optimum is a lower bound on the structured
+    bound of :func:`lmi_design` (module docstring).
+
+    Parameters
+    ----------
+    plant
+        The open loop; ``plant.inputs``/``plant.outputs`` name ``inputs``/``outputs``.
+    alpha
+        Decay rate, 1/s.
+    inputs, outputs
+        As for :func:`lmi_design`.
+    output_scale
+        Scale of the transfer in the LMI (output unit per input unit; default: a power of two
+        near the open loop's H∞ norm, or its peak). :func:`lmi_design` passes its own.
+    margin
+        ``ε`` of the strict inequalities, scaled units.
+    options
+        Clarabel settings.
+    """
+
+    opts = options or SolverOptions(tol=1e-9)
+    loop = close_loop(plant, {})
+    cols, W = _selection(loop, inputs, outputs)
+    A, Bu = plant.A, plant.Bu
+    Bw = plant.Bw[:, cols]
+    Cz, Dzu, Dzw = W @ plant.Cz, W @ plant.Dzu, (W @ plant.Dzw)[:, cols]
+    rho = _control_weights(control_weight, plant)
+    if np.any(rho):
+        Wu = np.diag(rho)[rho != 0]
+        Cz = np.vstack([Cz, np.zeros((Wu.shape[0], Cz.shape[1]))])
+        Dzu = np.vstack([Dzu, Wu])
+        Dzw = np.vstack([Dzw, np.zeros((Wu.shape[0], Dzw.shape[1]))])
+    Dyw = plant.Dyw[:, cols]
+    n, mu = Bu.shape
+    # Its own balancing (the optimal loop is unlike any structured one), time scale and
+    # input/output balance; the output scale c of the structured design where given (the
+    # margins then stay implied by the structured ones, see _sf_lmi).
+    T, w0 = _state_scaling([A] + [Bu @ K @ plant.Cy for K in plant.structure.values()])
+    if output_scale is None:
+        peak, _ = _hinf(*_scaled_ss(A, Bw, Cz, Dzw, T, w0))
+        output_scale = _pow2(peak) if math.isfinite(peak) and peak > 0 else 1.0
+    c = float(output_scale)
+    nb = float(np.linalg.norm(Bw / T[:, None] / w0, 2))
+    nc = float(np.linalg.norm(Cz * T[None, :], 2))
+    beta = _pow2(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
+    Ti = 1.0 / T
+    Ah = (A * T[None, :]) * Ti[:, None] / w0
+    Bwh = Bw * Ti[:, None] / (w0 * beta)
+    Czh = Cz * T[None, :] * beta / c
+    Dzwh = Dzw / c
+    Buh0 = Bu * Ti[:, None] / w0
+    N = np.array([_pow2(1.0 / float(np.linalg.norm(Buh0[:, i]))) if np.any(Buh0[:, i]) else 1.0
+                  for i in range(mu)])
+    Buh = Buh0 * N[None, :]
+    Dzuh = Dzu * N[None, :] * beta / c
+    ah = float(alpha) / w0
+    full_info = bool(np.any(Dyw))
+    total = 0.0
+    R = np.eye(n)
+    best = None
+    k = 1.0  # output rescaling of the pass (c / c_pass)
+    loose = replace(opts, tol=max(opts.tol, 1e-7))
+    for _ in range(2):
+        # The second solve is recentred at the first X and its output rescaled to the first
+        # γ (never above c: the margins then stay implied by the structured ones).
+        for o in (opts, loose):  # a failed solve is retried with a looser tolerance
+            out, Xv, Yv, Gv, gv, t, msg = _sf_lmi(Ah, Buh, Bwh, k * Czh, k * Dzuh, k * Dzwh,
+                                                   full_info, ah, margin, R, o)
+            total += t
+            if Xv is not None:
+                break
+        if Xv is None or not np.all(np.linalg.eigvalsh(Xv) > 0) or not gv > 0:
+            break
+        best = (out, Xv, Yv, Gv, gv, msg, k)
+        k_new = k / min(1.0, _pow2(gv))
+        R, _ = _root(Xv * (k / k_new))  # outputs × k_new/k take X to X k/k_new
+        k = k_new
+    if best is None:
+        return StateFeedbackBound(out or CertStatus.FAILED, math.nan, None, math.nan, math.nan,
+                                  total, msg)
+    out, Xv, Yv, Gv, gv, msg, k = best
+    Czh, Dzuh, Dzwh, c = k * Czh, k * Dzuh, k * Dzwh, c / k
+    Fh = np.linalg.solve(Xv, Yv.T).T
+    F = (N[:, None] * Fh) * Ti[None, :]
+    # Float64 check: with P = X⁻¹ the bounded-real lemma of A + Bu F, recentred at P.
+    Acl = Ah + Buh @ Fh
+    Bcl = Bwh if Gv is None else Bwh + Buh @ Gv
+    Dcl = Dzwh if Gv is None else Dzwh + Dzuh @ Gv
+    Ccl = Czh + Dzuh @ Fh
+    Sx, _ = _root(Xv)  # P^(−1/2) = X^(1/2)
+    Sxi = np.linalg.inv(Sx)
+    At, Bt, Ct = Sxi @ Acl @ Sx, Sxi @ Bcl, Ccl @ Sx
+    Mv = _brl(np.eye(n), At, Bt, Ct, Dcl, gv)
+    Lv = At + At.T + 2 * ah * np.eye(n)
+    worst = max(float(np.linalg.eigvalsh(_sym(Mv))[-1]), float(np.linalg.eigvalsh(_sym(Lv))[-1]))
+    ok = worst < -0.5 * margin
+    nrm, _ = _hinf(Acl, Bcl, Ccl, Dcl)
+    dec = -float(np.max(eigvals_scaled(Acl).real)) * w0
+    st = CertStatus.CERTIFIED if out is None and ok else CertStatus.INACCURATE
+    note = "" if ok else (
+        f"the returned F fails the float64 check of the bounded-real lemma (max eig {worst:.3g})"
+    )
+    return StateFeedbackBound(st, gv * c, F, nrm * c, dec, total, msg or note)

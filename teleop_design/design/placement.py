@@ -1,0 +1,144 @@
+"""Pole placement: gains that put the dominant closed-loop pair at a requested ωn and ζ.
+
+With fixed structure (a few gains), exact placement of a complex pair needs two free real
+gains; with one gain, or bounds in the way, the gains solve the least-squares problem
+``min |λ(g) − s*|`` over the bounds, where ``s* = ωn (−ζ + j √(1 − ζ²))`` and ``λ(g)`` is the
+closed-loop pole nearest the target (with the exact delay, when the loop has one). The
+residual is reported, so an unreachable target is an outcome rather than a failure.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from ..analysis.delay import characteristic_roots
+from ..errors import RequestError
+from ..models.system import System
+from .spec import Variable
+
+__all__ = ["PlacementStatus", "Placement", "place_poles"]
+
+
+class PlacementStatus(Enum):
+    """How close the placement came: ``EXACT`` (residual below the tolerance), ``LEAST_SQUARES``."""
+
+    EXACT = "exact"
+    LEAST_SQUARES = "least_squares"
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Result of :func:`place_poles`.
+
+    Attributes
+    ----------
+    gains
+        The full gain set (variables and fixed gains), keyed like ``"master.Kp"``.
+    target
+        The requested pole ``s*`` (rad/s, upper half-plane).
+    achieved
+        The closed-loop pole nearest the target.
+    residual
+        ``|achieved − target| / |target|``.
+    status
+        ``EXACT`` when ``residual <= tol``.
+    spectral_abscissa
+        Of the loop at ``gains`` (rad/s), with the exact delay if any.
+    """
+
+    gains: Mapping[str, float]
+    target: complex
+    achieved: complex
+    residual: float
+    status: PlacementStatus
+    spectral_abscissa: float
+
+
+def place_poles(
+    system: System,
+    base_gains: Mapping[str, float],
+    variables: Sequence[Variable],
+    omega_n: float,
+    zeta: float,
+    *,
+    tol: float = 1e-6,
+    starts: int = 4,
+    rng: np.random.Generator | None = None,
+) -> Placement:
+    """Gains placing the closed-loop pole nearest ``s*`` at ``s* = ωn(−ζ + j√(1−ζ²))``.
+
+    Parameters
+    ----------
+    system
+        Effector or teleoperator.
+    base_gains
+        Gains kept fixed (those not set by ``variables``).
+    variables
+        The gains to choose, with bounds and scale.
+    omega_n
+        Target natural frequency, rad/s (> 0).
+    zeta
+        Target damping ratio, 0 <= ζ < 1.
+    tol
+        Relative residual counted as exact placement.
+    starts
+        Least-squares starts (the first at the middle of the box, then random in it).
+    rng
+        Random generator for the extra starts (default ``np.random.default_rng(0)``).
+
+    Raises
+    ------
+    RequestError
+        Non-positive ``omega_n``, ``zeta`` outside [0, 1), or no variables.
+    """
+    if not (math.isfinite(omega_n) and omega_n > 0):
+        raise RequestError(f"omega_n must be positive (rad/s), got {omega_n!r}")
+    if not (0 <= zeta < 1):
+        raise RequestError(f"zeta must be in [0, 1), got {zeta!r}")
+    if not variables:
+        raise RequestError("pole placement needs at least one gain to choose")
+    rng = np.random.default_rng(0) if rng is None else rng
+    target = omega_n * complex(-zeta, math.sqrt(1 - zeta**2))
+    logs = np.array([v.scale == "log" for v in variables])
+    lo = np.array([math.log(v.low) if lg else v.low for v, lg in zip(variables, logs)])
+    hi = np.array([math.log(v.high) if lg else v.high for v, lg in zip(variables, logs)])
+    loop = system.closed_loop(base_gains)
+
+    def gains_of(u: NDArray[np.float64]) -> dict[str, float]:
+        g = dict(loop.gains)
+        for var, x, lg in zip(variables, u, logs):
+            for t in var.targets:
+                g[t] = float(math.exp(x) if lg else x)
+        return g
+
+    def nearest(u: NDArray[np.float64]) -> tuple[complex, float]:
+        r = loop.realize(gains_of(u))
+        roots = characteristic_roots(r.A, r.delayed, count=min(6, r.A.shape[0])).roots
+        i = int(np.argmin(np.abs(roots - target)))
+        return complex(roots[i]), float(np.max(roots.real))
+
+    def residual(u: NDArray[np.float64]) -> NDArray[np.float64]:
+        lam, _ = nearest(u)
+        d = (lam - target) / abs(target)
+        return np.array([d.real, d.imag])
+
+    best = None
+    for k in range(max(1, starts)):
+        u0 = 0.5 * (lo + hi) if k == 0 else lo + (hi - lo) * rng.random(lo.size)
+        sol = least_squares(residual, u0, bounds=(lo, hi), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+        if best is None or sol.cost < best.cost:
+            best = sol
+        if math.sqrt(2 * best.cost) <= tol:
+            break
+    assert best is not None  # at least one start ran
+    lam, sa = nearest(best.x)
+    res = abs(lam - target) / abs(target)
+    status = PlacementStatus.EXACT if res <= tol else PlacementStatus.LEAST_SQUARES
+    return Placement(gains_of(best.x), target, lam, float(res), status, sa)
