@@ -31,14 +31,16 @@ import sys
 import tempfile
 import textwrap
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
 
 import numpy as np
 
 from . import __version__
+from .analysis.criteria import criteria
 from .analysis.locus import RootLocus, root_locus
+from .analysis.margins import margins
 from .analysis.path import Path as LocusPath
 from .analysis.path import path_along
 from .analysis.poles import damping, spectrum
@@ -173,28 +175,34 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
     ``algebraic`` (variables of a descriptor loop), ``gains`` (every gain, missing ones 0),
     ``order`` (number of finite poles), ``poles`` (``[real, imag]`` in rad/s),
     ``natural_frequency`` (``|s|``, rad/s), ``damping`` (``−Re s / |s|``), ``stable``,
-    ``spectral_abscissa`` (rad/s), ``condition`` (largest eigenvalue condition number) and
-    ``units``. Sections are added by adding keys here.
+    ``spectral_abscissa`` (rad/s), ``condition`` (largest eigenvalue condition number),
+    ``metrics`` (:func:`teleop_design.analysis.criteria.criteria`), ``margins``
+    (:func:`teleop_design.analysis.margins.margins`; ``null`` when every gain is zero) and
+    ``units``. With an exact delay (``delay: true``) the poles are the ``order`` rightmost
+    characteristic roots of the delay system and the spectral abscissa is that system's.
+    Infinite values (no limit found) are ``null``.
 
     Raises
     ------
     CommandLineError
-        The loop has an exact delay (its characteristic roots are not a finite set of poles),
-        or its algebraic part is singular at these gains.
+        The loop's algebraic part is singular at these gains, or an analysis cannot be posed.
     """
     loop = problem.system.closed_loop(problem.gains)
-    if loop.has_delay:
-        raise CommandLineError(
-            problem.source, "channel.model",
-            "an exact delay has infinitely many characteristic roots, which 'analyze' does not "
-            "compute yet; use model = 'pade' (a rational approximation) or 'lag'",
-        )
     try:
-        spec = spectrum(loop)
+        if loop.has_delay:
+            from .analysis.delay import delay_spectrum
+
+            roots = delay_spectrum(loop, count=loop.n_dynamic)
+            poles, sa, cond = roots.roots, roots.spectral_abscissa, None
+            stable = bool(sa < 0 and roots.converged)
+        else:
+            spec = spectrum(loop)
+            poles, sa, cond, stable = spec.poles, spec.spectral_abscissa, spec.condition, spec.stable
+        metrics = criteria(problem.system, problem.gains).as_dict()
+        marg = margins(problem.system, problem.gains).as_dict() if any(loop.gains.values()) else None
     except RequestError as exc:
         raise CommandLineError(problem.source, "gains", str(exc)) from None
     n = loop.n_dynamic
-    poles = spec.poles
     return {
         "title": problem.title,
         "source": problem.source,
@@ -203,21 +211,55 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
         "algebraic": [{"name": s.name, "unit": s.unit} for s in loop.states[n:]],
         "gains": {k: float(v) for k, v in loop.gains.items()},
         "order": n,
-        "stable": bool(spec.stable),
-        "spectral_abscissa": float(spec.spectral_abscissa),
+        "delay": bool(loop.has_delay),
+        "stable": bool(stable),
+        "spectral_abscissa": float(sa),
         "poles": [[float(p.real), float(p.imag)] for p in poles],
         "natural_frequency": [float(x) for x in np.abs(poles)],
         "damping": [float(z) for z in damping(poles)],
-        "condition": float(spec.condition),
+        "condition": None if cond is None else float(cond),
+        "metrics": _json_ready(metrics),
+        "margins": None if marg is None else _json_ready(marg),
         "units": {
             "gains": {k: _gain_unit(k) for k in loop.gains},
             "poles": "rad/s",
             "natural_frequency": "rad/s",
             "damping": "1",
             "spectral_abscissa": "rad/s",
+            "metrics": METRIC_UNITS,
+            "margins": MARGIN_UNITS,
             "params": {k: unit for k, (unit, _) in PARAM_INFO.items()},
         },
     }
+
+
+METRIC_UNITS = {
+    "intersystem_stiffness": "N/m",
+    "free_space": {"stiffness": "N/m", "drag": "N·s/m", "mass": "kg"},
+    "force_reflection_ratio": "1",
+    "force_bandwidth": "rad/s",
+    "critical_Ke": "N/m",
+}
+"""Units of the ``"metrics"`` object of ``analyze --json``."""
+MARGIN_UNITS = {
+    "spectral_abscissa": "rad/s",
+    "min_damping": "1",
+    "gain_margins": "1",
+    "common_gain_margin": "1",
+    "delay_margin": "s",
+}
+"""Units of the ``"margins"`` object of ``analyze --json``."""
+
+
+def _json_ready(value: Any) -> Any:
+    """Infinite and NaN floats become ``None`` (JSON has neither): "no limit found"."""
+    if isinstance(value, Mapping):
+        return {k: _json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
 
 
 def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
@@ -315,7 +357,10 @@ def format_analyze(report: Mapping[str, Any]) -> str:
     if report["algebraic"]:
         alg = ", ".join(f"{s['name']} [{s['unit']}]" for s in report["algebraic"])
         lines.append(f"algebraic:   {alg} (descriptor form)")
-    lines.append(f"poles ({report['order']}):")
+    if report.get("delay"):
+        lines.append(f"rightmost characteristic roots of the delay system ({report['order']}):")
+    else:
+        lines.append(f"poles ({report['order']}):")
     lines.append(f"  {'real (rad/s)':>14}  {'imag (rad/s)':>14}  {'|s| (rad/s)':>12}  {'|s| (Hz)':>10}  {'damping':>8}")
     for (re, im), wn, z in zip(report["poles"], report["natural_frequency"], report["damping"]):
         lines.append(
@@ -323,6 +368,31 @@ def format_analyze(report: Mapping[str, Any]) -> str:
         )
     lines.append(f"spectral abscissa: {_g(report['spectral_abscissa'])} rad/s")
     lines.append(f"stable:      {'yes' if report['stable'] else 'no'}")
+    m = report["metrics"]
+    fs = m["free_space"]
+    lines.append("criteria:")
+    lines.append(f"  intersystem stiffness  {_g(m['intersystem_stiffness'])} N/m")
+    lines.append(
+        f"  free space             spring {_g(fs['stiffness'])} N/m, slew drag {_g(fs['drag'])} "
+        f"N·s/m, apparent mass {_g(fs['mass'])} kg"
+    )
+    lines.append(f"  force reflection       {_g(m['force_reflection_ratio'])} (ratio at 0 Hz)")
+    bw = m["force_bandwidth"]
+    lines.append(f"  force bandwidth        {'none found' if bw is None else _g(bw) + ' rad/s'}")
+    ke = m["critical_Ke"]
+    lines.append(f"  critical Ke            {'none (no Ke destabilizes)' if ke is None else _g(ke) + ' N/m'}")
+    mg = report["margins"]
+    if mg is not None:
+        lines.append("margins:")
+        zeta = mg["min_damping"]
+        lines.append(f"  smallest damping       {'no complex poles' if zeta is None else f'{zeta:.4f}'}")
+        searched = " (searched to 4x with the exact delay)" if report.get("delay") else ""
+        for k, v in mg["gain_margins"].items():
+            lines.append(f"  gain margin {k:<10} {'none found' + searched if v is None else _g(v)}")
+        cg = mg["common_gain_margin"]
+        lines.append(f"  common gain margin     {'none found' if cg is None else _g(cg)}")
+        dm = mg["delay_margin"]
+        lines.append(f"  delay margin           {'none found' if dm is None else _g(dm) + ' s (extra, both ways)'}")
     return "\n".join(lines)
 
 
@@ -443,12 +513,6 @@ def _check_plot_path(text: str) -> Path:
 
 
 def _path_for(problem: Problem, req: _LocusRequest) -> LocusPath:
-    loop = problem.system.closed_loop(problem.gains)
-    if loop.has_delay:
-        raise CommandLineError(
-            problem.source, "channel.model",
-            "a locus with an exact delay is not available yet; use model = 'pade' or 'lag'",
-        )
     problem_with_vary = vary_problem(problem.system, req.vary)
     if problem_with_vary:
         raise CommandLineError(problem.source, req.vary_key, problem_with_vary)
@@ -468,6 +532,42 @@ def _path_for(problem: Problem, req: _LocusRequest) -> LocusPath:
             f"must exceed the smallest value {req.vary} can take, {path.lower:g} {path.unit}",
         )
     return path
+
+
+def _delay_locus(problem: Problem, req: _LocusRequest) -> RootLocus:
+    """The locus under an exact delay: rightmost roots along a gain or an affine parameter."""
+    from .analysis.delay import delay_locus
+    from .analysis.path import parameter_loop
+
+    problem_with_vary = vary_problem(problem.system, req.vary)
+    if problem_with_vary:
+        raise CommandLineError(problem.source, req.vary_key, problem_with_vary)
+    if not math.isfinite(req.high) or not math.isfinite(req.low):
+        raise CommandLineError(
+            problem.source, req.high_key,
+            "with an exact delay the crossings go on without bound as the value grows: "
+            "give a finite range (--from, --to)",
+        )
+    side, _, base = req.vary.rpartition(".")
+    loop = problem.system.closed_loop(problem.gains)
+    try:
+        if base in GAIN_UNITS:
+            names: str | list[str] = req.vary
+            if not side and not isinstance(problem.system, Effector):
+                names = [f"master.{base}", f"slave.{base}"]
+        else:
+            if req.low < 0:
+                raise CommandLineError(
+                    problem.source, req.low_key, f"{req.vary} is a physical parameter and cannot be negative"
+                )
+            loop = parameter_loop(problem.system, problem.gains, req.vary)
+            names = req.vary
+        d = delay_locus(loop, names, req.low, req.high)
+    except RequestError as exc:
+        raise CommandLineError(problem.source, req.vary_key, str(exc)) from None
+    unit = GAIN_UNITS.get(base) or PARAM_INFO[base][0]
+    limits = d.limits if d.limits.unit else replace(d.limits, unit=unit)
+    return RootLocus(req.vary, unit, d.gains, d.roots, d.roots[0].copy(), None, limits)
 
 
 def _save_plot(locus: RootLocus, path: Path, title: str) -> None:
@@ -571,11 +671,14 @@ def _cmd_locus(args: argparse.Namespace, out: TextIO) -> int:
     plot = _check_plot_path(args.plot) if args.plot is not None else None
     problem = load_problem(args.problem)
     req = _locus_request(problem, args)
-    path = _path_for(problem, req)
-    try:
-        locus = root_locus(path, req.low, req.high)
-    except RequestError as exc:
-        raise CommandLineError(problem.source, req.vary_key, str(exc)) from None
+    if problem.system.closed_loop(problem.gains).has_delay:
+        locus = _delay_locus(problem, req)
+    else:
+        path = _path_for(problem, req)
+        try:
+            locus = root_locus(path, req.low, req.high)
+        except RequestError as exc:
+            raise CommandLineError(problem.source, req.vary_key, str(exc)) from None
     report = locus_report(problem, locus)
     if plot is not None:
         _save_plot(locus, plot, f"{problem.title}: root locus of {locus.vary}")
@@ -584,6 +687,92 @@ def _cmd_locus(args: argparse.Namespace, out: TextIO) -> int:
         _print_json(report, out)
     else:
         out.write(format_locus(report) + "\n")
+    return 0
+
+
+def impedance_report(problem: Problem, omega: Sequence[float] | None = None) -> tuple[dict[str, Any], Any]:
+    """The free-space impedance and hybrid parameters of ``problem`` (JSON-ready) and the
+    :class:`~teleop_design.analysis.twoport.HybridResponse` they came from.
+
+    Keys: ``omega`` (rad/s), ``Z`` (N/m), ``h11`` (N·s/m), ``h12`` (1), ``h21`` (1), ``h22``
+    (m/(N·s)), each a list of ``[real, imag]``; ``ideal`` (the ideal values: h11 = h22 = 0,
+    h12 = 1, h21 = −1); ``llewellyn`` (``holds``, ``worst_omega`` rad/s, ``worst_value``).
+    """
+    from .analysis.twoport import hybrid_response, llewellyn
+
+    if isinstance(problem.system, Effector):
+        raise CommandLineError(problem.source, "system.kind", "the two-port needs a teleoperator")
+    try:
+        resp = hybrid_response(problem.system, problem.gains, omega)
+        ll = llewellyn(problem.system, problem.gains)
+    except RequestError as exc:
+        raise CommandLineError(problem.source, "gains", str(exc)) from None
+
+    def pairs(x: np.ndarray) -> list[list[float]]:
+        return [[float(v.real), float(v.imag)] for v in x]
+
+    report = {
+        "title": problem.title,
+        "source": problem.source,
+        "omega": [float(w) for w in resp.omega],
+        "Z": pairs(resp.Z), "h11": pairs(resp.h11), "h12": pairs(resp.h12),
+        "h21": pairs(resp.h21), "h22": pairs(resp.h22),
+        "ideal": {"h11": 0.0, "h12": 1.0, "h21": -1.0, "h22": 0.0},
+        "llewellyn": _json_ready({
+            "holds": bool(ll.holds),
+            "worst_omega": float(ll.worst_omega),
+            "worst_value": float(ll.worst_value),
+        }),
+        "units": {"omega": "rad/s", "Z": "N/m", "h11": "N·s/m", "h12": "1", "h21": "1",
+                  "h22": "m/(N·s)"},
+    }
+    return report, resp
+
+
+def format_impedance(report: Mapping[str, Any]) -> str:
+    """The text form of :func:`impedance_report`: one row a decade."""
+    lines = [f"{report['title']}  ({report['source']})"]
+    lines.append(
+        f"  {'omega (rad/s)':>13}  {'|Z| (N/m)':>11}  {'|h11| (N·s/m)':>13}  {'|h12|':>8}  "
+        f"{'|h21|':>8}  {'|h22| (m/(N·s))':>15}"
+    )
+    omega = np.asarray(report["omega"])
+    decades = np.unique(np.clip(np.searchsorted(omega, 10.0 ** np.arange(-3, 7)), 0, omega.size - 1))
+    for i in decades:
+        mag = {k: abs(complex(*report[k][i])) for k in ("Z", "h11", "h12", "h21", "h22")}
+        lines.append(
+            f"  {omega[i]:>13.4g}  {mag['Z']:>11.4g}  {mag['h11']:>13.4g}  {mag['h12']:>8.4g}  "
+            f"{mag['h21']:>8.4g}  {mag['h22']:>15.4g}"
+        )
+    ll = report["llewellyn"]
+    verdict = "holds" if ll["holds"] else "fails"
+    lines.append(
+        f"Llewellyn absolute stability: {verdict} (smallest eta {_g(ll['worst_value'])} at "
+        f"{_g(ll['worst_omega'])} rad/s; needs >= 1)"
+    )
+    if report.get("plot"):
+        lines.append(f"plot written: {report['plot']}")
+    return "\n".join(lines)
+
+
+def _cmd_impedance(args: argparse.Namespace, out: TextIO) -> int:
+    plot = _check_plot_path(args.plot) if args.plot is not None else None
+    problem = load_problem(args.problem)
+    report, resp = impedance_report(problem)
+    if plot is not None:
+        from .plots.bode import plot_impedance
+
+        fig = plot_impedance(resp)
+        fig.suptitle(f"{problem.title}: free-space impedance and hybrid parameters")
+        try:
+            fig.savefig(plot)
+        except OSError as exc:
+            raise CommandLineError(str(plot), "--plot", f"cannot be written ({exc.strerror or exc})") from None
+        report["plot"] = str(plot)
+    if args.json:
+        _print_json(report, out)
+    else:
+        out.write(format_impedance(report) + "\n")
     return 0
 
 
@@ -664,6 +853,27 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=_cmd_locus)
+
+    p = sub.add_parser(
+        "impedance",
+        help="free-space impedance and hybrid two-port parameters over frequency",
+        description=_wrap(
+            "Compute the operator's free-space dynamic stiffness Z = F_h/x_h and Hannaford's "
+            "hybrid parameters h11 (input impedance), h12 (force reflection), h21 (motion "
+            "tracking) and h22 (output admittance) of the teleoperator in PROBLEM.toml over "
+            "frequency, exact delays included, and Llewellyn's absolute-stability test; "
+            "--plot draws their Bode plots beside the ideal values."
+        ),
+        epilog="example:\n  teleop-design impedance problems/design_default.toml --plot impedance.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("problem", metavar="PROBLEM.toml", help="problem file (a teleoperator)")
+    p.add_argument(
+        "--plot", metavar="FILE",
+        help=f"draw the Bode plots to FILE ({', '.join(PLOT_SUFFIXES)}; overwritten if it exists)",
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    p.set_defaults(func=_cmd_impedance)
 
     p = sub.add_parser(
         "reproduce",

@@ -395,8 +395,8 @@ BAD = [
     (["analyze", "{unknown}"], ["{unknown}", "params.K44", "did you mean 'K4'"]),
     (["analyze", "{invalid}"], ["{invalid}", "params.M5", "non-negative"]),
     (["analyze", "{chan}"], ["{chan}", ": channel:", "no channel"]),
-    (["analyze", "{delay}"], ["{delay}", "channel.model", "pade"]),
-    (["locus", "{delay}", "--vary", "master.Kp"], ["{delay}", "channel.model"]),
+    # an exact delay has endless crossings as a gain grows: the range must be finite
+    (["locus", "{delay}", "--vary", "master.Kp"], ["{delay}", "--to", "finite"]),
     (["locus", "{tmp}/nope.toml", "--vary", "Kp"], ["nope.toml", "no such file"]),
     (["locus", "{unknown}", "--vary", "Kp"], ["{unknown}", "params.K44"]),
     (["locus", E5, "--vary", "Kq"], [E5, "--vary", "cannot vary 'Kq'"]),
@@ -514,3 +514,82 @@ def test_locus_plot_writes_file(suffix, magic, capsys, tmp_path) -> None:
     assert f.read_bytes().startswith(magic)
     rc, out, err = run(["locus", E5, "--plot", f], capsys)
     assert rc == 0 and f"plot written: {f}" in out
+
+
+# --------------------------------------------------------------------------- criteria, delays
+
+
+def _write(tmp_path, name: str, text: str):
+    f = tmp_path / name
+    f.write_text(text, encoding="utf-8")
+    return f
+
+
+TELEOP_KP = '[system]\nkind = "teleoperator"\n[gains.master]\nKp = 10000.0\n[gains.slave]\nKp = 10000.0\n'
+
+
+def test_analyze_metrics_and_margins(capsys) -> None:
+    r = run_json(["analyze", DATA / "teleop.toml"], capsys)
+    # Closed form (model.md section 3; derived in the reproduction report): at zero frequency
+    # with equal gains the path handle -> fixed slave load is K4, c·Kp and K4 in series, in
+    # parallel with the master's load spring K5; c = Km·G/R is the servo's force per volt.
+    Km, G, R, K4, K5 = 51.9e-3, 108.7, 0.955, 2.83e5, 113.2  # Table 1
+    c = Km * G / R
+    k_is = K5 + 1.0 / (2.0 / K4 + 1.0 / (c * 1e4))
+    assert r["metrics"]["intersystem_stiffness"] == pytest.approx(k_is, rel=1e-9)
+    assert set(r["metrics"]["free_space"]) == {"stiffness", "drag", "mass"}
+    assert r["metrics"]["critical_Ke"] is None  # JSON null: no Ke destabilizes
+    m = r["margins"]
+    # paper section 4.1: master.Kp limit 22806 V/m at slave.Kp = 10000 V/m (margin 2.2806)
+    assert m["gain_margins"]["master.Kp"] == pytest.approx(2.2806, abs=1e-4)
+    # the sum rule: all gains scaled together reach the effector's 32805.69 V/m in sum
+    assert m["common_gain_margin"] == pytest.approx(32805.69 / 2e4, rel=1e-6)
+    assert m["delay_margin"] > 0
+    assert r["units"]["metrics"]["intersystem_stiffness"] == "N/m"
+    assert r["units"]["margins"]["delay_margin"] == "s"
+
+
+def test_analyze_exact_delay_matches_high_order_pade(tmp_path, capsys) -> None:
+    delay = _write(tmp_path, "delay.toml", TELEOP_KP.replace("10000.0", "3000.0")
+                   + '[channel]\nmodel = "delay"\nT = 0.001\n')
+    pade = _write(tmp_path, "pade.toml", TELEOP_KP.replace("10000.0", "3000.0")
+                  + '[channel]\nmodel = "pade"\nT = 0.001\norder = 10\n')
+    rd = run_json(["analyze", delay], capsys)
+    rp = run_json(["analyze", pade], capsys)
+    assert rd["delay"] is True and rp["delay"] is False
+    assert rd["order"] == 10
+    # A [10/10] Padé model of a 1 ms delay is accurate to ~1e-10 at these frequencies: the
+    # rightmost roots of the exact delay system must be its rightmost poles.
+    assert rd["spectral_abscissa"] == pytest.approx(rp["spectral_abscissa"], rel=1e-6)
+    assert rd["stable"] == rp["stable"]
+
+
+def test_locus_exact_delay_crossing_matches_pade(tmp_path, capsys) -> None:
+    body = TELEOP_KP + "[channel]\nT = 0.001\n"
+    delay = _write(tmp_path, "delay.toml", body + 'model = "delay"\n')
+    pade = _write(tmp_path, "pade.toml", body + 'model = "pade"\norder = 10\n')
+    rd = run_json(["locus", delay, "--vary", "Kp", "--from", "100", "--to", "3e4"], capsys)
+    rp = run_json(["locus", pade, "--vary", "Kp", "--from", "100", "--to", "3e4"], capsys)
+    first_d = rd["crossings"][0]
+    first_p = rp["crossings"][0]
+    assert first_d["direction"] == first_p["direction"] == "unstable"
+    assert first_d["gain"] == pytest.approx(first_p["gain"], rel=1e-6)
+    assert first_d["omega"] == pytest.approx(first_p["omega"], rel=1e-6)
+
+
+def test_impedance_json_and_plot(tmp_path, capsys) -> None:
+    plot = tmp_path / "imp.png"
+    r = run_json(["impedance", DATA / "teleop.toml", "--plot", plot], capsys)
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert r["units"]["Z"] == "N/m" and r["units"]["h22"] == "m/(N·s)"
+    assert r["ideal"] == {"h11": 0.0, "h12": 1.0, "h21": -1.0, "h22": 0.0}
+    # the lowest frequency's |Z| approaches the free-space spring k_fs of `analyze`
+    a = run_json(["analyze", DATA / "teleop.toml"], capsys)
+    z0 = abs(complex(*r["Z"][0]))
+    assert z0 == pytest.approx(a["metrics"]["free_space"]["stiffness"], rel=1e-2)
+    assert isinstance(r["llewellyn"]["holds"], bool)
+
+
+def test_impedance_refuses_an_effector(capsys) -> None:
+    rc, out, err = run(["impedance", DATA / "effector5.toml"], capsys)
+    assert rc == 2 and out == "" and "teleoperator" in err and err.count("\n") == 1
