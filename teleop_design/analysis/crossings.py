@@ -167,11 +167,12 @@ def _G_batch(E: Array, A0: Array, b: Array, c: Array, s: NDArray[np.complex128])
     NDArray[np.complex128], NDArray[np.complex128]
 ]:
     """``G(s)`` and ``G'(s) = −cᵀ M⁻¹ E M⁻¹ b`` (``M = sE − A0``) at every ``s``, batched."""
-    n = A0.shape[0]
+    n, P = A0.shape[0], s.size
     M = s[:, None, None] * E[None] - A0[None]
-    x = np.linalg.solve(M, np.broadcast_to(b.astype(complex), (s.size, n))[..., None])[..., 0]
-    Mt = np.swapaxes(M, 1, 2)
-    y = np.linalg.solve(Mt, np.broadcast_to(c.astype(complex), (s.size, n))[..., None])[..., 0]
+    both = np.concatenate([M, np.swapaxes(M, 1, 2)])  # M x = b and Mᵀ y = c in one call
+    rhs = np.concatenate([np.broadcast_to(b, (P, n)), np.broadcast_to(c, (P, n))]).astype(complex)
+    sol = np.linalg.solve(both, rhs[..., None])[..., 0]
+    x, y = sol[:P], sol[P:]
     return x @ c, -np.einsum("pi,ij,pj->p", y, E, x)
 
 
@@ -206,21 +207,26 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
     cand = np.sort(cand[cand > 0])
     if cand.size:
         cand = cand[np.r_[True, np.diff(cand) > 1e-6 * cand[1:]]]
+    # Newton on Im G(jω) = 0 (d/dω Im G(jω) = Re G'(jω)), every candidate at once. The
+    # candidates are eigenvalues, accurate to ~1e-8: two steps reach rounding level, so the
+    # values from the last evaluation are those at the crossing to that level.
     w = cand.copy()
-    # Newton on Im G(jω) = 0 (d/dω Im G(jω) = Re G'(jω)), every candidate at once.
+    g = np.zeros(w.size, complex)
+    dg = np.zeros(w.size, complex)
     active = np.ones(w.size, dtype=bool)
-    for _ in range(8):
-        if not np.any(active):
-            break
+    for _ in range(5):
         idx = np.flatnonzero(active)
-        g, dg = _G_batch(E, A0, b, c, 1j * w[idx])
+        if idx.size == 0:
+            break
+        g[idx], dg[idx] = _G_batch(E, A0, b, c, 1j * w[idx])
         with np.errstate(divide="ignore", invalid="ignore"):
-            step = np.where(dg.real != 0, g.imag / dg.real, 0.0)
-        w[idx] -= step
-        active[idx[np.abs(step) <= 1e-13 * np.abs(w[idx])]] = False
-    ok = (w > 0) & (np.abs(w - cand) <= 1e-3 * np.maximum(cand, 1.0))
-    w = np.r_[0.0, w[ok]]
-    g, dg = _G_batch(E, A0, b, c, 1j * w)
+            step = np.where(dg[idx].real != 0, g[idx].imag / dg[idx].real, 0.0)
+        done = np.abs(step) <= 1e-12 * np.abs(w[idx])
+        w[idx[~done]] -= step[~done]
+        active[idx[done]] = False
+    ok = ~active & (w > 0) & (np.abs(w - cand) <= 1e-3 * np.maximum(cand, 1.0))
+    g0, dg0 = _G_batch(E, A0, b, c, np.zeros(1, complex))
+    w, g, dg = np.r_[0.0, w[ok]], np.r_[g0, g[ok]], np.r_[dg0, dg[ok]]
     norm0 = np.linalg.norm(A0)
     bc = np.linalg.norm(b) * np.linalg.norm(c)
     out: list[Crossing] = []
