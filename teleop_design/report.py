@@ -25,6 +25,7 @@ from .reproduce import (
     LagFit,
     Measure,
     Reproduction,
+    TrueDelay,
     reproduce,
 )
 
@@ -216,6 +217,8 @@ def reproduction_markdown(rep: Reproduction, figure_files: Mapping[str, str] | N
     L += _sum_rule_section(rep)
     L += _stiffness(rep)
     L += _lag(rep)
+    if rep.true_delay is not None:
+        L += _true_delay(rep.true_delay)
     L += ["## The paper's statements, checked", ""]
     for c in rep.claims:
         L += _claim(c)
@@ -377,6 +380,73 @@ def _lag(rep: Reproduction) -> list[str]:
                 "jitter crossing (V/m)", "first to cross"], rows) + [
         verdict, "",
         _others(g) + span + " " + file_txt,
+        "",
+    ]
+
+
+def _opt(x: float | None, digits: int = 5, scale: float = 1.0) -> str:
+    return "—" if x is None else _g(x * scale, digits)
+
+
+def _true_delay(td: TrueDelay) -> list[str]:
+    kp = td.gains.get("master.Kp", 0.0)
+    ks = td.gains.get("slave.Kp", 0.0)
+    rows = [
+        [
+            _g(r.T * 1e3, 3),
+            f"{_opt(r.lag_gain, 6)} ({_opt(r.lag_omega, 4)}, {r.lag_mode})",
+            f"{_opt(r.delay_gain, 6)} ({_opt(r.delay_omega, 4)}, {r.delay_mode})",
+            f"{_g(r.lag_drag, 6)} / {_g(r.delay_drag, 6)}",
+            f"{_opt(r.lag_jitter_damping, 3)} / {_opt(r.delay_jitter_damping, 3)}",
+            f"{_opt(r.lag_load_damping, 3)} / {_opt(r.delay_load_damping, 3)}",
+        ]
+        for r in td.rows
+    ]
+    first = next((r for r in td.rows if r.lag_mode != r.delay_mode), None)
+    lk = (
+        f"The delay-dependent Lyapunov–Krasovskii LMI (Jensen's inequality, cvxpy with Clarabel) "
+        f"certifies every delay up to {_g(td.lk_bound * 1e3, 4)} ms each way, "
+        f"{100 * td.lk_bound / td.delay_margin:.1f} % of the exact margin: the gap is the LMI's "
+        "conservatism."
+        if td.lk_bound is not None and td.delay_margin
+        else f"The Lyapunov–Krasovskii LMI did not certify a delay here (status {td.lk_status})."
+    )
+    dm = "no delay destabilizes" if td.delay_margin is None else (
+        f"{_g(td.delay_margin * 1e3, 6)} ms each way (at {_g(td.delay_margin_omega or 0.0, 5)} rad/s)"
+    )
+    return [
+        "## Section 5 with a true delay",
+        "",
+        "The paper models the master–slave delay as a first-order lag. Here the same T is a pure "
+        "delay e^(−sT) each way, analysed exactly: the rightmost characteristic roots of the "
+        "delay system (Chebyshev collocation of its generator, refined by Newton's method on the "
+        "characteristic equation) and its crossings along master.Kp (Kf = 0, "
+        f"slave.Kp = {_g(ks)} V/m, searched up to {_g(td.search_top)} V/m). Drag and damping are "
+        f"compared at master.Kp = {_g(kp)} V/m; damping is the smallest among the roots in each "
+        "mode's band (negative: unstable).",
+        "",
+        *_table(
+            ["T (ms)", "first crossing, lag: master.Kp V/m (rad/s, mode)",
+             "first crossing, delay", "slew drag lag / delay (N·s/m)",
+             "jitter damping lag / delay", "actuator/load damping lag / delay"],
+            rows,
+        ),
+        "",
+        "**Does a true delay change the paper's conclusions?** In part. The slew drag is the "
+        "same for a lag and a delay of equal T (to first order in s both are 1 − sT), and it "
+        "rises with T at every gain: the paper's point that delay raises slew drag stands. But "
+        "the paper's \"the high frequency jitter is unchanged by the delay\" holds only for the "
+        "lag: from a fraction of a millisecond the pure delay lowers the jitter mode's limit well "
+        "below the lag's"
+        + (
+            f", and at T = {_g(first.T * 1e3, 3)} ms the first mode to go unstable is the "
+            f"{first.delay_mode} mode under the delay but the {first.lag_mode} mode under the lag"
+            if first is not None else ""
+        )
+        + ". With a delay the limit on the position gain comes sooner, so the trade-off between "
+        "stiffness and free-space impedance is harsher than the lag suggests.",
+        "",
+        f"Delay margin at these gains with no channel: {dm}. {lk}",
         "",
     ]
 

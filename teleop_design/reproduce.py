@@ -295,6 +295,8 @@ class Reproduction:
     fig5a_body_reading: tuple[Measure, ...]
     """Figure 5(A) read as the body text says (Kf = 0, varying Kp): the real parts of the
     complex poles at several Kp, which the caption's reading replaces."""
+    true_delay: TrueDelay | None = None
+    """Section 5 redone with a pure delay instead of the lag."""
 
     def figure(self, key: str) -> FigureLocus:
         """The figure part ``key`` (``"fig4a"``, …)."""
@@ -1072,5 +1074,133 @@ def reproduce(problems: Mapping[str, Problem]) -> Reproduction:
     eff5 = _effector(problems["fig5a"])
     return Reproduction(
         tuple(figs[k] for k in FIGURES), tuple(numbers), stiff, lag, claims,
-        _fig5a_body(eff5.params),
+        _fig5a_body(eff5.params), true_delay(problems["fig9a"]),
+    )
+
+
+# --------------------------------------------------------------------------- a true delay
+
+
+@dataclass(frozen=True)
+class DelayRow:
+    """Section 5 at one T: the paper's lag beside a pure delay of the same T (each way).
+
+    Crossing gains are master.Kp (V/m) at the first loss of stability along master.Kp, with its
+    frequency (rad/s) and mode (``"jitter"``, ``"actuator/load"`` or ``"other"``); drags are the
+    slew drag b_fs (N·s/m) at the comparison gain; damping ratios those of the jitter and
+    actuator/load roots at the comparison gain (negative: unstable).
+    """
+
+    T: float
+    lag_gain: float | None
+    lag_omega: float | None
+    lag_mode: str
+    delay_gain: float | None
+    delay_omega: float | None
+    delay_mode: str
+    lag_drag: float
+    delay_drag: float
+    lag_jitter_damping: float | None
+    delay_jitter_damping: float | None
+    lag_load_damping: float | None
+    delay_load_damping: float | None
+
+
+@dataclass(frozen=True)
+class TrueDelay:
+    """The paper's section 5 redone with the exact delay ``e^{−sT}`` instead of a lag.
+
+    ``rows`` compare lag and delay at several T; ``gains`` are those of the comparison (V/m);
+    ``delay_margin`` is the exact smallest destabilizing delay each way at ``gains`` with no
+    channel (s) and ``lk_bound`` the delay the Lyapunov–Krasovskii LMI certifies (s; a lower
+    bound, ``None`` if the solve did not certify), with ``lk_status``.
+    """
+
+    rows: tuple[DelayRow, ...]
+    gains: Mapping[str, float]
+    search_top: float
+    delay_margin: float | None
+    delay_margin_omega: float | None
+    lk_bound: float | None
+    lk_status: str
+
+
+def _mode(omega: float | None) -> str:
+    if omega is None:
+        return "none"
+    if JITTER_BAND[0] <= omega <= JITTER_BAND[1]:
+        return "jitter"
+    if ACTUATOR_LOAD_BAND[0] <= omega <= ACTUATOR_LOAD_BAND[1]:
+        return "actuator/load"
+    return "other"
+
+
+def _band_damping(roots: CArray, band: tuple[float, float]) -> float | None:
+    r = roots[_in_band(roots, band) & (roots.imag > 0)]
+    if r.size == 0:
+        return None
+    return float(np.min(-r.real / np.abs(r)))
+
+
+def true_delay(
+    problem: Problem,
+    Ts: Sequence[float] = (1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3, 5e-3),
+    *,
+    compare_kp: float = 5000.0,
+    search_top: float = 4e4,
+) -> TrueDelay:
+    """Section 5 with a true delay: lag against pure delay at each T, both directions.
+
+    Parameters
+    ----------
+    problem
+        Figure 9(A)'s problem (its gains, with master.Kp varied; its channel is replaced).
+    Ts
+        The times compared, s.
+    compare_kp
+        master.Kp (V/m) at which drag and damping are compared (slave.Kp from the problem).
+    search_top
+        The crossings along master.Kp are searched over (0, search_top] V/m.
+    """
+    from .analysis.criteria import free_space_impedance
+    from .analysis.delay import characteristic_roots, delay_limits, delay_margin
+    from .analysis.lmi import loop_delay_bound
+
+    base = _teleoperator(problem)
+    gains = dict(problem.gains)
+    at = {**gains, "master.Kp": compare_kp}
+    rows = []
+    for T in Ts:
+        lagged = _with_lag(base, T)
+        delayed = dataclasses.replace(
+            base, to_slave=Channel("delay", T), to_master=Channel("delay", T)
+        )
+        lim_lag = stability_limits(path_along(lagged, gains, "master.Kp"), 0.0, search_top)
+        lim_del = delay_limits(delayed.closed_loop(gains), "master.Kp", 1.0, search_top)
+        cl, cd = _first_unstable(lim_lag.crossings), _first_unstable(lim_del.crossings)
+        r_lag = lagged.closed_loop(at).realize()
+        r_del = delayed.closed_loop(at).realize()
+        roots_lag = characteristic_roots(r_lag.A, r_lag.delayed).roots
+        roots_del = characteristic_roots(r_del.A, r_del.delayed, count=r_del.A.shape[0]).roots
+        rows.append(DelayRow(
+            T,
+            None if cl is None else cl.gain, None if cl is None else cl.omega,
+            _mode(None if cl is None else cl.omega),
+            None if cd is None else cd.gain, None if cd is None else cd.omega,
+            _mode(None if cd is None else cd.omega),
+            float(free_space_impedance(lagged, at).drag),
+            float(free_space_impedance(delayed, at).drag),
+            _band_damping(roots_lag, JITTER_BAND), _band_damping(roots_del, JITTER_BAND),
+            _band_damping(roots_lag, ACTUATOR_LOAD_BAND), _band_damping(roots_del, ACTUATOR_LOAD_BAND),
+        ))
+    bare = dataclasses.replace(base, to_slave=Channel(), to_master=Channel())
+    dm = delay_margin(bare, at)
+    probe = dataclasses.replace(
+        base, to_slave=Channel("delay", 1e-3), to_master=Channel("delay", 1e-3)
+    )
+    lk = loop_delay_bound(probe.closed_loop(at))
+    certified = lk.status.name == "CERTIFIED"
+    return TrueDelay(
+        tuple(rows), at, search_top, dm.margin, dm.omega,
+        float(lk.tau) if certified else None, lk.status.name,
     )

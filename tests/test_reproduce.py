@@ -9,6 +9,7 @@ poles computed directly from ``ClosedLoop.realize`` rather than from the loci.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import control
@@ -358,3 +359,33 @@ def test_reproduce_needs_every_figure(problems):
     with pytest.raises(RequestError, match="fig9b"):
         reproduce(partial)
     assert math.isfinite(problems["fig9a"].system.to_slave.T)
+
+
+def test_true_delay_section(rep, problems):
+    """Section 5 redone with a pure delay (issue 3): checked against independent routes."""
+    from teleop_design.analysis.delay import characteristic_roots
+    from teleop_design.models import Channel
+
+    td = rep.true_delay
+    assert td is not None and len(td.rows) >= 4
+    base = problems["fig9a"].system
+    for r in td.rows:
+        # e^{-sT} and 1/(1 + sT) agree to first order in s, and b_fs is a first-order
+        # coefficient: the drags must agree to rounding (paper section 5: drag rises with T).
+        assert r.delay_drag == pytest.approx(r.lag_drag, rel=1e-9)
+        # The delay's first crossing along master.Kp is at or below the lag's: the crossing
+        # gain, checked by the delay system's roots straddling it (an independent route).
+        assert r.delay_gain is not None and r.lag_gain is not None
+        assert r.delay_gain <= r.lag_gain * (1 + 1e-9)
+        d = dataclasses.replace(base, to_slave=Channel("delay", r.T), to_master=Channel("delay", r.T))
+        for k, sign in ((r.delay_gain * (1 - 1e-6), -1), (r.delay_gain * (1 + 1e-6), 1)):
+            rr = d.closed_loop({**problems["fig9a"].gains, "master.Kp": k}).realize()
+            sa = characteristic_roots(rr.A, rr.delayed, count=4).spectral_abscissa
+            assert np.sign(sa) == sign, (r.T, k, sa)
+    drags = [r.lag_drag for r in td.rows]
+    assert drags == sorted(drags)  # slew drag rises with T
+    small = td.rows[0]  # at 0.1 ms lag and delay nearly coincide
+    assert small.delay_gain == pytest.approx(small.lag_gain, rel=0.02)
+    # The LMI bound is a certified lower bound on the exact delay margin.
+    assert td.delay_margin is not None and td.lk_bound is not None
+    assert 0.5 * td.delay_margin <= td.lk_bound <= td.delay_margin
