@@ -24,10 +24,10 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from .analysis.criteria import static_contact
 from .analysis.crossings import Crossing, crossings, stability_limits
 from .analysis.locus import RootLocus, root_locus
 from .analysis.path import Path, path_along
@@ -41,7 +41,7 @@ from .problem_file import Problem
 __all__ = [
     "ACTUATOR_LOAD_BAND", "JITTER_BAND", "FIGURES", "Verdict", "Measure", "Claim",
     "PaperNumber", "FigureLocus", "StiffnessComparison", "LagPoint", "LagFit", "Reproduction",
-    "figure_locus", "effector_static_stiffness", "intersystem_stiffness", "compare_stiffness",
+    "figure_locus", "compare_stiffness",
     "band_crossing", "fit_lag", "triads", "triad_separation", "reproduce",
 ]
 
@@ -374,92 +374,6 @@ def _first_unstable(cs: Sequence[Crossing]) -> Crossing | None:
     return min(hits, key=lambda c: c.gain) if hits else None
 
 
-def _dc_solve(M: NDArray[np.float64], rhs: NDArray[np.float64], what: str) -> NDArray[np.float64]:
-    """Solve ``M x = rhs`` after row and column equilibration, refusing a singular ``M``."""
-    r = 1.0 / np.maximum(np.max(np.abs(M), axis=1), 1e-300)
-    Ms = M * r[:, None]
-    c = 1.0 / np.maximum(np.max(np.abs(Ms), axis=0), 1e-300)
-    Ms = Ms * c[None, :]
-    if np.linalg.cond(Ms) > 1e12:
-        raise RequestError(f"{what}: the zero-frequency equations are singular "
-                           "(a pole at s = 0, or a free mass)")
-    return c * sla.solve(Ms, r * rhs)
-
-
-def effector_static_stiffness(effector: Effector, gains: Mapping[str, float]) -> float:
-    """``F_ext / x5`` of an effector at zero frequency with ``x_d = v_d = 0``, N/m.
-
-    The closed-loop equations at ``s = 0`` (``0 = A x + B F_ext``) are solved for a unit force
-    on the load.
-
-    Raises
-    ------
-    RequestError
-        The load position does not respond (third-order model) or the equations are singular.
-    """
-    loop = effector.closed_loop(gains)
-    r = loop.realize()
-    i_f = [s.name for s in loop.inputs].index("F_ext")
-    i_x = [s.name for s in loop.outputs].index("x5")
-    x = _dc_solve(r.A, -r.B[:, i_f], "effector stiffness")
-    x5 = float(r.C[i_x] @ x + r.D[i_x, i_f])
-    if x5 == 0.0:
-        raise RequestError("effector stiffness: the load does not move (x5 is held at 0)")
-    return 1.0 / x5
-
-
-def intersystem_stiffness(teleoperator: Teleoperator,
-                          gains: Mapping[str, float]) -> tuple[float, float]:
-    """Intersystem stiffness and force reflection ratio at zero frequency.
-
-    ``k_is = F_h / x_h`` with the slave's load held fixed (``x5,slave = x_e ≡ 0``,
-    ``../shared/docs/model.md`` section 3). The constraint is imposed by a Lagrange
-    multiplier: the force ``F_e`` the environment exerts on the slave's load is an unknown,
-    and the bordered system ::
-
-        [ A     B_e  ] [ x   ]     [ B_h  ]
-        [ C_e   D_ee ] [ F_e ] = − [ D_eh ] F_h
-
-    (the closed loop at ``s = 0`` with the row ``x_e = 0`` appended) is solved for
-    ``F_h = 1`` N. A slave whose load is already fixed (third-order model) needs no
-    multiplier.
-
-    Returns
-    -------
-    (k_is, force_reflection)
-        ``k_is`` in N/m; ``force_reflection`` is the force the slave's structure applies to its
-        held load (the force on the environment, ``−F_e`` for a moving-load slave) over the
-        operator's force, dimensionless.
-
-    Raises
-    ------
-    RequestError
-        The zero-frequency equations are singular.
-    """
-    loop = teleoperator.closed_loop(gains)
-    r = loop.realize()
-    ins = [s.name for s in loop.inputs]
-    outs = [s.name for s in loop.outputs]
-    ih, ie = ins.index("F_h"), ins.index("F_e")
-    oh, oe, of = outs.index("x_h"), outs.index("x_e"), outs.index("slave.F")
-    n = r.A.shape[0]
-    if not np.any(r.C[oe]) and r.D[oe, ie] == 0.0:
-        x = _dc_solve(r.A, -r.B[:, ih], "intersystem stiffness")
-        fe = 0.0
-    else:
-        M = np.zeros((n + 1, n + 1))
-        M[:n, :n], M[:n, n] = r.A, r.B[:, ie]
-        M[n, :n], M[n, n] = r.C[oe], r.D[oe, ie]
-        rhs = -np.r_[r.B[:, ih], r.D[oe, ih]]
-        sol = _dc_solve(M, rhs, "intersystem stiffness")
-        x, fe = sol[:n], float(sol[n])
-    xh = float(r.C[oh] @ x + r.D[oh, ih] + r.D[oh, ie] * fe)
-    if xh == 0.0:
-        raise RequestError("intersystem stiffness: the handle does not move (infinite stiffness)")
-    f_struct = float(r.C[of] @ x + r.D[of, ih] + r.D[of, ie] * fe)
-    return 1.0 / xh, f_struct
-
-
 def compare_stiffness(effector_problem: Problem, teleop_problem: Problem,
                       fractions: Sequence[float] = (1.0, 0.5, 0.25)) -> StiffnessComparison:
     """Effector static stiffness against teleoperator intersystem stiffness ("half as stiff").
@@ -488,12 +402,10 @@ def compare_stiffness(effector_problem: Problem, teleop_problem: Problem,
     plain = not any(e_gains.values()) and not any(t_gains.values()) and tel.master == tel.slave \
         == p and tel.master_order == tel.slave_order == eff.order == 5
     for f in fractions:
-        ke.append(effector_static_stiffness(eff, {**e_gains, "Kp": f * e_lim}))
-        k, refl = intersystem_stiffness(
-            tel, {**t_gains, "master.Kp": f * t_lim, "slave.Kp": f * t_lim}
-        )
-        kt.append(k)
-        fr.append(refl)
+        ke.append(static_contact(eff, {**e_gains, "Kp": f * e_lim}).stiffness)
+        sc = static_contact(tel, {**t_gains, "master.Kp": f * t_lim, "slave.Kp": f * t_lim})
+        kt.append(sc.stiffness)
+        fr.append(sc.force_reflection_ratio)
         ce.append(p.K5 + p.Ke + 1.0 / (1.0 / p.K4 + 1.0 / (c * f * e_lim)) if plain else math.nan)
         ct.append(p.K5 + p.Ke + 1.0 / (2.0 / p.K4 + 1.0 / (c * f * t_lim)) if plain else math.nan)
     return StiffnessComparison(e_lim, t_lim, tuple(float(f) for f in fractions), tuple(ke),

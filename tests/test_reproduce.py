@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from teleop_design import Channel, Effector, Teleoperator
+from teleop_design.analysis.criteria import static_contact
 from teleop_design.errors import ProblemFileError, RequestError
 from teleop_design.report import (
     REPORT_NAME,
@@ -31,7 +32,6 @@ from teleop_design.reproduce import (
     JITTER_BAND,
     Verdict,
     fit_lag,
-    intersystem_stiffness,
     reproduce,
 )
 
@@ -138,7 +138,8 @@ def test_intersystem_stiffness_third_order_slave(problems):
     tel = problems["fig8a"].system
     p = tel.master
     c = p.Km * p.G / p.R
-    k, fr = intersystem_stiffness(tel, {"master.Kp": 5000.0, "slave.Kp": 5000.0})
+    sc = static_contact(tel, {"master.Kp": 5000.0, "slave.Kp": 5000.0})
+    k, fr = sc.stiffness, sc.force_reflection_ratio
     assert k == pytest.approx(p.K5 + 1 / (1 / (c * 5000.0) + 1 / p.K4), rel=1e-9)
     assert fr == pytest.approx(1 - p.K5 / k, rel=1e-9)
 

@@ -26,17 +26,17 @@ feel only for a stable loop (see :mod:`teleop_design.analysis.margins`).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 from scipy.optimize import brentq
 
 from ..errors import RequestError
-from ..models.closed_loop import Affine, ClosedLoop
+from ..models.closed_loop import ClosedLoop
 from ..models.system import Effector, System, Teleoperator
 from .crossings import Crossing, stability_limits
-from .path import path_along
+from .path import parameter_loop, path_along
 from .twoport import _hybrid_problem, as_loop, frequency_range, port_problem
 
 __all__ = [
@@ -382,7 +382,7 @@ def contact_range(
         from .delay import delay_limits
 
         top = float(Ke_max)
-        lim = delay_limits(_ke_loop(system, gains or {}, vary), vary, 0.0, top)
+        lim = delay_limits(parameter_loop(system, gains or {}, vary), vary, 0.0, top)
     else:
         top = np.inf
         lim = stability_limits(path_along(system, gains or {}, vary), 0.0, np.inf)
@@ -392,31 +392,6 @@ def contact_range(
     else:
         critical = None if iv[0][1] >= top else iv[0][1]
     return ContactRange(iv, critical, lim.crossings, vary, top)
-
-
-def _ke_loop(system: System, gains: Mapping[str, float], vary: str) -> ClosedLoop:
-    """The realized loop with the environment stiffness as its one affine "gain" (N/m).
-
-    ``A(Ke) = A(0) + Ke (A(1) − A(0))``; the delayed terms do not depend on ``Ke``.
-    """
-    def with_ke(ke: float) -> System:
-        if isinstance(system, Effector):
-            return replace(system, params=system.params.replace(Ke=ke))
-        return replace(system, slave=system.slave.replace(Ke=ke))
-
-    r0 = with_ke(0.0).closed_loop(gains).realize()
-    r1 = with_ke(1.0).closed_loop(gains).realize()
-    for (_, M0), (_, M1) in zip(r0.delayed, r1.delayed):
-        if not np.allclose(M0, M1, rtol=1e-12, atol=0.0):  # pragma: no cover - model invariant
-            raise RequestError("the delayed terms depend on Ke: its crossings are not affine")
-    loop = system.closed_loop(gains)
-    n = r0.A.shape[0]
-    const = [Affine(M, {}) for M in (r0.B, r0.C, r0.D)]
-    return ClosedLoop(
-        np.eye(n), Affine(r0.A, {vary: r1.A - r0.A}), *const,
-        tuple((tau, Affine(M, {})) for tau, M in r0.delayed), {vary: 0.0},
-        loop.states[:n], loop.inputs, loop.outputs, n,
-    )
 
 
 # --------------------------------------------------------------------------- all of them

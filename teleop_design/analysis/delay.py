@@ -60,6 +60,7 @@ from scipy.optimize import brentq
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..models.system import GAIN_UNITS, Effector, System, Teleoperator
+from ..params import PARAM_INFO
 from .crossings import Crossing, StabilityLimits
 from .locus import sort_branches
 
@@ -492,7 +493,8 @@ def delay_limits(
             else:
                 intervals.append((a, b))
     label = names[0] if len(names) == 1 else "+".join(names)
-    unit = GAIN_UNITS.get(names[0].rpartition(".")[2], "")
+    base = names[0].rpartition(".")[2]
+    unit = GAIN_UNITS.get(base) or PARAM_INFO.get(base, ("",))[0]
     return StabilityLimits(label, unit, float(low), float(high), tuple(found), tuple(intervals))
 
 
