@@ -3,69 +3,88 @@
 The ``lmi`` design method. The loop is closed by ``u = K y`` with ``K = Σ g_i K_i``
 (:func:`~teleop_design.models.closed_loop.close_loop`), so the closed loop
 ``x' = A(θ) x + B(θ) w``, ``z = C(θ) x + D(θ) w`` is affine in the design variables ``θ``.
-The problem::
+The problem, with ``He X = X + Xᵀ`` and a small margin ``ε``::
 
-    minimise γ   over  θ ∈ [0, 1]^q (the gains, normalised by their bounds), P = Pᵀ, γ
-    subject to  M(P, θ, γ) = [[He(P A(θ)), P B(θ), C(θ)ᵀ], [·, −γI, D(θ)ᵀ], [·, ·, −γI]] ≺ 0
-                Λ(P, θ)    = He(P A(θ)) + 2α P ≺ 0,        P ≻ 0
+    minimise γ  over θ ∈ [0, 1]^q (the gains normalised by their bounds), P = Pᵀ, γ
+    subject to  M(P, θ, γ) + ε diag(P, I, I) ⪯ 0,   Λ(P, θ) + ε P ⪯ 0,   P ⪰ p_min I
+    M = [[He(P A(θ)), P B(θ), C(θ)ᵀ], [·, −γI, D(θ)ᵀ], [·, ·, −γI]],   Λ = He(P A(θ)) + 2αP
 
-(``He X = X + Xᵀ``). The first is the bounded-real lemma, so ``‖G_θ‖∞ < γ``; the second the
-Lyapunov decay condition, so every closed-loop pole has ``Re s < −α``. One ``P`` serves both
-(as in Chilali and Gahinet, IEEE TAC 41(3), 1996), which is what makes the state-feedback
-bound below comparable. The products ``P A(θ)``, ``P B(θ)`` make it a BMI.
+``P ≻ 0`` makes both strict: ``M ≺ 0`` is the bounded-real lemma, so ``‖G_θ‖∞ < γ``;
+``Λ ≺ 0`` the Lyapunov decay condition, so every pole has ``Re s < −α``. One ``P`` serves
+both (Chilali and Gahinet, IEEE TAC 41(3), 1996), which makes the state-feedback bound below
+comparable. The margins are relative to ``P`` (a shift of ``A`` by ``ε/2``), so the problem
+keeps its form under any change of state coordinates ``x = S x̃`` (``P̃ = SᵀPS``, congruence
+by ``diag(S, I, I)``). The products ``P A(θ)``, ``P B(θ)`` make it a BMI.
 
-Iteration (an inner convex approximation; Dinh, Gumussoy, Michiels and Diehl, "Combining
+Iteration: an inner convex approximation (Dinh, Gumussoy, Michiels and Diehl, "Combining
 convex–concave decompositions and linearization approaches for solving BMIs, with
-application to static output feedback", IEEE TAC 57(6), 2012; the same Young-inequality
-relaxation as the sequential LMIs surveyed by Sadabadi and Peaucelle, Annu. Rev. Control
-42, 2016). Around the current point ``(P_k, θ_k)`` write ``ΔP = P − P_k``, ``ΔN = N(θ) −
-N(θ_k)`` with ``N(θ) = [A(θ), B(θ), 0]``, and ``E = [I; 0; 0]``. Exactly,
-``P N(θ) = P N(θ_k) + P_k ΔN + ΔP ΔN``: the first two terms are linear in ``(P, θ)``; write
-``M = M_k(P, θ, γ) + He(E ΔP ΔN)`` with ``M_k`` affine. For any ``σ > 0`` (Young),
-``He(E ΔP ΔN) ⪯ σ E ΔP² Eᵀ + σ⁻¹ ΔNᵀ ΔN``, so by a Schur complement the LMI::
+application to static output feedback", IEEE TAC 57(6), 2012; the Young-inequality
+relaxation of the sequential LMIs surveyed by Sadabadi and Peaucelle, Annu. Rev. Control 42,
+2016). Step ``k`` is posed in coordinates where the current ``P_k = I`` (``S = P_k^(−1/2)``:
+this also keeps every step well scaled). There write ``ΔP = P − I`` and
+``ΔN = N(θ) − N(θ_k)`` with ``N = [A, B, 0]``. Every ``∂N/∂θ_j`` is ``B_u K_j [C_y, D_yw, 0]``,
+so ``ΔN = U W(θ)`` with ``U`` an orthonormal basis of the actuator directions
+(``rank ≤`` number of controls) and ``W = UᵀΔN`` affine in ``θ``. Exactly,
+``P N(θ) = P N(θ_k) + ΔN + ΔP U W``, so ``M = M_k(P, θ, γ) + He(E ΔP U W)`` with ``M_k``
+affine and ``E = [I; 0; 0]``. For any ``σ > 0`` (Young),
+``He(E ΔP U W) ⪯ σ E ΔP U Uᵀ ΔP Eᵀ + σ⁻¹ WᵀW``; by a Schur complement::
 
-    [[M_k(P, θ, γ), E ΔP, ΔNᵀ], [ΔP Eᵀ, −σ⁻¹ I, 0], [ΔN, 0, −σ I]] ⪯ −ε I          (Y_k)
+    Y_k = [[M_k + ε diag(P, I, I), E ΔP U, Wᵀ], [Uᵀ ΔP Eᵀ, −σ⁻¹I, 0], [W, 0, −σI]] ⪯ 0
 
-implies ``M(P, θ, γ) ⪯ −ε I`` (the Schur complement of ``Y_k + εI`` is
-``M_k + εI + U (D − εI)⁻¹ Uᵀ ⪰ M_k + εI + U D⁻¹ Uᵀ ⪰ M + εI`` with ``D = diag(σ⁻¹I, σI)``);
-``Λ`` is treated the same way. Each step solves ``min γ`` subject to ``(Y_k)``, its decay
-twin, ``εI ⪯ P ⪯ p_max I`` and the box: an SDP.
+implies ``M + ε diag(P, I, I) ⪯ 0``; the same for ``Λ`` (with ``ΔA = U W_A``). Only the part
+``Uᵀ ΔP`` of a change of ``P`` seen by the actuators is penalised, so ``P`` moves freely
+elsewhere. Step ``k`` solves the SDP ``min γ + ρ ‖ΔP‖_F²`` subject to ``Y_k ⪯ 0``, its ``Λ``
+twin, ``P ⪰ p_min I`` and the box (``ρ`` a small proximal weight keeping ``P`` near ``P_k``
+along directions that do not change ``γ``).
 
-Monotonicity (proof). Let ``(P_k, θ_k, γ_k)`` satisfy ``M ⪯ −εI``, ``Λ ⪯ −εI``,
-``εI ⪯ P_k ⪯ p_max I``, ``θ_k`` in the box. At ``(P, θ) = (P_k, θ_k)``, ``ΔP = 0`` and
-``ΔN = 0``, so ``(Y_k)`` is ``diag(M(P_k, θ_k, γ_k), −σ⁻¹I, −σI) ⪯ −εI``, which holds because
-``ε ≤ σ ≤ 1/ε``; the same for ``Λ``. So ``(P_k, θ_k, γ_k)`` is feasible for step ``k``, whose
-optimum therefore has ``γ_{k+1} ≤ γ_k``, and by the implication above its solution satisfies
-the exact ``M ⪯ −εI``, ``Λ ⪯ −εI`` again: the induction continues. The bounds
-``γ_k`` are non-increasing and bounded below by ``0``, so they converge. (The relaxation is
-exact at ``(P_k, θ_k)`` and its gradient matches the BMI's there, so a fixed point is a
-stationary point of the BMI problem: Dinh et al., Theorem 3.) Holds for any ``σ_k`` in
-``[ε, 1/ε]``, so ``σ`` is adapted each step (``σ = ‖ΔN‖/‖ΔP‖`` of the last step, which makes
-Young's bound tight for a step of that shape). In floating point the solver returns points a
-little off its constraints, so every iterate is checked again in float64 (the exact ``M`` and
-``Λ`` must have every eigenvalue below ``−ε/2``) and accepted only if it passes and
-``γ`` did not grow: the recorded history is monotone by construction as well.
+Monotonicity (proof). Suppose ``(P_k, θ_k, γ_k)`` meets the constraints of the problem. At
+``(P, θ, γ) = (P_k, θ_k, γ_k)``, ``ΔP = 0`` and ``W = 0``, so ``Y_k`` is
+``diag(M(P_k, θ_k, γ_k) + ε diag(P_k, I, I), −σ⁻¹I, −σI) ⪯ 0``, true; the ``Λ`` twin and the
+other constraints hold likewise. The current point is therefore feasible for step ``k``,
+with objective ``γ_k``, so the step's optimum has ``γ_{k+1} ≤ γ_{k+1} + ρ‖ΔP‖² ≤ γ_k``, and by
+the implication above it meets the constraints of the problem again: by induction the bounds
+never increase. After each step the iteration also tries points further along the step,
+``θ_k + 2^i (θ_{k+1} − θ_k)``, and then along the projected negative gradient of the
+fixed-``θ`` optimum ``γ*(θ)`` (from the LMI's dual matrices ``Z``, by the envelope theorem
+``∂γ*/∂θ_j = ⟨Z_M, ∂M/∂θ_j⟩ + ⟨Z_Λ, ∂Λ/∂θ_j⟩``), both projected on the box, each with an LMI
+in ``P`` alone at fixed ``θ`` (the exact constraints, no relaxation), and keeps one only
+where its ``γ`` is lower: such a point meets the constraints of the problem too, so the
+induction is unaffected. (The Young step alone moves slowly along gains that act weakly on
+``N``; the searches make those directions cheap.) The
+``γ_k`` are non-increasing and bounded below (by the state-feedback bound, and by 0), so they
+converge; the relaxation is exact at the current point and shares its first derivatives, so
+a fixed point is a stationary point of the BMI problem (Dinh et al., Theorem 3). The proof
+holds for any ``σ_k > 0``, so ``σ`` is adapted (``‖UᵀΔN‖ / ‖UᵀΔP‖`` of the last step, which
+makes Young's bound tight for a step of that shape). In floating point a solver returns
+points a little off its constraints, so every new point is checked again in float64 (the
+exact ``M`` and ``Λ``, recentred at its ``P``, must have every eigenvalue below ``−ε/2``) and
+accepted only if it passes and ``γ`` did not grow: the recorded history is monotone by
+construction as well.
 
-Start. From the base gains (clipped into the bounds): if the poles already lie left of
-``−α``, an LMI in ``P`` alone gives ``(P_0, γ_0)``. Otherwise a first phase minimises ``t``
-subject to ``Λ(P, θ) ⪯ tI``, ``I ⪯ P ⪯ p_max I`` by the same linearisation (monotone in ``t``
-by the same argument) until ``t < 0``; if it stalls first, the outcome is
-``INFEASIBLE_START``, with the best decay rate it reached. The iteration is local: that
-outcome says no start was found, not that none exists.
+Start. From the base gains (clipped into the bounds). If a pole is not left of ``−α``, the
+search (:func:`_decay_search`, eigenvalues only) tries the base gains scaled down toward
+their lower bounds, the box's centre and corner, a grid, then a local minimisation of the
+spectral abscissa; if none meets the decay rate, the outcome is ``INFEASIBLE_START`` with the
+best decay rate found (a search: not a proof that none exists). At the start an LMI in ``P``
+alone gives ``(P_0, γ_0)``. The iteration stops as ``CONVERGED`` when two steps in a row lower
+``γ`` by less than ``rtol`` (relative) or bring no certified decrease, and a last LMI in ``P``
+at the final gains tightens the certificate (monotone too).
 
 Scaling. The LMIs are posed on a balanced system: a diagonal similarity ``x = T z`` from
-Osborne balancing of ``|A(θ_0)| + Σ_j |span_j ∂A/∂g_j|``, time in units of ``1/ω0`` with
-``ω0`` the spectral radius (:func:`~teleop_design.analysis.lmi._state_scaling`), the transfer
-divided by its H∞ norm at the start ``c`` and the input/output balanced by ``β``; every
-factor a power of two. The variables are ``θ_j = (g_j − low_j)/(high_j − low_j)``.
+Osborne balancing of ``|A(θ_0)| + Σ_j |∂A/∂θ_j|``, time in units of ``1/ω0`` with ``ω0`` the
+spectral radius (:func:`~teleop_design.analysis.lmi._state_scaling`), the transfer divided by
+``c``, a power of two near its H∞ norm at the start, and the input/output balanced by ``β``;
+every factor a power of two. The variables are ``θ_j = (g_j − low_j)/(high_j − low_j)``.
+The verified norm is computed without the solver (Hamiltonian bisection, :func:`_hinf`).
 
 Beside it, :func:`state_feedback_bound`: ``min γ`` over ``u = F x`` (every state measured, no
-structure) with the same decay rate and the same common-Lyapunov conditions, through
-``X = P⁻¹``, ``Y = F X`` (Bernussou, Peres and Geromel 1989; Boyd, El Ghaoui, Feron and
-Balakrishnan, *Linear Matrix Inequalities in System and Control Theory*, SIAM 1994, §7.2.1).
-Every structured ``(P, θ)`` feasible above gives a feasible ``(X, Y) = (P⁻¹, K(θ) C_y P⁻¹)``
-there (a congruence by ``diag(P⁻¹, I, I)``), so its optimum is a lower bound on the
-structured ``γ``: the best any controller with all states could be certified to reach.
+structure) with the same decay rate, the same common Lyapunov matrix and the margins the
+structured ones become, through ``X = P⁻¹``, ``Y = F X`` (Bernussou, Peres and Geromel,
+Systems & Control Letters 13, 1989; Boyd, El Ghaoui, Feron and Balakrishnan, *Linear Matrix
+Inequalities in System and Control Theory*, SIAM 1994, §7.2). Every structured ``(P, θ, γ)``
+feasible above gives a feasible ``(X, Y, γ) = (P⁻¹, K(θ) C_y P⁻¹, γ)`` there (a congruence by
+``diag(P⁻¹, I, I)``), so its optimum is a lower bound on the structured ``γ``: the best any
+controller with all states could be certified to reach by the same conditions.
 
 Outcomes, never exceptions, for infeasible or failed solves: :class:`LmiStatus`.
 """
@@ -124,10 +143,14 @@ _SIGMA_RANGE = (1e-4, 1e4)
 _EXTRAPOLATE = 30
 """Most doublings of a step tried along its direction (each one fixed-``θ`` LMI)."""
 _PROX = 1e-3
-_P1_TRACE = 1e6
-"""Phase 1 normalises ``I ⪯ P``, ``tr P ≤ n·_P1_TRACE`` (scaled)."""
-_P_MIN = 1e-12
-"""``P ⪰ _P_MIN I`` (scaled): keeps ``P`` definite; the margins below do the rest."""
+"""``ρ``, the proximal weight on ``‖ΔP‖_F²`` in recentred coordinates (``γ`` is about 1)."""
+_P_MIN = 1e-6
+"""``p_min``: ``P ⪰ p_min I`` (scaled, where ``γ`` is about 1 and ``P`` of order 1) keeps the
+certificate definite by a margin; it does not bind at the optima seen (1e-12 to 1e-4 give
+the same bounds on the paper's teleoperator)."""
+_X_MIN = 1e-12
+"""``X ⪰ _X_MIN I`` in the state-feedback LMI (scaled): a structured ``P`` maps into it
+(``X = P⁻¹``) unless ``P`` has an eigenvalue above ``1e12``, far beyond any seen (``γ ≈ 1``)."""
 
 
 class LmiStatus(Enum):
@@ -138,7 +161,8 @@ class LmiStatus(Enum):
     MAX_ITER = "max_iter"
     """The iteration limit was reached; the gains are the last (certified) iterate."""
     INFEASIBLE_START = "infeasible_start"
-    """No gains in the bounds with every pole left of ``−alpha`` were found (phase 1 stalled)."""
+    """No gains in the bounds with every pole left of ``−alpha`` were found by the search for a
+    start (eigenvalues on a grid and a local search); the gains are the best found."""
     SOLVER_FAILED = "solver_failed"
     """A solve failed or returned a point failing the float64 check; see ``message``. Where an
     earlier iterate exists, the gains are that certified iterate."""
@@ -157,7 +181,8 @@ class LmiScaling:
     omega0: float
     """Time scale, rad/s (spectral radius of the balanced matrix, rounded to 2^k)."""
     output: float
-    """Scale of the transfer ``c`` (output unit per input unit): about its H∞ norm at the start."""
+    """Scale of the transfer ``c`` (output unit per input unit) at the end: a power of two near
+    the bound (rescaled during the iteration whenever the bound fell below ``c/4``)."""
     balance: float
     """``β``, the input/output balance factor."""
     variable_low: tuple[float, ...]
@@ -173,9 +198,17 @@ class StateFeedbackBound:
 
     ``gamma`` (output unit per input unit) is the LMI's optimum: no static structured gain
     can be certified below it by the same common-Lyapunov conditions. ``F`` (control units
-    per state unit, ``u = F x``) attains a certified ``gamma``; ``hinf_norm`` and
-    ``decay_rate`` are those of ``A + Bu F`` evaluated directly (Hamiltonian, eigenvalues).
-    The problem has no control penalty, so the infimum may need large ``F``.
+    per state unit, ``u = F x``) is the solver's witness; ``hinf_norm`` and ``decay_rate``
+    are those of ``A + Bu F`` evaluated directly (Hamiltonian, eigenvalues). ``CERTIFIED``
+    when the witness meets them (decay rate ``> alpha``, norm ``≤ gamma (1 + 1e-6)``): then
+    ``gamma`` is reached by state feedback; that it is the LMI's optimum rests on the solver,
+    and ``riccati_gamma`` bounds it from below independently.
+
+    Without a control weight the problem is singular: with every state measured and
+    unlimited voltage the mismatch can be made as small as one likes (the infimum is 0,
+    approached with unbounded ``F``), so the value then reflects the LMI margins and the
+    solver, and the status is often ``INACCURATE`` or ``FAILED``. A control weight
+    (``control_weight`` of :func:`lmi_design`) makes it regular.
     """
 
     status: CertStatus
@@ -186,6 +219,11 @@ class StateFeedbackBound:
     """``−max Re λ(A + Bu F)``, 1/s."""
     solve_time: float
     message: str = ""
+    riccati_gamma: float | None = None
+    """The exact infimum over state feedback of the H∞ norm *without* the decay constraint
+    (Riccati bisection, no LMI solver), where the problem is regular (a control weight on
+    every control, no feedthrough from ``w``): a lower bound on ``gamma``, so on any
+    structured design; ``None`` otherwise."""
 
 
 @dataclass(frozen=True)
@@ -225,19 +263,19 @@ class LmiDesign:
     certificate: Array | None
     start_gains: Mapping[str, float]
     start_gamma: float
-    """Certified bound at the start of the second phase."""
+    """Certified bound at the start of the iteration (``inf`` without one)."""
     start_decay_rate: float
     """``−max Re s`` at the clipped base gains, 1/s."""
     iterations: int
-    """Steps of the second phase (``γ``), accepted or not."""
-    start_iterations: int
-    """Steps of the first phase (decay-rate feasibility); 0 when the base gains were feasible."""
+    """Steps (Young SDPs) of the iteration, accepted or not."""
+    start_evaluations: int
+    """Eigenvalue evaluations of the search for a start; 0 when the base gains met ``alpha``."""
     solve_time: float
     """Total solver time, s."""
     wall_time: float
     """Total time of the call, s."""
     iteration_times: tuple[float, ...]
-    """Solver time of each second-phase step, s."""
+    """Solver time of each step (with its retries and extrapolation), s."""
     scaling: LmiScaling
     loop: ClosedLoop
     """The closed loop designed (pure delays replaced by their Padé approximants)."""
@@ -245,6 +283,11 @@ class LmiDesign:
     outputs: tuple[OutputSpec, ...]
     notes: tuple[str, ...]
     """Modelling choices made on the way (Padé replacements)."""
+
+    @property
+    def start_iterations(self) -> int:
+        """Same as ``start_evaluations`` (the name :mod:`~teleop_design.design.front` uses)."""
+        return self.start_evaluations
 
 
 # --------------------------------------------------------------------------- problem data
@@ -363,7 +406,7 @@ def _basis(mats: Sequence[Array]) -> Array:
     return U[:, :r]
 
 
-def _nsd(X, _: float = 0.0):
+def _nsd(X):
     """``X ⪯ 0`` with ``X`` symmetrised for cvxpy."""
     return 0.5 * (X + X.T) << 0
 
@@ -382,20 +425,19 @@ def _step(
     sigma: float,
     *,
     fixed: bool = False,
-    phase1: bool = False,
-) -> tuple[str, Array | None, Array | None, float, float, str]:
-    """One SDP: ``min γ`` (or ``min t`` in phase 1) around ``(P_k, θ_k)``.
+) -> tuple[str, Array | None, Array | None, float, float, str, Array | None]:
+    """One SDP around ``(P_k, θ_k)``: the step ``Y_k`` of the module docstring.
 
     Posed in recentred coordinates ``x = S x̃`` with ``S = P_k^(−1/2)``, where the current
     Lyapunov matrix is ``P̃_k = I`` (``P̃ = Sᵀ P S``): congruence by ``diag(S, I, I)`` maps
-    each LMI to an equivalent one, and the margins ``⪯ −εI`` of the scaled coordinates become
-    ``⪯ −ε diag(P_k⁻¹, I, I)``, so the constraints are exactly those of the module docstring;
-    only the Young relaxation is taken in the recentred coordinates (a matrix weight
-    ``σ P_k⁻¹`` in the scaled ones), and it is exact at the current point as before.
+    each constraint of the problem to the same form (the margins are relative to ``P``), so
+    only the Young relaxation depends on the coordinates, and it is exact at the current
+    point in any.
 
-    ``fixed`` keeps ``θ = θ_k`` (an LMI in ``P`` alone, no relaxation). Returns
-    ``(state, P, θ, value, solver time, message)`` with ``P`` in the scaled coordinates and
-    ``state`` ``"ok"``, ``"infeasible"`` or ``"failed"``.
+    ``fixed`` keeps ``θ = θ_k`` (an LMI in ``P`` alone, no relaxation, no proximal term).
+    Returns ``(state, P, θ, value, solver time, message, gradient)`` with ``P`` in the scaled
+    coordinates, ``state`` ``"ok"``, ``"infeasible"`` or ``"failed"``, and with ``fixed`` the
+    gradient of the optimal ``γ`` in ``θ`` from the duals (else ``None``).
     """
     import cvxpy as cp
 
@@ -427,29 +469,21 @@ def _step(
         dPU = dP @ U
         WA = U.T @ dA
     Lam = PA + PA.T + 2 * pr.alpha_hat * Pt
-    cons = []
-    if phase1:
-        inner = Lam - val * Pk_inv  # Λ(P) ⪯ t I in the scaled coordinates
-        cons += [Pt >> Pk_inv, cp.trace(Pk @ Pt) <= n * _P1_TRACE]  # I ⪯ P, tr P ≤ n p1
-        big = inner if fixed else _young(inner, dPU, WA, sigma)
-        cons.append(_nsd(big, 0.0))
+    Cth = (pr.C.at(thk) if fixed else pr.C.expr(th)) @ S
+    Dth = pr.D.at(thk) if fixed else pr.D.expr(th)
+    # Margins ε diag(P, I, I) and ε P: in recentred coordinates ε diag(P̃, I, I), ε P̃.
+    M = cp.bmat([
+        [PA + PA.T + eps * Pt, PB, Cth.T],
+        [PB.T, -(val - eps) * np.eye(m), Dth.T],
+        [Cth, Dth, -(val - eps) * np.eye(p)],
+    ])
+    LamE = Lam + eps * Pt
+    if fixed:
+        cons = [_nsd(M), _nsd(LamE)]
     else:
-        Cth = (pr.C.at(thk) if fixed else pr.C.expr(th)) @ S
-        Dth = pr.D.at(thk) if fixed else pr.D.expr(th)
-        # Margins ε diag(P, I, I) and ε P: in recentred coordinates ε diag(P̃, I, I), ε P̃.
-        M = cp.bmat([
-            [PA + PA.T + eps * Pt, PB, Cth.T],
-            [PB.T, -(val - eps) * np.eye(m), Dth.T],
-            [Cth, Dth, -(val - eps) * np.eye(p)],
-        ])
-        LamE = Lam + eps * Pt
-        if fixed:
-            cons += [_nsd(M, 0.0), _nsd(LamE, 0.0)]
-        else:
-            WN = cp.hstack([WA, U.T @ dB, np.zeros((U.shape[1], p))])
-            cons += [_nsd(_young(M, dPU, WN, sigma), 0.0),
-                     _nsd(_young(LamE, dPU, WA, sigma), 0.0)]
-        cons.append(Pt >> _P_MIN * Pk_inv)
+        WN = cp.hstack([WA, U.T @ dB, np.zeros((U.shape[1], p))])
+        cons = [_nsd(_young(M, dPU, WN, sigma)), _nsd(_young(LamE, dPU, WA, sigma))]
+    cons.append(Pt >> _P_MIN * Pk_inv)
     if not fixed:
         cons += [th >= 0, th <= 1]
     objective = val
@@ -463,10 +497,28 @@ def _step(
     usable = out is None or (out is CertStatus.INACCURATE and Pt.value is not None)
     if not usable or Pt.value is None or val.value is None:
         state = "infeasible" if out is CertStatus.INFEASIBLE else "failed"
-        return state, None, None, math.nan, t, msg or f"solver status {status}"
+        return state, None, None, math.nan, t, msg or f"solver status {status}", None
     th_val = np.array(thk if fixed else np.clip(np.asarray(th.value, float), 0.0, 1.0))
-    P = _sym(Si @ _sym(np.asarray(Pt.value, float)) @ Si)
-    return "ok", P, th_val, float(val.value), t, msg
+    Ptv = _sym(np.asarray(Pt.value, float))
+    P = _sym(Si @ Ptv @ Si)
+    grad = None
+    if fixed and cons[0].dual_value is not None and cons[1].dual_value is not None:
+        # Envelope theorem: ∂γ*/∂θ_j = ⟨Z_M, ∂M/∂θ_j⟩ + ⟨Z_Λ, ∂Λ/∂θ_j⟩ at the optimal P̃, with
+        # the duals Z ⪰ 0 of M ⪯ 0 and Λ ⪯ 0 (recentred coordinates).
+        ZM = np.asarray(cons[0].dual_value, float)
+        ZL = np.asarray(cons[1].dual_value, float)
+        grad = np.zeros(q)
+        for j in range(q):
+            Aj, Bj = tA(pr.A.Mj[j]), Si @ pr.B.Mj[j]
+            Cj, Dj = pr.C.Mj[j] @ S, pr.D.Mj[j]
+            PAj = Ptv @ Aj
+            dM = np.block([
+                [PAj + PAj.T, Ptv @ Bj, Cj.T],
+                [(Ptv @ Bj).T, np.zeros((m, m)), Dj.T],
+                [Cj, Dj, np.zeros((p, p))],
+            ])
+            grad[j] = float(np.sum(ZM * dM) + np.sum(ZL * (PAj + PAj.T)))
+    return "ok", P, th_val, float(val.value), t, msg, grad
 
 
 def _tilde_sizes(pr: _Problem, P_old: Array, P_new: Array, th_old: Array, th_new: Array
@@ -491,6 +543,119 @@ def _sigma0(pr: _Problem, Pk: Array) -> float:
 def _clip_sigma(s: float) -> float:
     lo, hi = _SIGMA_RANGE
     return float(min(max(s, lo), hi))
+
+
+def _start_certificate(pr: _Problem, th: Array) -> tuple[Array, float, str, str, float]:
+    """``(P, γ, state, message, solver time)``: the best certificate at fixed ``θ``.
+
+    The first solve is recentred at the Lyapunov solution of ``(Â + α̂I)ᵀP + P(Â + α̂I) = −I``
+    (well scaled where the identity is not), the second at the first's ``P``; a failed solve
+    is retried from the identity.
+    """
+    import scipy.linalg as sla
+
+    total = 0.0
+    Ash = pr.A.at(th) + pr.alpha_hat * np.eye(pr.n)
+    starts = [np.eye(pr.n)]
+    try:
+        P0 = _sym(sla.solve_continuous_lyapunov(Ash.T, -np.eye(pr.n)))
+        if np.all(np.isfinite(P0)) and np.linalg.eigvalsh(P0)[0] > 0:
+            starts.insert(0, P0 / np.linalg.norm(P0, 2))
+    except (np.linalg.LinAlgError, ValueError):
+        pass
+    state, msg, P, g = "failed", "no start", np.eye(pr.n), math.inf
+    for P_init in starts:
+        P, g = P_init, math.inf
+        for _ in range(2):
+            state_i, Pn, _, gn, ts, msg, _ = _step(pr, P, th, 1.0, fixed=True)
+            total += ts
+            if state_i != "ok":
+                break
+            P, g, state = Pn, gn, "ok"
+        if state == "ok":
+            break
+    return P, g, state, msg, total
+
+
+def _gradient_search(
+    pr: _Problem, P: Array, th: Array, g: float, sigma: float, t_prev: float
+) -> tuple[Array, Array, float, float, float]:
+    """``(P, θ, γ, step length, solver time)`` after a projected-gradient line search.
+
+    The gradient is that of the fixed-``θ`` LMI optimum (``_step`` with ``fixed``); the first
+    trial moves ``θ`` by ``max(1e-3, t_prev/4)`` in its largest component, then the step
+    doubles while ``γ`` keeps falling. Every point returned meets the problem's constraints
+    (checked in float64); the point given is returned where nothing better is found.
+    """
+    total = 0.0
+    st, Pf, _, gf, ts, _, grad = _step(pr, P, th, sigma, fixed=True)
+    total += ts
+    if st != "ok" or _exact_margin(pr, Pf, th, gf) >= -0.5 * pr.eps:
+        return P, th, g, t_prev, total
+    if gf < g:
+        P, g = Pf, gf
+    if grad is None or not np.all(np.isfinite(grad)):
+        return P, th, g, t_prev, total
+    d = -grad
+    d[(th <= 0.0) & (d < 0)] = 0.0
+    d[(th >= 1.0) & (d > 0)] = 0.0
+    top = float(np.max(np.abs(d)))
+    if top == 0.0:
+        return P, th, g, t_prev, total
+    t = max(1e-3, 0.25 * t_prev) / top
+    best_t = 0.0
+    for _ in range(_EXTRAPOLATE):
+        tht = np.clip(th + t * d, 0.0, 1.0)
+        st, Pt, _, gt, ts, _, _ = _step(pr, P, tht, sigma, fixed=True)
+        total += ts
+        if st != "ok" or not gt < g or _exact_margin(pr, Pt, tht, gt) >= -0.5 * pr.eps:
+            break
+        P, th, g, best_t = Pt, tht, gt, t * top
+        t *= 2.0
+    return P, th, g, (best_t or t_prev), total
+
+
+def _abscissa(pr: _Problem, th: Array) -> float:
+    """Spectral abscissa of ``Â(θ)`` (scaled units)."""
+    return float(np.max(eigvals_scaled(pr.A.at(th)).real))
+
+
+def _decay_search(pr: _Problem, th0: Array, target: float, max_points: int) -> tuple[Array, int]:
+    """``θ`` in the box with ``−abscissa(θ) > target``, or the best found, and the count of
+    eigenvalue evaluations.
+
+    Tries the start, the start scaled toward the lower bounds (smaller gains, which leave an
+    open-loop stable plant stable), the centre, then a grid of at most ``max_points`` points,
+    then a local minimisation of the spectral abscissa (Powell, within the bounds) from the
+    best of them.
+    """
+    from scipy.optimize import minimize
+
+    q = th0.size
+    count = 0
+
+    def f(th: Array) -> float:
+        nonlocal count
+        count += 1
+        return _abscissa(pr, np.clip(th, 0.0, 1.0))
+
+    cands = [th0 * 0.5**k for k in range(1, 8)] + [np.zeros(q), np.full(q, 0.5)]
+    levels = max(2, min(11, int(math.floor(max_points ** (1.0 / q) + 1e-9))))
+    axis = np.linspace(0.0, 1.0, levels)
+    grid = np.stack(np.meshgrid(*([axis] * q), indexing="ij"), -1).reshape(-1, q)
+    best, fbest = th0, f(th0)
+    for th in [*cands, *grid]:
+        v = f(th)
+        if v < fbest:
+            best, fbest = th, v
+        if -fbest > target:
+            break
+    if -fbest > target:
+        return np.array(best, float), count
+    res = minimize(f, best, method="Powell", bounds=[(0.0, 1.0)] * q,
+                   options={"xtol": 1e-6, "ftol": 1e-12, "maxfev": 200 * q})
+    th = np.clip(np.asarray(res.x, float), 0.0, 1.0)
+    return (th if f(th) < fbest else np.array(best, float)), count
 
 
 # --------------------------------------------------------------------------- H∞ (independent)
@@ -729,7 +894,7 @@ def lmi_design(
     control_weight: float | Sequence[float] = 0.0,
     pade_order: int = 3,
     max_iter: int = 100,
-    start_iter: int = 50,
+    start_points: int = 4096,
     rtol: float = 1e-4,
     margin: float = 1e-7,
     state_feedback: bool = True,
@@ -760,15 +925,23 @@ def lmi_design(
         ``(MISMATCH,)``; required otherwise.
     force_reflection
         If given, ``slave.Kp = force_reflection · master.Kp`` throughout.
+    control_weight
+        ``ρ`` (output unit per control unit, e.g. m/V; one number or one per control): adds
+        the outputs ``ρ u`` to the transfer, in this design and in the state-feedback bound.
+        Default 0 (the objective as stated); a small weight makes the state-feedback
+        problem regular (see :class:`StateFeedbackBound`).
     pade_order
         Order of the Padé approximant replacing a pure delay.
-    max_iter, start_iter
-        Step limits of the second (``γ``) and first (decay-feasibility) phases.
+    max_iter
+        Step limit of the iteration.
+    start_points
+        Most grid points the search for a start meeting the decay rate evaluates (when the
+        base gains do not).
     rtol
         The iteration has converged when a step lowers ``γ`` by less than ``rtol``
         (relative) twice in a row.
     margin
-        ``ε``: the LMIs hold with ``⪯ −ε I`` in scaled units (strictness).
+        ``ε``, the strictness margin (scaled units): ``M ⪯ −ε diag(P, I, I)``, ``Λ ⪯ −ε P``.
     state_feedback
         Also compute :func:`state_feedback_bound`.
     options
@@ -791,7 +964,7 @@ def lmi_design(
         math.isfinite(alpha) and alpha >= 0
     ):
         raise RequestError(f"alpha must be a finite decay rate >= 0 (1/s), got {alpha!r}")
-    for name, val, lo in (("max_iter", max_iter, 1), ("start_iter", start_iter, 1),
+    for name, val, lo in (("max_iter", max_iter, 1), ("start_points", start_points, 1),
                           ("pade_order", pade_order, 1)):
         if isinstance(val, bool) or not isinstance(val, int) or val < lo:
             raise RequestError(f"{name} must be an integer >= {lo}, got {val!r}")
@@ -940,13 +1113,16 @@ def lmi_design(
     start_decay = decay(th0)
     sf = None
     if state_feedback:
+        # With a control weight the problem is regular and posed in this design's output
+        # scale (or below); without one it is singular and left to its own scaling.
         sf = state_feedback_bound(plant, float(alpha), inputs=inputs, outputs=outputs,
-                                  control_weight=control_weight, output_scale=c,
+                                  control_weight=control_weight,
+                                  output_scale=c if np.any(rho) else None,
                                   margin=margin, options=opts)
         total_solve += sf.solve_time
 
     def finish(status: LmiStatus, msg: str, th: Array, P: Array | None, g: float,
-               hist: list[float], g_start: float, iters: int, iters1: int,
+               hist: list[float], g_start: float, iters: int, n_eval: int,
                times: list[float]) -> LmiDesign:
         Ah, Bh, Ch, Dh = pr.A.at(th), pr.B.at(th), pr.C.at(th), pr.D.at(th)
         nrm, wp = _hinf(Ah, Bh, Ch, Dh)
@@ -955,103 +1131,80 @@ def lmi_design(
         if P is not None:
             cert = P * (c / (w0 * beta**2)) * Ti[:, None] * Ti[None, :]
         return LmiDesign(
-            status, msg, gains, names_values(th), g * c, tuple(x * c for x in hist),
+            status, msg, gains, names_values(th), g * c, tuple(hist),
             nrm * c, wp * w0, decay(th), float(alpha), unit, sf, cert,
-            gm.gains(v_of(th0)), g_start * c, start_decay, iters, iters1,
-            total_solve, time.perf_counter() - t_wall, tuple(times), scaling, loop,
+            gm.gains(v_of(th0)), g_start, start_decay, iters, n_eval,
+            total_solve, time.perf_counter() - t_wall, tuple(times), replace(scaling, output=c),
+            loop,
             inputs, outputs, tuple(notes),
         )
 
     # ---------------------------------------------------------------- phase 1: decay rate
     th = th0.copy()
-    iters1 = 0
-    if not start_decay > alpha * (1 + 1e-9) + 1e-12 * w0:
-        state, P, _, t_val, ts, msg = _step(pr, np.eye(pr.n), th, 1.0, fixed=True, phase1=True)
-        total_solve += ts
-        if state != "ok":
-            return finish(LmiStatus.SOLVER_FAILED, f"decay-rate start: {msg}", th, None,
-                          math.inf, [], math.inf, 0, 0, [])
-        sigma = _sigma0(pr, P)
-        stall = 0
-        target = -10 * pr.eps
-        while t_val >= target and iters1 < start_iter:
-            iters1 += 1
-            state, Pn, thn, tn, ts, msg = _step(pr, P, th, sigma, phase1=True)
-            total_solve += ts
-            if state != "ok":
-                return finish(LmiStatus.SOLVER_FAILED, f"decay-rate phase, step {iters1}: {msg}",
-                              th, None, math.inf, [], math.inf, 0, iters1, [])
-            if tn > t_val:  # solver noise: no progress
-                stall += 1
-            else:
-                dPn, dNn = _tilde_sizes(pr, P, Pn, th, thn)
-                if dPn > 0 and dNn > 0:
-                    sigma = _clip_sigma(dNn / dPn)
-                stall = stall + 1 if t_val - tn <= rtol * max(abs(t_val), pr.eps) else 0
-                P, th, t_val = Pn, thn, tn
-            if stall >= 3:
-                break
-        if t_val >= target or not decay(th) > alpha:
+    n_eval = 0
+    target = pr.alpha_hat + 2 * pr.eps  # the margin Λ ⪯ −εP needs a little more than α
+    if not -_abscissa(pr, th) > target:
+        th, n_eval = _decay_search(pr, th0, target, start_points)
+        if not -_abscissa(pr, th) > target:
             return finish(
                 LmiStatus.INFEASIBLE_START,
                 f"no gains in the bounds found with every pole left of −{alpha:g} 1/s; the best "
-                f"decay rate reached is {decay(th):.6g} 1/s (a local search: not a proof)",
-                th, None, math.inf, [], math.inf, 0, iters1, [],
+                f"decay rate found is {decay(th):.6g} 1/s ({n_eval} eigenvalue evaluations on a "
+                "grid and a local search: not a proof)",
+                th, None, math.inf, [], math.inf, 0, n_eval, [],
             )
 
     # ---------------------------------------------------------------- phase 2: γ
-    P = np.eye(pr.n)
-    for _ in range(2):  # the second solve, recentred at the first, is the accurate one
-        state, Pn, _, gn, ts, msg = _step(pr, P, th, 1.0, fixed=True)
-        total_solve += ts
-        if state != "ok":
-            break
-        P, g = Pn, gn
+    P, g, state, msg, ts = _start_certificate(pr, th)
+    total_solve += ts
     if state != "ok" or _exact_margin(pr, P, th, g) >= -0.5 * pr.eps:
         why = msg if state != "ok" else "the start certificate fails the float64 check"
         return finish(LmiStatus.SOLVER_FAILED, f"start certificate: {why}", th, None,
-                      math.inf, [], math.inf, 0, iters1, [])
-    g_start = g
-    hist = [g]
+                      math.inf, [], math.inf, 0, n_eval, [])
+    g_start = g * c
+    hist = [g * c]  # in SI
     times: list[float] = []
     sigma = _sigma0(pr, P)
     small = 0
+    t_grad = 0.0
     status, message = LmiStatus.MAX_ITER, f"{max_iter} steps"
     iters = 0
     while iters < max_iter:
         iters += 1
-        state, Pn, thn, gn, ts, msg = _step(pr, P, th, sigma)
-        total_solve += ts
-        times.append(ts)
-        for retry in (10.0, 0.1, 0.0):
-            # A failed solve is retried with other Young weights, then from a fresh
-            # certificate at the same gains (a fixed-θ solve recentred at P).
-            if state == "ok":
-                break
+        times.append(0.0)
+        # The step, then retries where it failed or gave no certified decrease: other Young
+        # weights, then from a fresh certificate at the same gains (fixed θ, recentred).
+        accepted, solved, msg = False, False, ""
+        for retry in (1.0, 10.0, 0.1, 0.0):
             P_try, s_try = P, _clip_sigma(sigma * retry)
             if retry == 0.0:
-                st_f, Pf, _, gf, ts, _ = _step(pr, P, th, sigma, fixed=True)
+                st_f, Pf, _, gf, ts, _, _ = _step(pr, P, th, sigma, fixed=True)
                 total_solve += ts
+                times[-1] += ts
                 if st_f != "ok" or gf > g or _exact_margin(pr, Pf, th, gf) >= -0.5 * pr.eps:
                     break
+                if gf < g:  # a better certificate at the same gains: keep it (monotone)
+                    P, g = Pf, gf
+                    hist.append(g * c)
                 P_try, s_try = Pf, _sigma0(pr, Pf)
-            state, Pn, thn, gn, ts, msg = _step(pr, P_try, th, s_try)
+            state, Pn, thn, gn, ts, msg_s, _ = _step(pr, P_try, th, s_try)
             total_solve += ts
             times[-1] += ts
-            if state == "ok":
-                P, sigma = P_try, s_try
-        if state != "ok":
-            status, message = LmiStatus.SOLVER_FAILED, f"step {iters}: {msg}"
-            break
-        if gn > g or _exact_margin(pr, Pn, thn, gn) >= -0.5 * pr.eps:
-            # Solver round-off: the step did not give a certified improvement.
-            small += 1
-            if small >= 2:
-                status, message = LmiStatus.CONVERGED, (
-                    f"no certified decrease in the last steps (step {iters})"
-                )
+            if state != "ok":
+                msg = msg_s
+                continue
+            solved = True
+            if gn <= g and _exact_margin(pr, Pn, thn, gn) < -0.5 * pr.eps:
+                P, sigma, accepted = P_try, s_try, True
                 break
-            continue
+        if not accepted:
+            if solved:
+                status, message = LmiStatus.CONVERGED, (
+                    f"no certified decrease at step {iters}, also with other Young weights"
+                )
+            else:
+                status, message = LmiStatus.SOLVER_FAILED, f"step {iters}: {msg}"
+            break
         dPn, dNn = _tilde_sizes(pr, P, Pn, th, thn)
         if dPn > 0 and dNn > 0:
             sigma = _clip_sigma(dNn / dPn)
@@ -1062,28 +1215,99 @@ def lmi_design(
             tht = np.clip(th + 2.0**k * d, 0.0, 1.0)
             if np.array_equal(tht, thn):
                 break
-            state_t, Pt, _, gt, ts, _ = _step(pr, Pn, tht, sigma, fixed=True)
+            state_t, Pt, _, gt, ts, _, _ = _step(pr, Pn, tht, sigma, fixed=True)
             total_solve += ts
             times[-1] += ts
             if state_t != "ok" or not gt < gn or _exact_margin(pr, Pt, tht, gt) >= -0.5 * pr.eps:
                 break
             Pn, thn, gn = Pt, tht, gt
             k += 1
+        # Projected-gradient search: the gradient of the fixed-θ optimum from the duals, and
+        # points θ − t ∇γ (projected on the box) for growing t, accepted only where γ falls.
+        Pn, thn, gn, t_grad, ts = _gradient_search(pr, Pn, thn, gn, sigma, t_grad)
+        total_solve += ts
+        times[-1] += ts
+        small = small + 1 if g - gn <= rtol * g else 0
         P, th, g = Pn, thn, gn
-        hist.append(g)
+        hist.append(g * c)
+        if g < 0.25:
+            # Rescale the transfer to keep γ̂ near 1: outputs × k (k ≥ 4, a power of two)
+            # with (P, γ) → (kP, kγ), which meets the margins again (k ε ≥ ε): monotone.
+            k_out = _pow2(1.0 / g)
+            pr = replace(pr, C=_Affine(pr.C.M0 * k_out, tuple(M * k_out for M in pr.C.Mj)),
+                         D=_Affine(pr.D.M0 * k_out, tuple(M * k_out for M in pr.D.Mj)))
+            c, P, g = c / k_out, P * k_out, g * k_out
         if small >= 2:
             status, message = LmiStatus.CONVERGED, f"relative decrease below {rtol:g} ({iters} steps)"
             break
     # Polish: the best certificate at the final gains (θ fixed, no relaxation; monotone too).
-    state, Pp, _, gp, ts, _ = _step(pr, P, th, sigma, fixed=True)
+    state, Pp, _, gp, ts, _, _ = _step(pr, P, th, sigma, fixed=True)
     total_solve += ts
     if state == "ok" and gp <= g and _exact_margin(pr, Pp, th, gp) < -0.5 * pr.eps:
         P, g = Pp, gp
-        hist.append(g)
-    return finish(status, message, th, P, g, hist, g_start, iters, iters1, times)
+        hist.append(g * c)
+    return finish(status, message, th, P, g, hist, g_start, iters, n_eval, times)
 
 
 # --------------------------------------------------------------------------- state feedback
+
+
+def _sf_riccati(A: Array, Bu: Array, Bw: Array, C: Array, Du: Array
+                ) -> tuple[float, Array] | None:
+    """Infimum of ``‖T_zw‖∞`` over state feedback (no decay constraint), and the Riccati
+    solution at 1.001 times it; ``None`` unless ``DuᵀDu ≻ 0`` and the bisection brackets it.
+
+    ``γ`` is achievable iff the Riccati equation ``ÃᵀP + PÃ + P(Bw Bwᵀ/γ² − Bu R⁻¹ Buᵀ)P + Q̃ = 0``
+    (``R = DuᵀDu``, ``S = CᵀDu``, ``Ã = A − Bu R⁻¹ Sᵀ``, ``Q̃ = CᵀC − S R⁻¹ Sᵀ``) has a stabilising
+    solution ``P ⪰ 0`` (Doyle, Glover, Khargonekar and Francis, IEEE TAC 34(8), 1989, the
+    full-information case): its Hamiltonian has no imaginary eigenvalue and its stable
+    subspace a graph. Bisection on ``log γ`` to ``1e-7`` relative.
+    """
+    n = A.shape[0]
+    Rm = Du.T @ Du
+    if Rm.size == 0 or np.linalg.eigvalsh(_sym(Rm))[0] <= 1e-12 * max(1.0, float(np.abs(Rm).max())):
+        return None
+    Ri = np.linalg.inv(Rm)
+    S = C.T @ Du
+    At = A - Bu @ Ri @ S.T
+    Qt = _sym(C.T @ C - S @ Ri @ S.T)
+    G = Bu @ Ri @ Bu.T
+
+    def solution(g: float) -> Array | None:
+        H = np.block([[At, -(G - Bw @ Bw.T / g**2)], [-Qt, -At.T]])
+        ev, V = np.linalg.eig(H)
+        scale = max(1.0, float(np.max(np.abs(ev))))
+        if np.any(np.abs(ev.real) <= 1e-10 * scale) or np.sum(ev.real < 0) != n:
+            return None
+        V1, V2 = V[:n, ev.real < 0], V[n:, ev.real < 0]
+        if np.linalg.cond(V1) > 1e12:
+            return None
+        P = _sym(np.real(V2 @ np.linalg.inv(V1)))
+        w = np.linalg.eigvalsh(P)
+        return P if w[0] >= -1e-8 * max(1.0, float(np.abs(w).max())) else None
+
+    hi = max(float(np.linalg.norm(C, 2)), 1e-300)
+    for _ in range(200):
+        if solution(hi) is not None:
+            break
+        hi *= 4.0
+    else:
+        return None
+    lo = hi
+    for _ in range(200):
+        lo /= 4.0
+        if solution(lo) is None:
+            break
+    else:
+        return None
+    while hi / lo > 1 + 1e-7:
+        mid = math.sqrt(lo * hi)
+        if solution(mid) is None:
+            lo = mid
+        else:
+            hi = mid
+    P = solution(hi * 1.001)
+    return (hi, P) if P is not None else None
 
 
 def _sf_lmi(Ah: Array, Buh: Array, Bwh: Array, Czh: Array, Dzuh: Array, Dzwh: Array,
@@ -1116,8 +1340,9 @@ def _sf_lmi(Ah: Array, Buh: Array, Bwh: Array, Czh: Array, Dzuh: Array, Dzwh: Ar
         [CX, Dcl, -(g - eps) * np.eye(p)],
     ])
     L = AX + AX.T + (2 * ah + eps) * X
-    Xmin = _P_MIN * (Ri @ Ri.T)
-    prob = cp.Problem(cp.Minimize(g), [_nsd(M), _nsd(L), X >> Xmin])
+    Xmin = _X_MIN * (Ri @ Ri.T)
+    cons = [_nsd(M), _nsd(L), X >> Xmin]
+    prob = cp.Problem(cp.Minimize(g), cons)
     status, t, msg = _solve(prob, options)
     out, msg = _outcome(status, msg)
     if out not in (None, CertStatus.INACCURATE) or X.value is None or g.value is None:
@@ -1141,14 +1366,18 @@ def state_feedback_bound(
 ) -> StateFeedbackBound:
     """``min γ`` over static full state feedback ``u = F x`` with every pole left of ``−alpha``.
 
-    The LMI, in ``X = P⁻¹ ≻ 0`` and ``Y = F X`` (scaled as ``scaling``)::
+    The LMI, in ``X = P⁻¹ ≻ 0`` and ``Y = F X``, with the margins the structured ones become
+    under ``X = P⁻¹``::
 
-        [[He(A X + Bu Y), Bw, (Cz X + Dzu Y)ᵀ], [·, −γI, Dzwᵀ], [·, ·, −γI]] ≺ 0,
-        He(A X + Bu Y) + 2 alpha X ≺ 0
+        [[He(A X + Bu Y), Bw, (Cz X + Dzu Y)ᵀ], [·, −γI, Dzwᵀ], [·, ·, −γI]] ⪯ −ε diag(X, I, I)
+        He(A X + Bu Y) + 2 alpha X ⪯ −ε X
 
     (with ``u = F x + G w`` instead when the measurements see ``w`` directly, so that static
     output feedback stays a special case). The optimum is a lower bound on the structured
-    bound of :func:`lmi_design` (module docstring).
+    bound of :func:`lmi_design` (module docstring). Posed on a balanced, time-scaled system
+    (its own diagonal similarity, powers of two) and solved twice: first in coordinates where
+    the Riccati solution of the regular problem (``riccati_gamma``) is the identity, then
+    recentred at the first solution, the transfer rescaled near the optimum.
 
     Parameters
     ----------
@@ -1158,6 +1387,9 @@ def state_feedback_bound(
         Decay rate, 1/s.
     inputs, outputs
         As for :func:`lmi_design`.
+    control_weight
+        ``ρ``: the outputs ``ρ u`` are added (output unit per control unit), as in
+        :func:`lmi_design`.
     output_scale
         Scale of the transfer in the LMI (output unit per input unit; default: a power of two
         near the open loop's H∞ norm, or its peak). :func:`lmi_design` passes its own.
@@ -1167,6 +1399,12 @@ def state_feedback_bound(
         Clarabel settings.
     """
 
+    if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not (
+        math.isfinite(alpha) and alpha >= 0
+    ):
+        raise RequestError(f"alpha must be a finite decay rate >= 0 (1/s), got {alpha!r}")
+    if not isinstance(plant, LoopPlant):
+        raise RequestError(f"plant must be a LoopPlant, got {plant!r}")
     opts = options or SolverOptions(tol=1e-9)
     loop = close_loop(plant, {})
     cols, W = _selection(loop, inputs, outputs)
@@ -1181,31 +1419,43 @@ def state_feedback_bound(
         Dzw = np.vstack([Dzw, np.zeros((Wu.shape[0], Dzw.shape[1]))])
     Dyw = plant.Dyw[:, cols]
     n, mu = Bu.shape
-    # Its own balancing (the optimal loop is unlike any structured one), time scale and
-    # input/output balance; the output scale c of the structured design where given (the
-    # margins then stay implied by the structured ones, see _sf_lmi).
+    # Its own balancing (the optimal loop is unlike any structured one) and time scale.
     T, w0 = _state_scaling([A] + [Bu @ K @ plant.Cy for K in plant.structure.values()])
-    if output_scale is None:
-        peak, _ = _hinf(*_scaled_ss(A, Bw, Cz, Dzw, T, w0))
-        output_scale = _pow2(peak) if math.isfinite(peak) and peak > 0 else 1.0
-    c = float(output_scale)
-    nb = float(np.linalg.norm(Bw / T[:, None] / w0, 2))
-    nc = float(np.linalg.norm(Cz * T[None, :], 2))
-    beta = _pow2(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
     Ti = 1.0 / T
     Ah = (A * T[None, :]) * Ti[:, None] / w0
-    Bwh = Bw * Ti[:, None] / (w0 * beta)
-    Czh = Cz * T[None, :] * beta / c
-    Dzwh = Dzw / c
+    Bw0 = Bw * Ti[:, None] / w0
+    Cz0 = Cz * T[None, :]
     Buh0 = Bu * Ti[:, None] / w0
     N = np.array([_pow2(1.0 / float(np.linalg.norm(Buh0[:, i]))) if np.any(Buh0[:, i]) else 1.0
                   for i in range(mu)])
     Buh = Buh0 * N[None, :]
-    Dzuh = Dzu * N[None, :] * beta / c
-    ah = float(alpha) / w0
+    Dzu0 = Dzu * N[None, :]
     full_info = bool(np.any(Dyw))
-    total = 0.0
+    ric = None if full_info or np.any(Dzw) else _sf_riccati(Ah, Buh, Bw0, Cz0, Dzu0)
+    gamma_ric = ric[0] if ric is not None else None
+    # Output scale: near the optimum (the Riccati infimum) where known, never above the
+    # structured design's (the margins then stay implied by the structured ones).
+    if ric is not None:
+        c = _pow2(ric[0])
+        if output_scale is not None:
+            c = min(c, float(output_scale))
+    elif output_scale is not None:
+        c = float(output_scale)
+    else:
+        peak, _ = _hinf(Ah, Bw0, Cz0, Dzw)
+        c = _pow2(peak) if math.isfinite(peak) and peak > 0 else 1.0
+    nb, nc = float(np.linalg.norm(Bw0, 2)), float(np.linalg.norm(Cz0, 2))
+    beta = _pow2(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
+    Bwh, Czh, Dzuh, Dzwh = Bw0 / beta, Cz0 * beta / c, Dzu0 * beta / c, Dzw / c
+    ah = float(alpha) / w0
+    # First coordinates: the Riccati solution P_s at 1.001 × its infimum, as the LMI's P:
+    # P = β² P_s / (c γ) (the bounded-real lemma in this scaling), X = P⁻¹, x = R z, R = X^(1/2).
     R = np.eye(n)
+    if ric is not None:
+        g_lev, Ps = ric[0] * 1.001, ric[1]
+        Ps = Ps + 1e-6 * float(np.linalg.norm(Ps, 2)) * np.eye(n)  # definite (unobservable modes)
+        R, _ = _root(np.linalg.inv(beta**2 / (c * g_lev) * Ps))
+    total = 0.0
     best = None
     k = 1.0  # output rescaling of the pass (c / c_pass)
     loose = replace(opts, tol=max(opts.tol, 1e-7))
@@ -1225,28 +1475,34 @@ def state_feedback_bound(
         R, _ = _root(Xv * (k / k_new))  # outputs × k_new/k take X to X k/k_new
         k = k_new
     if best is None:
+        why = msg or "no solution"
+        if not np.any(Dzu):
+            why += (" (no control weight: the problem is singular, its infimum approached only "
+                    "with unbounded gains)")
         return StateFeedbackBound(out or CertStatus.FAILED, math.nan, None, math.nan, math.nan,
-                                  total, msg)
+                                  total, why, gamma_ric)
     out, Xv, Yv, Gv, gv, msg, k = best
     Czh, Dzuh, Dzwh, c = k * Czh, k * Dzuh, k * Dzwh, c / k
     Fh = np.linalg.solve(Xv, Yv.T).T
     F = (N[:, None] * Fh) * Ti[None, :]
-    # Float64 check: with P = X⁻¹ the bounded-real lemma of A + Bu F, recentred at P.
+    # The witness checked directly (X is far too ill-conditioned at the optimum for a
+    # float64 check of the LMI through P = X⁻¹): its poles and its H∞ norm.
     Acl = Ah + Buh @ Fh
     Bcl = Bwh if Gv is None else Bwh + Buh @ Gv
     Dcl = Dzwh if Gv is None else Dzwh + Dzuh @ Gv
     Ccl = Czh + Dzuh @ Fh
-    Sx, _ = _root(Xv)  # P^(−1/2) = X^(1/2)
-    Sxi = np.linalg.inv(Sx)
-    At, Bt, Ct = Sxi @ Acl @ Sx, Sxi @ Bcl, Ccl @ Sx
-    Mv = _brl(np.eye(n), At, Bt, Ct, Dcl, gv)
-    Lv = At + At.T + 2 * ah * np.eye(n)
-    worst = max(float(np.linalg.eigvalsh(_sym(Mv))[-1]), float(np.linalg.eigvalsh(_sym(Lv))[-1]))
-    ok = worst < -0.5 * margin
     nrm, _ = _hinf(Acl, Bcl, Ccl, Dcl)
     dec = -float(np.max(eigvals_scaled(Acl).real)) * w0
-    st = CertStatus.CERTIFIED if out is None and ok else CertStatus.INACCURATE
-    note = "" if ok else (
-        f"the returned F fails the float64 check of the bounded-real lemma (max eig {worst:.3g})"
-    )
-    return StateFeedbackBound(st, gv * c, F, nrm * c, dec, total, msg or note)
+    ok = dec > alpha and nrm <= gv * (1 + 1e-6)
+    # CERTIFIED: the witness F meets the decay rate and the bound gamma, evaluated directly.
+    st = CertStatus.CERTIFIED if ok else CertStatus.INACCURATE
+    notes = [] if ok else [
+        f"the witness F has decay rate {dec:.6g} 1/s and H∞ norm {nrm * c:.6g} against gamma "
+        f"{gv * c:.6g}"
+    ]
+    if msg:
+        notes.append(msg)
+    if not np.any(Dzu):
+        notes.append("no control weight: the problem is singular (its infimum, 0, is approached "
+                     "only with unbounded gains), so gamma reflects the LMI margins")
+    return StateFeedbackBound(st, gv * c, F, nrm * c, dec, total, "; ".join(notes), gamma_ric)
