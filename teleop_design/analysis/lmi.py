@@ -56,6 +56,10 @@ from ..params import suggest
 from .poles import eigvals_scaled
 
 __all__ = [
+    "power_of_two",
+    "solve_lmi",
+    "solver_outcome",
+    "state_scaling",
     "CertStatus",
     "SolverOptions",
     "Scaling",
@@ -319,7 +323,9 @@ class DelayBound:
 # --------------------------------------------------------------------------- scaling
 
 
-def _pow2(x: float) -> float:
+def power_of_two(x: float) -> float:
+    """The power of two nearest ``x`` (1 for a non-positive or non-finite ``x``): scalings by
+    powers of two change no digit of the matrices they scale."""
     return float(2.0 ** round(math.log2(x))) if x > 0 and math.isfinite(x) else 1.0
 
 
@@ -332,7 +338,7 @@ def _as_square(A: object, name: str) -> Array:
     return M
 
 
-def _state_scaling(mats: Sequence[Array]) -> tuple[Array, float]:
+def state_scaling(mats: Sequence[Array]) -> tuple[Array, float]:
     """Balance ``Σ|M|`` (Osborne, powers of two) and time-scale by the spectral radius."""
     M = sum((np.abs(m) for m in mats), np.zeros_like(mats[0]))
     _, (T, _) = sla.matrix_balance(M, permute=False, separate=True)
@@ -342,7 +348,7 @@ def _state_scaling(mats: Sequence[Array]) -> tuple[Array, float]:
     rho = float(np.max(np.abs(np.linalg.eigvals(Mb))))
     if not rho > 0:
         rho = float(np.linalg.norm(np.hstack([(m * T[None, :]) / T[:, None] for m in mats]), 2))
-    return T, _pow2(rho)
+    return T, power_of_two(rho)
 
 
 def _scaling(T: Array, omega0: float, gain: float = 1.0, io: float = 1.0) -> Scaling:
@@ -371,7 +377,7 @@ def _check(mats: Sequence[tuple[Array, float]], P: Array) -> Check:
     return Check(min_eig, tol, cond)
 
 
-def _solve(prob, options: SolverOptions) -> tuple[str | None, float, str]:
+def solve_lmi(prob, options: SolverOptions) -> tuple[str | None, float, str]:
     """Solve with Clarabel; ``(cvxpy status or None on failure, solve time, message)``."""
     import cvxpy as cp
 
@@ -390,7 +396,7 @@ def _solve(prob, options: SolverOptions) -> tuple[str | None, float, str]:
     return str(prob.status), t, ""
 
 
-def _outcome(status: str | None, message: str) -> tuple[CertStatus | None, str]:
+def solver_outcome(status: str | None, message: str) -> tuple[CertStatus | None, str]:
     """Map a cvxpy status to an outcome; ``None`` where the solution is to be checked."""
     import cvxpy as cp
 
@@ -434,8 +440,8 @@ class _DecayLMI:
 
     def solve(self, alpha_hat: float) -> tuple[CertStatus, Array | None, Check | None, float, str]:
         self.alpha.value = alpha_hat
-        status, t, msg = _solve(self.prob, self.options)
-        out, msg = _outcome(status, msg)
+        status, t, msg = solve_lmi(self.prob, self.options)
+        out, msg = solver_outcome(status, msg)
         if out is not None:
             return out, None, None, t, msg
         P = _sym(np.asarray(self.P.value))
@@ -454,7 +460,7 @@ class _DecayLMI:
 
 def _decay_setup(A: object) -> tuple[Array, Array, float, Array]:
     A = _as_square(A, "A")
-    T, w0 = _state_scaling([A])
+    T, w0 = state_scaling([A])
     Ah = (A * T[None, :]) / T[:, None] / w0
     return A, T, w0, Ah
 
@@ -601,7 +607,7 @@ def _response(A: Array, B: Array, C: Array, D: Array, w: float) -> NDArray[np.co
 
 def _scale_io(A: Array, B: Array, C: Array, D: Array, measure) -> _ScaledIO:
     """Balance, time-scale and gain-scale ``(A, B, C, D)``; ``measure(G(jω))`` sizes the gain."""
-    T, w0 = _state_scaling([A])
+    T, w0 = state_scaling([A])
     Ab = (A * T[None, :]) / T[:, None]
     Bb = B / T[:, None]
     Cb = C * T[None, :]
@@ -615,10 +621,10 @@ def _scale_io(A: Array, B: Array, C: Array, D: Array, measure) -> _ScaledIO:
         if not np.all(np.isfinite(G)):
             continue
         peak = max(peak, float(measure(G)))
-    c = _pow2(peak) if peak > 0 else _pow2(float(np.linalg.norm(D, 2)))
+    c = power_of_two(peak) if peak > 0 else power_of_two(float(np.linalg.norm(D, 2)))
     nb = float(np.linalg.norm(Bb, 2)) / w0
     nc = float(np.linalg.norm(Cb, 2))
-    beta = _pow2(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
+    beta = power_of_two(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
     return _ScaledIO(Ab / w0, Bb / (w0 * beta), Cb * beta / c, D / c, T, w0, c, beta, peak)
 
 
@@ -662,16 +668,16 @@ class _LevelLMI:
         )
 
     def estimate(self) -> tuple[float | None, float, CertStatus | None, str]:
-        status, t, msg = _solve(self.est, self.options)
-        out, msg = _outcome(status, msg)
+        status, t, msg = solve_lmi(self.est, self.options)
+        out, msg = solver_outcome(status, msg)
         if out in (None, CertStatus.INACCURATE) and self.var.value is not None:
             return float(self.var.value), t, out, msg
         return None, t, out, msg
 
     def certify(self, level: float) -> tuple[CertStatus, Array | None, Check | None, float, str]:
         self.level.value = level
-        status, t, msg = _solve(self.cert, self.options)
-        out, msg = _outcome(status, msg)
+        status, t, msg = solve_lmi(self.cert, self.options)
+        out, msg = solver_outcome(status, msg)
         if out is not None:
             return out, None, None, t, msg
         P = _sym(np.asarray(self.P.value))
@@ -831,8 +837,8 @@ def _spr_lossless_feedthrough(s: _ScaledIO, opts: SolverOptions):
         cp.Maximize(sv),
         [P - sv * np.eye(n) >> 0, -L - sv * np.eye(n) >> 0, P @ s.B == s.C.T, sv <= 1],
     )
-    status, t, msg = _solve(prob, opts)
-    out, msg = _outcome(status, msg)
+    status, t, msg = solve_lmi(prob, opts)
+    out, msg = solver_outcome(status, msg)
     if out is not None:
         return None, t
     Pv = _sym(np.asarray(P.value))
@@ -1062,8 +1068,8 @@ class _JensenLMI:
         t2 = [(tau_hat * r) ** 2 for r in self.ratios]
         for k in range(self.K):
             self.t2[k].value = t2[k]
-        status, t, msg = _solve(self.prob, self.options)
-        out, msg = _outcome(status, msg)
+        status, t, msg = solve_lmi(self.prob, self.options)
+        out, msg = solver_outcome(status, msg)
         if out is not None:
             return out, None, t, msg
         P = _sym(np.asarray(self.P.value))
@@ -1089,7 +1095,7 @@ class _JensenLMI:
 
 
 def _delay_setup(A: Array, Ads: list[Array]) -> tuple[Array, Array, list[Array], float]:
-    T, w0 = _state_scaling([A] + Ads)
+    T, w0 = state_scaling([A] + Ads)
     Ah = (A * T[None, :]) / T[:, None] / w0
     Adh = [(M * T[None, :]) / T[:, None] / w0 for M in Ads]
     return T, Ah, Adh, w0

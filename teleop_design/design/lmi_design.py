@@ -72,7 +72,7 @@ at the final gains tightens the certificate (monotone too).
 
 Scaling. The LMIs are posed on a balanced system: a diagonal similarity ``x = T z`` from
 Osborne balancing of ``|A(θ_0)| + Σ_j |∂A/∂θ_j|``, time in units of ``1/ω0`` with ``ω0`` the
-spectral radius (:func:`~teleop_design.analysis.lmi._state_scaling`), the transfer divided by
+spectral radius (:func:`~teleop_design.analysis.lmi.state_scaling`), the transfer divided by
 ``c``, a power of two near its H∞ norm at the start, and the input/output balanced by ``β``;
 every factor a power of two. The variables are ``θ_j = (g_j − low_j)/(high_j − low_j)``.
 The verified norm is computed without the solver (Hamiltonian bisection, :func:`_hinf`).
@@ -104,10 +104,10 @@ from ..analysis.lmi import (
     CertStatus,
     OutputSpec,
     SolverOptions,
-    _outcome,
-    _pow2,
-    _solve,
-    _state_scaling,
+    solver_outcome,
+    power_of_two,
+    solve_lmi,
+    state_scaling,
 )
 from ..analysis.poles import eigvals_scaled
 from ..errors import RequestError
@@ -492,8 +492,8 @@ def _step(
         # the current point has it zero, so the bound still cannot grow.
         objective = val + _PROX * cp.sum_squares(dP)
     prob = cp.Problem(cp.Minimize(objective), cons)
-    status, t, msg = _solve(prob, pr.options)
-    out, msg = _outcome(status, msg)
+    status, t, msg = solve_lmi(prob, pr.options)
+    out, msg = solver_outcome(status, msg)
     usable = out is None or (out is CertStatus.INACCURATE and Pt.value is not None)
     if not usable or Pt.value is None or val.value is None:
         state = "infeasible" if out is CertStatus.INFEASIBLE else "failed"
@@ -1059,7 +1059,7 @@ def lmi_design(
 
     # Scaling.
     A_start = at(th0)[0]
-    T, w0 = _state_scaling([A_start] + [M for M in Atj if np.any(M)])
+    T, w0 = state_scaling([A_start] + [M for M in Atj if np.any(M)])
     Ti = 1.0 / T
 
     def sA(M: Array) -> Array:
@@ -1083,10 +1083,10 @@ def lmi_design(
                 pass
         finite = [x for x in vals if math.isfinite(x)]
         peak0 = max(finite) if finite else 1.0
-    c = _pow2(peak0) if peak0 > 0 else 1.0
+    c = power_of_two(peak0) if peak0 > 0 else 1.0
     nb = float(np.linalg.norm(sB(B_s), 2))
     nc = float(np.linalg.norm(sC(C_s), 2))
-    beta = _pow2(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
+    beta = power_of_two(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
 
     def scale_all(M0: Array, Mj: list[Array], f) -> _Affine:
         return _Affine(f(M0), tuple(f(M) for M in Mj))
@@ -1233,7 +1233,7 @@ def lmi_design(
         if g < 0.25:
             # Rescale the transfer to keep γ̂ near 1: outputs × k (k ≥ 4, a power of two)
             # with (P, γ) → (kP, kγ), which meets the margins again (k ε ≥ ε): monotone.
-            k_out = _pow2(1.0 / g)
+            k_out = power_of_two(1.0 / g)
             pr = replace(pr, C=_Affine(pr.C.M0 * k_out, tuple(M * k_out for M in pr.C.Mj)),
                          D=_Affine(pr.D.M0 * k_out, tuple(M * k_out for M in pr.D.Mj)))
             c, P, g = c / k_out, P * k_out, g * k_out
@@ -1343,8 +1343,8 @@ def _sf_lmi(Ah: Array, Buh: Array, Bwh: Array, Czh: Array, Dzuh: Array, Dzwh: Ar
     Xmin = _X_MIN * (Ri @ Ri.T)
     cons = [_nsd(M), _nsd(L), X >> Xmin]
     prob = cp.Problem(cp.Minimize(g), cons)
-    status, t, msg = _solve(prob, options)
-    out, msg = _outcome(status, msg)
+    status, t, msg = solve_lmi(prob, options)
+    out, msg = solver_outcome(status, msg)
     if out not in (None, CertStatus.INACCURATE) or X.value is None or g.value is None:
         return out or CertStatus.FAILED, None, None, None, math.nan, t, msg
     Xv = R @ _sym(np.asarray(X.value, float)) @ R.T
@@ -1420,13 +1420,13 @@ def state_feedback_bound(
     Dyw = plant.Dyw[:, cols]
     n, mu = Bu.shape
     # Its own balancing (the optimal loop is unlike any structured one) and time scale.
-    T, w0 = _state_scaling([A] + [Bu @ K @ plant.Cy for K in plant.structure.values()])
+    T, w0 = state_scaling([A] + [Bu @ K @ plant.Cy for K in plant.structure.values()])
     Ti = 1.0 / T
     Ah = (A * T[None, :]) * Ti[:, None] / w0
     Bw0 = Bw * Ti[:, None] / w0
     Cz0 = Cz * T[None, :]
     Buh0 = Bu * Ti[:, None] / w0
-    N = np.array([_pow2(1.0 / float(np.linalg.norm(Buh0[:, i]))) if np.any(Buh0[:, i]) else 1.0
+    N = np.array([power_of_two(1.0 / float(np.linalg.norm(Buh0[:, i]))) if np.any(Buh0[:, i]) else 1.0
                   for i in range(mu)])
     Buh = Buh0 * N[None, :]
     Dzu0 = Dzu * N[None, :]
@@ -1436,16 +1436,16 @@ def state_feedback_bound(
     # Output scale: near the optimum (the Riccati infimum) where known, never above the
     # structured design's (the margins then stay implied by the structured ones).
     if ric is not None:
-        c = _pow2(ric[0])
+        c = power_of_two(ric[0])
         if output_scale is not None:
             c = min(c, float(output_scale))
     elif output_scale is not None:
         c = float(output_scale)
     else:
         peak, _ = _hinf(Ah, Bw0, Cz0, Dzw)
-        c = _pow2(peak) if math.isfinite(peak) and peak > 0 else 1.0
+        c = power_of_two(peak) if math.isfinite(peak) and peak > 0 else 1.0
     nb, nc = float(np.linalg.norm(Bw0, 2)), float(np.linalg.norm(Cz0, 2))
-    beta = _pow2(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
+    beta = power_of_two(math.sqrt(nb * c / nc)) if nb > 0 and nc > 0 else 1.0
     Bwh, Czh, Dzuh, Dzwh = Bw0 / beta, Cz0 * beta / c, Dzu0 * beta / c, Dzw / c
     ah = float(alpha) / w0
     # First coordinates: the Riccati solution P_s at 1.001 × its infimum, as the LMI's P:
@@ -1471,7 +1471,7 @@ def state_feedback_bound(
         if Xv is None or not np.all(np.linalg.eigvalsh(Xv) > 0) or not gv > 0:
             break
         best = (out, Xv, Yv, Gv, gv, msg, k)
-        k_new = k / min(1.0, _pow2(gv))
+        k_new = k / min(1.0, power_of_two(gv))
         R, _ = _root(Xv * (k / k_new))  # outputs × k_new/k take X to X k/k_new
         k = k_new
     if best is None:
