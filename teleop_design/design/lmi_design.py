@@ -104,9 +104,9 @@ from ..analysis.lmi import (
     CertStatus,
     OutputSpec,
     SolverOptions,
-    solver_outcome,
     power_of_two,
     solve_lmi,
+    solver_outcome,
     state_scaling,
 )
 from ..analysis.poles import eigvals_scaled
