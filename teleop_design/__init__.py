@@ -4,6 +4,15 @@ Linear models of master and slave (:mod:`teleop_design.models`) feed analyses
 (:mod:`teleop_design.analysis`) that choose the gains Kp, Kf and Kd. Everything is SI.
 """
 
+import os as _os
+import sys as _sys
+
+if "numpy" not in _sys.modules:
+    # Every matrix here is small (at most a few hundred rows): BLAS threads only add overhead,
+    # and on a busy 2-core machine they make small eigenvalue calls tens of times slower. Only
+    # when teleop-design is the first to load numpy, and never over an explicit setting.
+    _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 from .errors import ModelError, ParameterError, ProblemFileError, RequestError, TeleopError
 from .models import Channel, ClosedLoop, Effector, Teleoperator
 from .params import PRESETS, Params, preset

@@ -165,7 +165,7 @@ def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float)
         dm = delay_margin(bare, gains)
         return math.inf if dm.margin is None else float(dm.margin)
     last = 0.0
-    for T in np.geomspace(t_max * 1e-3, 2 * t_max, 40):
+    for T in np.unique(np.r_[np.geomspace(t_max * 1e-3, 2 * t_max, 40), t_max]):
         sys_t = replace(
             system,
             to_slave=replace(system.to_slave, T=float(T)),
