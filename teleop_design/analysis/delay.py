@@ -940,18 +940,56 @@ def _zeros(
         y = keys[:, i]
         out += [float(x) for x in xs[y == 0]]
         for j in np.flatnonzero(y[:-1] * y[1:] < 0):
-            a, b, ref = float(xs[j]), float(xs[j + 1]), mus[j, i]
-
-            def g(x: float, ref: complex = ref) -> float:
-                m = eigs(np.array([x]))[0]
-                return float(key(m[np.argmin(np.abs(m - ref))][None, None])[0, 0])
-
-            ga, gb = g(a), g(b)
-            if ga == 0 or gb == 0:
-                out.append(a if ga == 0 else b)
-            elif ga * gb < 0:
-                out.append(brentq(g, a, b, xtol=1e-14 * b, rtol=1e-15))
+            root = _refine_zero(eigs, key, float(xs[j]), float(xs[j + 1]), mus[j], i)
+            if root is not None:
+                out.append(root)
     return out
+
+
+def _refine_zero(
+    eigs: Callable[[Array], CArray],
+    key: Callable[[CArray], Array],
+    a: float,
+    b: float,
+    start: CArray,
+    branch: int,
+    depth: int = 0,
+) -> float | None:
+    """The zero of ``key`` on branch ``branch`` between ``a`` and ``b``, by Brent's method.
+
+    Brent's method follows the branch by nearest eigenvalue to its value at ``a``; across a
+    wide bracket that can jump to a neighbouring branch (then ``key`` has the same sign at both
+    ends and the zero would be lost). The bracket is therefore first cut into 32 pieces along
+    which the branches are matched step by step, and only the piece where the branch's key
+    changes sign is handed to Brent's method, with the branch's value there as reference;
+    if that still fails, the piece is cut again (up to 4 times).
+    """
+    xs = np.linspace(a, b, 33)
+    mus = eigs(xs)
+    if not np.all(np.isfinite(mus)):
+        return None
+    mus = sort_branches(np.vstack([start[None, :], mus]))[1:]
+    y = key(mus)[:, branch]
+    hits = np.flatnonzero(y[:-1] * y[1:] <= 0)
+    if hits.size == 0:
+        return None
+    k = int(hits[0])
+    lo, hi, ref = float(xs[k]), float(xs[k + 1]), mus[k, branch]
+    if y[k] == 0:
+        return lo
+
+    def g(x: float) -> float:
+        m = eigs(np.array([x]))[0]
+        return float(key(m[np.argmin(np.abs(m - ref))][None, None])[0, 0])
+
+    ga, gb = g(lo), g(hi)
+    if ga == 0 or gb == 0:
+        return lo if ga == 0 else hi
+    if ga * gb < 0:
+        return float(brentq(g, lo, hi, xtol=1e-14 * hi, rtol=1e-15))
+    if depth >= 4 or hi - lo <= 1e-12 * max(hi, 1.0):
+        return None
+    return _refine_zero(eigs, key, lo, hi, mus[k], branch, depth + 1)
 
 
 def _grid(omega_max: float, tau_max: float, features: CArray) -> Array:

@@ -1,0 +1,500 @@
+"""The ``grid`` method: a gain grid evaluated in batches, the baseline and reference front.
+
+Grid
+    Each variable is sampled on its own scale (``geomspace`` for ``scale = "log"``,
+    ``linspace`` otherwise), both bounds included. The default resolution (:func:`grid_axes`)
+    gives the first variable ``4 r`` values and every other ``r``, with
+    ``r = max(2, ⌊256^(1/d)⌋)`` for ``d ≥ 2`` variables, so ``4 r^d ≈ 1000`` points: 64 × 16
+    = 1024 for two variables, 24 × 6 × 6 = 864 for three, 16 × 4 × 4 × 4 = 1024 for four; a
+    single variable gets 128 values. The first axis is the finer one because a whole line of
+    it costs one crossing search, whatever its length (stage 2).
+
+Stages, cheapest first
+    1. The objectives of every point in one call of
+       :class:`~teleop_design.design.batch.BatchEvaluator` (the ``s = 0`` series of the
+       bordered port problems, stacked); ``max_drag`` and ``max_mass`` from the same call.
+    2. Stability along every line of the first variable, the others fixed. The gains on a
+       line are ``g(k) = g₀ + k d`` (``d`` sets the variable's targets, and the
+       force-reflection ratio on ``slave.Kp``), so the loop is affine in ``k`` and its exact
+       crossings (:func:`~teleop_design.analysis.delay.delay_limits` with a pure delay,
+       :func:`~teleop_design.analysis.crossings.stability_limits` without) give the stable
+       intervals of the whole line at once; in every scenario.
+    3. Per point, only where stage 4 asks: each constraint by its exact analysis, over
+       exactly the range the constraint names, stopping at the first one violated:
+       ``delay_max`` (the exact delay margin, as :func:`~teleop_design.design.evaluate.evaluate`
+       defines the delay range), ``stable``, ``spectral_abscissa`` and ``min_damping`` (the
+       ``n`` rightmost characteristic roots, ``n`` the model order), ``common_gain_margin``
+       (the exact crossings along the common scale of all gains over ``[1, g]``),
+       ``Ke_max`` (the exact crossings along the slave's ``Ke`` over ``[0, Ke_max]``),
+       ``llewellyn``; each in every scenario. The two crossing searches are guarded by a
+       direct look at the far end of their range (the rightmost root with the gains scaled
+       by ``g``, or in contact with ``Ke_max``): a crossing the search missed and nothing
+       undid there is still caught.
+    4. The front, lazily. Among the points not known to be infeasible the non-dominated set
+       is found and ``points`` of it are picked, spread evenly in the second objective (both
+       ends included: :func:`~teleop_design.design.front.spread`). Picks not yet checked are
+       checked (stage 3); picks that passed are re-verified by
+       :func:`~teleop_design.design.evaluate.evaluate`, the independent check. A point that
+       fails either is removed and the picks are made again, until every pick is verified.
+       A verified point that is non-dominated among all points not known to be infeasible
+       is non-dominated among the feasible ones: every front point is a non-dominated point
+       of the feasible grid. Points no pick ever needed are never checked.
+
+A model evaluation (``Front.evaluations``) is one closed loop at one gain set: one row of the
+batch, one line of crossings (its loop at one value of the other variables), one point
+checked in one scenario, one :func:`evaluate` in one scenario.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..analysis.criteria import contact_range
+from ..analysis.crossings import stability_limits
+from ..analysis.delay import delay_limits, delay_spectrum
+from ..analysis.margins import scale_path, scaled_loop
+from ..analysis.path import Path
+from ..analysis.poles import damping
+from ..analysis.twoport import llewellyn
+from ..errors import RequestError, TeleopError
+from ..models.closed_loop import Affine, ClosedLoop
+from ..models.system import System, Teleoperator
+from .batch import BatchEvaluator
+from .evaluate import _delay_range, evaluate, objectives
+from .pareto import nondominated
+from .result import Evaluation, Front
+from .spec import SENSE, DesignSpec
+
+__all__ = ["DEFAULT_TOTAL", "STAGES", "grid_axes", "grid_objectives", "grid_front"]
+
+Array = NDArray[np.float64]
+
+DEFAULT_TOTAL = 1024
+"""About how many points the default resolution gives (module docstring)."""
+
+STAGES: tuple[str, ...] = (
+    "objectives", "max_drag", "max_mass", "stable (line)", "delay_max", "stable",
+    "spectral_abscissa", "min_damping", "common_gain_margin", "Ke_max", "llewellyn",
+    "evaluate",
+)
+"""The checks in the order the grid makes them; ``extra["first_failure"]`` counts the points
+that failed at each (``"evaluate"``: passed every grid check, failed the re-verification)."""
+
+_LEVEL = {name: i for i, name in enumerate(STAGES)}
+_UNKNOWN, _SCREENED, _VERIFIED, _INFEASIBLE = 0, 1, 2, -1
+_DIAGNOSIS = 8  # designs evaluated in full to name the binding constraint of an infeasible grid
+
+
+def grid_axes(spec: DesignSpec, resolution: int | Sequence[int] | None = None) -> tuple[Array, ...]:
+    """The sample values of each variable, in variable order (gain units: V/m, V/N, V·s/m).
+
+    Parameters
+    ----------
+    spec
+        The design problem.
+    resolution
+        Values per axis: one integer for every axis, one per variable, or ``None`` for the
+        rule of the module docstring.
+
+    Raises
+    ------
+    RequestError
+        A count below 2, or a sequence of the wrong length.
+    """
+    d = len(spec.variables)
+    if resolution is None:
+        if d == 1:
+            counts = [128]
+        else:
+            r = max(2, int(math.floor((DEFAULT_TOTAL / 4) ** (1.0 / d) + 1e-9)))
+            counts = [4 * r] + [r] * (d - 1)
+    elif isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
+        counts = [int(resolution)] * d
+    else:
+        try:
+            counts = [int(c) for c in resolution]
+        except (TypeError, ValueError):
+            raise RequestError(
+                f"resolution must be an integer or one integer per variable, got {resolution!r}"
+            ) from None
+        if len(counts) != d:
+            raise RequestError(f"resolution needs one count per variable ({d}), got {len(counts)}")
+    if any(c < 2 for c in counts):
+        raise RequestError(f"every axis needs at least 2 values, got {counts}")
+    return tuple(
+        np.geomspace(v.low, v.high, c) if v.scale == "log" else np.linspace(v.low, v.high, c)
+        for v, c in zip(spec.variables, counts)
+    )
+
+
+def grid_objectives(spec: DesignSpec, gains: Sequence[Mapping[str, float]]) -> Array:
+    """The objectives of ``spec`` at each gain set, shape ``(P, 2)``, SI units.
+
+    One batch of :class:`BatchEvaluator` for a teleoperator's stiffness, drag and mass; a
+    force bandwidth, or an effector, point by point (:func:`evaluate.objectives`).
+    """
+    cols = _criteria(spec, gains, tuple(spec.objectives))
+    return np.column_stack([cols[o] for o in spec.objectives])
+
+
+def _criteria(
+    spec: DesignSpec, gains: Sequence[Mapping[str, float]], want: tuple[str, ...]
+) -> dict[str, Array]:
+    system = spec.scenarios[0].system
+    P = len(gains)
+    out: dict[str, Array] = {}
+    batch = [o for o in want if o in ("intersystem_stiffness", "drag", "mass")]
+    if batch and isinstance(system, Teleoperator):
+        names = tuple(gains[0])
+        G = np.array([[g[n] for n in names] for g in gains], dtype=float)
+        lf = BatchEvaluator(system.closed_loop(gains[0]), names).evaluate(G)
+        table = {"intersystem_stiffness": lf.stiffness, "drag": lf.drag, "mass": lf.mass}
+        out.update({o: np.asarray(table[o], dtype=float) for o in batch})
+    rest = tuple(o for o in want if o not in out)
+    if rest:
+        cols = {o: np.full(P, math.nan) for o in rest}
+        for i, g in enumerate(gains):
+            try:
+                vals = objectives(system, g, rest)
+            except TeleopError:
+                continue
+            for o in rest:
+                cols[o][i] = vals[o]
+        out.update(cols)
+    return out
+
+
+def grid_front(
+    spec: DesignSpec,
+    points: int,
+    *,
+    resolution: int | Sequence[int] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Front:
+    """The Pareto front of the feasible grid points, each point verified by :func:`evaluate`.
+
+    Parameters
+    ----------
+    spec
+        The design problem.
+    points
+        How many front points to return (fewer if the grid's front has fewer).
+    resolution
+        See :func:`grid_axes`.
+    progress
+        Called with the fraction done, from 0 to 1 (non-decreasing).
+
+    Returns
+    -------
+    Front
+        ``OK`` with the verified points sorted by the first objective; ``INFEASIBLE`` with a
+        message naming the binding constraint when no grid point meets every constraint.
+        ``extra`` holds ``"resolution"``; the grid: ``"grid_values"`` (shape ``(P, d)``, the
+        variables' values), ``"grid_objectives"`` (shape ``(P, 2)``, SI units, from the
+        batch) and ``"grid_state"`` (per point: 2 verified, 1 passed the grid's checks only,
+        0 never needed, −1 infeasible) and ``"grid_failure"`` (per point the index in
+        :data:`STAGES` of the check it failed, −1 if none); ``"first_failure"`` (how many
+        points failed at each of :data:`STAGES`); counts (``"line_searches"``,
+        ``"point_checks"``, ``"verified"``, ``"disagreements"``: points the grid passed and
+        :func:`evaluate` did not, or could not evaluate) and the seconds of each stage.
+
+    Raises
+    ------
+    RequestError
+        ``points`` below 1, or a bad resolution.
+    """
+    from .front import assemble_front, spread
+
+    if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 1:
+        raise RequestError(f"points must be a positive integer, got {points!r}")
+    t0 = time.perf_counter()
+    report = _Monotone(progress)
+    c = spec.constraints
+    axes = grid_axes(spec, resolution)
+    mesh = np.meshgrid(*axes, indexing="ij")
+    values = np.column_stack([m.ravel() for m in mesh])  # the first variable varies slowest
+    P = values.shape[0]
+    gains = [spec.gains(list(row)) for row in values]
+    want = tuple(spec.objectives) + tuple(
+        o for o, lim in (("drag", c.max_drag), ("mass", c.max_mass))
+        if lim is not None and o not in spec.objectives
+    )
+    crit = _criteria(spec, gains, want)
+    obj = np.column_stack([crit[o] for o in spec.objectives])
+    count = P
+    state = np.full(P, _UNKNOWN, dtype=np.int8)
+    level = np.full(P, -1, dtype=np.int16)  # stage of the first failure
+
+    def fail(idx: NDArray[np.intp], stage: str) -> None:
+        new = idx[state[idx] != _INFEASIBLE]
+        level[new] = _LEVEL[stage]
+        state[new] = _INFEASIBLE
+
+    fail(np.flatnonzero(~np.all(np.isfinite(obj), axis=1)), "objectives")
+    for stage, key, lim in (("max_drag", "drag", c.max_drag), ("max_mass", "mass", c.max_mass)):
+        if lim is not None:
+            fail(np.flatnonzero(~(crit[key] <= lim)), stage)
+    report(0.02)
+    t1 = time.perf_counter()
+
+    # stage 2: stability along the lines of the first variable
+    n0 = axes[0].size
+    n_lines = P // n0
+    lines = 0
+    total_lines = n_lines * len(spec.scenarios)
+    for s, sc in enumerate(spec.scenarios):
+        for j in range(n_lines):
+            idx = np.arange(n0) * n_lines + j
+            if np.all(state[idx] == _INFEASIBLE):
+                continue
+            ok, used = _line_stable(spec, sc.system, values[idx[0]], axes[0])
+            lines += 1
+            count += used
+            fail(idx[~ok], "stable (line)")
+            report(0.02 + 0.18 * (s * n_lines + j + 1) / total_lines)
+    t2 = time.perf_counter()
+
+    # stages 3 and 4: the front, lazily
+    senses = tuple(SENSE[o] for o in spec.objectives)
+    evaluations: dict[int, Evaluation] = {}
+    checked = verified = disagreements = 0
+    t_check = t_verify = 0.0
+    chosen = np.zeros(0, dtype=np.intp)
+    while True:
+        alive = np.flatnonzero(state >= 0)
+        if alive.size == 0:
+            chosen = np.zeros(0, dtype=np.intp)
+            break
+        nd = alive[nondominated(obj[alive], senses)]
+        chosen = nd[spread(obj[nd, 1], points)]
+        todo = chosen[state[chosen] == _UNKNOWN]
+        if todo.size:
+            ts = time.perf_counter()
+            for i in todo:
+                stage = _check_point(spec, gains[i])
+                checked += 1
+                count += len(spec.scenarios)
+                if stage is None:
+                    state[i] = _SCREENED
+                else:
+                    fail(np.array([i]), stage)
+            t_check += time.perf_counter() - ts
+            continue
+        pending = chosen[state[chosen] == _SCREENED]
+        if not pending.size:
+            break
+        ts = time.perf_counter()
+        for i in pending:
+            ev = _verify(spec, gains[i])
+            count += len(spec.scenarios)
+            verified += 1
+            if ev is not None and ev.feasible:
+                evaluations[int(i)] = ev
+                state[i] = _VERIFIED
+            else:
+                disagreements += 1
+                fail(np.array([i]), "evaluate")
+        t_verify += time.perf_counter() - ts
+        report(0.2 + 0.8 * float(np.mean(state[chosen] == _VERIFIED)))
+    t3 = time.perf_counter()
+
+    extra: dict[str, object] = {
+        "resolution": tuple(a.size for a in axes),
+        "grid_points": P,
+        "grid_values": values,
+        "grid_objectives": obj,
+        "grid_state": state,
+        "grid_failure": level,
+        "first_failure": {s: int(np.sum(level == k)) for k, s in enumerate(STAGES)},
+        "line_searches": lines,
+        "point_checks": checked,
+        "verified": verified,
+        "disagreements": disagreements,
+        "seconds_batch": t1 - t0,
+        "seconds_lines": t2 - t1,
+        "seconds_checks": t_check,
+        "seconds_verify": t_verify,
+    }
+    if chosen.size:
+        front_evals = [evaluations[int(i)] for i in chosen]
+        report(1.0)
+        return assemble_front(spec, "grid", front_evals, count=count,
+                              seconds=time.perf_counter() - t0, extra=extra)
+    # Infeasible: evaluate in full a few of the points that came closest (failed latest).
+    top = int(np.max(level))
+    near = np.flatnonzero(level == top)
+    sample = near[np.unique(np.linspace(0, near.size - 1, min(_DIAGNOSIS, near.size)).round().astype(int))]
+    diagnosis = [ev for ev in (_verify(spec, gains[i]) for i in sample) if ev is not None]
+    count += len(sample) * len(spec.scenarios)
+    extra["seconds_diagnosis"] = time.perf_counter() - t3
+    extra["closest_stage"] = STAGES[top]
+    report(1.0)
+    # evaluate() is the arbiter: a diagnosed design it finds feasible makes the front.
+    front = assemble_front(spec, "grid", diagnosis, count=count,
+                           seconds=time.perf_counter() - t0, extra=extra)
+    if front.points:
+        return front
+    tally = ", ".join(f"{n} for {k}" for n, k in extra["first_failure"].items() if k)  # type: ignore[union-attr]
+    grid = " × ".join(str(a.size) for a in axes)
+    return replace(front, message=f"{front.message}; the first check failed by each point of "
+                                  f"the {grid} grid: {tally}")
+
+
+# --------------------------------------------------------------------------- stage 2
+
+
+def _line_loop(loop: ClosedLoop, direction: Mapping[str, float]) -> ClosedLoop:
+    """The loop along ``g₀ + k d`` as one affine gain ``"line"`` (``g₀`` = ``loop.gains``)."""
+
+    def line(aff: Affine) -> Affine:
+        const = aff.at(loop.gains)
+        term = np.zeros_like(const)
+        for name, coef in direction.items():
+            if coef and name in aff.terms:
+                term = term + coef * aff.terms[name]
+        return Affine(const, {"line": term})
+
+    return ClosedLoop(
+        loop.E, line(loop.A), line(loop.B), line(loop.C), line(loop.D),
+        tuple((tau, line(M)) for tau, M in loop.delayed), {"line": 0.0},
+        loop.states, loop.inputs, loop.outputs, loop.n_dynamic,
+    )
+
+
+def _line_stable(
+    spec: DesignSpec, system: System, row: Array, axis: Array
+) -> tuple[NDArray[np.bool_], int]:
+    """Stability of each point of one line of the first variable, and the model evaluations
+    used (1 for the crossing search; one per point where it does not apply)."""
+    first = spec.variables[0].name
+    vals = {v.name: float(x) for v, x in zip(spec.variables, row)}
+    g0 = spec.gains({**vals, first: 0.0})
+    g1 = spec.gains({**vals, first: 1.0})
+    direction = {n: g1[n] - g0[n] for n in g1 if g1[n] != g0[n]}
+    line = _line_loop(system.closed_loop(g0), direction)
+    lo, hi = float(axis[0]), float(axis[-1])
+    try:
+        if line.has_delay:
+            lim = delay_limits(line, "line", lo, hi)
+        else:
+            A0, A1 = line.A.const, line.A.terms["line"]
+            path = Path("line", "", 0.0, line.E, A0, A1, lambda k: A0 + k * A1,
+                        line.n_dynamic, -np.inf)
+            lim = stability_limits(path, lo, hi)
+    except RequestError:
+        # not affine along the line (a force gain on a second-order effector): point by point
+        ok = np.array([
+            delay_spectrum(system.closed_loop(spec.gains({**vals, first: float(k)})), count=1)
+            .spectral_abscissa < 0 for k in axis
+        ])
+        return ok, axis.size
+    ok = np.array([any(a <= k <= b for a, b in lim.stable_intervals) for k in axis])
+    return ok, 1
+
+
+# --------------------------------------------------------------------------- stage 3
+
+
+def _check_point(spec: DesignSpec, gains: Mapping[str, float]) -> str | None:
+    """The first of :data:`STAGES` this design fails in any scenario, or ``None``."""
+    c = spec.constraints
+    cases = [(sc.system, sc.system.closed_loop(gains)) for sc in spec.scenarios]
+    if c.delay_max is not None:
+        for system, _ in cases:
+            if isinstance(system, Teleoperator) and not (
+                _delay_range(system, gains, c.delay_max) >= c.delay_max
+            ):
+                return "delay_max"
+    for _, loop in cases:
+        stage = _roots_fail(loop, c.spectral_abscissa, c.min_damping)
+        if stage is not None:
+            return stage
+    if c.common_gain_margin is not None:
+        for system, loop in cases:
+            if not (_scale_holds(loop, c.common_gain_margin)
+                    and _stable_with(system, gains, scale=c.common_gain_margin)):
+                return "common_gain_margin"
+    if c.Ke_max is not None and c.Ke_max > 0:
+        for system, _ in cases:
+            cr = contact_range(system, gains, Ke_max=c.Ke_max)
+            if cr.critical_Ke is not None and cr.critical_Ke < c.Ke_max:
+                return "Ke_max"
+            if not _stable_with(system, gains, Ke=c.Ke_max):
+                return "Ke_max"
+    if c.llewellyn:
+        for system, _ in cases:
+            if not llewellyn(system, gains).holds:
+                return "llewellyn"
+    return None
+
+
+def _roots_fail(loop: ClosedLoop, sa_max: float | None, zeta_min: float | None) -> str | None:
+    """Stability, spectral abscissa and smallest damping from the ``n`` rightmost roots (the
+    definitions of :func:`evaluate`)."""
+    roots = delay_spectrum(loop, count=loop.n_dynamic)
+    sa = float(roots.spectral_abscissa)
+    if not sa < 0:
+        return "stable"
+    if sa_max is not None and not sa <= sa_max:
+        return "spectral_abscissa"
+    if zeta_min is not None:
+        r = roots.roots
+        cplx = r[np.abs(r.imag) > 1e-9 * np.maximum(np.abs(r), 1.0)]
+        if cplx.size and not float(np.min(damping(cplx))) >= zeta_min:
+            return "min_damping"
+    return None
+
+
+def _scale_holds(loop: ClosedLoop, need: float) -> bool:
+    """Whether every gain scaled by any factor in ``[1, need]`` keeps the (stable) loop stable:
+    the exact crossings along the common scale over that range only."""
+    if need <= 1.0:
+        return True
+    if loop.has_delay:
+        lim = delay_limits(scaled_loop(loop), "scale", 1.0, need)
+    else:
+        lim = stability_limits(scale_path(loop), 1.0, need)
+    return any(a <= 1.0 and b >= need for a, b in lim.stable_intervals)
+
+
+def _stable_with(
+    system: System, gains: Mapping[str, float], *, scale: float = 1.0, Ke: float | None = None
+) -> bool:
+    """Stability from the rightmost root, with every gain scaled by ``scale`` and the slave
+    (an effector's load) in contact with ``Ke`` (N/m): the guard at the far end of a
+    crossing search."""
+    if Ke is not None:
+        if isinstance(system, Teleoperator):
+            system = replace(system, slave=system.slave.replace(Ke=Ke))
+        else:
+            system = replace(system, params=system.params.replace(Ke=Ke))
+    loop = system.closed_loop({n: scale * g for n, g in gains.items()})
+    return bool(delay_spectrum(loop, count=1).spectral_abscissa < 0)
+
+
+def _verify(spec: DesignSpec, gains: Mapping[str, float]) -> Evaluation | None:
+    """:func:`evaluate`, or ``None`` where an analysis cannot be made at these gains."""
+    try:
+        return evaluate(spec, gains)
+    except TeleopError:
+        return None
+
+
+class _Monotone:
+    """Calls ``progress`` with a non-decreasing fraction."""
+
+    def __init__(self, progress: Callable[[float], None] | None) -> None:
+        self.progress = progress
+        self.done = 0.0
+
+    def __call__(self, fraction: float) -> None:
+        if self.progress is None:
+            return
+        self.done = max(self.done, min(1.0, fraction))
+        self.progress(self.done)

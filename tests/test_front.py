@@ -1,0 +1,253 @@
+"""Pareto fronts: hypervolume and reference point, spreading, the binding constraint, the
+method dispatch, the sweep methods, and the agreement of the grid and nlp fronts.
+
+The method tests use the paper's teleoperator without a channel delay (the default problem's
+variables and its stability constraints, minus the delay range), whose exact analyses are
+eigenvalue problems: each front takes seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from teleop_design.analysis.criteria import free_space_impedance, intersystem_stiffness
+from teleop_design.design.evaluate import evaluate
+from teleop_design.design.front import (
+    binding_constraint,
+    hypervolume_of,
+    pareto_front,
+    reference_point,
+    spread,
+)
+from teleop_design.design.grid import grid_axes, grid_front
+from teleop_design.design.pareto import dominated_by, hypervolume, nondominated
+from teleop_design.design.result import (
+    ConstraintValue,
+    Evaluation,
+    Front,
+    FrontPoint,
+    FrontStatus,
+)
+from teleop_design.design.spec import SENSE, parse_design
+from teleop_design.errors import RequestError
+from teleop_design.models.channel import Channel
+from teleop_design.problem_file import load_problem
+
+DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"
+
+
+@pytest.fixture(scope="module")
+def problem():
+    return load_problem(DEFAULT)
+
+
+@pytest.fixture(scope="module")
+def spec(problem):
+    return parse_design(problem.design, problem.system, problem.gains)
+
+
+@pytest.fixture(scope="module")
+def free(problem):
+    """The default problem's variables and stability constraints without the channel delay."""
+    system = replace(problem.system, to_slave=Channel(), to_master=Channel())
+    table = dict(problem.design)
+    table["constraints"] = {"common_gain_margin": 1.5, "min_damping": 0.02, "Ke_max": 1e5}
+    return parse_design(table, system, problem.gains)
+
+
+def _point(k: float, b: float) -> FrontPoint:
+    return FrontPoint({}, {"intersystem_stiffness": k, "drag": b}, (), ())
+
+
+def _front(spec, pts) -> Front:
+    return Front("test", tuple(spec.objectives), tuple(pts), 0.0, (0.0, 0.0), FrontStatus.OK)
+
+
+# --------------------------------------------------------------------------- area, reference
+
+
+def test_hypervolume_of_a_staircase_by_hand(spec):
+    # (k N/m, b N·s/m) = (1000, .25), (2000, .5), (3000, 1) against (0, 2): sorted by drag the
+    # rectangles add 1000·(2 − .25) + (2000 − 1000)·(2 − .5) + (3000 − 2000)·(2 − 1)
+    # = 1750 + 1500 + 1000 = 4250 N/m · N·s/m.
+    pts = [_point(3000, 1.0), _point(1000, 0.25), _point(2000, 0.5)]
+    assert hypervolume_of(pts, spec, (0.0, 2.0)) == pytest.approx(4250.0, rel=1e-15)
+    # a dominated point, and points no better than the reference, add nothing
+    more = pts + [_point(1500, 0.6), _point(-5.0, 0.1), _point(4000, 2.5)]
+    assert hypervolume_of(more, spec, (0.0, 2.0)) == pytest.approx(4250.0, rel=1e-15)
+    # the same area with the objectives the other way round
+    swapped = replace(spec, objectives=("drag", "intersystem_stiffness"))
+    assert hypervolume_of(pts, swapped, (2.0, 0.0)) == pytest.approx(4250.0, rel=1e-15)
+    assert hypervolume_of([], spec, (0.0, 2.0)) == 0.0
+    # pareto.hypervolume, which it wraps, on the raw values
+    v = np.array([[3000, 1.0], [1000, 0.25], [2000, 0.5]])
+    assert hypervolume(v, ["max", "min"], np.array([0.0, 2.0])) == pytest.approx(4250.0)
+
+
+def test_shared_reference_is_the_union_worst_pushed_out(spec):
+    # union: stiffness 1000..3000 (range 2000), drag 0.25..1.5 (range 1.25); the worst values
+    # (1000 and 1.5) moved away by 10 % of the range: 1000 − 200 = 800, 1.5 + 0.125 = 1.625
+    a = _front(spec, [_point(3000, 1.0), _point(1000, 0.25)])
+    b = _front(spec, [_point(2500, 1.5)])
+    assert reference_point(spec, a, b) == pytest.approx((800.0, 1.625), rel=1e-15)
+    assert reference_point(spec, a, b) == reference_point(spec, b, a)
+    empty = _front(spec, [])
+    assert reference_point(spec, empty) == reference_point(spec)
+
+
+def test_problem_reference_from_the_variable_box(spec):
+    """Stiffness 0 and 1.1 times the largest drag over the 9 × 9 box sample; the drag
+    recomputed here one design at a time by the criteria (not the batch)."""
+    kp, kf = grid_axes(spec, 9)
+    drags = [free_space_impedance(spec.scenarios[0].system, spec.gains([a, b])).drag
+             for a in kp for b in kf]
+    k_ref, b_ref = reference_point(spec)
+    assert k_ref == 0.0
+    assert b_ref == pytest.approx(1.1 * max(drags), rel=1e-9)
+    capped = replace(spec, constraints=replace(spec.constraints, max_drag=150.0))
+    assert reference_point(capped) == (0.0, 150.0)
+
+
+def test_spread_takes_both_ends_and_spaces_the_rest(spec):
+    rng = np.random.default_rng(3)
+    v = rng.uniform(10.0, 20.0, 200)
+    idx = spread(v, 11)
+    assert idx.size == 11 and np.unique(idx).size == 11
+    assert v[idx].min() == v.min() and v[idx].max() == v.max()
+    # each of the 11 evenly spaced targets has a pick within half a target spacing
+    targets = np.linspace(v.min(), v.max(), 11)
+    assert np.max(np.min(np.abs(v[idx][None, :] - targets[:, None]), axis=1)) < 0.5
+    assert list(spread(v[:5], 11)) == [0, 1, 2, 3, 4]
+
+
+# --------------------------------------------------------------------------- binding constraint
+
+
+def _ev(*cvs: tuple[str, float, float, str]) -> Evaluation:
+    out = []
+    for name, value, limit, sense in cvs:
+        ok = value >= limit if sense == ">=" else value <= limit
+        out.append(ConstraintValue(name, value, limit, sense, ok, False, "1"))
+    return Evaluation({}, {"intersystem_stiffness": 1.0, "drag": 1.0}, tuple(out), False)
+
+
+def test_binding_constraint_is_the_one_violated_most():
+    evs = [
+        _ev(("common_gain_margin", 1.2, 1.5, ">="), ("min_damping", 0.03, 0.02, ">=")),
+        _ev(("common_gain_margin", 1.4, 1.5, ">="), ("min_damping", 0.01, 0.02, ">=")),
+        _ev(("common_gain_margin", 1.1, 1.5, ">="), ("min_damping", 0.05, 0.02, ">=")),
+    ]
+    name, msg = binding_constraint(evs)
+    assert name == "common_gain_margin"
+    assert "common_gain_margin >= 1.5" in msg and "3 of the 3" in msg and "1.4" in msg
+
+
+def test_a_tie_goes_to_the_constraint_missed_by_the_least():
+    # both violated twice; min_damping's closest miss is 0.019 against 0.02 (5 % short),
+    # common_gain_margin's 1.2 against 1.5 (20 % short)
+    evs = [
+        _ev(("common_gain_margin", 1.2, 1.5, ">="), ("min_damping", 0.01, 0.02, ">=")),
+        _ev(("common_gain_margin", 1.0, 1.5, ">="), ("min_damping", 0.019, 0.02, ">=")),
+    ]
+    assert binding_constraint(evs)[0] == "min_damping"
+
+
+# --------------------------------------------------------------------------- dispatch, methods
+
+
+def test_dispatch_rejects_unknown_methods_and_bad_counts(free):
+    with pytest.raises(RequestError, match="method must be one of"):
+        pareto_front(free, method="simplex")
+    with pytest.raises(RequestError, match="points"):
+        pareto_front(free, method="grid", points=0)
+
+
+def _check_front(front, spec, method):
+    assert front.method == method
+    assert front.status is FrontStatus.OK, front.message
+    senses = [SENSE[o] for o in spec.objectives]
+    fp = np.array([[p.objectives[o] for o in spec.objectives] for p in front.points])
+    assert np.all(nondominated(fp, senses))
+    for p in front.points:
+        ev = evaluate(spec, p.gains)
+        assert ev.feasible, (method, p.gains, ev.violated)
+        assert ev.objectives["drag"] == pytest.approx(p.objectives["drag"], rel=1e-12)
+    assert front.hypervolume == pytest.approx(
+        hypervolume_of(front.points, spec, reference_point(spec)), rel=1e-12)
+    assert front.reference == reference_point(spec)
+
+
+def test_grid_by_dispatch_with_the_default_resolution(free):
+    seen = []
+    f = pareto_front(free, method="grid", points=6, progress=seen.append)
+    _check_front(f, free, "grid")
+    assert len(f.points) == 6
+    assert f.extra["resolution"] == (64, 16)
+    assert seen and seen[-1] == 1.0 and all(a <= b for a, b in zip(seen, seen[1:]))
+
+
+def test_placement_front_points_are_verified(free):
+    f = pareto_front(free, method="placement", points=4)
+    _check_front(f, free, "placement")
+    assert f.extra["zeta"] == pytest.approx(0.1)  # max(0.1, 1.02 × 0.02)
+    assert len(f.extra["omega_n"]) == 4
+
+
+def test_lmi_front_points_are_verified(free):
+    f = pareto_front(free, method="lmi", points=3)
+    _check_front(f, free, "lmi")
+    assert f.extra["alpha"][0] == 0.0 and len(f.extra["alpha"]) == 3
+
+
+def test_a_sweep_without_a_feasible_design_fails_naming_the_binding_constraint(free):
+    bad = replace(free, constraints=replace(free.constraints, common_gain_margin=50.0))
+    f = pareto_front(bad, method="placement", points=2)
+    # a sweep proposes a few designs: none feasible does not prove the problem infeasible
+    assert f.status is FrontStatus.FAILED
+    assert f.extra["binding"] == "common_gain_margin"
+    assert "common_gain_margin >= 50" in f.message
+
+
+def test_grid_and_nlp_fronts_agree(free):
+    """nlp against the grid on the delay-free problem.
+
+    - No nlp point is beaten by the grid: its stiffness is not below that of the best grid
+      front point with the same or lower drag by more than 1 %, and its hypervolume not
+      below the grid's by more than 1 %.
+    - The grid is not far behind: its hypervolume (against the shared reference of both
+      fronts) is below nlp's by at most ``δ``, the relative gain in stiffness from one grid
+      step in every variable at once, the largest over the grid's front points (recomputed
+      here by the criteria). nlp's points sit on the constraint boundary, the grid's up to
+      one cell inside it, so their stiffness at equal drag differs by up to ``δ``.
+    """
+    res = (45, 45)
+    grid = grid_front(free, 25, resolution=res)
+    nlp = pareto_front(free, method="nlp", points=25)
+    assert grid.status is FrontStatus.OK and nlp.status is FrontStatus.OK, nlp.message
+    senses = [SENSE[o] for o in free.objectives]
+    g = np.array([[p.objectives[o] for o in free.objectives] for p in grid.points])
+    for p in nlp.points:
+        k, b = p.objectives["intersystem_stiffness"], p.objectives["drag"]
+        better = g[g[:, 1] <= b]
+        if better.size:
+            assert k >= 0.99 * better[:, 0].max(), p.gains
+        # nor dominated outright (beyond rounding, 1e-9 relative in each objective)
+        assert not any(dominated_by(np.array([k, b]), row, senses, rtol=1e-9) for row in g)
+    ref = reference_point(free, grid, nlp)
+    hg, hn = hypervolume_of(grid.points, free, ref), hypervolume_of(nlp.points, free, ref)
+    assert hn >= 0.99 * hg
+    kp, kf = grid_axes(free, res)
+    step_kp, step_kf = kp[1] / kp[0], kf[1] - kf[0]
+    system = free.scenarios[0].system
+    delta = 0.0
+    for p in grid.points:
+        a, c = p.gains["master.Kp"], p.gains["master.Kf"]
+        k0 = intersystem_stiffness(system, p.gains)
+        k1 = intersystem_stiffness(system, free.gains([a * step_kp, max(c - step_kf, 0.0)]))
+        delta = max(delta, abs(k1 / k0 - 1.0))
+    assert delta < 0.2  # the bound is informative: a fine enough grid
+    assert hg >= (1.0 - delta) * hn, (hg / hn, delta)
