@@ -1,9 +1,13 @@
 """The ``teleop-design`` command: parse the command line, call the library, print the result.
 
-Three subcommands::
+Subcommands::
 
     teleop-design analyze PROBLEM.toml [--json]
     teleop-design locus PROBLEM.toml [--vary NAME] [--from A] [--to B] [--plot FILE] [--json]
+    teleop-design impedance PROBLEM.toml [--plot FILE] [--json]
+    teleop-design pareto PROBLEM.toml [--method M] [--points N] [--json] [--csv FILE] [--plot FILE]
+    teleop-design design [PROBLEM.toml] [--max-drag B] [--method M] [--points N] [--json]
+                         [--report DIR]
     teleop-design reproduce [--out DIR]
 
 The numbers come from the library (:func:`~teleop_design.analysis.poles.spectrum`,
@@ -17,7 +21,12 @@ invalid value, an impossible request), reported as one line on stderr::
 
     teleop-design: error: FILE: KEY: message
 
-and 130 when interrupted. Any other exception is a bug and surfaces with its traceback.
+and 130 when interrupted. A design request that cannot be met is bad input too: an infeasible
+problem or a failed method (``pareto``, ``design``; the message names the binding constraint)
+and a ``--max-drag`` below every drag on the front exit with status 2, after printing what was
+found (the JSON object under ``--json``). ``design`` exits with status 1 when it recommends
+gains that fail the independent verification (the output lists why). Any other exception is a
+bug and surfaces with its traceback.
 """
 
 from __future__ import annotations
@@ -72,10 +81,14 @@ examples:
   teleop-design locus problems/fig4a.toml --vary Kp --to inf
   teleop-design locus problems/fig7a.toml --vary master.Kp --from 0 --to 5e4 --plot locus.png
   teleop-design locus problems/fig7a.toml --vary slave.Ke --json
+  teleop-design pareto problems/design_default.toml --method grid --points 9 --plot front.png
+  teleop-design design
+  teleop-design design problems/design_default.toml --max-drag 120 --report design-out
   teleop-design reproduce --out reproduce-out
 
 Units are SI: gains Kp in V/m, Kf in V/N, Kd in V·s/m; poles in rad/s.
-Bad input exits with status 2 and one line on stderr: FILE: KEY: message.
+Bad input, an infeasible design problem or an unreachable --max-drag exits with status 2 and
+one line on stderr: FILE: KEY: message. design exits with 1 when its gains fail verification.
 """
 
 
@@ -592,12 +605,14 @@ def _read_manifest(out_dir: Path) -> set[str]:
     return {line for line in text.splitlines() if line and not line.startswith("#")}
 
 
-def _check_out_dir(out_dir: Path) -> None:
+def _check_out_dir(out_dir: Path, key: str = "--out") -> None:
     if out_dir.exists() and not out_dir.is_dir():
-        raise CommandLineError(str(out_dir), "--out", "exists and is not a directory")
+        raise CommandLineError(str(out_dir), key, "exists and is not a directory")
 
 
-def write_outputs(out_dir: Path, writer: Callable[[Path], Sequence[Path]]) -> list[Path]:
+def write_outputs(
+    out_dir: Path, writer: Callable[[Path], Sequence[Path]], *, key: str = "--out"
+) -> list[Path]:
     """Run ``writer`` on a fresh directory and move what it wrote into ``out_dir``.
 
     ``out_dir`` is created if needed. Files there that teleop-design did not write (those
@@ -611,6 +626,8 @@ def write_outputs(out_dir: Path, writer: Callable[[Path], Sequence[Path]]) -> li
         Where the outputs go.
     writer
         Writes its files into the directory it is given and returns their paths.
+    key
+        The option named in error messages (``"--out"``, ``"--report"``).
 
     Returns
     -------
@@ -623,12 +640,12 @@ def write_outputs(out_dir: Path, writer: Callable[[Path], Sequence[Path]]) -> li
         ``out_dir`` is not a directory, cannot be created, or holds a file of the same name
         as an output that teleop-design did not write.
     """
-    _check_out_dir(out_dir)
+    _check_out_dir(out_dir, key)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
         stage = Path(tempfile.mkdtemp(prefix=".teleop-design-", dir=out_dir))
     except OSError as exc:
-        raise CommandLineError(str(out_dir), "--out", f"cannot be written ({exc.strerror})") from None
+        raise CommandLineError(str(out_dir), key, f"cannot be written ({exc.strerror})") from None
     try:
         written = [Path(p).resolve().relative_to(stage.resolve()) for p in writer(stage)]
         ours = _read_manifest(out_dir)
@@ -636,16 +653,16 @@ def write_outputs(out_dir: Path, writer: Callable[[Path], Sequence[Path]]) -> li
             target = out_dir / rel
             if target.exists() and rel.as_posix() not in ours:
                 raise CommandLineError(
-                    str(target), "--out",
+                    str(target), key,
                     "exists and was not written by teleop-design; not overwriting it "
-                    "(move it or choose another --out)",
+                    f"(move it or choose another {key})",
                 )
         for rel in written:
             (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
             os.replace(stage / rel, out_dir / rel)
         listed = sorted(ours | {rel.as_posix() for rel in written})
         (out_dir / MANIFEST).write_text(
-            "# files written here by teleop-design reproduce (overwritten on the next run)\n"
+            "# files written here by teleop-design (overwritten on its next run here)\n"
             + "".join(f"{name}\n" for name in listed),
             encoding="utf-8",
         )
@@ -788,8 +805,480 @@ def _cmd_reproduce(args: argparse.Namespace, out: TextIO) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- design commands
+
+
+DEFAULT_DESIGN = "design_default.toml"
+"""The problem ``teleop-design design`` designs without a file (in ``teleop_design/problems``)."""
+OBJECTIVE_JSON_UNITS = {
+    "intersystem_stiffness": "N/m", "drag": "N·s/m", "mass": "kg", "force_bandwidth": "rad/s",
+}
+
+
+def default_design_path() -> Path:
+    """The packaged default design problem (the paper's teleoperator under 2 ms of delay)."""
+    return Path(__file__).resolve().parent / "problems" / DEFAULT_DESIGN
+
+
+@dataclass(frozen=True)
+class _DesignProblem:
+    problem: Problem
+    spec: Any  # DesignSpec
+    default: bool
+
+
+def _load_design(path: str | None) -> _DesignProblem:
+    from .design.spec import parse_design
+
+    default = path is None
+    problem = load_problem(default_design_path() if default else path)  # type: ignore[arg-type]
+    if problem.design is None:
+        raise CommandLineError(
+            problem.source, "design",
+            "the file has no [design] table (variables, constraints, ...); see "
+            f"{default_design_path()} for one",
+        )
+    spec = parse_design(problem.design, problem.system, problem.gains, problem.source)
+    return _DesignProblem(problem, spec, default)
+
+
+def _design_options(dp: _DesignProblem, args: argparse.Namespace) -> tuple[str, int]:
+    src = dp.problem.source
+    method = dp.spec.method if args.method is None else args.method
+    points = dp.spec.points if args.points is None else args.points
+    if not 1 <= points <= 500:
+        raise CommandLineError(src, "--points", f"must be from 1 to 500, got {points}")
+    return method, points
+
+
+def _positive_number(text: str | None, source: str, key: str, unit: str) -> float | None:
+    x = _number(text, source, key)
+    if x is not None and not (math.isfinite(x) and x > 0):
+        raise CommandLineError(source, key, f"must be a positive number ({unit}), got {text!r}")
+    return x
+
+
+def _check_file_path(text: str, key: str) -> Path:
+    path = Path(text)
+    if not path.parent.is_dir():
+        raise CommandLineError(text, key, f"directory {str(path.parent)!r} does not exist")
+    if path.is_dir():
+        raise CommandLineError(text, key, "is a directory")
+    return path
+
+
+class _ProgressBar:
+    """A one-line progress bar on a terminal stream.
+
+    Callable as ``bar(fraction)`` (0 to 1) or ``bar(done, total)``.
+    """
+
+    def __init__(self, stream: TextIO, label: str, width: int = 30) -> None:
+        import time
+
+        self.stream, self.label, self.width = stream, label, width
+        self.start = time.perf_counter()
+        self.shown = False
+
+    def __call__(self, done: float, total: float | None = None, *_: Any) -> None:
+        import time
+
+        frac = float(done) / float(total) if total else float(done)
+        frac = min(max(frac, 0.0), 1.0)
+        n = int(round(frac * self.width))
+        secs = time.perf_counter() - self.start
+        self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (self.width - n)}] "
+                          f"{100 * frac:3.0f}%  {secs:5.1f} s")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _progress(args: argparse.Namespace, label: str) -> _ProgressBar | None:
+    """A progress bar on stderr, or ``None`` under ``--json`` or when stderr is not a terminal."""
+    err = sys.stderr
+    if args.json or not (hasattr(err, "isatty") and err.isatty()):
+        return None
+    return _ProgressBar(err, label)
+
+
+def _constraint_json(c: Any) -> dict[str, Any]:
+    return _json_ready({
+        "value": float(c.value), "limit": float(c.limit), "sense": c.sense,
+        "satisfied": bool(c.satisfied), "active": bool(c.active), "unit": c.unit,
+        "scenario": c.scenario,
+    })
+
+
+def _gains_json(gains: Mapping[str, float]) -> dict[str, float]:
+    return {k: float(v) for k, v in gains.items()}
+
+
+def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
+    """The Pareto front as a JSON-ready dictionary.
+
+    Keys: ``title``, ``source``, ``method``, ``status`` (``ok``, ``infeasible``, ``failed``),
+    ``message``, ``objectives``, ``points`` (each: ``gains`` keyed like ``"master.Kp"``,
+    ``intersystem_stiffness`` N/m, ``drag`` N·s/m, ``objectives``, ``constraints``: name ->
+    ``{value, limit, sense, satisfied, active, unit, scenario}``, ``active``), ``hypervolume``
+    (product of the objectives' units) against ``reference``, ``evaluations`` (model
+    evaluations), ``seconds`` and ``units``. Unbounded values (no limit found) are ``null``.
+    """
+    from .design.evaluate import objectives
+
+    nominal = spec.scenarios[0].system
+    points = []
+    for p in front.points:
+        obj = dict(p.objectives)
+        missing = tuple(n for n in ("intersystem_stiffness", "drag") if n not in obj)
+        if missing:
+            obj.update(objectives(nominal, p.gains, missing))
+        points.append(_json_ready({
+            "gains": _gains_json(p.gains),
+            "intersystem_stiffness": float(obj["intersystem_stiffness"]),
+            "drag": float(obj["drag"]),
+            "objectives": {k: float(v) for k, v in p.objectives.items()},
+            "constraints": {c.name: _constraint_json(c) for c in p.constraints},
+            "active": list(p.active),
+        }))
+    o1, o2 = front.objectives
+    return {
+        "title": problem.title,
+        "source": problem.source,
+        "method": front.method,
+        "status": front.status.value,
+        "message": front.message,
+        "objectives": list(front.objectives),
+        "points": points,
+        "hypervolume": _json_ready(float(front.hypervolume)),
+        "reference": _json_ready([float(x) for x in front.reference]),
+        "evaluations": int(front.evaluations),
+        "seconds": float(front.seconds),
+        "units": {
+            "gains": {k: _gain_unit(k) for k in spec.scenarios[0].system.gain_names},
+            "intersystem_stiffness": "N/m",
+            "drag": "N·s/m",
+            "objectives": {o: OBJECTIVE_JSON_UNITS[o] for o in front.objectives},
+            "hypervolume": f"({OBJECTIVE_JSON_UNITS[o1]})·({OBJECTIVE_JSON_UNITS[o2]})",
+            "reference": [OBJECTIVE_JSON_UNITS[o1], OBJECTIVE_JSON_UNITS[o2]],
+            "seconds": "s",
+        },
+    }
+
+
+def format_pareto(report: Mapping[str, Any]) -> str:
+    """The text form of :func:`pareto_report`: one row per front point."""
+    lines = [f"{report['title']}  ({report['source']})"]
+    u = report["units"]
+    lines.append(
+        f"front: method {report['method']}, status {report['status']}, "
+        f"{len(report['points'])} points, {report['evaluations']} model evaluations, "
+        f"{report['seconds']:.3g} s, hypervolume {_g(report['hypervolume'])} {u['hypervolume']}"
+    )
+    if report["message"]:
+        lines.append(f"  {report['message']}")
+    if report["points"]:
+        names = list(report["points"][0]["gains"])
+        head = [f"{n} ({_gain_unit(n)})" for n in names] + ["k_is (N/m)", "drag (N·s/m)", "active"]
+        lines.append("  " + "  ".join(f"{h:>16}" for h in head))
+        for p in report["points"]:
+            cells = [f"{_g(p['gains'][n], 6):>16}" for n in names]
+            cells += [f"{_g(p['intersystem_stiffness'], 6):>16}", f"{_g(p['drag'], 6):>16}"]
+            cells.append(f"{', '.join(p['active']) or '-':>16}")
+            lines.append("  " + "  ".join(cells))
+    for key in ("csv", "plot"):
+        if report.get(key):
+            lines.append(f"{key} written: {report[key]}")
+    return "\n".join(lines)
+
+
+def _write_csv(report: Mapping[str, Any], path: Path) -> None:
+    import csv
+
+    pts = report["points"]
+    gains = list(pts[0]["gains"]) if pts else []
+    cons = list(pts[0]["constraints"]) if pts else []
+    units = {c: pts[0]["constraints"][c]["unit"] for c in cons} if pts else {}
+    header = [f"{g} ({_gain_unit(g)})" for g in gains]
+    header += ["intersystem_stiffness (N/m)", "drag (N·s/m)"]
+    header += [f"{c} ({units[c]})" if units[c] else c for c in cons]
+    header += ["active"]
+    try:
+        with path.open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for p in pts:
+                row = [repr(p["gains"][g]) for g in gains]
+                row += [repr(p["intersystem_stiffness"]), repr(p["drag"])]
+                row += ["inf" if p["constraints"][c]["value"] is None else repr(p["constraints"][c]["value"])
+                        for c in cons]
+                row.append(";".join(p["active"]))
+                w.writerow(row)
+    except OSError as exc:
+        raise CommandLineError(str(path), "--csv", f"cannot be written ({exc.strerror or exc})") from None
+
+
+def _binding_key(spec: Any, front: Any) -> str:
+    """The problem-file key of the constraint an infeasible front names, else ``design``."""
+    from dataclasses import fields
+
+    name = str(front.extra.get("binding", "")) if front.extra else ""
+    known = {f.name for f in fields(spec.constraints)}
+    if name in known:
+        return f"design.constraints.{name}"
+    for k in sorted(known, key=len, reverse=True):
+        if k in (front.message or ""):
+            return f"design.constraints.{k}"
+    return "design"
+
+
+def _front_failure(dp: _DesignProblem, front: Any) -> CommandLineError:
+    status = front.status.value
+    what = "infeasible" if status == "infeasible" else "the method failed"
+    return CommandLineError(dp.problem.source, _binding_key(dp.spec, front),
+                            f"{what}: {front.message or status}")
+
+
+def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
+    from .design.front import pareto_front
+
+    plot = _check_plot_path(args.plot) if args.plot is not None else None
+    csv_path = _check_file_path(args.csv, "--csv") if args.csv is not None else None
+    dp = _load_design(args.problem)
+    method, points = _design_options(dp, args)
+    bar = _progress(args, f"pareto ({method})")
+    try:
+        front = pareto_front(dp.spec, method=method, points=points, progress=bar)
+    except RequestError as exc:
+        raise CommandLineError(dp.problem.source, "design", str(exc)) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    report = pareto_report(dp.problem, dp.spec, front)
+    if csv_path is not None:
+        _write_csv(report, csv_path)
+        report["csv"] = str(csv_path)
+    if plot is not None:
+        from .plots.front import plot_front
+
+        fig = plot_front(front, title=dp.problem.title)
+        try:
+            fig.savefig(plot, dpi=110)
+        except OSError as exc:
+            raise CommandLineError(str(plot), "--plot", f"cannot be written ({exc.strerror or exc})") from None
+        report["plot"] = str(plot)
+    if args.json:
+        _print_json(report, out)
+    else:
+        out.write(format_pareto(report) + "\n")
+    if front.status.value != "ok":
+        raise _front_failure(dp, front)
+    return 0
+
+
+def _default_note(dp: _DesignProblem) -> list[str]:
+    from .design.report import describe_problem
+
+    if not dp.default:
+        return []
+    return [
+        f"No problem file given: designing the default problem, \"{dp.problem.title}\" "
+        f"({dp.problem.source}), with these defaults:",
+        *[f"  {x}" for x in describe_problem(dp.spec)],
+        f"  method {dp.spec.method}, {dp.spec.points} front points",
+        "Copy that file and edit it to design another problem: teleop-design design PROBLEM.toml",
+    ]
+
+
+def design_report(dp: _DesignProblem, result: Any) -> dict[str, Any]:
+    """The design as a JSON-ready dictionary.
+
+    Keys: ``title``, ``source``, ``default_problem`` (and ``defaults``, the lines describing
+    it), ``gains`` (``null`` without a recommendation), ``intersystem_stiffness`` (N/m),
+    ``drag`` (N·s/m), ``mass`` (kg), ``free_stiffness`` (N/m), ``force_reflection_ratio``,
+    ``verified`` (true only when every constraint held in the independent check and both
+    simulations stayed bounded and settled), ``issues``, ``recommendation`` (``status``,
+    ``message``, ``index``, ``max_drag``, ``smallest_drag``), ``constraints`` (as in
+    :func:`pareto_report`), ``margins``, ``contact_range``, ``roots`` (``[real, imag]``,
+    rad/s), ``simulations`` (``slew``, ``wall``), ``front`` (:func:`pareto_report`) and
+    ``units``.
+    """
+    rec, v = result.recommendation, result.verification
+    out: dict[str, Any] = {
+        "title": dp.problem.title,
+        "source": dp.problem.source,
+        "default_problem": dp.default,
+    }
+    if dp.default:
+        out["defaults"] = _default_note(dp)
+    out.update({
+        "gains": None if v is None else _gains_json(v.gains),
+        "intersystem_stiffness": None if v is None else _json_ready(float(v.intersystem_stiffness)),
+        "drag": None if v is None else _json_ready(float(v.drag)),
+        "mass": None if v is None else _json_ready(float(v.mass)),
+        "free_stiffness": None if v is None else _json_ready(float(v.free_stiffness)),
+        "force_reflection_ratio": None if v is None or v.force_reflection_ratio is None
+        else _json_ready(float(v.force_reflection_ratio)),
+        "verified": bool(result.verified),
+        "issues": [] if v is None else list(v.issues),
+        "recommendation": _json_ready({
+            "status": rec.status.value, "message": rec.message, "index": rec.index,
+            "max_drag": rec.max_drag, "smallest_drag": rec.smallest_drag,
+        }),
+    })
+    if v is not None:
+        m = v.margins
+        cr = v.contact
+        out["constraints"] = {c.name: _constraint_json(c) for c in v.evaluation.constraints}
+        out["margins"] = None if m is None else _json_ready({**m.as_dict(), "delay_omega": m.delay_omega})
+        out["contact_range"] = _json_ready({
+            "vary": cr.vary, "stable_intervals": [list(iv) for iv in cr.stable_intervals],
+            "critical_Ke": cr.critical_Ke, "searched_to": cr.searched_to,
+        })
+        out["roots"] = [[float(r.real), float(r.imag)] for r in v.roots]
+        out["spectral_abscissa"] = float(v.spectral_abscissa)
+        out["simulations"] = _json_ready({"slew": _slew_json(v.slew), "wall": _wall_json(v.wall)})
+    out["front"] = pareto_report(dp.problem, dp.spec, result.front)
+    out["units"] = {
+        "gains": {k: _gain_unit(k) for k in dp.spec.scenarios[0].system.gain_names},
+        "intersystem_stiffness": "N/m", "drag": "N·s/m", "mass": "kg", "free_stiffness": "N/m",
+        "force_reflection_ratio": "1", "roots": "rad/s", "spectral_abscissa": "rad/s",
+        "margins": MARGIN_UNITS, "contact_range": "N/m",
+        "recommendation": {"max_drag": "N·s/m", "smallest_drag": "N·s/m"},
+        "simulations": {
+            "slew": {"speed": "m/s", "ramp": "s", "cruise": "s", "hold": "s",
+                     "hand_stiffness": "N/m", "hand_damping": "N·s/m", "peak_force": "N",
+                     "cruise_speed": "m/s", "cruise_force": "N", "spring_force": "N",
+                     "drag_measured": "N·s/m", "drag_predicted": "N·s/m", "drag_error": "1",
+                     "tracking_error": "m"},
+            "wall": {"gap": "m", "stiffness": "N/m", "damping": "N·s/m", "forces": "N",
+                     "hold": "s", "contact_time": "s", "strike_speed": "m/s", "peak_force": "N",
+                     "settling_time": "s", "steady_wall_force": "N", "ratios": "1"},
+        },
+    }
+    return out
+
+
+def _slew_json(s: Any) -> dict[str, Any] | None:
+    if s is None:
+        return None
+    st = s.settings
+    return {
+        "speed": st.speed, "ramp": st.ramp, "cruise": st.cruise, "hold": st.hold,
+        "hand_stiffness": st.hand_stiffness, "hand_damping": st.hand_damping,
+        "peak_force": s.peak_force, "cruise_speed": s.cruise_speed, "cruise_force": s.cruise_force,
+        "spring_force": s.spring_force, "drag_measured": s.drag_measured,
+        "drag_predicted": s.drag_predicted, "drag_error": s.drag_error,
+        "peak_tracking_error": s.peak_tracking_error,
+        "cruise_tracking_error": s.cruise_tracking_error,
+        "final_tracking_error": s.final_tracking_error,
+        "bounded": s.bounded, "settled": s.settled,
+    }
+
+
+def _wall_json(w: Any) -> dict[str, Any] | None:
+    if w is None:
+        return None
+    st = w.settings
+    return {
+        "gap": st.gap, "stiffness": st.stiffness, "damping": st.damping,
+        "forces": list(st.forces), "hold": st.hold, "contact": w.contact,
+        "contact_time": w.contact_time, "strike_speed": w.strike_speed,
+        "peak_force": w.peak_force, "bounces": w.bounces, "settling_time": w.settling_time,
+        "steady_wall_force": list(w.steady_wall_force), "steady_ratio": w.steady_ratio,
+        "incremental_ratio": w.incremental_ratio, "predicted_ratio": w.predicted_ratio,
+        "ratio_error": w.ratio_error, "in_contact_range": w.in_contact_range,
+        "bounded": w.bounded, "settled": w.settled,
+    }
+
+
+def _refuse_foreign(out_dir: Path, names: Sequence[str], key: str) -> None:
+    """Fail early if ``out_dir`` holds a file of one of ``names`` teleop-design did not write."""
+    if not out_dir.is_dir():
+        return
+    ours = _read_manifest(out_dir)
+    for n in names:
+        if (out_dir / n).exists() and n not in ours:
+            raise CommandLineError(
+                str(out_dir / n), key,
+                f"exists and was not written by teleop-design; not overwriting it (move it or "
+                f"choose another {key})",
+            )
+
+
+def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
+    from .design.front import pareto_front
+    from .design.recommend import DesignResult, recommend, verify
+    from .design.report import REPORT_NAME, format_design, write_design_report
+
+    dp = _load_design(args.problem)
+    src = dp.problem.source
+    max_drag = _positive_number(args.max_drag, src, "--max-drag", "N·s/m")
+    method, points = _design_options(dp, args)
+    report_dir = Path(args.report) if args.report is not None else None
+    if report_dir is not None:
+        _check_out_dir(report_dir, "--report")
+        _refuse_foreign(report_dir, (REPORT_NAME, "front.png"), "--report")
+    bar = _progress(args, f"design ({method})")
+    try:
+        front = pareto_front(dp.spec, method=method, points=points, progress=bar)
+    except RequestError as exc:
+        raise CommandLineError(src, "design", str(exc)) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    rec = recommend(front, dp.spec, max_drag=max_drag)
+    if bar is not None and rec.point is not None:
+        sys.stderr.write("verifying the recommendation (exact roots, margins, simulations) ...\n")
+    ver = verify(dp.spec, rec.point.gains) if rec.point is not None else None
+    result = DesignResult(front, rec, ver)
+    note = _default_note(dp)
+    report = design_report(dp, result)
+    if report_dir is not None:
+        written = write_outputs(
+            report_dir,
+            lambda stage: write_design_report(result, dp.spec, stage, title=dp.problem.title,
+                                              source=src, note=note),
+            key="--report",
+        )
+        report["report"] = [str(p) for p in written]
+    if args.json:
+        _print_json(report, out)
+    else:
+        text = format_design(result, dp.spec, title=dp.problem.title, source=src, note=note)
+        if report_dir is not None:
+            text += f"\nreport written: {report_dir / REPORT_NAME} ({len(report['report'])} files)"
+        out.write(text + "\n")
+    if front.status.value != "ok":
+        raise _front_failure(dp, front)
+    if rec.point is None:
+        raise CommandLineError(src, "--max-drag", rec.message)
+    return 0 if result.verified else 1
+
+
 def _wrap(text: str) -> str:
     return textwrap.fill(text, 88)
+
+
+def _design_arguments(p: argparse.ArgumentParser) -> None:
+    from .design.spec import METHODS
+
+    p.add_argument("--method", choices=METHODS,
+                   help="design method (default: the file's design.method)")
+    p.add_argument("--points", type=_int_arg, metavar="N",
+                   help="points on the front (default: the file's design.points)")
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+
+def _int_arg(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -874,6 +1363,65 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=_cmd_impedance)
+
+    p = sub.add_parser(
+        "pareto",
+        help="the Pareto front of stiffness against slew drag of a [design] problem",
+        description=_wrap(
+            "Compute the Pareto front of the [design] problem in PROBLEM.toml: the "
+            "non-dominated designs trading intersystem stiffness (N/m) against slew drag "
+            "(N·s/m), each meeting every constraint of the problem in every scenario "
+            "(re-evaluated exactly), with the constraint values and which are active, and the "
+            "front's hypervolume. A progress bar is drawn on stderr when it is a terminal "
+            "(never under --json). An infeasible problem exits with status 2 and names the "
+            "binding constraint."
+        ),
+        epilog="examples:\n"
+        "  teleop-design pareto problems/design_default.toml\n"
+        "  teleop-design pareto problems/design_default.toml --method grid --points 9 "
+        "--csv front.csv --plot front.png\n"
+        "  teleop-design pareto problems/design_default.toml --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("problem", metavar="PROBLEM.toml", help="problem file with a [design] table")
+    _design_arguments(p)
+    p.add_argument("--csv", metavar="FILE", help="also write the front as CSV (overwritten if it exists)")
+    p.add_argument(
+        "--plot", metavar="FILE",
+        help=f"also draw the front to FILE ({', '.join(PLOT_SUFFIXES)}; overwritten if it exists)",
+    )
+    p.set_defaults(func=_cmd_pareto)
+
+    p = sub.add_parser(
+        "design",
+        help="recommended gains on the Pareto front, verified independently",
+        description=_wrap(
+            "Design the controller: compute the Pareto front of PROBLEM.toml's [design] "
+            "problem, recommend its knee (the point nearest the ideal corner where the front "
+            "has no knee; or, with --max-drag, the stiffest design whose slew drag is at most "
+            "B N·s/m), and verify the recommendation independently of the "
+            "optimizer: exact-delay roots, every constraint, margins, contact range, and two "
+            "simulations (the operator slewing the master; the slave striking a stiff wall). "
+            "Without PROBLEM.toml the paper's teleoperator under 2 ms of channel delay is "
+            "designed, and its defaults are printed. --report DIR writes a Markdown report "
+            "with figures; files in DIR that teleop-design did not write are never "
+            "overwritten. Exit status: 0 verified, 1 recommended but not verified, 2 bad input, "
+            "an infeasible problem, or a --max-drag no design meets."
+        ),
+        epilog="examples:\n"
+        "  teleop-design design\n"
+        "  teleop-design design problems/design_default.toml --max-drag 120\n"
+        "  teleop-design design problems/design_default.toml --report design-out --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("problem", metavar="PROBLEM.toml", nargs="?", default=None,
+                   help=f"problem file with a [design] table (default: the packaged {DEFAULT_DESIGN})")
+    p.add_argument("--max-drag", metavar="B",
+                   help="recommend the stiffest design with slew drag <= B N·s/m (default: the knee)")
+    _design_arguments(p)
+    p.add_argument("--report", metavar="DIR",
+                   help="write report.md and its figures (PNG) to DIR (created if needed)")
+    p.set_defaults(func=_cmd_design)
 
     p = sub.add_parser(
         "reproduce",

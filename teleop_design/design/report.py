@@ -1,0 +1,587 @@
+"""A design report: the problem, the front, the recommended gains and their verification.
+
+:func:`format_design` gives the plain-text summary the command line and the examples print;
+:func:`design_markdown` the Markdown report. :func:`write_design_report` is the only function
+of the design package that writes files: it draws the front (:mod:`teleop_design.plots.front`),
+the root loci at the recommendation along each design variable
+(:func:`~teleop_design.analysis.delay.delay_locus` under an exact delay,
+:func:`~teleop_design.analysis.locus.root_locus` otherwise; :mod:`teleop_design.plots.locus`),
+the impedance and hybrid parameters (:func:`~teleop_design.analysis.twoport.hybrid_response`,
+:mod:`teleop_design.plots.bode`) and the two verification simulations
+(:mod:`teleop_design.plots.simulation`), then writes ``report.md`` beside them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..analysis.locus import RootLocus
+from ..errors import RequestError
+from ..models.system import GAIN_UNITS, System, Teleoperator
+from ..params import PARAM_INFO, PRESETS
+from .recommend import DesignResult, Verification
+from .result import ConstraintValue, Front
+from .spec import OBJECTIVE_UNITS, SENSE, DesignSpec, Variable
+
+__all__ = [
+    "REPORT_NAME", "LOCUS_POINTS", "describe_problem", "format_design", "design_markdown",
+    "VariableLocus", "design_loci", "write_design_report",
+]
+
+REPORT_NAME = "report.md"
+"""File name of the Markdown report."""
+LOCUS_POINTS = 25
+"""Values along each variable at which a locus under an exact delay computes its roots."""
+
+_CONSTRAINT_TEXT = {
+    "stable": "stability",
+    "spectral_abscissa": "spectral abscissa",
+    "min_damping": "smallest damping ratio",
+    "common_gain_margin": "common gain margin",
+    "delay_max": "stable for every channel delay up to",
+    "Ke_max": "smallest destabilizing contact stiffness",
+    "max_drag": "slew drag",
+    "max_mass": "apparent mass",
+    "llewellyn": "Llewellyn absolute stability (smallest η)",
+}
+
+
+# --------------------------------------------------------------------------- numbers
+
+
+def _g(x: float | None, digits: int = 5) -> str:
+    """A number to ``digits`` significant figures (``∞``, ``—`` for ``None``/NaN)."""
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    return f"{x:.{digits}g}"
+
+
+def _unit(name: str) -> str:
+    return GAIN_UNITS.get(name.rpartition(".")[2], "")
+
+
+def _channel_text(system: System) -> str:
+    if not isinstance(system, Teleoperator):
+        return "no channel (an effector)"
+    parts = []
+    for label, ch in (("to slave", system.to_slave), ("to master", system.to_master)):
+        if ch.model == "none" or ch.T == 0:
+            parts.append(f"{label}: direct")
+        elif ch.model == "delay":
+            parts.append(f"{label}: pure delay {_g(1e3 * ch.T)} ms (exact)")
+        elif ch.model == "lag":
+            parts.append(f"{label}: first-order lag T = {_g(1e3 * ch.T)} ms")
+        else:
+            parts.append(f"{label}: Padé order {ch.order} of a {_g(1e3 * ch.T)} ms delay")
+    return "; ".join(parts)
+
+
+def _param_changes(system: System) -> str:
+    ref = PRESETS["paper"].as_dict()
+    sides = ([("", system.params)] if not isinstance(system, Teleoperator)  # type: ignore[union-attr]
+             else [("master ", system.master), ("slave ", system.slave)])
+    out = []
+    for label, p in sides:
+        ch = {k: v for k, v in p.as_dict().items() if v != ref[k]}
+        if ch:
+            out.append(label + ", ".join(f"{k} = {_g(v)} {PARAM_INFO[k][0]}" for k, v in ch.items()))
+    return "; ".join(out) if out else "Table 1 of the paper on both sides"
+
+
+def _variable_text(v: Variable) -> str:
+    u = _unit(v.targets[0])
+    tied = f" (tied: {' = '.join(v.targets)})" if len(v.targets) > 1 else ""
+    return f"{v.name} in [{_g(v.low)}, {_g(v.high)}] {u}, {v.scale} scale{tied}"
+
+
+def _constraints_text(spec: DesignSpec) -> list[str]:
+    c = spec.constraints
+    out = []
+    if c.common_gain_margin is not None:
+        out.append(f"common gain margin >= {_g(c.common_gain_margin)}")
+    if c.min_damping is not None:
+        out.append(f"smallest damping ratio >= {_g(c.min_damping)}")
+    if c.spectral_abscissa is not None:
+        out.append(f"spectral abscissa <= {_g(c.spectral_abscissa)} rad/s")
+    if c.delay_max is not None:
+        out.append(f"stable for every channel delay in [0, {_g(1e3 * c.delay_max)} ms]")
+    if c.Ke_max is not None:
+        out.append(f"stable in contact with any Ke in [0, {_g(c.Ke_max)}] N/m")
+    if c.max_drag is not None:
+        out.append(f"slew drag <= {_g(c.max_drag)} N·s/m")
+    if c.max_mass is not None:
+        out.append(f"apparent mass <= {_g(c.max_mass)} kg")
+    if c.llewellyn:
+        out.append("Llewellyn absolute stability")
+    return out or ["stability only"]
+
+
+def describe_problem(spec: DesignSpec) -> list[str]:
+    """The problem in a few lines: system, channel, variables, constraints, scenarios."""
+    system = spec.scenarios[0].system
+    lines = [
+        f"system: {'teleoperator' if isinstance(system, Teleoperator) else 'effector'}; "
+        f"parameters: {_param_changes(system)}",
+        f"channel: {_channel_text(system)}",
+        "variables: " + "; ".join(_variable_text(v) for v in spec.variables),
+    ]
+    if spec.force_reflection is not None:
+        lines.append(f"force reflection: slave.Kp = {_g(spec.force_reflection)} × master.Kp")
+    fixed = {k: v for k, v in spec.base_gains.items()
+             if v and not any(k in var.targets for var in spec.variables)}
+    if fixed:
+        lines.append("fixed gains: " + ", ".join(f"{k} = {_g(v)} {_unit(k)}" for k, v in fixed.items()))
+    lines.append("objectives: " + ", ".join(
+        f"{'maximize' if SENSE[o] == 'max' else 'minimize'} {o} ({OBJECTIVE_UNITS[o]})"
+        for o in spec.objectives))
+    lines.append("constraints: " + "; ".join(_constraints_text(spec)))
+    if len(spec.scenarios) > 1:
+        lines.append("scenarios (each must meet every constraint): nominal, "
+                     + ", ".join(s.name for s in spec.scenarios[1:]))
+    return lines
+
+
+def _ordered(spec: DesignSpec, gains: Mapping[str, float]) -> list[tuple[str, float]]:
+    """``gains`` in the system's order (``master.Kp``, ``master.Kf``, …)."""
+    order = {n: i for i, n in enumerate(spec.scenarios[0].system.gain_names)}
+    return sorted(gains.items(), key=lambda kv: order.get(kv[0], len(order)))
+
+
+def _constraint_row(c: ConstraintValue) -> tuple[str, str, str, str]:
+    if c.name == "stable":
+        value = f"rightmost root at {_g(-c.value)} rad/s"
+        limit = "< 0 rad/s"
+    elif c.name == "delay_max":
+        value, limit = f"{_g(1e3 * c.value)} ms", f"{c.sense} {_g(1e3 * c.limit)} ms"
+    else:
+        u = "" if c.unit == "1" else c.unit
+        value, limit = f"{_g(c.value)} {u}".strip(), f"{c.sense} {_g(c.limit)} {u}".strip()
+    verdict = ("ok" if c.satisfied else "FAILS") + (", active" if c.active else "")
+    return _CONSTRAINT_TEXT.get(c.name, c.name), value, limit, verdict
+
+
+def _roots_text(roots: np.ndarray, count: int = 8) -> str:
+    shown = []
+    for r in roots[:count]:
+        if abs(r.imag) <= 1e-9 * max(abs(r), 1.0):
+            shown.append(_g(r.real))
+        elif r.imag > 0:
+            shown.append(f"{_g(r.real)} ± {_g(r.imag)}j")
+    return ", ".join(shown)
+
+
+def _margin_lines(v: Verification) -> list[str]:
+    m = v.margins
+    if m is None:
+        return [f"spectral abscissa {_g(v.spectral_abscissa)} rad/s; the other margins were not "
+                "computed (their constraints are checked above)", _contact_line(v)]
+    lines = [
+        f"spectral abscissa {_g(m.spectral_abscissa)} rad/s; smallest damping ratio "
+        f"{_g(m.min_damping, 3)} (of the {v.roots.size} rightmost roots)",
+    ]
+    if m.common is not None:
+        cg = m.common.upper_ratio
+        note = (f" (searched to {_g(m.common.searched_ratio)}×)"
+                if m.common.searched_ratio is not None and cg is not None and math.isinf(cg) else "")
+        lines.append(f"common gain margin {_g(cg)}{note}: every gain may grow by this factor")
+    gm = []
+    for name, g in m.gain_margins.items():
+        up = g.upper_ratio
+        if up is not None and math.isinf(up) and g.searched_ratio is not None:
+            gm.append(f"{name} > {_g(g.searched_ratio)}× (searched)")
+        else:
+            gm.append(f"{name} {_g(up)}×")
+    if gm:
+        lines.append("gain margins: " + ", ".join(gm))
+    if m.delay_applicable:
+        if m.delay_margin is None:
+            lines.append("delay margin: no extra channel delay destabilizes")
+        else:
+            lines.append(f"delay margin: {_g(1e3 * m.delay_margin)} ms of extra delay in both "
+                         f"channels (crossing at {_g(m.delay_omega)} rad/s)")
+    return lines + [_contact_line(v)]
+
+
+def _contact_line(v: Verification) -> str:
+    cr = v.contact
+    iv = ", ".join(f"[{_g(a)}, {_g(b)})" for a, b in cr.stable_intervals) or "none"
+    if cr.critical_Ke is not None:
+        crit = f"{_g(cr.critical_Ke)} N/m"
+    elif math.isinf(cr.searched_to):
+        crit = "none"
+    else:
+        crit = f"none up to {_g(cr.searched_to)} N/m (searched)"
+    return f"contact range: stable for {cr.vary} in {iv} N/m; smallest destabilizing Ke: {crit}"
+
+
+def _slew_lines(v: Verification) -> list[str]:
+    s = v.slew
+    if s is None:
+        return ["slew: not simulated (no operator port that moves)"]
+    st = s.settings
+    return [
+        f"slew at {_g(st.speed)} m/s (hand {_g(st.hand_stiffness)} N/m, {_g(st.hand_damping)} "
+        f"N·s/m; quintic ramps of {_g(st.ramp)} s, cruise {_g(st.cruise, 3)} s, hold "
+        f"{_g(st.hold, 3)} s): peak operator force {_g(s.peak_force, 4)} N",
+        f"  at cruise: F_h {_g(s.cruise_force, 4)} N = spring k_fs·x_h {_g(s.spring_force, 4)} N "
+        f"+ drag {_g(s.cruise_force - s.spring_force, 4)} N at {_g(s.cruise_speed, 4)} m/s -> "
+        f"{_g(s.drag_measured)} N·s/m measured against b_fs = {_g(s.drag_predicted)} N·s/m "
+        f"({_g(100 * s.drag_error, 2)} % apart)",
+        f"  tracking error x_h − x_e: peak {_g(1e3 * s.peak_tracking_error, 3)} mm, at cruise "
+        f"{_g(1e3 * s.cruise_tracking_error, 3)} mm, at rest {_g(1e3 * s.final_tracking_error, 3)} mm"
+        f"; {'bounded' if s.bounded else 'UNBOUNDED'}, {'settled' if s.settled else 'NOT settled'}",
+    ]
+
+
+def _wall_lines(v: Verification) -> list[str]:
+    w = v.wall
+    if w is None:
+        return ["wall strike: not simulated (no slave load that moves)"]
+    st = w.settings
+    head = (f"wall strike ({_g(st.stiffness)} N/m, {_g(st.damping)} N·s/m, "
+            f"{_g(1e3 * w.wall_position)} mm away; operator {_g(st.forces[0])} N then "
+            f"{_g(st.forces[1])} N, hold {_g(st.hold, 3)} s):")
+    if not w.contact:
+        return [head, "  the slave never reached the wall"]
+    settle = "does not settle" if w.settling_time is None else f"settles in {_g(w.settling_time, 3)} s"
+    return [
+        head,
+        f"  strike at {_g(w.strike_speed, 3)} m/s, peak wall force {_g(w.peak_force, 4)} N, "
+        f"{w.bounces} bounce(s), {settle} (5 % band)",
+        f"  steady wall force {_g(w.steady_wall_force[0], 4)} N and {_g(w.steady_wall_force[1], 4)}"
+        f" N (ratio {_g(w.steady_ratio, 4)} to the operator's force; the springs to ground take "
+        f"the rest)",
+        f"  force reflection ΔF_wall/ΔF_h {_g(w.incremental_ratio)} measured against "
+        f"{_g(w.predicted_ratio)} static ({_g(100 * w.ratio_error, 2)} % apart); "
+        f"wall stiffness {'inside' if w.in_contact_range else 'OUTSIDE'} the stable contact "
+        f"range; {'bounded' if w.bounded else 'UNBOUNDED'}, {'settled' if w.settled else 'NOT settled'}",
+    ]
+
+
+def _has_delay(spec: DesignSpec) -> bool:
+    return bool(spec.scenarios[0].system.closed_loop(spec.base_gains).has_delay)
+
+
+def _sim_heading(spec: DesignSpec) -> str:
+    return "nominal system, " + ("exact delays" if _has_delay(spec) else "no pure delay")
+
+
+def _front_line(front: Front) -> str:
+    units = " · ".join(f"({OBJECTIVE_UNITS[o]})" for o in front.objectives)
+    return (f"front: method {front.method}, {len(front.points)} points, status "
+            f"{front.status.value}, {front.evaluations} model evaluations, {_g(front.seconds, 3)} s"
+            f", hypervolume {_g(front.hypervolume)} {units}")
+
+
+def _verdict(v: Verification) -> list[str]:
+    if v.verified:
+        return ["VERIFIED: every constraint held in the independent check (every scenario), the "
+                "roots are stable, and both simulations stayed bounded and settled, with the drag "
+                "and force reflection they show matching the series values."]
+    return ["NOT VERIFIED:"] + [f"  - {i}" for i in v.issues]
+
+
+def format_design(
+    result: DesignResult,
+    spec: DesignSpec,
+    *,
+    title: str | None = None,
+    source: str | None = None,
+    note: Sequence[str] = (),
+) -> str:
+    """The plain-text summary of a design (every number with its unit).
+
+    Parameters
+    ----------
+    result
+        From :func:`~teleop_design.design.recommend.design`.
+    spec
+        Its problem.
+    title, source
+        A heading and the problem file it came from.
+    note
+        Lines printed after the heading (e.g. the defaults of the default problem).
+    """
+    lines = []
+    if title or source:
+        lines.append(f"{title or ''}{f'  ({source})' if source else ''}".strip())
+    lines += list(note)
+    lines.append(_front_line(result.front))
+    if result.front.message:
+        lines.append(f"  {result.front.message}")
+    rec = result.recommendation
+    lines.append(f"recommendation: {rec.message}")
+    v = result.verification
+    if rec.point is None or v is None:
+        return "\n".join(lines)
+    lines.append("gains:")
+    lines += [f"  {k:<10} = {_g(x, 6)} {_unit(k)}" for k, x in _ordered(spec, v.gains)]
+    lines.append("achieved (nominal):")
+    lines += [
+        f"  intersystem stiffness k_is  {_g(v.intersystem_stiffness)} N/m",
+        f"  slew drag b_fs              {_g(v.drag)} N·s/m",
+        f"  apparent mass m_fs          {_g(v.mass)} kg",
+        f"  residual spring k_fs        {_g(v.free_stiffness)} N/m",
+        f"  force reflection ratio      {_g(v.force_reflection_ratio)}",
+    ]
+    lines.append("constraints (worst scenario, independent check):")
+    for c in v.evaluation.constraints:
+        text, value, limit, verdict = _constraint_row(c)
+        where = "" if c.scenario == "nominal" else f" [{c.scenario}]"
+        lines.append(f"  {text}: {value} ({limit}) {verdict}{where}")
+    lines.append("margins:")
+    lines += [f"  {x}" for x in _margin_lines(v)]
+    lines.append(f"rightmost roots (rad/s): {_roots_text(v.roots)}")
+    lines.append(f"simulations ({_sim_heading(spec)}):")
+    lines += [f"  {x}" for x in _slew_lines(v) + _wall_lines(v)]
+    lines += _verdict(v)
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- Markdown
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    out = ["| " + " | ".join(_cell(h) for h in header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
+    return out + [""]
+
+
+def design_markdown(
+    result: DesignResult,
+    spec: DesignSpec,
+    *,
+    title: str,
+    source: str,
+    figures: Mapping[str, str] | None = None,
+    note: Sequence[str] = (),
+) -> str:
+    """The Markdown report of a design.
+
+    Parameters
+    ----------
+    figures
+        Figure key (``"front"``, ``"impedance"``, ``"slew"``, ``"wall"``, ``"locus:<name>"``)
+        -> image file name relative to the report.
+    note
+        Lines set under the title (e.g. the defaults of the default problem).
+    """
+    files = dict(figures or {})
+    front, rec, v = result.front, result.recommendation, result.verification
+    L = [f"# Design: {title}", "", f"Problem: `{source}`. teleop-design {__version__}. SI units "
+         "throughout (gains Kp in V/m, Kf in V/N, Kd in V·s/m).", ""]
+    L += [f"> {x}" for x in note] + ([""] if note else [])
+    L += ["## Problem", ""] + [f"- {x}" for x in describe_problem(spec)] + [""]
+    L += ["## Verdict", ""]
+    if v is None:
+        L += [f"No design recommended: {rec.message}.", ""]
+    else:
+        L += _verdict(v) + [""]
+    L += ["## Pareto front", "", _front_line(front) + ".", ""]
+    if front.message:
+        L += [front.message, ""]
+    if "front" in files:
+        L += [f"![Pareto front]({files['front']})", ""]
+    if front.points:
+        names = [var.name for var in spec.variables]
+        header = ["#", *[f"{n} ({_unit(var.targets[0])})" for n, var in zip(names, spec.variables)],
+                  *[f"{o} ({OBJECTIVE_UNITS[o]})" for o in front.objectives], "active"]
+        rows = []
+        for i, p in enumerate(front.points):
+            mark = " ★" if rec.index == i else ""
+            rows.append([f"{i + 1}{mark}", *[_g(p.gains[var.targets[0]], 5) for var in spec.variables],
+                         *[_g(p.objectives[o]) for o in front.objectives],
+                         ", ".join(p.active) or "—"])
+        L += _table(header, rows)
+    L += ["## Recommendation", "", rec.message[0].upper() + rec.message[1:] + ".", ""]
+    if v is None:
+        return "\n".join(L)
+    L += _table(["gain", "value", "unit"], [[k, _g(x, 6), _unit(k)] for k, x in _ordered(spec, v.gains)])
+    L += ["### Achieved (nominal system)", ""]
+    L += _table(["criterion", "value", "unit"], [
+        ["intersystem stiffness k_is", _g(v.intersystem_stiffness), "N/m"],
+        ["slew drag b_fs", _g(v.drag), "N·s/m"],
+        ["apparent mass m_fs", _g(v.mass), "kg"],
+        ["residual spring k_fs", _g(v.free_stiffness), "N/m"],
+        ["force reflection ratio", _g(v.force_reflection_ratio), "1"],
+    ])
+    L += ["### Constraints (independent check, worst scenario)", ""]
+    L += _table(["constraint", "value", "limit", "verdict", "scenario"],
+                [[*_constraint_row(c), c.scenario] for c in v.evaluation.constraints])
+    L += ["### Margins and contact range", ""] + [f"- {x}" for x in _margin_lines(v)] + [""]
+    L += [f"Rightmost characteristic roots (rad/s{', exact delays' if _has_delay(spec) else ''}): "
+          f"{_roots_text(v.roots, 12)}.", ""]
+    loci = [k for k in files if k.startswith("locus:")]
+    if loci:
+        L += ["### Root loci at the recommendation", "",
+              "Each design variable swept over its bounds with the others at the recommendation; "
+              "the stars are the recommended roots.", ""]
+        L += [f"![root locus along {k[6:]}]({files[k]})" for k in loci] + [""]
+    if "impedance" in files:
+        L += ["### Impedance and hybrid parameters", "",
+              f"![impedance]({files['impedance']})", ""]
+    L += [f"## Simulations ({_sim_heading(spec)})", ""]
+    L += [f"- {x.strip()}" for x in _slew_lines(v)] + [""]
+    if "slew" in files:
+        L += [f"![slew]({files['slew']})", ""]
+    L += [f"- {x.strip()}" for x in _wall_lines(v)] + [""]
+    if "wall" in files:
+        L += [f"![wall strike]({files['wall']})", ""]
+    L += ["The slew drag is measured as (F_h − k_fs x_h)/v_h over the last 40 % of the cruise: at "
+          "constant speed the impedance series Z(s) = k_fs + b_fs s + m_fs s² + … gives exactly "
+          "F_h = k_fs x_h + b_fs v, so this is an independent check of b_fs. The force reflection is "
+          "the change of the steady wall force over the change of the operator's force between "
+          "the two levels.", ""]
+    return "\n".join(L)
+
+
+# --------------------------------------------------------------------------- figures
+
+
+@dataclass(frozen=True)
+class VariableLocus:
+    """The root locus along one design variable at the recommendation.
+
+    ``locus.vary`` names the gain(s) varied; ``value`` is the recommended value (its unit is
+    ``locus.unit``); ``note`` says what was held (e.g. the slave's Kp under a force-reflection
+    tie).
+    """
+
+    variable: str
+    value: float
+    locus: RootLocus
+    note: str = ""
+
+
+def design_loci(spec: DesignSpec, gains: Mapping[str, float], *, points: int = LOCUS_POINTS
+                ) -> tuple[VariableLocus, ...]:
+    """The root locus along each variable over its bounds, the other gains as in ``gains``.
+
+    Under an exact delay: the rightmost roots at ``points`` values with the exact crossings
+    (:func:`~teleop_design.analysis.delay.delay_locus`); otherwise the full locus
+    (:func:`~teleop_design.analysis.locus.root_locus`).
+    """
+    from ..analysis.delay import delay_locus
+    from ..analysis.locus import root_locus
+    from ..analysis.path import path_along
+
+    system = spec.scenarios[0].system
+    loop = system.closed_loop(gains)
+    out = []
+    for var in spec.variables:
+        value = float(gains[var.targets[0]])
+        note = ""
+        if spec.force_reflection is not None and "master.Kp" in var.targets:
+            note = f"slave.Kp held at {_g(gains.get('slave.Kp', 0.0))} V/m"
+        unit = _unit(var.targets[0])
+        if loop.has_delay:
+            d = delay_locus(loop, list(var.targets), var.low, var.high, points=points,
+                            gains=_values(var, points, value))
+            locus = RootLocus(" = ".join(var.targets), unit, d.gains, d.roots,
+                              d.roots[0].copy(), None, d.limits)
+        else:
+            base = var.targets[0].rpartition(".")[2]
+            vary = base if len(var.targets) > 1 else var.targets[0]
+            locus = replace(root_locus(path_along(system, gains, vary), var.low, var.high),
+                            vary=" = ".join(var.targets))
+        out.append(VariableLocus(var.name, value, locus, note))
+    return tuple(out)
+
+
+def _values(var: Variable, points: int, value: float) -> np.ndarray:
+    if var.scale == "log":
+        ks = np.geomspace(var.low, var.high, points)
+    else:
+        ks = np.linspace(var.low, var.high, points)
+    return np.unique(np.r_[ks, value])
+
+
+def write_design_report(
+    result: DesignResult,
+    spec: DesignSpec,
+    out_dir: Path,
+    *,
+    title: str,
+    source: str,
+    note: Sequence[str] = (),
+) -> list[Path]:
+    """Write the figures (PNG) and ``report.md`` of a design into ``out_dir``.
+
+    Writes ``front.png`` and, when a design was recommended, ``locus_<variable>.png`` for each
+    variable, ``impedance.png`` (teleoperator), ``slew.png`` and ``wall.png`` (when simulated),
+    then ``report.md``; files of these names are overwritten, nothing else is touched.
+
+    Returns
+    -------
+    list of Path
+        The files written, the report last.
+
+    Raises
+    ------
+    RequestError
+        ``out_dir`` is not a directory.
+    """
+    from ..plots.front import plot_front
+
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise RequestError(f"output {str(out)!r} is not a directory")
+    written: list[Path] = []
+    files: dict[str, str] = {}
+
+    def save(fig: object, key: str, name: str) -> None:
+        path = out / name
+        fig.savefig(path, dpi=110)  # type: ignore[attr-defined]
+        written.append(path)
+        files[key] = name
+
+    save(plot_front(result.front, result.recommendation, title=title), "front", "front.png")
+    v = result.verification
+    if v is not None:
+        _loci_figures(spec, v, save)
+        system = spec.scenarios[0].system
+        if isinstance(system, Teleoperator):
+            from ..analysis.twoport import hybrid_response
+            from ..plots.bode import plot_impedance
+
+            fig = plot_impedance(hybrid_response(system, v.gains))
+            fig.suptitle(f"{title}: free-space impedance and hybrid parameters at the recommendation")
+            save(fig, "impedance", "impedance.png")
+        from ..plots.simulation import plot_slew, plot_wall
+
+        if v.slew is not None:
+            save(plot_slew(v.slew), "slew", "slew.png")
+        if v.wall is not None:
+            save(plot_wall(v.wall), "wall", "wall.png")
+    report = out / REPORT_NAME
+    report.write_text(design_markdown(result, spec, title=title, source=source, figures=files,
+                                      note=note), encoding="utf-8")
+    written.append(report)
+    return written
+
+
+def _loci_figures(spec: DesignSpec, v: Verification, save: object) -> None:
+    from ..plots.locus import plot_locus
+
+    for vl in design_loci(spec, v.gains):
+        caption = f"root locus along {vl.locus.vary} ({vl.locus.unit}) at the recommendation"
+        if vl.note:
+            caption += f"; {vl.note}"
+        ax = plot_locus(vl.locus, title=caption)
+        ax.plot(v.roots.real, v.roots.imag, "*", color="C1", ms=12, mec="k", mew=0.6, ls="none",
+                label=f"recommended, {vl.variable} = {_g(vl.value)} {vl.locus.unit}")
+        ax.legend(loc="lower left", fontsize=8, framealpha=0.8)
+        safe = "".join(ch if ch.isalnum() else "_" for ch in vl.variable)
+        save(ax.figure, f"locus:{vl.variable}", f"locus_{safe}.png")  # type: ignore[operator]

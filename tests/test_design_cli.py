@@ -1,0 +1,281 @@
+"""``teleop-design pareto`` and ``teleop-design design``: JSON schema, files, progress bar,
+the default problem, and every kind of bad input.
+
+The problem here is the paper's teleoperator without delay and a tied Kp (a fast front).
+Reference: the paper, section 4.1 — the actuator/structure poles cross when
+Kp,master + Kp,slave reaches 32805 V/m, so the common gain margin of tied gains Kp is
+32805 / (2 Kp), whatever the method computed.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import pytest
+
+from teleop_design import cli
+
+PAPER_SUM_LIMIT = 32805.0  # V/m, paper section 4.1
+
+SMALL = """
+title = "Small design"
+[system]
+kind = "teleoperator"
+[params]
+preset = "paper"
+[channel]
+model = "none"
+[design]
+method = "grid"
+points = 4
+[design.variables]
+Kp = { low = 500.0, high = 16000.0, scale = "log", tied = true }
+[design.constraints]
+common_gain_margin = 1.5
+min_damping = 0.02
+"""
+
+
+@pytest.fixture()
+def small(tmp_path: Path) -> Path:
+    p = tmp_path / "small.toml"
+    p.write_text(SMALL)
+    return p
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def run(argv, capsys, monkeypatch=None, tty: bool = False):
+    if tty:
+        monkeypatch.setattr("sys.stderr", _Tty())
+    rc = cli.main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    if tty:
+        import sys
+
+        err = sys.stderr.getvalue()
+    return rc, out, err
+
+
+# --------------------------------------------------------------------------- pareto
+
+
+def test_pareto_json_schema(small, capsys) -> None:
+    rc, out, err = run(["pareto", small, "--json"], capsys)
+    assert rc == 0 and err == ""
+    r = json.loads(out)
+    for key in ("points", "hypervolume", "status", "message", "method", "evaluations", "seconds",
+                "units", "objectives", "reference"):
+        assert key in r
+    assert r["status"] == "ok" and r["method"] == "grid" and r["hypervolume"] > 0
+    assert 2 <= len(r["points"]) <= 4 and r["evaluations"] > 0 and r["seconds"] >= 0
+    assert r["units"]["intersystem_stiffness"] == "N/m" and r["units"]["drag"] == "N·s/m"
+    assert r["units"]["gains"]["master.Kp"] == "V/m"
+    stiff = [p["intersystem_stiffness"] for p in r["points"]]
+    assert stiff == sorted(stiff)
+    for p in r["points"]:
+        assert set(p["gains"]) == {"master.Kp", "slave.Kp"}
+        assert p["gains"]["master.Kp"] == p["gains"]["slave.Kp"]  # tied
+        assert p["drag"] > 0
+        for name, c in p["constraints"].items():
+            assert set(c) >= {"value", "limit", "satisfied", "active"}
+            assert c["satisfied"] is True, name
+        cgm = p["constraints"]["common_gain_margin"]["value"]
+        assert cgm == pytest.approx(PAPER_SUM_LIMIT / (2 * p["gains"]["master.Kp"]), rel=2e-4)
+
+
+def test_pareto_text_csv_and_plot(small, tmp_path, capsys) -> None:
+    csv_path, png = tmp_path / "front.csv", tmp_path / "front.png"
+    rc, out, err = run(["pareto", small, "--points", "3", "--csv", csv_path, "--plot", png],
+                       capsys)
+    assert rc == 0 and err == ""
+    assert "k_is (N/m)" in out and "drag (N·s/m)" in out and "hypervolume" in out
+    with csv_path.open(encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0][:4] == ["master.Kp (V/m)", "slave.Kp (V/m)", "intersystem_stiffness (N/m)",
+                           "drag (N·s/m)"]
+    assert len(rows) - 1 == 3 and all(float(r[2]) > 0 for r in rows[1:])
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_progress_bar_only_on_a_terminal_and_never_under_json(small, capsys, monkeypatch) -> None:
+    rc, out, err = run(["pareto", small], capsys, monkeypatch, tty=True)
+    assert rc == 0 and "pareto (grid) [" in err and "100%" in err
+    rc, out, err = run(["pareto", small, "--json"], capsys, monkeypatch, tty=True)
+    assert rc == 0 and err == "" and json.loads(out)["status"] == "ok"
+    monkeypatch.undo()
+    rc, out, err = run(["pareto", small], capsys)  # stderr not a terminal
+    assert rc == 0 and err == ""
+
+
+def test_pareto_infeasible_exits_2_naming_the_constraint(tmp_path, capsys) -> None:
+    p = tmp_path / "infeasible.toml"
+    p.write_text(SMALL.replace("min_damping = 0.02", "min_damping = 0.5"))
+    rc, out, err = run(["pareto", p, "--json"], capsys)
+    assert rc == 2
+    r = json.loads(out)  # what was found is still printed
+    assert r["status"] == "infeasible" and r["points"] == []
+    assert err.count("\n") == 1 and str(p) in err and "design.constraints.min_damping" in err
+    assert "infeasible" in err
+
+
+# --------------------------------------------------------------------------- design
+
+
+def test_design_json(small, capsys) -> None:
+    rc, out, err = run(["design", small, "--json"], capsys)
+    assert rc == 0 and err == ""
+    r = json.loads(out)
+    for key in ("gains", "intersystem_stiffness", "drag", "verified", "recommendation",
+                "constraints", "margins", "contact_range", "roots", "simulations", "front",
+                "units", "issues"):
+        assert key in r, key
+    assert r["verified"] is True and r["issues"] == [] and r["default_problem"] is False
+    assert set(r["gains"]) == {"master.Kp", "slave.Kp"}
+    i = r["recommendation"]["index"]
+    assert r["front"]["points"][i]["gains"] == r["gains"]
+    assert r["intersystem_stiffness"] == pytest.approx(r["front"]["points"][i]["intersystem_stiffness"])
+    assert r["constraints"]["common_gain_margin"]["value"] == pytest.approx(
+        PAPER_SUM_LIMIT / (2 * r["gains"]["master.Kp"]), rel=2e-4)
+    slew = r["simulations"]["slew"]
+    assert slew["drag_measured"] == pytest.approx(r["drag"], rel=1e-2)
+    assert r["simulations"]["wall"]["contact"] is True
+    assert r["units"]["drag"] == "N·s/m" and r["units"]["roots"] == "rad/s"
+
+
+def test_design_text_and_max_drag(small, capsys) -> None:
+    rc, out, _ = run(["design", small, "--json"], capsys)
+    drags = [p["drag"] for p in json.loads(out)["front"]["points"]]
+    limit = 0.5 * (drags[1] + drags[2])
+    rc, out, err = run(["design", small, "--max-drag", limit], capsys)
+    assert rc == 0 and err == ""
+    assert f"stiffest design with drag <= {limit:.5g} N·s/m" in out
+    assert "V/m" in out and "N/m" in out and "VERIFIED" in out and "NOT VERIFIED" not in out
+    rc, out, err = run(["design", small, "--max-drag", 0.5 * min(drags), "--json"], capsys)
+    assert rc == 2 and err.count("\n") == 1 and "--max-drag" in err and "smallest" in err
+    r = json.loads(out)
+    assert r["gains"] is None and r["verified"] is False
+    assert r["recommendation"]["status"] == "drag_unreachable"
+    assert r["recommendation"]["smallest_drag"] == pytest.approx(min(drags))
+
+
+def test_design_default_problem(small, capsys, monkeypatch) -> None:
+    # the packaged default problem is slow to design (an exact delay): stand the small one in
+    monkeypatch.setattr(cli, "default_design_path", lambda: small)
+    rc, out, err = run(["design"], capsys)
+    assert rc == 0
+    assert "No problem file given" in out and "default problem" in out
+    assert "variables: Kp in [500, 16000] V/m" in out and "common gain margin >= 1.5" in out
+    rc, out, err = run(["design", "--json"], capsys)
+    r = json.loads(out)
+    assert r["default_problem"] is True and any("No problem file" in x for x in r["defaults"])
+
+
+def test_default_problem_ships_and_parses() -> None:
+    from teleop_design.design.spec import parse_design
+    from teleop_design.problem_file import load_problem
+
+    p = cli.default_design_path()
+    assert p.is_file()
+    prob = load_problem(p)
+    spec = parse_design(prob.design, prob.system, prob.gains, prob.source)
+    assert prob.system.to_slave.model == "delay" and prob.system.to_slave.T > 0
+    assert {v.name for v in spec.variables} == {"Kp", "Kf"}
+
+
+def test_design_report_never_overwrites_a_users_file(small, tmp_path, capsys) -> None:
+    d = tmp_path / "rep"
+    rc, out, err = run(["design", small, "--report", d], capsys)
+    assert rc == 0 and "report written" in out
+    names = {p.name for p in d.iterdir()}
+    assert {"report.md", "front.png", "slew.png", "wall.png", "impedance.png",
+            "locus_Kp.png"} <= names
+    md = (d / "report.md").read_text(encoding="utf-8")
+    assert "![Pareto front](front.png)" in md and "VERIFIED" in md and "N·s/m" in md
+    rc, _, _ = run(["design", small, "--report", d], capsys)  # our own files: rewritten
+    assert rc == 0
+    (d / "report.md").unlink()
+    d2 = tmp_path / "rep2"
+    d2.mkdir()
+    (d2 / "report.md").write_text("the user's report")
+    rc, out, err = run(["design", small, "--report", d2], capsys)
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "--report" in err and str(d2 / "report.md") in err
+    assert (d2 / "report.md").read_text() == "the user's report"
+    assert sorted(p.name for p in d2.iterdir()) == ["report.md"]
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def _files(tmp: Path) -> dict[str, str]:
+    files = {
+        "nodesign": '[system]\nkind = "teleoperator"\n',
+        "badvar": SMALL.replace("Kp = {", "Kq = {"),
+        "badcon": SMALL.replace("min_damping = 0.02", "min_dampin = 0.02"),
+        "badbounds": SMALL.replace("low = 500.0", "low = 50000.0"),
+    }
+    out = {}
+    for name, text in files.items():
+        p = tmp / f"{name}.toml"
+        p.write_text(text)
+        out[name] = str(p)
+    out["small"] = str(tmp / "small.toml")
+    Path(out["small"]).write_text(SMALL)
+    (tmp / "afile.txt").write_text("")
+    out["tmp"] = str(tmp)
+    return out
+
+
+BAD = [
+    (["pareto", "{tmp}/nope.toml"], ["nope.toml", "no such file"]),
+    (["design", "{tmp}/nope.toml"], ["nope.toml", "no such file"]),
+    (["pareto", "{nodesign}"], ["{nodesign}", "design", "no [design] table"]),
+    (["design", "{badvar}"], ["{badvar}", "design.variables.Kq"]),
+    (["design", "{badcon}"], ["{badcon}", "design.constraints.min_dampin", "did you mean"]),
+    (["pareto", "{badbounds}"], ["{badbounds}", "design.variables.Kp", "low < high"]),
+    (["pareto", "{small}", "--points", "0"], ["{small}", "--points", "from 1 to 500"]),
+    (["pareto", "{small}", "--points", "three"], ["--points", "integer"]),
+    (["pareto", "{small}", "--method", "simplex"], ["--method", "invalid choice"]),
+    (["design", "{small}", "--max-drag", "-5"], ["{small}", "--max-drag", "positive"]),
+    (["design", "{small}", "--max-drag", "abc"], ["{small}", "--max-drag", "number"]),
+    (["design", "{small}", "--report", "{tmp}/afile.txt"], ["afile.txt", "--report", "not a directory"]),
+    (["pareto", "{small}", "--csv", "{tmp}/no/dir/f.csv"], ["f.csv", "--csv", "does not exist"]),
+    (["pareto", "{small}", "--plot", "{tmp}/front.jpg"], ["front.jpg", "--plot", ".png"]),
+]
+
+
+@pytest.mark.parametrize("argv, words", BAD, ids=[" ".join(a)[:50] for a, _ in BAD])
+def test_bad_input_exits_2_with_one_line(argv, words, capsys, tmp_path) -> None:
+    names = _files(tmp_path)
+    rc, out, err = run([a.format(**names) for a in argv], capsys)
+    assert rc == 2 and out == ""
+    assert err.startswith("teleop-design: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    for w in words:
+        assert w.format(**names) in err, (w, err)
+
+
+def test_design_exits_1_when_the_recommendation_fails_verification(small, capsys, monkeypatch) -> None:
+    from dataclasses import replace as dc_replace
+
+    import teleop_design.design.recommend as rec
+
+    real = rec.verify
+
+    def failing(spec, gains, **kw):
+        return dc_replace(real(spec, gains, **kw), issues=("a check that failed",))
+
+    monkeypatch.setattr(rec, "verify", failing)
+    rc, out, err = run(["design", small], capsys)
+    assert rc == 1 and err == ""
+    assert "NOT VERIFIED:" in out and "a check that failed" in out
+    rc, out, err = run(["design", small, "--json"], capsys)
+    r = json.loads(out)
+    assert rc == 1 and r["verified"] is False and r["issues"] == ["a check that failed"]

@@ -1,0 +1,281 @@
+"""The recommendation on a front and its verification independent of the optimizer.
+
+References, none from the code under test:
+
+- the paper, section 4.1: the teleoperator's actuator/structure poles cross when
+  Kp,master + Kp,slave reaches the single effector's limit, 32805 V/m ("the position gains
+  add"; Figure 7: 22806 + 10000). So with Kf = 0, no delay and tied gains, Kp = 17000 V/m
+  each (sum 34000) is unstable, and Kp = 16000 V/m (sum 32000) is stable with a common gain
+  margin of 32805/32000 = 1.0252;
+- the slew drag ``b_fs`` of :func:`~teleop_design.design.evaluate.evaluate` (Taylor series
+  of the impedance at s = 0) against the time domain: at constant speed the steady response
+  of Z(s) = k_fs + b_fs s + m_fs s² + … is F_h = k_fs x_h + b_fs v, which the simulation
+  measures;
+- the force reflection at a wall against (a) the static ratio of
+  :func:`~teleop_design.analysis.criteria.force_reflection_ratio` (rigid environment) and
+  (b) a DC solve written here: the linear loop with the wall as a spring Kw on the slave,
+  ``x = −(A + Σ A_τ)⁻¹ b_h F_h``, so ΔF_wall/ΔF_h = Kw x_e / F_h;
+- knee and drag-limited choices on hand-made fronts whose answer is obvious by construction.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from teleop_design import Channel, RequestError, Teleoperator
+from teleop_design.analysis.criteria import force_reflection_ratio
+from teleop_design.design.batch import BatchEvaluator
+from teleop_design.design.evaluate import evaluate
+from teleop_design.design.recommend import (
+    DesignResult,
+    RecommendationStatus,
+    SlewSettings,
+    WallSettings,
+    design,
+    recommend,
+    verify,
+)
+from teleop_design.design.result import ConstraintValue, Front, FrontPoint, FrontStatus
+from teleop_design.design.spec import parse_design
+
+PAPER_SUM_LIMIT = 32805.0  # V/m, paper section 4.1: Kp,master + Kp,slave at the crossing
+OBJ = ("intersystem_stiffness", "drag")
+
+
+def _spec(channel: Channel, variables: dict, constraints: dict, **extra):
+    system = Teleoperator(to_slave=channel, to_master=channel)
+    return parse_design({"variables": variables, "constraints": constraints, **extra}, system, {})
+
+
+def _front(points: list[tuple[float, float]], objectives=OBJ, gains=None) -> Front:
+    fps = tuple(
+        FrontPoint(dict(gains[i]) if gains else {"master.Kp": float(i), "slave.Kp": float(i)},
+                   {objectives[0]: k, objectives[1]: b}, (), ())
+        for i, (k, b) in enumerate(points)
+    )
+    return Front("test", objectives, fps, 1.0, (0.0, 1e3), FrontStatus.OK)
+
+
+@pytest.fixture(scope="module")
+def free_spec():
+    """Delay-free paper teleoperator, tied Kp, common gain margin 1.5."""
+    return _spec(Channel(), {"Kp": {"low": 500.0, "high": 16000.0, "scale": "log"}},
+                 {"common_gain_margin": 1.5, "min_damping": 0.02})
+
+
+# --------------------------------------------------------------------------- recommend
+
+
+def test_knee_by_default(free_spec) -> None:
+    # (k_is N/m, drag N·s/m): the middle point buys 8x the stiffness for 20 % more drag, the
+    # last adds 10 % for 2.5x the drag: the knee is obviously the middle one
+    front = _front([(1000.0, 10.0), (8000.0, 12.0), (8800.0, 30.0)])
+    rec = recommend(front, free_spec)
+    assert rec.status is RecommendationStatus.KNEE and rec.index == 1
+    assert rec.point is front.points[1] and rec.gains == front.points[1].gains
+    assert (rec.intersystem_stiffness, rec.drag, rec.smallest_drag) == (8000.0, 12.0, 10.0)
+    assert "knee" in rec.message and "N/m" in rec.message and "N·s/m" in rec.message
+
+
+def test_front_without_knee_falls_back_to_nearest_ideal(free_spec) -> None:
+    # bends away from the ideal corner (top left in drag–stiffness): no knee; the nearest
+    # point to the ideal corner in normalised objectives is (3000, 15): u = (0.8, 0.5) → 0.94,
+    # against 1 for either end
+    front = _front([(1000.0, 10.0), (3000.0, 15.0), (11000.0, 20.0)])
+    rec = recommend(front, free_spec)
+    assert rec.status is RecommendationStatus.COMPROMISE and rec.index == 1
+    assert "no knee" in rec.message
+    # a tie between the two ends (every interior point farther) goes to the stiffer one
+    front = _front([(1000.0, 10.0), (1500.0, 19.0), (11000.0, 20.0)])
+    assert recommend(front, free_spec).index == 2
+
+
+def test_stiffest_under_max_drag(free_spec) -> None:
+    front = _front([(1000.0, 10.0), (8000.0, 12.0), (8800.0, 30.0)])
+    rec = recommend(front, free_spec, max_drag=12.0)  # the bound itself is allowed
+    assert rec.status is RecommendationStatus.MAX_DRAG and rec.index == 1 and rec.max_drag == 12.0
+    assert recommend(front, free_spec, max_drag=11.99).index == 0
+    assert recommend(front, free_spec, max_drag=1e3).index == 2
+
+
+def test_max_drag_below_the_front_is_an_outcome(free_spec) -> None:
+    front = _front([(1000.0, 10.0), (8000.0, 12.0)])
+    rec = recommend(front, free_spec, max_drag=5.0)
+    assert rec.status is RecommendationStatus.DRAG_UNREACHABLE and not rec.found
+    assert rec.point is None and rec.gains is None and rec.smallest_drag == 10.0
+    assert "5" in rec.message and "10" in rec.message and "N·s/m" in rec.message
+
+
+def test_empty_front_is_an_outcome(free_spec) -> None:
+    front = Front("grid", OBJ, (), 0.0, (0.0, 1.0), FrontStatus.INFEASIBLE,
+                  "no design meets every constraint: min_damping >= 0.5 is violated")
+    rec = recommend(front, free_spec)
+    assert rec.status is RecommendationStatus.NO_DESIGN and rec.point is None
+    assert "min_damping" in rec.message
+
+
+@pytest.mark.parametrize("bad", [0.0, -3.0, math.nan, math.inf, True, "100"])
+def test_bad_max_drag_raises(free_spec, bad) -> None:
+    with pytest.raises(RequestError, match="max_drag"):
+        recommend(_front([(1.0, 1.0)]), free_spec, max_drag=bad)
+
+
+def test_max_drag_on_a_front_of_other_objectives(free_spec) -> None:
+    """A front of stiffness against apparent mass: the drags come from the nominal system.
+
+    Reference drags: the batched low-frequency series of
+    :class:`~teleop_design.design.batch.BatchEvaluator` (a separate implementation of the
+    impedance series from the one :func:`recommend` calls).
+    """
+    kps = [600.0, 2000.0, 9000.0]
+    gains = [{"master.Kp": k, "slave.Kp": k} for k in kps]
+    front = _front([(float(i), 5.0 - i) for i in range(3)], ("intersystem_stiffness", "mass"),
+                   gains)
+    loop = free_spec.scenarios[0].system.closed_loop(gains[0])
+    batch = BatchEvaluator(loop, ["master.Kp", "slave.Kp"]).evaluate(
+        np.array([[k, k] for k in kps]))
+    drags = np.asarray(batch.drag)
+    limit = float(0.5 * (drags[1] + drags[2]))  # between the second and third drag
+    assert drags[0] < drags[1] < limit < drags[2]
+    rec = recommend(front, free_spec, max_drag=limit)
+    assert rec.index == 1
+    assert rec.drag == pytest.approx(drags[1], rel=1e-9)
+
+
+# --------------------------------------------------------------------------- verify
+
+
+@pytest.fixture(scope="module")
+def delay_case():
+    """Paper teleoperator, exact 2 ms delay each way, Kp = 1000 V/m, Kf = 0.01 V/N tied."""
+    spec = _spec(Channel("delay", 0.002),
+                 {"Kp": {"low": 100.0, "high": 5000.0, "scale": "log"},
+                  "Kf": {"low": 0.0, "high": 0.05}},
+                 {"common_gain_margin": 1.5, "min_damping": 0.02})
+    gains = spec.gains([1000.0, 0.01])
+    return spec, gains, verify(spec, gains)
+
+
+def test_verified_design(delay_case) -> None:
+    spec, gains, v = delay_case
+    assert v.verified and v.issues == ()
+    assert v.spectral_abscissa < 0 and v.roots_converged
+    assert all(c.satisfied for c in v.evaluation.constraints)
+    assert v.margins is not None and v.margins.stable
+    assert v.margins.common_gain_margin is not None and v.margins.common_gain_margin > 1.5
+    assert v.slew.bounded and v.slew.settled and v.wall.bounded and v.wall.settled
+    assert v.wall.contact and v.wall.in_contact_range
+    assert v.wall.settings.stiffness == 1e5  # no Ke_max in the problem: the default wall
+    # every value a user reads is finite and in range
+    assert v.slew.peak_force > 0 and v.wall.peak_force >= v.wall.steady_wall_force[1] > 0
+    assert 0 < v.slew.peak_tracking_error < 0.05  # m
+
+
+def test_slew_drag_matches_the_series(delay_case) -> None:
+    """Time domain against Taylor series: (F_h − k_fs x_h)/v_h at cruise equals b_fs.
+
+    Tolerance 1 %: the zero-order hold of the simulation adds about step/2 = 10 µs to each
+    channel delay (the drag grows by roughly 25 N·s/m per ms of delay here, so ~0.25 N·s/m,
+    0.2 %), and the transient left after six time constants is below 0.3 %.
+    """
+    spec, gains, v = delay_case
+    b_fs = evaluate(spec, gains).objectives["drag"]
+    assert v.slew.drag_measured == pytest.approx(b_fs, rel=1e-2)
+    assert v.slew.drag_predicted == pytest.approx(b_fs, rel=1e-12)
+    # the cruise was at the commanded speed less the hand spring's share of the K5 springs
+    assert 0.8 * v.slew.settings.speed < v.slew.cruise_speed < v.slew.settings.speed
+
+
+def test_wall_force_reflection(delay_case) -> None:
+    """ΔF_wall/ΔF_h at the wall against the static ratio and a DC solve of the wall loop.
+
+    Against the rigid-environment ratio of analysis.criteria: within 1 % (the wall's finite
+    stiffness, 1e5 N/m, lets the slave's K5 spring take a few tenths of a percent). Against the
+    DC solve with the wall as a linear spring: within 0.5 % (what settling leaves).
+    """
+    spec, gains, v = delay_case
+    system = spec.scenarios[0].system
+    ratio = force_reflection_ratio(system, gains)
+    assert v.wall.incremental_ratio == pytest.approx(ratio, rel=1e-2)
+    kw = v.wall.settings.stiffness
+    loop = replace(system, slave=system.slave.replace(Ke=kw)).closed_loop(gains)
+    r = loop.realize()
+    a_dc = r.A + sum(M for _, M in r.delayed)
+    ih = [s.name for s in loop.inputs].index("F_h")
+    ie = [s.name for s in loop.outputs].index("x_e")
+    x_e = r.C[ie] @ np.linalg.solve(a_dc, -r.B[:, ih])  # m per N of operator force
+    assert v.wall.incremental_ratio == pytest.approx(kw * x_e, rel=5e-3)
+
+
+def test_verify_catches_a_violated_margin(free_spec) -> None:
+    """Kp = 16000 V/m each: stable (sum 32000 < 32805, paper 4.1) but the gains can only grow
+    by 32805/32000 = 1.0252, below the required 1.5."""
+    v = verify(free_spec, {"master.Kp": 16000.0, "slave.Kp": 16000.0}, with_margins=False,
+               simulate_s=0.4, slew=SlewSettings(step=5e-5), wall=WallSettings(step=5e-5))
+    assert not v.verified
+    cgm = {c.name: c for c in v.evaluation.constraints}["common_gain_margin"]
+    assert not cgm.satisfied
+    assert cgm.value == pytest.approx(PAPER_SUM_LIMIT / 32000.0, rel=2e-4)
+    assert any("common_gain_margin" in i for i in v.issues)
+    assert v.spectral_abscissa < 0
+
+
+def test_verify_catches_an_unstable_design(free_spec) -> None:
+    """Kp = 17000 V/m each: the sum 34000 V/m is past the 32805 V/m limit (paper 4.1)."""
+    v = verify(free_spec, {"master.Kp": 17000.0, "slave.Kp": 17000.0}, with_margins=False,
+               slew=SlewSettings(step=5e-5), wall=WallSettings(step=5e-5))
+    assert not v.verified and v.spectral_abscissa > 0
+    assert not {c.name: c for c in v.evaluation.constraints}["stable"].satisfied
+    assert not v.slew.bounded  # the simulation shows the growth
+    assert any("unstable" in i for i in v.issues)
+
+
+def test_verify_rejects_bad_settings(free_spec) -> None:
+    g = {"master.Kp": 1000.0, "slave.Kp": 1000.0}
+    with pytest.raises(RequestError, match="simulate_s"):
+        verify(free_spec, g, simulate_s=-1.0)
+    with pytest.raises(RequestError, match="speed"):
+        SlewSettings(speed=0.0)
+    with pytest.raises(RequestError, match="forces"):
+        WallSettings(forces=(20.0, 10.0))
+    with pytest.raises(RequestError):
+        verify(free_spec, {"master.Kq": 1.0})
+
+
+# --------------------------------------------------------------------------- design
+
+
+def test_design_recommends_and_verifies(free_spec) -> None:
+    res = design(free_spec, method="grid", points=4)
+    assert isinstance(res, DesignResult) and res.front.status is FrontStatus.OK
+    again = recommend(res.front, free_spec)
+    assert res.recommendation.index == again.index and res.recommendation.point is not None
+    assert res.verification is not None and res.verified
+    assert dict(res.verification.gains) == dict(res.recommendation.point.gains)
+    # every front point meets its constraints when re-evaluated independently
+    for p in res.front.points:
+        assert evaluate(free_spec, p.gains).feasible
+
+
+def test_design_infeasible_is_an_outcome(free_spec) -> None:
+    spec = replace(free_spec, constraints=replace(free_spec.constraints, min_damping=0.5))
+    res = design(spec, method="grid", points=3)
+    assert res.front.status is FrontStatus.INFEASIBLE
+    assert res.recommendation.status is RecommendationStatus.NO_DESIGN
+    assert res.verification is None and not res.verified
+    assert "min_damping" in res.recommendation.message
+
+
+def test_design_checks_max_drag_first(free_spec) -> None:
+    with pytest.raises(RequestError, match="max_drag"):
+        design(free_spec, max_drag=-1.0)
+
+
+def test_constraint_value_type_is_shared() -> None:
+    # the verification reports the shared ConstraintValue type of result.py
+    cv = ConstraintValue("max_drag", 1.0, 2.0, "<=", True)
+    assert cv.scenario == "nominal" and cv.active is False
