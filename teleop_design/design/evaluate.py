@@ -156,6 +156,8 @@ def _common_margin(loop, need: float) -> float:  # type: ignore[no-untyped-def]
 def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float) -> float:
     """Largest T such that every channel delay in [0, T] is stable (``inf`` if all are).
 
+    (With lag or Padé channels: the largest stable sample, at most ``2 t_max``.)
+
     For a pure-delay channel this is the exact delay margin of the loop with no channel. For
     lag or Padé channels the time constant is swept on a logarithmic grid up to twice ``t_max``
     (sampled, not exact: the result is the largest sample before the first unstable one).
@@ -174,7 +176,7 @@ def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float)
         if delay_spectrum(sys_t.closed_loop(gains), count=1).spectral_abscissa >= 0:
             return last
         last = float(T)
-    return math.inf
+    return last  # stable at every sample, up to twice t_max: no more is known
 
 
 def _contact(system: System, gains: Mapping[str, float], ke_max: float) -> float:
