@@ -868,10 +868,8 @@ def _check_file_path(text: str, key: str) -> Path:
 
 
 class _ProgressBar:
-    """A one-line progress bar on a terminal stream.
-
-    Callable as ``bar(fraction)`` (0 to 1) or ``bar(done, total)``.
-    """
+    """A one-line progress bar on a terminal stream, called as ``bar(fraction)`` (0 to 1),
+    the :data:`teleop_design.design.front.Progress` protocol of every design method."""
 
     def __init__(self, stream: TextIO, label: str, width: int = 30) -> None:
         import time
@@ -880,11 +878,10 @@ class _ProgressBar:
         self.start = time.perf_counter()
         self.shown = False
 
-    def __call__(self, done: float, total: float | None = None, *_: Any) -> None:
+    def __call__(self, fraction: float) -> None:
         import time
 
-        frac = float(done) / float(total) if total else float(done)
-        frac = min(max(frac, 0.0), 1.0)
+        frac = min(max(float(fraction), 0.0), 1.0)
         n = int(round(frac * self.width))
         secs = time.perf_counter() - self.start
         self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (self.width - n)}] "

@@ -45,10 +45,10 @@ agree with the Taylor-series values within :data:`CONSISTENCY` (5 %). Each failu
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from enum import Enum
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -70,6 +70,9 @@ from .evaluate import evaluate, objectives
 from .pareto import knee, to_minimization
 from .result import Evaluation, Front, FrontPoint
 from .spec import SENSE, DesignSpec
+
+if TYPE_CHECKING:  # front.py (and the methods behind it) is imported on first use
+    from .front import Progress
 
 __all__ = [
     "CONSISTENCY",
@@ -923,7 +926,7 @@ def design(
     method: str | None = None,
     points: int | None = None,
     max_drag: float | None = None,
-    progress: Callable[..., Any] | None = None,
+    progress: Progress | None = None,
     rng: np.random.Generator | None = None,
     simulate_s: float | None = None,
     with_margins: bool = True,
