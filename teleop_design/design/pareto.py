@@ -78,14 +78,16 @@ def hypervolume(values: Array, senses: Sequence[Sense], reference: Array) -> flo
     return float(area)
 
 
-def knee(values: Array, senses: Sequence[Sense]) -> int:
-    """Index of the knee: the point farthest from the line through the front's two ends.
+def knee(values: Array, senses: Sequence[Sense]) -> int | None:
+    """Index of the knee: the point farthest from the line through the front's two ends, on
+    the side of the ideal point; ``None`` when no point lies there (a straight or concave
+    front, or at most two points), where a front has no knee.
 
     The objectives are first normalised to [0, 1] over the front, so units do not matter.
     """
     v = to_minimization(np.atleast_2d(values), senses)
     if v.shape[0] <= 2:
-        return 0
+        return None
     lo, hi = v.min(axis=0), v.max(axis=0)
     span = np.where(hi > lo, hi - lo, 1.0)
     u = (v - lo) / span
@@ -93,7 +95,7 @@ def knee(values: Array, senses: Sequence[Sense]) -> int:
     d = b - a
     norm = float(np.hypot(*d))
     if norm == 0:
-        return 0
+        return None
 
     def side(p0: Array, p1: Array) -> Array:
         return d[0] * (p1 - a[1]) - d[1] * (p0 - a[0])
@@ -101,4 +103,4 @@ def knee(values: Array, senses: Sequence[Sense]) -> int:
     s = side(u[:, 0], u[:, 1])
     toward_ideal = np.sign(side(np.zeros(1), np.zeros(1)))[0]
     dist = np.where(s * toward_ideal > 0, np.abs(s) / norm, 0.0)
-    return int(np.argmax(dist))
+    return int(np.argmax(dist)) if np.any(dist > 0) else None

@@ -223,9 +223,8 @@ def recommend(front: Front, spec: DesignSpec, *, max_drag: float | None = None) 
         senses = [SENSE[o] for o in front.objectives]
         i = knee(values, senses)
         v = to_minimization(values, senses)
-        ends = {int(np.argmin(v[:, 0])), int(np.argmin(v[:, 1]))}
         where = f"point {{}} of {len(front.points)}"
-        if len(front.points) > 2 and i not in ends:
+        if i is not None:
             status = RecommendationStatus.KNEE
             how = f"the knee of the front ({where.format(i + 1)})"
         else:
