@@ -10,7 +10,23 @@ __all__ = ["TeleopError", "ParameterError", "ModelError", "ProblemFileError", "R
 
 
 class TeleopError(Exception):
-    """Base class of every error teleop-design raises on purpose."""
+    """Base class of every error teleop-design raises on purpose.
+
+    Parameters
+    ----------
+    *args
+        The message (as for any exception).
+    key
+        The input at fault, where the raiser knows it, in the library's dotted names: a
+        parameter (``"slave.Km"``, ``"Km"`` for an effector), a gain (``"master.Kp"``), a
+        channel setting (``"channel.T"``), a design entry (``"design.constraints.max_drag"``)
+        or a keyword argument (``"count"``). ``None`` when the error concerns no single input.
+        The command maps it to the problem-file key it names.
+    """
+
+    def __init__(self, *args: object, key: str | None = None) -> None:
+        super().__init__(*args)
+        self.key = key
 
 
 class ParameterError(TeleopError, ValueError):
@@ -40,7 +56,6 @@ class ProblemFileError(TeleopError, ValueError):
 
     def __init__(self, path: str, key: str | None, message: str) -> None:
         self.path = path
-        self.key = key
         self.message = message
         where = f"{path}: {key}" if key else path
-        super().__init__(f"{where}: {message}")
+        super().__init__(f"{where}: {message}", key=key)
