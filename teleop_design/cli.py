@@ -107,9 +107,8 @@ class CommandLineError(TeleopError, ValueError):
 
     def __init__(self, where: str, key: str | None, message: str) -> None:
         self.where = where
-        self.key = key
         self.message = message
-        super().__init__(f"{where}: {key}: {message}" if key else f"{where}: {message}")
+        super().__init__(f"{where}: {key}: {message}" if key else f"{where}: {message}", key=key)
 
 
 class _UsageError(Exception):
