@@ -35,7 +35,7 @@ from teleop_design.params import preset
 
 T_LAG = 0.5e-3  # s, each direction: the benchmarks' twelfth-order model (paper section 5)
 REL_EXACT = 1e-9  # the issue's promise on the crossing gain
-REL_PYCONTROL = 1e-9  # python-control margins of the normalised loop (measured <= 4e-10)
+REL_PYCONTROL = 1e-9  # beyond python-control's own error, estimated per crossing (see (a))
 OMEGA_MAX_PHYSICAL = 1e6  # rad/s; the fastest pole of the paper's model is ~5e3 rad/s
 
 
@@ -218,8 +218,31 @@ def test_crossings_agree_with_python_control_gain_margins(case: Case, ref) -> No
     assert pc, "the case must have a crossing python-control can see"
     assert len(ours) == len(pc), (ours, pc)
     for c, (g, w) in zip(ours, pc):
-        assert c.gain == pytest.approx(g, rel=REL_PYCONTROL)
+        # python-control's gain is only as good as its phase-crossover frequency, a root of a
+        # polynomial of degree 2n (24 here) whose accuracy varies with the BLAS kernel (1e-10
+        # to 2e-9 relative seen on the tele-slave.Ke loop). Its error is estimated for each
+        # crossing, independently of the library, by one Newton step of Im L(jω) = 0 on the
+        # state-space frequency response; the tolerance is the promise plus that error.
+        err = abs(_newton_refined_gain(L, w) - g) / abs(g) if w > 0 else 0.0
+        assert c.gain == pytest.approx(g, rel=REL_PYCONTROL + 2.0 * err)
         assert c.omega == pytest.approx(w, rel=1e-6, abs=1e-9)
+
+
+def _newton_refined_gain(L, w: float) -> float:
+    """``k = −1/L(jω*)`` at the phase crossover ``ω*`` refined from ``w`` by one Newton step.
+
+    ``L`` is evaluated from its state space (a linear solve at ``s = jω``, accurate to the
+    conditioning of ``jωI − A``); the derivative of ``Im L`` is a central difference with
+    step ``1e-6·w``, whose O(h²) error leaves the Newton step's quadratic convergence intact
+    to far below the error being estimated.
+    """
+    def f(om: float) -> complex:
+        return complex(L(1j * om))
+
+    h = 1e-6 * w
+    slope = (f(w + h).imag - f(w - h).imag) / (2.0 * h)
+    w_star = w - f(w).imag / slope
+    return -1.0 / f(w_star).real
 
 
 # --------------------------------------------------------------------------- stable intervals

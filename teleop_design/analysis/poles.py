@@ -9,6 +9,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..models.closed_loop import ClosedLoop
 
 __all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping"]
@@ -39,6 +40,7 @@ def eigvals_scaled(A: NDArray[np.float64]) -> NDArray[np.complex128]:
     return ev[np.lexsort((ev.imag, ev.real))]
 
 
+@with_single_blas_thread
 def spectrum(loop: ClosedLoop, gains: Mapping[str, float] | None = None) -> Spectrum:
     """Poles, spectral abscissa and stability of the loop without delay.
 
