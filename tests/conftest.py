@@ -32,6 +32,13 @@ from types import SimpleNamespace
 import control
 import numpy as np
 import pytest
+from hypothesis import settings
+
+# Property tests draw the same examples on every run and keep no example database: a verdict
+# must not depend on which runs came before on this machine (a saved failing example replays
+# first) or on a random seed. Tests may lower max_examples, never turn these off.
+settings.register_profile("teleop-design", derandomize=True, database=None, deadline=None)
+settings.load_profile("teleop-design")
 
 Array = np.ndarray
 
