@@ -14,8 +14,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, fields
 
 from .errors import ParameterError
+from .ranges import PARAM_RANGES, ranges_checked
 
-__all__ = ["Params", "PARAM_INFO", "POSITIVE", "PRESETS", "preset", "suggest"]
+__all__ = ["Params", "PARAM_INFO", "PARAM_RANGES", "POSITIVE", "PRESETS", "preset", "suggest"]
 
 
 @dataclass(frozen=True)
@@ -23,10 +24,17 @@ class Params:
     """Physical parameters of one effector (Table 1), SI units.
 
     Use :func:`preset` for the paper's values and :meth:`replace` to override some.
-    Construction validates every value: finite and non-negative, with ``R > 0``,
-    ``G > 0``, ``Km > 0``, ``Sp > 0`` and ``Sf > 0``. Whether a zero mass or inductance
-    leaves the equations proper is checked when a model is built, where the structure
-    is known.
+    Construction validates every value: a finite number within its physical range,
+    :data:`PARAM_RANGES` (for example Km from 1e-5 to 1e4 N·m/A, a mass 0 or from 1e-9 to
+    1e5 kg; the table is in :mod:`teleop_design.ranges`), with ``R``, ``G``, ``Km``, ``Sp``
+    and ``Sf`` positive. Whether a zero mass or inductance leaves the equations proper is
+    checked when a model is built, where the structure is known.
+
+    Raises
+    ------
+    ParameterError
+        A value that is not a number, not finite, negative, zero where it must be positive,
+        or outside its range; ``key`` is the parameter's name.
     """
 
     Km: float = 51.9e-3
@@ -71,25 +79,45 @@ class Params:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
+            rng = PARAM_RANGES[f.name]
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(
-                    f"parameter {f.name} must be a number, got {value!r}"
+                    f"parameter {f.name} must be a number ({rng.describe()}), got {value!r}",
+                    key=f.name,
                 )
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:  # an integer beyond float64
+                raise ParameterError(
+                    f"parameter {f.name} is outside its range ({rng.describe()}): got an "
+                    f"integer of {len(str(abs(int(value))))} digits", key=f.name,
+                ) from None
             object.__setattr__(self, f.name, value)
             if not math.isfinite(value):
-                raise ParameterError(f"parameter {f.name} must be finite, got {value!r}")
+                raise ParameterError(
+                    f"parameter {f.name} must be finite ({rng.describe()}), got {value!r}",
+                    key=f.name,
+                )
             if value < 0:
                 raise ParameterError(
                     f"parameter {f.name} must be non-negative, got {value!r} "
-                    f"({PARAM_INFO[f.name][1]})"
+                    f"({PARAM_INFO[f.name][1]}, {rng.describe()})", key=f.name,
                 )
         for name in POSITIVE:
             if getattr(self, name) == 0:
                 raise ParameterError(
                     f"parameter {name} must be positive, got 0 ({PARAM_INFO[name][1]}): "
-                    "the equations are improper without it"
+                    "the equations are improper without it", key=name,
                 )
+        if ranges_checked():
+            for f in fields(self):
+                value = getattr(self, f.name)
+                rng = PARAM_RANGES[f.name]
+                if value not in rng:
+                    raise ParameterError(
+                        f"parameter {f.name} = {value:g}{_unit(PARAM_INFO[f.name][0])} is outside "
+                        f"its range ({rng.describe()}; {PARAM_INFO[f.name][1]})", key=f.name,
+                    )
 
     def replace(self, overrides: Mapping[str, float] | None = None, **kwargs: float) -> Params:
         """Return a copy with some values overridden.
@@ -106,11 +134,18 @@ class Params:
         ParameterError
             An unknown name (with the closest known name suggested) or an invalid value.
         """
+        if overrides is not None and not isinstance(overrides, Mapping):
+            raise ParameterError(
+                "overrides must be a mapping of Table 1 names to values, got "
+                f"{type(overrides).__name__}", key="overrides",
+            )
         changes = dict(overrides or {})
         changes.update(kwargs)
         for name in changes:
             if name not in PARAM_INFO:
-                raise ParameterError(f"unknown parameter {name!r}{suggest(name, PARAM_INFO)}")
+                raise ParameterError(
+                    f"unknown parameter {name!r}{suggest(str(name), PARAM_INFO)}", key=str(name)
+                )
         return dataclasses.replace(self, **changes)
 
     def as_dict(self) -> dict[str, float]:
@@ -132,6 +167,10 @@ class Params:
     def force_constant(self) -> float:
         """``Km·G``: force per ampere (N/A), equal to the back-EMF per velocity (V·s/m)."""
         return self.Km * self.G
+
+
+def _unit(unit: str) -> str:
+    return "" if unit == "1" else f" {unit}"
 
 
 POSITIVE: tuple[str, ...] = ("Km", "R", "G", "Sp", "Sf")
@@ -175,14 +214,19 @@ def preset(name: str = "paper") -> Params:
     Raises
     ------
     ParameterError
-        The name is not a known preset.
+        The name is not a string or not a known preset (``key="preset"``).
     """
+    known = ", ".join(sorted(PRESETS))
+    if not isinstance(name, str):
+        raise ParameterError(
+            f"preset must be the name of a parameter set (known: {known}), got {name!r}",
+            key="preset",
+        )
     try:
         return PRESETS[name]
     except KeyError:
-        known = ", ".join(sorted(PRESETS))
         raise ParameterError(
-            f"unknown preset {name!r}{suggest(name, PRESETS)} (known: {known})"
+            f"unknown preset {name!r}{suggest(name, PRESETS)} (known: {known})", key="preset"
         ) from None
 
 

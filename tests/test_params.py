@@ -15,6 +15,7 @@ from teleop_design.analysis.poles import spectrum
 from teleop_design.errors import ModelError, ParameterError, TeleopError
 from teleop_design.models import Effector, Teleoperator
 from teleop_design.params import PARAM_INFO, Params, preset
+from teleop_design.ranges import PARAM_RANGES, beyond_ranges
 
 P = preset()
 
@@ -152,9 +153,12 @@ def test_zero_mass_is_the_limit_of_a_small_mass() -> None:
     # poles converge (one pole runs off to −∞ like −(Bd + B4)/Md). The shift of a finite pole
     # λ is of first order, ~ Md·|λ|/(Bd + B4): 3.4e-8 for the fastest (1.25e5 rad/s) at
     # Md = 1e-12 kg.
+    # 1e-12 kg is below the physical range (from 1e-9 kg): a limit probed on purpose.
     p0 = P.replace(Jm=0.0, M3=0.0)
     w0 = np.sort_complex(spectrum(Effector(p0, 5).closed_loop({"Kp": 1e4})).poles)
-    w = spectrum(Effector(p0.replace(M3=1e-12), 5).closed_loop({"Kp": 1e4})).poles
+    with beyond_ranges():
+        small = p0.replace(M3=1e-12)
+    w = spectrum(Effector(small, 5).closed_loop({"Kp": 1e4})).poles
     w = np.sort_complex(w[np.abs(w) < 1e9])
     np.testing.assert_allclose(w, w0, rtol=1e-7)
 
@@ -179,7 +183,9 @@ def test_L_zero_removes_the_current_and_is_the_small_L_limit(order: int) -> None
     w0 = spectrum(Effector(P.replace(L=0.0), order).closed_loop(gains)).poles
     assert w0.size == order - 1
     # As L -> 0 the electrical pole runs to −R/L and the rest converge to the L = 0 model.
-    w = spectrum(Effector(P.replace(L=1e-10), order).closed_loop(gains)).poles
+    with beyond_ranges():  # 1e-10 H is below the physical range (from 1e-8 H): a limit
+        small = P.replace(L=1e-10)
+    w = spectrum(Effector(small, order).closed_loop(gains)).poles
     assert np.min(w.real) < -0.5 * P.R / 1e-10
     w = np.sort_complex(w[np.abs(w) < 1e8])
     np.testing.assert_allclose(w, np.sort_complex(w0), rtol=1e-6)
