@@ -32,7 +32,10 @@ known key suggested for a misspelt one.
 
 from __future__ import annotations
 
+import errno
 import math
+import os
+import stat
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -45,8 +48,14 @@ from .models.channel import CHANNEL_MODELS, Channel
 from .models.effector import ORDERS
 from .models.system import GAINS, Effector, System, Teleoperator
 from .params import PARAM_INFO, PRESETS, Params, preset, suggest
+from .ranges import CHANNEL_RANGES, DESIGN_RANGES, GAIN_RANGES, PARAM_RANGES, Range
 
-__all__ = ["Problem", "LocusRequest", "load_problem", "parse_problem", "vary_problem"]
+__all__ = [
+    "MAX_FILE_BYTES", "Problem", "LocusRequest", "load_problem", "parse_problem", "vary_problem",
+]
+
+MAX_FILE_BYTES = 1 << 20
+"""The largest problem file read, 1 MiB (a problem file is a few hundred bytes)."""
 
 _TOP = ("title", "description", "system", "params", "gains", "channel", "locus", "design")
 _SYSTEM_KEYS = {
@@ -84,6 +93,10 @@ class Problem:
         The default locus request, if the file has one.
     design
         The raw ``[design]`` table, for the design tools, or ``None``.
+    keys
+        Where each value came from: the library's name (``"slave.Km"``, ``"master.Kp"``,
+        ``"channel.T_to_slave"``) to the problem-file key that set it
+        (``"params.slave.Km"``, ``"params.Km"`` for a shared value). See :meth:`file_key`.
     """
 
     source: str
@@ -92,31 +105,120 @@ class Problem:
     gains: Mapping[str, float]
     locus: LocusRequest | None = None
     design: Mapping[str, Any] | None = field(default=None)
+    keys: Mapping[str, str] = field(default_factory=dict)
+
+    def file_key(self, name: str | None) -> str | None:
+        """The problem-file key of the input the library names ``name`` (an error's ``key``).
+
+        ``"slave.Km"`` is ``params.slave.Km`` (or ``params.Km`` where the file sets it for both
+        sides), ``"master.Kp"`` is ``gains.master.Kp``, ``"Km"`` of an effector is
+        ``params.Km``, ``"channel.T"`` and ``"design.*"`` keys are themselves. ``None`` when
+        ``name`` is ``None`` or no input of the file (a keyword argument such as ``"count"``).
+        """
+        return _map_key(self.keys, isinstance(self.system, Teleoperator), name)
 
 
-def load_problem(path: str | Path) -> Problem:
+def _map_key(keys: Mapping[str, str], tele: bool, name: str | None) -> str | None:
+    if name is None:
+        return None
+    if name in keys:
+        return keys[name]
+    if name.startswith(("design.", "channel.", "params.", "gains.", "locus.", "system.")):
+        return name
+    side, _, base = name.rpartition(".")
+    if side in ("to_slave", "to_master") and tele:
+        return keys.get(f"channel.T_{side}", "channel.T")
+    if base in PARAM_INFO and (side in ("master", "slave") if tele else not side):
+        return f"params.{name}"
+    if base in GAINS and (side in ("master", "slave") if tele else not side):
+        return f"gains.{name}"
+    if base in GAINS and tele and not side:
+        return "gains"
+    return None
+
+
+def load_problem(path: str | os.PathLike[str]) -> Problem:
     """Read and validate a problem file.
+
+    Only a regular file of at most :data:`MAX_FILE_BYTES` is read (a FIFO, a device or a
+    directory is refused before it is opened for reading, so nothing blocks), as UTF-8.
 
     Raises
     ------
     ProblemFileError
-        The file is missing, unreadable, not TOML, or has an unknown key or a bad value.
+        ``path`` is not a path; the file is missing, not a regular file, too large,
+        unreadable, not UTF-8, not TOML, or has an unknown key or a bad value.
     """
-    p = Path(path)
-    src = str(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ProblemFileError(src, None, "no such file") from None
-    except IsADirectoryError:
-        raise ProblemFileError(src, None, "is a directory, not a problem file") from None
-    except UnicodeDecodeError:
-        raise ProblemFileError(src, None, "is not UTF-8 text") from None
-    except OSError as exc:
-        raise ProblemFileError(src, None, f"cannot be read ({exc.strerror})") from None
+    if isinstance(path, bytes) or not isinstance(path, (str, os.PathLike)):
+        raise ProblemFileError(
+            repr(path), "path", f"must be a file path (str or os.PathLike), got {type(path).__name__}"
+        )
+    src = os.fspath(path)
+    if not isinstance(src, str) or not src:
+        raise ProblemFileError(repr(path), "path", "must be a non-empty file path")
+    text = _read_text(src)
     if text.startswith("\ufeff"):  # a byte-order mark, as some editors write
         text = text[1:]
-    return parse_problem(text, src, default_title=p.stem)
+    return parse_problem(text, src, default_title=Path(src).stem)
+
+
+def _read_text(src: str) -> str:
+    """The text of the regular file ``src``, bounded by :data:`MAX_FILE_BYTES`."""
+    try:
+        st = os.stat(src)
+    except FileNotFoundError:
+        raise ProblemFileError(src, None, "no such file") from None
+    except (OSError, ValueError) as exc:  # ValueError: an embedded NUL
+        raise ProblemFileError(src, None, f"cannot be read ({_why(exc)})") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise ProblemFileError(src, None, "is a directory, not a problem file")
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else (
+            "a device" if stat.S_ISCHR(st.st_mode) or stat.S_ISBLK(st.st_mode) else (
+                "a socket" if stat.S_ISSOCK(st.st_mode) else "not a regular file"))
+        raise ProblemFileError(src, None, f"is {kind}, not a problem file (a regular TOML file)")
+    if st.st_size > MAX_FILE_BYTES:
+        raise ProblemFileError(
+            src, None, f"is {st.st_size} bytes, larger than a problem file can be "
+            f"({MAX_FILE_BYTES} bytes)",
+        )
+    try:
+        # O_NONBLOCK: should the file be swapped for a FIFO after the check, opening it
+        # still returns at once; fstat then refuses it.
+        fd = os.open(src, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise ProblemFileError(src, None, f"cannot be read ({_why(exc)})") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ProblemFileError(src, None, "is not a regular file, not a problem file")
+        chunks, size = [], 0
+        while size <= MAX_FILE_BYTES:
+            chunk = os.read(fd, MAX_FILE_BYTES + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as exc:
+        raise ProblemFileError(src, None, f"cannot be read ({_why(exc)})") from None
+    finally:
+        os.close(fd)
+    data = b"".join(chunks)
+    if len(data) > MAX_FILE_BYTES:
+        raise ProblemFileError(
+            src, None, f"is larger than a problem file can be ({MAX_FILE_BYTES} bytes)"
+        )
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ProblemFileError(
+            src, None, f"is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start})"
+        ) from None
+
+
+def _why(exc: BaseException) -> str:
+    if isinstance(exc, OSError):
+        return exc.strerror or errno.errorcode.get(exc.errno or 0, str(exc))
+    return str(exc)
 
 
 def parse_problem(text: str, source: str = "<string>", default_title: str = "problem") -> Problem:
@@ -127,18 +229,26 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     ProblemFileError
         Malformed TOML, an unknown key or a bad value.
     """
+    if not isinstance(text, str):
+        raise ProblemFileError(source, None, f"the text must be a str, got {type(text).__name__}")
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ProblemFileError(source, None, f"is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ProblemFileError(source, None, "is not a problem file: arrays or tables nest too deeply") from None
+    except ValueError as exc:  # TOMLDecodeError, and an integer of more than 4300 digits
+        if not isinstance(exc, tomllib.TOMLDecodeError) and "digits" in str(exc):
+            raise ProblemFileError(
+                source, None, "has an integer of more than 4300 digits (outside every range)"
+            ) from None
+        raise ProblemFileError(source, None, f"is not valid TOML: {' '.join(str(exc).split())}") from None
     err = _Err(source)
     err.keys(data, _TOP, "")
     title = data.get("title", default_title)
     if not isinstance(title, str):
-        raise err("title", f"must be a string, got {title!r}")
+        raise err("title", f"must be a string, got {_short(title)}")
     for key in ("description",):
         if key in data and not isinstance(data[key], str):
-            raise err(key, f"must be a string, got {data[key]!r}")
+            raise err(key, f"must be a string, got {_short(data[key])}")
 
     system_t = err.table(data, "system", required=True)
     kind = system_t.get("kind")
@@ -147,7 +257,7 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     if not isinstance(kind, str) or kind not in _SYSTEM_KEYS:
         raise err(
             "system.kind",
-            f"must be 'effector' or 'teleoperator', got {kind!r}"
+            f"must be 'effector' or 'teleoperator', got {_short(kind)}"
             + (suggest(kind, list(_SYSTEM_KEYS)) if isinstance(kind, str) else ""),
         )
     err.keys(system_t, _SYSTEM_KEYS[kind], "system")
@@ -167,11 +277,13 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
                     "an effector has one set of gains: put Kp, Kf, Kd in [gains]",
                 )
         err.keys(gains_t, GAINS, "gains")
-        gains = {g: err.number(gains_t, g, "gains") for g in gains_t}
+        gains = {g: err.number(gains_t, g, "gains", rng=GAIN_RANGES[g]) for g in gains_t}
+        keys = {k: f"params.{k}" for k in params_t if k in PARAM_INFO}
+        keys.update({g: f"gains.{g}" for g in GAINS})
         try:
             system: System = Effector(base, order)
         except (ParameterError, ModelError) as exc:
-            raise err("params", str(exc)) from None
+            raise err(_map_key(keys, False, exc.key) or "params", str(exc)) from None
     else:
         m_order = _order(system_t, "master_order", err)
         s_order = _order(system_t, "slave_order", err)
@@ -194,14 +306,26 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
             t = err.table(gains_t, side, prefix="gains")
             err.keys(t, GAINS, f"gains.{side}")
             for g in t:
-                gains[f"{side}.{g}"] = err.number(t, g, f"gains.{side}")
+                gains[f"{side}.{g}"] = err.number(t, g, f"gains.{side}", rng=GAIN_RANGES[g])
         to_slave, to_master = _channels(channel_t, err)
+        keys = {}
+        for side in ("master", "slave"):
+            over = params_t.get(side, {})
+            for k in PARAM_INFO:
+                if k in over:
+                    keys[f"{side}.{k}"] = f"params.{side}.{k}"
+                elif k in params_t:
+                    keys[f"{side}.{k}"] = f"params.{k}"
+            keys.update({f"{side}.{g}": f"gains.{side}.{g}" for g in GAINS})
+        for direction in ("to_slave", "to_master"):
+            ch = f"channel.T_{direction}" if f"T_{direction}" in channel_t else "channel.T"
+            keys[f"channel.T_{direction}"] = keys[f"{direction}.T"] = ch
         try:
             system = Teleoperator(
                 sides["master"], sides["slave"], m_order, s_order, to_slave, to_master
             )
         except (ParameterError, ModelError) as exc:
-            raise err("params", str(exc)) from None
+            raise err(_map_key(keys, True, exc.key) or "params", str(exc)) from None
 
     locus = None
     if "locus" in data:
@@ -209,19 +333,25 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
         err.keys(lt, _LOCUS_KEYS, "locus")
         vary = lt.get("vary")
         if not isinstance(vary, str):
-            raise err("locus.vary", f"must name a gain or parameter, got {vary!r}")
+            raise err("locus.vary", f"must name a gain or parameter, got {_short(vary)}")
         bad = vary_problem(system, vary)
         if bad:
             raise err("locus.vary", bad)
         low = err.number(lt, "from", "locus", allow_inf=True) if "from" in lt else 0.0
         high = err.number(lt, "to", "locus", allow_inf=True) if "to" in lt else math.inf
+        for end, x in (("from", low), ("to", high)):
+            bad = locus_end_problem(vary, x)
+            if bad:
+                raise err(f"locus.{end}", bad)
         if not low < high:
             raise err("locus", f"needs from < to, got from = {low}, to = {high}")
         locus = LocusRequest(vary, low, high)
     design = data.get("design")
     if design is not None and not isinstance(design, dict):
         raise err("design", "must be a table")
-    return Problem(source, title, system, gains, locus, design)
+    if design is not None:
+        _design_ranges(design, err)
+    return Problem(source, title, system, gains, locus, design, keys)
 
 
 def vary_problem(system: System, vary: str) -> str | None:
@@ -243,6 +373,44 @@ def vary_problem(system: System, vary: str) -> str | None:
         f"cannot vary {vary!r}: name a gain or a Table 1 parameter of this {kind} "
         f"({examples}, ...){suggest(vary, names)}"
     )
+
+
+def locus_end_problem(vary: str, x: float) -> str | None:
+    """What is wrong with ``x`` as a finite end of a locus along ``vary``, or ``None``.
+
+    A finite end must lie within the accepted range of the gain or parameter
+    (:mod:`teleop_design.ranges`) in magnitude; ``inf`` is the unbounded end.
+    """
+    base = vary.rpartition(".")[2]
+    rng = GAIN_RANGES.get(base) or PARAM_RANGES.get(base)
+    if rng is None or not math.isfinite(x) or abs(x) <= max(abs(rng.low), abs(rng.high)):
+        return None
+    return f"{x:g} is outside the range of {base} ({rng.describe()}); use inf for an unbounded end"
+
+
+def _design_ranges(design: Mapping[str, Any], err: _Err) -> None:
+    """Range checks of the numbers of a ``[design]`` table (its types and structure are the
+    design parser's, :func:`teleop_design.design.spec.parse_design`)."""
+
+    def check(table: Any, key: str, prefix: str, rng: Range) -> None:
+        if isinstance(table, Mapping) and key in table:
+            v = table[key]
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                if isinstance(v, int) or math.isfinite(v):
+                    err.number(table, key, prefix, rng=rng)
+
+    check(design, "force_reflection", "design", DESIGN_RANGES["force_reflection"])
+    cons = design.get("constraints")
+    for name, rng in DESIGN_RANGES.items():
+        if name != "force_reflection":
+            check(cons, name, "design.constraints", rng)
+    variables = design.get("variables")
+    if isinstance(variables, Mapping):
+        for name, spec in variables.items():
+            rng = GAIN_RANGES.get(str(name).rpartition(".")[2])
+            if rng is not None:
+                for end in ("low", "high"):
+                    check(spec, end, f"design.variables.{name}", rng)
 
 
 class _Err:
@@ -270,26 +438,49 @@ class _Err:
             return {}
         value = data[key]
         if not isinstance(value, dict):
-            raise self(dotted, f"must be a table, got {value!r}")
+            raise self(dotted, f"must be a table, got {_short(value)}")
         return value
 
     def number(
-        self, table: Mapping[str, Any], key: str, prefix: str, allow_inf: bool = False
+        self, table: Mapping[str, Any], key: str, prefix: str, allow_inf: bool = False,
+        rng: Range | None = None,
     ) -> float:
+        """``table[key]`` as a float: a number, finite (unless ``allow_inf``), within ``rng``."""
         value = table[key]
         dotted = f"{prefix}.{key}" if prefix else key
+        within = f" ({rng.describe()})" if rng is not None else ""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self(dotted, f"must be a number, got {value!r}")
-        value = float(value)
+            raise self(dotted, f"must be a number{within}, got {_short(value)}")
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond float64
+            raise self(
+                dotted, f"is outside its range{within}: an integer of {len(str(abs(value)))} digits"
+            ) from None
         if math.isnan(value) or (math.isinf(value) and not allow_inf):
-            raise self(dotted, f"must be finite, got {value!r}")
+            raise self(dotted, f"must be finite{within}, got {value!r}")
+        if rng is not None and math.isfinite(value) and value not in rng:
+            if value < 0 <= rng.low:
+                raise self(dotted, f"must be non-negative{within}, got {value:g}")
+            if value == 0:
+                raise self(dotted, f"must be positive{within}, got 0")
+            raise self(dotted, f"is outside its range{within}, got {value:g}")
         return value
+
+
+def _short(value: object) -> str:
+    """``repr(value)``, cut to 60 characters (a value may be a huge nested array)."""
+    try:
+        text = repr(value)
+    except RecursionError:  # pragma: no cover - tomllib refuses such nesting first
+        text = f"a deeply nested {type(value).__name__}"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _order(table: Mapping[str, Any], key: str, err: _Err) -> int:
     value = table.get(key, 5)
     if isinstance(value, bool) or value not in ORDERS:
-        raise err(f"system.{key}", f"must be 5, 3 or 2, got {value!r}")
+        raise err(f"system.{key}", f"must be 5, 3 or 2, got {_short(value)}")
     return int(value)
 
 
@@ -298,7 +489,7 @@ def _base_params(table: Mapping[str, Any], err: _Err, sided: bool) -> Params:
     if not isinstance(name, str) or name not in PRESETS:
         raise err(
             "params.preset",
-            f"unknown preset {name!r}"
+            f"unknown preset {_short(name)}"
             + (suggest(name, PRESETS) if isinstance(name, str) else "")
             + f" (known: {', '.join(PRESETS)})",
         )
@@ -310,7 +501,7 @@ def _base_params(table: Mapping[str, Any], err: _Err, sided: bool) -> Params:
 
 def _override(base: Params, table: Mapping[str, Any], prefix: str, err: _Err) -> Params:
     err.keys(table, tuple(PARAM_INFO), prefix)
-    values = {k: err.number(table, k, prefix) for k in table}
+    values = {k: err.number(table, k, prefix, rng=PARAM_RANGES[k]) for k in table}
     for key, value in values.items():
         try:
             base = base.replace({key: value})
@@ -329,15 +520,16 @@ def _channels(table: Mapping[str, Any], err: _Err) -> tuple[Channel, Channel]:
     if model not in CHANNEL_MODELS:
         raise err(
             "channel.model",
-            f"must be one of {', '.join(CHANNEL_MODELS)}, got {model!r}"
+            f"must be one of {', '.join(CHANNEL_MODELS)}, got {_short(model)}"
             + (suggest(model, CHANNEL_MODELS) if isinstance(model, str) else ""),
         )
-    T = err.number(table, "T", "channel") if "T" in table else 0.0
-    t_s = err.number(table, "T_to_slave", "channel") if "T_to_slave" in table else T
-    t_m = err.number(table, "T_to_master", "channel") if "T_to_master" in table else T
+    rng = CHANNEL_RANGES["T"]
+    T = err.number(table, "T", "channel", rng=rng) if "T" in table else 0.0
+    t_s = err.number(table, "T_to_slave", "channel", rng=rng) if "T_to_slave" in table else T
+    t_m = err.number(table, "T_to_master", "channel", rng=rng) if "T_to_master" in table else T
     order = table.get("order", 3)
     if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= 10:
-        raise err("channel.order", f"must be an integer from 1 to 10 (Padé order), got {order!r}")
+        raise err("channel.order", f"must be an integer from 1 to 10 (Padé order), got {_short(order)}")
     out = []
     for key, t in (("T_to_slave", t_s), ("T_to_master", t_m)):
         if t < 0:
