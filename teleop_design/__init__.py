@@ -13,9 +13,26 @@ if "numpy" not in _sys.modules:
     # when teleop-design is the first to load numpy, and never over an explicit setting.
     _os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from .errors import ModelError, ParameterError, ProblemFileError, RequestError, TeleopError
-from .models import Channel, ClosedLoop, Effector, Teleoperator
-from .params import PRESETS, Params, preset
+try:
+    from .errors import ModelError, ParameterError, ProblemFileError, RequestError, TeleopError
+    from .params import PRESETS, Params, preset
+except KeyboardInterrupt:  # Ctrl-C as the command starts: one line, status 130
+    from .errors import interrupted_while_loading
+
+    interrupted_while_loading()
+    raise
+
+_LAZY = ("Channel", "ClosedLoop", "Effector", "Teleoperator")
+
+
+def __getattr__(name: str) -> object:
+    # The models load numpy and scipy (most of a second): only when first used, so that the
+    # command starts at once and Ctrl-C while it loads is reported as an interruption.
+    if name in _LAZY:
+        from . import models
+
+        return getattr(models, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 __version__ = "0.1.0"
 

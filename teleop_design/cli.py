@@ -17,47 +17,68 @@ formats and prints. The reports are built by pure functions (:func:`analyze_repo
 :func:`locus_report`) returning JSON-ready dictionaries, so a new section is one more key.
 
 Exit status: 0 on success, 2 for bad input (a missing or malformed file, an unknown key, an
-invalid value, an impossible request), reported as one line on stderr::
+invalid value or one outside its range, an impossible request), reported as one line on
+stderr::
 
     teleop-design: error: FILE: KEY: message
 
-and 130 when interrupted. A design request that cannot be met is bad input too: an infeasible
-problem or a failed method (``pareto``, ``design``; the message names the binding constraint)
-and a ``--max-drag`` below every drag on the front exit with status 2, after printing what was
-found (the JSON object under ``--json``). ``design`` exits with status 1 when it recommends
-gains that fail the independent verification (the output lists why). Any other exception is a
-bug and surfaces with its traceback.
+where KEY is the problem-file key at fault (``params.slave.Km``, ``gains.master.Kp``,
+``channel.T``) also when the analysis finds the fault. A design request that cannot be met
+is bad input too: an infeasible problem or a failed method (``pareto``, ``design``; the
+message names the binding constraint) and a ``--max-drag`` below every drag on the front exit
+with status 2, after printing what was found (the JSON object under ``--json``). ``design``
+exits with status 1 when it recommends gains that fail the independent verification (the
+output lists why). 130 when interrupted (Ctrl-C, at any moment: ``teleop-design:
+interrupted``). Any other exception is a bug: one line ``teleop-design: internal error: TYPE:
+message`` and status 3; ``--debug`` shows its traceback. Warnings of the numerical libraries
+(numpy, scipy, CasADi) are captured and not printed (``--debug`` prints them).
+
+Output files (``--plot``, ``--csv``, ``--out``, ``--report``): an existing file is
+overwritten only if teleop-design wrote it, as listed in the file :data:`MANIFEST` of its
+directory, and never if it is the problem file read or a symbolic link; every name is checked
+before anything is computed.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
-import math
-import os
-import shutil
-import sys
-import tempfile
-import textwrap
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
-from pathlib import Path
-from typing import Any, NoReturn, TextIO
+try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an interruption
+    import argparse
+    import contextlib
+    import io
+    import json
+    import math
+    import os
+    import shutil
+    import sys
+    import tempfile
+    import textwrap
+    import traceback
+    import warnings
+    from collections.abc import Callable, Iterator, Mapping, Sequence
+    from contextvars import ContextVar
+    from dataclasses import dataclass, replace
+    from pathlib import Path
+    from typing import Any, NoReturn, TextIO
 
-import numpy as np
+    import numpy as np
 
-from . import __version__
-from .analysis.criteria import criteria
-from .analysis.locus import RootLocus, root_locus
-from .analysis.margins import margins
-from .analysis.path import Path as LocusPath
-from .analysis.path import path_along
-from .analysis.poles import damping, spectrum
-from .errors import RequestError, TeleopError
-from .models.channel import Channel
-from .models.system import GAIN_UNITS, Effector, System
-from .params import PARAM_INFO, PRESETS, Params
-from .problem_file import Problem, load_problem, vary_problem
+    from . import __version__
+    from .analysis.criteria import criteria
+    from .analysis.locus import RootLocus, root_locus
+    from .analysis.margins import margins
+    from .analysis.path import Path as LocusPath
+    from .analysis.path import path_along
+    from .analysis.poles import damping, spectrum
+    from .errors import ProblemFileError, RequestError, TeleopError
+    from .models.channel import Channel
+    from .models.system import GAIN_UNITS, Effector, System
+    from .params import PARAM_INFO, PRESETS, Params
+    from .problem_file import Problem, load_problem, locus_end_problem, vary_problem
+except KeyboardInterrupt:
+    from .errors import interrupted_while_loading
+
+    interrupted_while_loading()
+    raise
 
 __all__ = [
     "CommandLineError",
@@ -213,7 +234,7 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
         metrics = criteria(problem.system, problem.gains).as_dict()
         marg = margins(problem.system, problem.gains).as_dict() if any(loop.gains.values()) else None
     except RequestError as exc:
-        raise CommandLineError(problem.source, "gains", str(exc)) from None
+        raise _blame(problem, exc, "gains") from None
     n = loop.n_dynamic
     return {
         "title": problem.title,
@@ -502,6 +523,10 @@ def _locus_request(problem: Problem, args: argparse.Namespace) -> _LocusRequest:
         high, high_key = file.high, "locus.to"
     else:
         high, high_key = math.inf, "--to"
+    for x, key in ((low, low_key), (high, high_key)):
+        bad = locus_end_problem(vary, x)
+        if bad:
+            raise CommandLineError(src, key, bad)
     if not low < high:
         # blame what the command line set: --to if given, else --from, else the file
         key = "--to" if args.high is not None else low_key
@@ -509,19 +534,78 @@ def _locus_request(problem: Problem, args: argparse.Namespace) -> _LocusRequest:
     return _LocusRequest(vary, vary_key, low, low_key, high, high_key)
 
 
-def _check_plot_path(text: str) -> Path:
+def _check_plot_path(text: str, args: argparse.Namespace | None = None, key: str = "--plot") -> Path:
     path = Path(text)
     if path.suffix.lower() not in PLOT_SUFFIXES:
         raise CommandLineError(
-            text, "--plot",
+            text, key,
             f"cannot write a {path.suffix or 'suffix-less'} file; use one of {', '.join(PLOT_SUFFIXES)}",
         )
-    parent = path.parent
-    if not parent.is_dir():
-        raise CommandLineError(text, "--plot", f"directory {str(parent)!r} does not exist")
+    return _check_file_path(text, key, args)
+
+
+def _inputs(args: argparse.Namespace | None) -> list[Path]:
+    """The files the command reads (never overwritten)."""
+    if args is None:
+        return []
+    problem = getattr(args, "problem", None)
+    if problem is None and getattr(args, "command", None) == "design":
+        return [default_design_path()]
+    return [Path(problem)] if isinstance(problem, str) else []
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return False
+
+
+def _check_output(path: Path, key: str, inputs: Sequence[Path] = (), ours: set[str] | None = None) -> None:
+    """Refuse to write ``path`` if that would overwrite an input or a file not teleop-design's.
+
+    A file is teleop-design's when the :data:`MANIFEST` of its directory lists it (``ours``,
+    read from there when ``None``); a symbolic link (dangling or not) never is.
+    """
+    for p in inputs:
+        if _same_file(path, p):
+            raise CommandLineError(
+                str(path), key, "is the problem file this command reads; not overwriting it"
+            )
+    if not os.path.lexists(path):
+        return
+    if path.is_symlink():
+        raise CommandLineError(
+            str(path), key, f"exists and is a symbolic link; not replacing it (choose another {key})"
+        )
     if path.is_dir():
-        raise CommandLineError(text, "--plot", "is a directory")
+        raise CommandLineError(str(path), key, "is a directory")
+    if ours is None:
+        ours = _read_manifest(path.parent, key)
+    if path.name not in ours:
+        raise CommandLineError(
+            str(path), key,
+            f"exists and was not written by teleop-design; not overwriting it (move it or "
+            f"choose another {key})",
+        )
+
+
+def _check_file_path(text: str, key: str, args: argparse.Namespace | None = None) -> Path:
+    path = Path(text)
+    if not path.parent.is_dir():
+        raise CommandLineError(text, key, f"directory {str(path.parent)!r} does not exist")
+    if path.is_dir():
+        raise CommandLineError(text, key, "is a directory")
+    _check_output(path, key, _inputs(args))
     return path
+
+
+def _record_output(path: Path) -> None:
+    """List ``path`` in the :data:`MANIFEST` of its directory: teleop-design wrote it."""
+    try:
+        _write_manifest(path.parent, _read_manifest(path.parent) | {path.name})
+    except (OSError, CommandLineError):  # the output is written; only its record is lost
+        pass
 
 
 def _path_for(problem: Problem, req: _LocusRequest) -> LocusPath:
@@ -531,7 +615,7 @@ def _path_for(problem: Problem, req: _LocusRequest) -> LocusPath:
     try:
         path = path_along(problem.system, problem.gains, req.vary)
     except RequestError as exc:
-        raise CommandLineError(problem.source, req.vary_key, str(exc)) from None
+        raise _blame(problem, exc, req.vary_key) from None
     if path.lower >= 0 and req.low < 0:
         raise CommandLineError(
             problem.source, req.low_key,
@@ -576,7 +660,7 @@ def _delay_locus(problem: Problem, req: _LocusRequest) -> RootLocus:
             names = req.vary
         d = delay_locus(loop, names, req.low, req.high)
     except RequestError as exc:
-        raise CommandLineError(problem.source, req.vary_key, str(exc)) from None
+        raise _blame(problem, exc, req.vary_key) from None
     unit = GAIN_UNITS.get(base) or PARAM_INFO[base][0]
     limits = d.limits if d.limits.unit else replace(d.limits, unit=unit)
     return RootLocus(req.vary, unit, d.gains, d.roots, d.roots[0].copy(), None, limits)
@@ -587,6 +671,7 @@ def _save_plot(locus: RootLocus, path: Path, title: str) -> None:
 
     try:
         save_locus_plot(locus, path, title=title)
+        _record_output(path)
     except OSError as exc:
         raise CommandLineError(
             str(path), "--plot", f"cannot be written ({exc.strerror or exc})"
@@ -596,17 +681,42 @@ def _save_plot(locus: RootLocus, path: Path, title: str) -> None:
 # --------------------------------------------------------------------------- outputs
 
 
-def _read_manifest(out_dir: Path) -> set[str]:
-    try:
-        text = (out_dir / MANIFEST).read_text(encoding="utf-8")
-    except FileNotFoundError:
+def _read_manifest(out_dir: Path, key: str = "--out") -> set[str]:
+    path = out_dir / MANIFEST
+    if not os.path.lexists(path):
         return set()
+    try:
+        if path.is_symlink() or not path.is_file():
+            raise OSError(0, "not a regular file")
+        with path.open("rb") as fh:
+            data = fh.read(1 << 20)
+        text = data.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else "not UTF-8 text"
+        raise CommandLineError(
+            str(path), key, f"cannot be read ({why}); it lists the files teleop-design wrote here"
+        ) from None
     return {line for line in text.splitlines() if line and not line.startswith("#")}
 
 
+def _write_manifest(out_dir: Path, names: set[str]) -> None:
+    """Write the :data:`MANIFEST` atomically (a symbolic link there is replaced, not followed)."""
+    fd, tmp = tempfile.mkstemp(prefix=".teleop-design-", dir=out_dir)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write("# files written here by teleop-design (overwritten on its next run here)\n")
+            fh.write("".join(f"{name}\n" for name in sorted(names)))
+        os.replace(tmp, out_dir / MANIFEST)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
 def _check_out_dir(out_dir: Path, key: str = "--out") -> None:
-    if out_dir.exists() and not out_dir.is_dir():
-        raise CommandLineError(str(out_dir), key, "exists and is not a directory")
+    if os.path.lexists(out_dir) and not out_dir.is_dir():
+        what = "a dangling symbolic link" if out_dir.is_symlink() else "not a directory"
+        raise CommandLineError(str(out_dir), key, f"exists and is {what}")
 
 
 def write_outputs(
@@ -647,24 +757,14 @@ def write_outputs(
         raise CommandLineError(str(out_dir), key, f"cannot be written ({exc.strerror})") from None
     try:
         written = [Path(p).resolve().relative_to(stage.resolve()) for p in writer(stage)]
-        ours = _read_manifest(out_dir)
+        ours = _read_manifest(out_dir, key)
         for rel in written:
-            target = out_dir / rel
-            if target.exists() and rel.as_posix() not in ours:
-                raise CommandLineError(
-                    str(target), key,
-                    "exists and was not written by teleop-design; not overwriting it "
-                    f"(move it or choose another {key})",
-                )
+            listed = {(out_dir / rel).name} if rel.as_posix() in ours else set()
+            _check_output(out_dir / rel, key, ours=listed)
         for rel in written:
             (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
             os.replace(stage / rel, out_dir / rel)
-        listed = sorted(ours | {rel.as_posix() for rel in written})
-        (out_dir / MANIFEST).write_text(
-            "# files written here by teleop-design (overwritten on its next run here)\n"
-            + "".join(f"{name}\n" for name in listed),
-            encoding="utf-8",
-        )
+        _write_manifest(out_dir, ours | {rel.as_posix() for rel in written})
     finally:
         shutil.rmtree(stage, ignore_errors=True)
     return [out_dir / rel for rel in written]
@@ -674,7 +774,7 @@ def write_outputs(
 
 
 def _cmd_analyze(args: argparse.Namespace, out: TextIO) -> int:
-    problem = load_problem(args.problem)
+    problem = _load(args.problem)
     report = analyze_report(problem)
     if args.json:
         _print_json(report, out)
@@ -684,8 +784,8 @@ def _cmd_analyze(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _cmd_locus(args: argparse.Namespace, out: TextIO) -> int:
-    plot = _check_plot_path(args.plot) if args.plot is not None else None
-    problem = load_problem(args.problem)
+    plot = _check_plot_path(args.plot, args) if args.plot is not None else None
+    problem = _load(args.problem)
     req = _locus_request(problem, args)
     if problem.system.closed_loop(problem.gains).has_delay:
         locus = _delay_locus(problem, req)
@@ -694,7 +794,7 @@ def _cmd_locus(args: argparse.Namespace, out: TextIO) -> int:
         try:
             locus = root_locus(path, req.low, req.high)
         except RequestError as exc:
-            raise CommandLineError(problem.source, req.vary_key, str(exc)) from None
+            raise _blame(problem, exc, req.vary_key) from None
     report = locus_report(problem, locus)
     if plot is not None:
         _save_plot(locus, plot, f"{problem.title}: root locus of {locus.vary}")
@@ -722,7 +822,7 @@ def impedance_report(problem: Problem, omega: Sequence[float] | None = None) -> 
         resp = hybrid_response(problem.system, problem.gains, omega)
         ll = llewellyn(problem.system, problem.gains)
     except RequestError as exc:
-        raise CommandLineError(problem.source, "gains", str(exc)) from None
+        raise _blame(problem, exc, "gains") from None
 
     def pairs(x: np.ndarray) -> list[list[float]]:
         return [[float(v.real), float(v.imag)] for v in x]
@@ -772,8 +872,8 @@ def format_impedance(report: Mapping[str, Any]) -> str:
 
 
 def _cmd_impedance(args: argparse.Namespace, out: TextIO) -> int:
-    plot = _check_plot_path(args.plot) if args.plot is not None else None
-    problem = load_problem(args.problem)
+    plot = _check_plot_path(args.plot, args) if args.plot is not None else None
+    problem = _load(args.problem)
     report, resp = impedance_report(problem)
     if plot is not None:
         from .plots.bode import plot_impedance
@@ -782,6 +882,7 @@ def _cmd_impedance(args: argparse.Namespace, out: TextIO) -> int:
         fig.suptitle(f"{problem.title}: free-space impedance and hybrid parameters")
         try:
             fig.savefig(plot)
+            _record_output(plot)
         except OSError as exc:
             raise CommandLineError(str(plot), "--plot", f"cannot be written ({exc.strerror or exc})") from None
         report["plot"] = str(plot)
@@ -795,7 +896,9 @@ def _cmd_impedance(args: argparse.Namespace, out: TextIO) -> int:
 def _cmd_reproduce(args: argparse.Namespace, out: TextIO) -> int:
     out_dir = Path(args.out)
     _check_out_dir(out_dir)  # before the (slow) import of the report machinery
-    from .report import write_reproduction
+    from .report import reproduction_files, write_reproduction
+
+    _refuse_foreign(out_dir, reproduction_files(), "--out")  # before computing (~20 s)
 
     written = write_outputs(out_dir, write_reproduction)
     for p in written:
@@ -830,7 +933,7 @@ def _load_design(path: str | None) -> _DesignProblem:
     from .design.spec import parse_design
 
     default = path is None
-    problem = load_problem(default_design_path() if default else path)  # type: ignore[arg-type]
+    problem = _load(default_design_path() if default else path)  # type: ignore[arg-type]
     if problem.design is None:
         raise CommandLineError(
             problem.source, "design",
@@ -855,15 +958,6 @@ def _positive_number(text: str | None, source: str, key: str, unit: str) -> floa
     if x is not None and not (math.isfinite(x) and x > 0):
         raise CommandLineError(source, key, f"must be a positive number ({unit}), got {text!r}")
     return x
-
-
-def _check_file_path(text: str, key: str) -> Path:
-    path = Path(text)
-    if not path.parent.is_dir():
-        raise CommandLineError(text, key, f"directory {str(path.parent)!r} does not exist")
-    if path.is_dir():
-        raise CommandLineError(text, key, "is a directory")
-    return path
 
 
 class _ProgressBar:
@@ -896,7 +990,7 @@ class _ProgressBar:
 
 def _progress(args: argparse.Namespace, label: str) -> _ProgressBar | None:
     """A progress bar on stderr, or ``None`` under ``--json`` or when stderr is not a terminal."""
-    err = sys.stderr
+    err = getattr(args, "stderr", None) or sys.stderr  # the terminal, not the capture of main()
     if args.json or not (hasattr(err, "isatty") and err.isatty()):
         return None
     return _ProgressBar(err, label)
@@ -1014,6 +1108,7 @@ def _write_csv(report: Mapping[str, Any], path: Path) -> None:
                         for c in cons]
                 row.append(";".join(p["active"]))
                 w.writerow(row)
+        _record_output(path)
     except OSError as exc:
         raise CommandLineError(str(path), "--csv", f"cannot be written ({exc.strerror or exc})") from None
 
@@ -1042,15 +1137,15 @@ def _front_failure(dp: _DesignProblem, front: Any) -> CommandLineError:
 def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
     from .design.front import pareto_front
 
-    plot = _check_plot_path(args.plot) if args.plot is not None else None
-    csv_path = _check_file_path(args.csv, "--csv") if args.csv is not None else None
+    plot = _check_plot_path(args.plot, args) if args.plot is not None else None
+    csv_path = _check_file_path(args.csv, "--csv", args) if args.csv is not None else None
     dp = _load_design(args.problem)
     method, points = _design_options(dp, args)
     bar = _progress(args, f"pareto ({method})")
     try:
         front = pareto_front(dp.spec, method=method, points=points, progress=bar)
     except RequestError as exc:
-        raise CommandLineError(dp.problem.source, "design", str(exc)) from None
+        raise _blame(dp.problem, exc, "design") from None
     finally:
         if bar is not None:
             bar.close()
@@ -1064,6 +1159,7 @@ def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
         fig = plot_front(front, title=dp.problem.title)
         try:
             fig.savefig(plot, dpi=110)
+            _record_output(plot)
         except OSError as exc:
             raise CommandLineError(str(plot), "--plot", f"cannot be written ({exc.strerror or exc})") from None
         report["plot"] = str(plot)
@@ -1193,17 +1289,25 @@ def _wall_json(w: Any) -> dict[str, Any] | None:
 
 
 def _refuse_foreign(out_dir: Path, names: Sequence[str], key: str) -> None:
-    """Fail early if ``out_dir`` holds a file of one of ``names`` teleop-design did not write."""
+    """Fail early (before computing) if writing ``names`` into ``out_dir`` would overwrite a
+    file teleop-design did not write, or replace a symbolic link."""
+    _check_out_dir(out_dir, key)
     if not out_dir.is_dir():
         return
-    ours = _read_manifest(out_dir)
+    ours = _read_manifest(out_dir, key)
     for n in names:
-        if (out_dir / n).exists() and n not in ours:
-            raise CommandLineError(
-                str(out_dir / n), key,
-                f"exists and was not written by teleop-design; not overwriting it (move it or "
-                f"choose another {key})",
-            )
+        _check_output(out_dir / n, key, ours={Path(n).name} if n in ours else set())
+
+
+def _design_report_names(spec: Any) -> tuple[str, ...]:
+    """Every file ``design --report`` may write (see ``write_design_report``)."""
+    from .design.report import REPORT_NAME
+
+    loci = tuple(
+        "locus_" + "".join(ch if ch.isalnum() else "_" for ch in v.name) + ".png"
+        for v in spec.variables
+    )
+    return (REPORT_NAME, "front.png", "impedance.png", "slew.png", "wall.png", *loci)
 
 
 def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
@@ -1217,19 +1321,18 @@ def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
     method, points = _design_options(dp, args)
     report_dir = Path(args.report) if args.report is not None else None
     if report_dir is not None:
-        _check_out_dir(report_dir, "--report")
-        _refuse_foreign(report_dir, (REPORT_NAME, "front.png"), "--report")
+        _refuse_foreign(report_dir, _design_report_names(dp.spec), "--report")
     bar = _progress(args, f"design ({method})")
     try:
         front = pareto_front(dp.spec, method=method, points=points, progress=bar)
     except RequestError as exc:
-        raise CommandLineError(src, "design", str(exc)) from None
+        raise _blame(dp.problem, exc, "design") from None
     finally:
         if bar is not None:
             bar.close()
     rec = recommend(front, dp.spec, max_drag=max_drag)
     if bar is not None and rec.point is not None:
-        sys.stderr.write("verifying the recommendation (exact roots, margins, simulations) ...\n")
+        bar.stream.write("verifying the recommendation (exact roots, margins, simulations) ...\n")
     ver = verify(dp.spec, rec.point.gains) if rec.point is not None else None
     result = DesignResult(front, rec, ver)
     note = _default_note(dp)
@@ -1289,7 +1392,20 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true",
+        help="on an error, print the traceback, and print the numerical libraries' warnings",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _add = sub.add_parser
+
+    def add_parser(name: str, **kw: Any) -> argparse.ArgumentParser:
+        p = _add(name, **kw)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="as teleop-design --debug")
+        return p
+
+    sub.add_parser = add_parser  # type: ignore[method-assign]
 
     p = sub.add_parser(
         "analyze",
@@ -1442,31 +1558,118 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
+_LOADED: ContextVar[Problem | None] = ContextVar("teleop_design_cli_problem", default=None)
+"""The problem the running command loaded: an error's ``key`` is mapped to its file key."""
+
+
+def _load(path: str | Path) -> Problem:
+    """:func:`load_problem`, remembered so that an error from the analyses names the file key."""
+    problem = load_problem(path)
+    _LOADED.set(problem)
+    return problem
+
+
+def _blame(problem: Problem, exc: TeleopError, fallback: str | None) -> CommandLineError:
+    """``exc`` as a :class:`CommandLineError` naming the problem-file key it concerns.
+
+    The library names the input at fault by its dotted name (``exc.key``: ``"slave.Km"``,
+    ``"master.Kp"``, ``"channel.T"``); this is the key of the file that set it
+    (``params.slave.Km``, ``gains.master.Kp``), else ``fallback``.
+    """
+    key = problem.file_key(getattr(exc, "key", None)) or fallback
+    msg = exc.message if isinstance(exc, (CommandLineError, ProblemFileError)) else str(exc)
+    return CommandLineError(problem.source, key, msg)
+
+
+def _error_line(exc: TeleopError) -> str:
+    """The one line a :class:`TeleopError` is reported as."""
+    problem = _LOADED.get()
+    if problem is not None and not isinstance(exc, (CommandLineError, ProblemFileError)):
+        exc = _blame(problem, exc, None)
+    return f"{PROG}: error: {_one_line(str(exc))}"
+
+
+@contextlib.contextmanager
+def _quiet(debug: bool) -> Iterator[list[str]]:
+    """Capture the warnings and the stray stderr output (CasADi's) of a command.
+
+    Yields the list the captured text goes to; under ``debug`` it is printed on stderr at the
+    end (before any error), otherwise dropped.
+    """
+    captured: list[str] = []
+    stream, buffer = sys.stderr, io.StringIO()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        sys.stderr = buffer
+        try:
+            yield captured
+        finally:
+            sys.stderr = stream
+            captured.extend(f"{w.category.__name__}: {w.message}" for w in caught)
+            captured.extend(line for line in buffer.getvalue().splitlines() if line.strip())
+            LAST_CAPTURED[:] = captured
+            if debug:
+                for line in captured:
+                    stream.write(f"{PROG}: captured: {line}\n")
+
+
+LAST_CAPTURED: list[str] = []
+"""The warnings and stray library output the last :func:`main` captured (for tests)."""
+
+
+def _wants_debug(argv: Sequence[str]) -> bool:
+    args = list(argv)
+    if "--" in args:
+        args = args[: args.index("--")]
+    return "--debug" in args
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``teleop-design`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
 
-    0 on success (and for ``--help``/``--version``), 2 for bad input (one line on stderr),
-    130 when interrupted.
+    0 on success (and for ``--help``/``--version``), 1 when ``design`` recommends gains that
+    fail verification, 2 for bad input (one line on stderr), 3 for an internal error (one
+    line; the traceback with ``--debug``), 130 when interrupted.
     """
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = _wants_debug(argv)
+    stderr = sys.stderr
+    token = _LOADED.set(None)
+    LAST_CAPTURED.clear()
     try:
+        parser = build_parser()
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version
             return exc.code if isinstance(exc.code, int) else 0
-        return int(args.func(args, sys.stdout))
+        args.stderr = stderr
+        with _quiet(debug):
+            return int(args.func(args, sys.stdout))
     except _UsageError as exc:
         print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except TeleopError as exc:
-        print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)
+        if debug:
+            traceback.print_exc()
+        print(_error_line(exc), file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # the reader went away (``| head``): not an error of ours
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except Exception as exc:  # a bug: one line, never status 1 (that is "not verified")
+        text = _one_line(str(exc))
+        text = text if len(text) <= 300 else text[:297] + "..."
+        if debug:
+            traceback.print_exc()
+        hint = "" if debug else " (run with --debug for the traceback)"
+        print(f"{PROG}: internal error: {type(exc).__name__}: {text}{hint}", file=sys.stderr)
+        return 3
+    finally:
+        _LOADED.reset(token)
 
 
 if __name__ == "__main__":  # pragma: no cover

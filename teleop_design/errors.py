@@ -6,6 +6,9 @@ specific class or the built-in one.
 
 from __future__ import annotations
 
+import os
+import sys
+
 __all__ = ["TeleopError", "ParameterError", "ModelError", "ProblemFileError", "RequestError"]
 
 
@@ -59,3 +62,20 @@ class ProblemFileError(TeleopError, ValueError):
         self.message = message
         where = f"{path}: {key}" if key else path
         super().__init__(f"{where}: {message}", key=key)
+
+
+
+def interrupted_while_loading() -> None:
+    """Ctrl-C while the modules load: end the ``teleop-design`` command with one line and
+    status 130. In any other program (a library import) it returns, and the caller re-raises
+    the ``KeyboardInterrupt``.
+
+    Called from the ``except KeyboardInterrupt`` around the imports of ``teleop_design`` and
+    of its command module, which load numpy and scipy for most of a second.
+    """
+    argv0 = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+    orig = list(getattr(sys, "orig_argv", []))
+    as_module = any(a == "-m" and b == "teleop_design" for a, b in zip(orig, orig[1:]))
+    if argv0 == "teleop-design" or as_module:
+        sys.stderr.write("teleop-design: interrupted\n")
+        raise SystemExit(130) from None

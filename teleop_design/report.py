@@ -30,8 +30,8 @@ from .reproduce import (
 )
 
 __all__ = [
-    "REPORT_NAME", "default_problems_dir", "load_figure_problems", "reproduction_markdown",
-    "write_reproduction",
+    "REPORT_NAME", "default_problems_dir", "load_figure_problems", "reproduction_files",
+    "reproduction_markdown", "write_reproduction",
 ]
 
 REPORT_NAME = "report.md"
@@ -100,6 +100,11 @@ def load_figure_problems(directory: Path | None = None) -> dict[str, Problem]:
     return {k: load_problem(d / f"{k}.toml") for k in FIGURES}
 
 
+def reproduction_files() -> tuple[str, ...]:
+    """The names :func:`write_reproduction` writes (so a caller can check them first)."""
+    return (*(f"{k}.png" for k in FIGURES), REPORT_NAME)
+
+
 def write_reproduction(out_dir: Path, *, problems_dir: Path | None = None) -> list[Path]:
     """Write every figure of the paper as PNG and the Markdown report into ``out_dir``.
 
@@ -138,7 +143,7 @@ def write_reproduction(out_dir: Path, *, problems_dir: Path | None = None) -> li
     written: list[Path] = []
     files: dict[str, str] = {}
     for fl in rep.figures:
-        target = out / f"{fl.key}.png"
+        target = out / f"{fl.key}.png"  # the names of reproduction_files()
         save_locus_plot(fl.locus, target, title=_CAPTIONS[fl.key][0])
         written.append(target)
         files[fl.key] = target.name

@@ -24,6 +24,7 @@ import teleop_design
 from teleop_design import cli
 
 DATA = Path(__file__).parent / "data"
+ROOT = Path(__file__).resolve().parent.parent
 SCRIPT = Path(sys.executable).parent / "teleop-design"
 
 # Table 1 (model.md section 1; Km = 51.9e-3 N·m/A).
@@ -323,6 +324,7 @@ def _fake_report(monkeypatch) -> list[str]:
 
     mod = types.ModuleType("teleop_design.report")
     mod.write_reproduction = write_reproduction  # type: ignore[attr-defined]
+    mod.reproduction_files = lambda: ("figs/fig4A.png", "report.md")  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "teleop_design.report", mod)
     return calls
 
@@ -349,7 +351,7 @@ def test_reproduce_writes_and_rewrites_its_outputs(capsys, monkeypatch, tmp_path
 
 
 def test_reproduce_never_overwrites_a_users_file(capsys, monkeypatch, tmp_path) -> None:
-    _fake_report(monkeypatch)
+    calls = _fake_report(monkeypatch)
     d = tmp_path / "out"
     d.mkdir()
     (d / "report.md").write_text("the user's report")
@@ -358,7 +360,7 @@ def test_reproduce_never_overwrites_a_users_file(capsys, monkeypatch, tmp_path) 
     assert err.count("\n") == 1 and str(d / "report.md") in err and "--out" in err
     assert (d / "report.md").read_text() == "the user's report"
     assert not (d / "figs").exists() and _leftovers(d) == []
-
+    assert calls == []  # refused before computing anything
 
 # --------------------------------------------------------------------------- bad input
 
@@ -441,22 +443,128 @@ def test_bad_input_exits_2_with_one_line(argv, words, capsys, tmp_path) -> None:
         assert fill(w) in err, (w, err)
 
 
-def test_unexpected_exception_surfaces(monkeypatch) -> None:
+def test_unexpected_exception_is_an_internal_error_with_status_3(monkeypatch, capsys) -> None:
     def broken(problem):
         raise ZeroDivisionError("a bug")
 
     monkeypatch.setattr(cli, "analyze_report", broken)
-    with pytest.raises(ZeroDivisionError):
-        cli.main(["analyze", str(E5)])
+    rc, out, err = run(["analyze", E5], capsys)
+    assert (rc, out) == (3, "")  # never 1: that is "recommended but not verified"
+    assert err == ("teleop-design: internal error: ZeroDivisionError: a bug "
+                   "(run with --debug for the traceback)\n")
+    for argv in (["--debug", "analyze", E5], ["analyze", E5, "--debug"]):
+        rc, out, err = run(argv, capsys)
+        assert rc == 3 and "Traceback" in err and "in broken" in err
+        assert err.splitlines()[-1] == "teleop-design: internal error: ZeroDivisionError: a bug"
 
 
-def test_keyboard_interrupt_exits_130_quietly(monkeypatch, capsys) -> None:
+def test_keyboard_interrupt_exits_130_saying_so(monkeypatch, capsys) -> None:
     def interrupted(path):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(cli, "load_problem", interrupted)
     rc, out, err = run(["analyze", E5], capsys)
-    assert (rc, out, err) == (130, "", "")
+    assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
+
+
+_PATCHED_IMPORT = """
+import builtins, runpy, sys
+real = builtins.__import__
+def fake(name, *args, **kw):
+    if name == {name!r}:
+        raise KeyboardInterrupt
+    return real(name, *args, **kw)
+builtins.__import__ = fake
+sys.argv = ["teleop-design", "analyze", {problem!r}]
+runpy.run_module("teleop_design", run_name="__main__")
+"""
+
+
+@pytest.mark.parametrize("module", ["dataclasses", "numpy", "scipy.linalg", "scipy.optimize"])
+def test_interrupt_while_the_command_loads(module) -> None:
+    # Ctrl-C during the first second lands in the imports of numpy and scipy (cli.py's)
+    code = _PATCHED_IMPORT.format(name=module, problem=str(E5))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT)
+    assert (res.returncode, res.stdout, res.stderr) == (130, "", "teleop-design: interrupted\n")
+
+
+_SIGNAL_AFTER = """
+import signal, sys
+sys.argv = ["teleop-design", "analyze", {problem!r}]
+# Python's own SIGINT handler (Ctrl-C) after {delay} s of this process's CPU time (CPU time,
+# so that a loaded machine does not move where it lands)
+signal.signal(signal.SIGVTALRM, signal.default_int_handler)
+signal.setitimer(signal.ITIMER_VIRTUAL, {delay})
+from teleop_design.cli import main  # as the installed script does
+sys.exit(main())
+"""
+
+
+@pytest.mark.parametrize("delay", [0.05, 0.1, 0.2, 0.4, 0.6])
+def test_ctrl_c_at_any_moment_is_an_interruption(delay) -> None:
+    # Wherever the interrupt lands (in the imports, in the analysis), the outcome is the same
+    # line and status; the imports take about 0.4 s of CPU, the analysis (an exact delay) 0.6 s more. (Not covered:
+    # the interpreter's start-up and the script's own lines before teleop_design loads.)
+    code = _SIGNAL_AFTER.format(delay=delay, problem=str(ROOT / "problems" / "design_default.toml"))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, cwd=ROOT)
+    assert (res.returncode, res.stdout, res.stderr) == (130, "", "teleop-design: interrupted\n"), \
+        res.stderr[-2000:]
+
+
+def test_warnings_never_precede_the_error_line(monkeypatch, capsys) -> None:
+    import warnings
+
+    def noisy(problem):
+        warnings.warn("overflow encountered in matmul", RuntimeWarning, stacklevel=1)
+        sys.stderr.write('CasADi - WARNING("nlp_g failed: NaN detected")\n')
+        raise cli.CommandLineError(problem.source, "gains", "cannot be analysed")
+
+    monkeypatch.setattr(cli, "analyze_report", noisy)
+    rc, out, err = run(["analyze", E5], capsys)
+    assert rc == 2 and err == f"teleop-design: error: {E5}: gains: cannot be analysed\n"
+    assert any("overflow" in w for w in cli.LAST_CAPTURED)
+    assert any("CasADi" in w for w in cli.LAST_CAPTURED)
+    rc, out, err = run(["--debug", "analyze", E5], capsys)  # --debug shows them
+    assert rc == 2 and "CasADi" in err and "overflow" in err
+
+
+@pytest.mark.parametrize("exc_key, file_text, want", [
+    ("slave.Km", "", "params.slave.Km"),
+    ("slave.Km", "[params.slave]\nKm = 0.06\n", "params.slave.Km"),
+    ("slave.Km", "[params]\nKm = 0.06\n", "params.Km"),  # the file sets it for both sides
+    ("master.Kp", "", "gains.master.Kp"),
+    ("channel.T", "", "channel.T"),
+])
+def test_an_error_inside_the_analyses_names_the_file_key(exc_key, file_text, want, monkeypatch,
+                                                         capsys, tmp_path) -> None:
+    from teleop_design.errors import ModelError, RequestError
+
+    f = tmp_path / "p.toml"
+    f.write_text('[system]\nkind = "teleoperator"\n' + file_text, encoding="utf-8")
+    for cls in (ModelError, RequestError):
+        def failing(system, gains, cls=cls):
+            raise cls("is singular at these values", key=exc_key)
+
+        monkeypatch.setattr(cli, "criteria", failing)
+        rc, out, err = run(["analyze", f], capsys)
+        assert rc == 2 and out == ""
+        assert err == f"teleop-design: error: {f}: {want}: is singular at these values\n", cls
+
+
+def test_a_fifo_device_or_huge_file_is_refused_without_blocking(tmp_path) -> None:
+    import os
+
+    fifo = tmp_path / "p.toml"
+    os.mkfifo(fifo)
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"#" * (2 << 20))
+    for f, words in ((fifo, "FIFO"), ("/dev/zero", "device"), (big, "larger")):
+        res = subprocess.run([sys.executable, "-m", "teleop_design", "analyze", str(f)],
+                             capture_output=True, text=True, timeout=120, cwd=ROOT)
+        assert res.returncode == 2 and res.stdout == ""
+        assert res.stderr.count("\n") == 1 and str(f) in res.stderr and words in res.stderr
 
 
 # --------------------------------------------------------------------------- help and version
@@ -508,12 +616,47 @@ def test_python_dash_m() -> None:
 @pytest.mark.parametrize("suffix, magic", [(".png", b"\x89PNG\r\n\x1a\n"), (".svg", b"<?xml")])
 def test_locus_plot_writes_file(suffix, magic, capsys, tmp_path) -> None:
     f = tmp_path / f"locus{suffix}"
-    f.write_bytes(b"old")  # the user asked for this file: it is replaced
+    f.write_bytes(b"old")  # not written by teleop-design: never overwritten
+    rc, out, err = run(["locus", E5, "--plot", f], capsys)
+    assert rc == 2 and "--plot" in err and "not written by teleop-design" in err
+    assert f.read_bytes() == b"old"
+    f.unlink()
     r = run_json(["locus", E5, "--plot", f], capsys)
     assert r["plot"] == str(f)
     assert f.read_bytes().startswith(magic)
-    rc, out, err = run(["locus", E5, "--plot", f], capsys)
+    rc, out, err = run(["locus", E5, "--plot", f], capsys)  # its own output: rewritten
     assert rc == 0 and f"plot written: {f}" in out
+    assert f.name in (tmp_path / cli.MANIFEST).read_text()
+
+
+def test_outputs_never_overwrite_the_input_or_a_link(monkeypatch, capsys, tmp_path) -> None:
+    import shutil
+
+    import teleop_design.design.front as front
+
+    def never(*args, **kw):
+        raise AssertionError("computed before checking the output names")
+
+    monkeypatch.setattr(front, "pareto_front", never)
+    p = tmp_path / "P.toml"
+    shutil.copy(ROOT / "problems" / "design_default.toml", p)
+    before = p.read_bytes()
+    rc, out, err = run(["pareto", p, "--csv", p], capsys)
+    assert rc == 2 and "problem file" in err and "--csv" in err and p.read_bytes() == before
+    (tmp_path / cli.MANIFEST).write_text("P.toml\n")  # even when listed as an output
+    rc, out, err = run(["pareto", p, "--csv", tmp_path / "." / "P.toml"], capsys)
+    assert rc == 2 and p.read_bytes() == before
+    # a dangling symbolic link named like an output is the user's: refused, not replaced
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "report.md").symlink_to(tmp_path / "nowhere")
+    rc, out, err = run(["reproduce", "--out", tmp_path / "out"], capsys)
+    assert rc == 2 and "symbolic link" in err
+    assert (tmp_path / "out" / "report.md").is_symlink()
+    # design --report checks every name it may write (a locus per variable) before computing
+    (tmp_path / "rep").mkdir()
+    (tmp_path / "rep" / "locus_Kp.png").write_bytes(b"mine")
+    rc, out, err = run(["design", p, "--report", tmp_path / "rep"], capsys)
+    assert rc == 2 and "locus_Kp.png" in err and "--report" in err
 
 
 # --------------------------------------------------------------------------- criteria, delays

@@ -195,3 +195,60 @@ def test_order_and_model_errors() -> None:
     for bad in (4, 1, True, "5"):
         with pytest.raises(ModelError, match="order"):
             Effector(P, bad)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------- ranges
+
+
+def test_ranges_cover_every_parameter_in_its_unit() -> None:
+    assert set(PARAM_RANGES) == set(PARAM_INFO)
+    for name, rng in PARAM_RANGES.items():
+        assert rng.unit == PARAM_INFO[name][0], name
+        assert getattr(P, name) in rng, name  # Table 1 itself is inside every range
+
+
+@pytest.mark.parametrize("name", list(PARAM_INFO))
+def test_values_outside_the_physical_range_are_refused_naming_it(name: str) -> None:
+    rng = PARAM_RANGES[name]
+    outside = [rng.high * 10, 1e300, 10**400]
+    if rng.low > 0:
+        outside += [rng.low / 10, 1e-300]
+    for bad in outside:
+        with pytest.raises(ParameterError) as info:
+            P.replace({name: bad})
+        assert info.value.key == name
+        assert name in str(info.value) and rng.describe() in str(info.value), str(info.value)
+        with pytest.raises(ParameterError):  # direct construction too
+            Params(**{name: bad})
+    for good in (rng.low, rng.high):
+        if good > 0 or rng.zero:
+            assert getattr(P.replace({name: good}), name) == good
+
+
+def test_the_papers_misprinted_Km_is_outside_its_range() -> None:
+    # Table 1 prints Km = 51.9e3 N·m/A; the value meant is 51.9e-3 (model.md, section 1)
+    with pytest.raises(ParameterError, match=r"Km .*outside its range .*N·m/A"):
+        P.replace(Km=51.9e3)
+
+
+def test_beyond_ranges_is_for_sweeps_and_still_needs_valid_numbers() -> None:
+    with beyond_ranges():
+        assert P.replace(K4=1e15).K4 == 1e15
+        with pytest.raises(ParameterError):
+            P.replace(K4=-1.0)
+        with pytest.raises(ParameterError):
+            P.replace(K4=math.inf)
+    with pytest.raises(ParameterError):  # and only inside the block
+        P.replace(K4=1e15)
+
+
+@pytest.mark.parametrize("bad", [None, 3, ["paper"]])
+def test_preset_of_a_non_name_is_a_parameter_error(bad) -> None:
+    with pytest.raises(ParameterError, match="preset") as info:
+        preset(bad)  # type: ignore[arg-type]
+    assert info.value.key == "preset"
+
+
+def test_replace_with_a_non_mapping_is_a_parameter_error() -> None:
+    with pytest.raises(ParameterError, match="mapping"):
+        P.replace([("K4", 1.0)])  # type: ignore[arg-type]
