@@ -92,7 +92,8 @@ class Problem:
     locus
         The default locus request, if the file has one.
     design
-        The raw ``[design]`` table, for the design tools, or ``None``.
+        The raw ``[design]`` table, for the design tools, or ``None``. It is validated on
+        loading (:func:`~teleop_design.design.spec.parse_design`).
     keys
         Where each value came from: the library's name (``"slave.Km"``, ``"master.Kp"``,
         ``"channel.T_to_slave"``) to the problem-file key that set it
@@ -350,7 +351,11 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     if design is not None and not isinstance(design, dict):
         raise err("design", "must be a table")
     if design is not None:
+        # validated here too, so that every command reports a bad [design] table alike
+        from .design.spec import parse_design
+
         _design_ranges(design, err)
+        parse_design(design, system, gains, source)
     return Problem(source, title, system, gains, locus, design, keys)
 
 

@@ -83,7 +83,7 @@ def test_every_top_level_key() -> None:
         + "[gains.master]\nKp = 1e4\nKf = 0.1\nKd = 5.0\n[gains.slave]\nKp = 2e4\nKf = 0.2\nKd = 6.0\n"
         + '[channel]\nmodel = "pade"\nT = 0.002\norder = 4\n'
         + '[locus]\nvary = "slave.Ke"\nfrom = 10.0\nto = 1e6\n'
-        + '[design]\nmethod = "pareto"\n'
+        + '[design]\nmethod = "grid"\n[design.variables]\nKp = { low = 1e3, high = 2e4 }\n'
     )
     pb = parse_problem(text, "f.toml")
     s = pb.system
@@ -99,7 +99,7 @@ def test_every_top_level_key() -> None:
     }
     assert s.to_slave == Channel("pade", 0.002, 4) and s.to_master == Channel("pade", 0.002, 4)
     assert pb.locus == LocusRequest("slave.Ke", 10.0, 1e6)
-    assert dict(pb.design or {}) == {"method": "pareto"}
+    assert dict(pb.design or {}) == {"method": "grid", "variables": {"Kp": {"low": 1e3, "high": 2e4}}}
 
 
 @pytest.mark.parametrize("order", [5, 3, 2])
@@ -268,3 +268,88 @@ def test_errors_are_value_errors() -> None:
     # Callers may catch the built-in type (style.md).
     with pytest.raises(ValueError):
         parse_problem(EFFECTOR + "[params]\nK4 = -1.0\n")
+
+
+# --------------------------------------------------------------------------- ranges and files
+
+
+@pytest.mark.parametrize("text, key, words", [
+    (EFFECTOR + "[params]\nG = 1e-300\n", "params.G", "outside its range (0.001 to 1e7 rad/m)"),
+    (EFFECTOR + "[params]\nKm = 51.9e3\n", "params.Km", "1e-5 to 1e4 N·m/A"),
+    (EFFECTOR + "[params]\ntau_amp = 1e-300\n", "params.tau_amp", "0, or 1e-9 to 10 s"),
+    (TELEOP + "[params.slave]\nSf = 1e15\n", "params.slave.Sf", "0.0001 to 1e4"),
+    (TELEOP + "[params.master]\nB5 = 1e300\n", "params.master.B5", "0 to 1e7 N·s/m"),
+    (TELEOP + "[params]\nK4 = " + "9" * 400 + "\n", "params.K4", "400 digits"),
+    (TELEOP + "[gains.master]\nKp = -1e300\n", "gains.master.Kp", "-1e10 to 1e10 V/m"),
+    (EFFECTOR + "[gains]\nKf = 1e300\n", "gains.Kf", "V/N"),
+    (TELEOP + '[channel]\nmodel = "delay"\nT = 1e6\n', "channel.T", "0, or 1e-9 to 1e4 s"),
+    (TELEOP + '[channel]\nmodel = "pade"\nT = 1e-3\nT_to_master = 1e300\n', "channel.T_to_master",
+     "1e4 s"),
+    (EFFECTOR + '[locus]\nvary = "Kp"\nto = 1e300\n', "locus.to", "use inf"),
+    (TELEOP + '[design.constraints]\ncommon_gain_margin = 1e300\n', "design.constraints.common_gain_margin",
+     "1 to 1000"),
+    (TELEOP + '[design.constraints]\ndelay_max = 1e300\n', "design.constraints.delay_max", "1e4 s"),
+    (TELEOP + '[design.constraints]\nKe_max = 1e300\n', "design.constraints.Ke_max", "1e12 N/m"),
+    (TELEOP + '[design.variables]\nKp = { low = 1.0, high = 1e300 }\n', "design.variables.Kp.high",
+     "1e10 V/m"),
+    (TELEOP + "[gains.master]\nKp = [[[1.0]]]\n", "gains.master.Kp", "must be a number"),
+    (TELEOP + "[design]\npoints = 1\n", "design.points", "2 to 500"),  # the design parser's
+])
+def test_values_outside_their_range_name_the_key_and_the_range(text, key, words) -> None:
+    err = _error(text)
+    assert err.key == key, str(err)
+    assert words in err.message, err.message
+
+
+def test_every_range_bound_is_accepted_from_a_file() -> None:
+    from teleop_design.ranges import PARAM_RANGES
+
+    for name, rng in PARAM_RANGES.items():
+        for x in (rng.low, rng.high):
+            if x > 0 or rng.zero:
+                pb = parse_problem(EFFECTOR + f"[params]\n{name} = {x!r}\n")
+                assert getattr(pb.system.params, name) == x
+
+
+def test_file_key_maps_library_names_to_the_key_that_set_them() -> None:
+    pb = parse_problem(TELEOP + "[params]\nKm = 0.06\n[params.slave]\nR = 1.0\n"
+                       '[channel]\nmodel = "lag"\nT = 1e-3\nT_to_master = 2e-3\n')
+    assert pb.file_key("slave.Km") == "params.Km"  # shared by both sides in the file
+    assert pb.file_key("slave.R") == "params.slave.R"
+    assert pb.file_key("master.R") == "params.master.R"  # Table 1's value: where to set it
+    assert pb.file_key("master.Kp") == "gains.master.Kp"
+    assert pb.file_key("to_master.T") == "channel.T_to_master"
+    assert pb.file_key("channel.T_to_slave") == "channel.T"
+    assert pb.file_key("design.constraints.max_drag") == "design.constraints.max_drag"
+    assert pb.file_key("count") is None and pb.file_key(None) is None
+    eff = parse_problem(EFFECTOR)
+    assert eff.file_key("Km") == "params.Km" and eff.file_key("Kp") == "gains.Kp"
+
+
+def test_only_a_regular_file_of_bounded_size_is_read(tmp_path) -> None:
+    import os
+
+    fifo = tmp_path / "fifo.toml"
+    os.mkfifo(fifo)  # opening it for reading would block until a writer came
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"# comment\n" * 200_000)
+    bad = tmp_path / "bad.toml"
+    bad.write_bytes(b'title = "caf\xe9"\n')
+    for path, words in ((fifo, "is a FIFO"), ("/dev/null", "is a device"), (tmp_path, "directory"),
+                        (big, "larger than a problem file"), (bad, "byte 0xe9 at offset 12")):
+        with pytest.raises(ProblemFileError, match=words):
+            load_problem(path)
+
+
+@pytest.mark.parametrize("bad", [None, 3, b"p.toml", ""])
+def test_load_problem_of_a_non_path_names_the_argument(bad) -> None:
+    with pytest.raises(ProblemFileError) as info:
+        load_problem(bad)  # type: ignore[arg-type]
+    assert info.value.key == "path"
+
+
+def test_deep_nesting_and_huge_integers_are_file_errors() -> None:
+    for text, words in ((EFFECTOR + "[gains]\nKp = " + "[" * 3000 + "]" * 3000 + "\n", "nest"),
+                        (EFFECTOR + "[gains]\nKp = " + "9" * 5000 + "\n", "4300 digits")):
+        err = _error(text)
+        assert err.key is None and words in err.message
