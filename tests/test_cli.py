@@ -125,9 +125,13 @@ def unstable(A: np.ndarray) -> int:
 # --------------------------------------------------------------------------- running
 
 
-def run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str, str]:
+def run(argv: list[str], capsys: pytest.CaptureFixture[str], *, warnings_ok: bool = False
+        ) -> tuple[int, str, str]:
     rc = cli.main([str(a) for a in argv])
     out, err = capsys.readouterr()
+    # main() captures the libraries' warnings (the user never sees them): here they stay
+    # errors, as everywhere in the tests (pytest.ini)
+    assert warnings_ok or cli.LAST_CAPTURED == [], cli.LAST_CAPTURED
     return rc, out, err
 
 
@@ -522,11 +526,11 @@ def test_warnings_never_precede_the_error_line(monkeypatch, capsys) -> None:
         raise cli.CommandLineError(problem.source, "gains", "cannot be analysed")
 
     monkeypatch.setattr(cli, "analyze_report", noisy)
-    rc, out, err = run(["analyze", E5], capsys)
+    rc, out, err = run(["analyze", E5], capsys, warnings_ok=True)
     assert rc == 2 and err == f"teleop-design: error: {E5}: gains: cannot be analysed\n"
     assert any("overflow" in w for w in cli.LAST_CAPTURED)
     assert any("CasADi" in w for w in cli.LAST_CAPTURED)
-    rc, out, err = run(["--debug", "analyze", E5], capsys)  # --debug shows them
+    rc, out, err = run(["--debug", "analyze", E5], capsys, warnings_ok=True)  # --debug shows them
     assert rc == 2 and "CasADi" in err and "overflow" in err
 
 
