@@ -74,6 +74,7 @@ try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an inte
     from .models.system import GAIN_UNITS, Effector, System
     from .params import PARAM_INFO, PRESETS, Params
     from .problem_file import Problem, load_problem, locus_end_problem, vary_problem
+    from .ranges import beyond_ranges, within_ranges
 except KeyboardInterrupt:
     from .errors import interrupted_while_loading
 
@@ -1563,8 +1564,13 @@ _LOADED: ContextVar[Problem | None] = ContextVar("teleop_design_cli_problem", de
 
 
 def _load(path: str | Path) -> Problem:
-    """:func:`load_problem`, remembered so that an error from the analyses names the file key."""
-    problem = load_problem(path)
+    """:func:`load_problem`, remembered so that an error from the analyses names the file key.
+
+    The file's values are checked against their ranges here; the analyses that follow may
+    sweep a parameter beyond them (a locus to infinity), see :func:`main`.
+    """
+    with within_ranges():
+        problem = load_problem(path)
     _LOADED.set(problem)
     return problem
 
@@ -1643,7 +1649,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         except SystemExit as exc:  # --help, --version
             return exc.code if isinstance(exc.code, int) else 0
         args.stderr = stderr
-        with _quiet(debug):
+        # every value from the user is checked as it is loaded (_load); what the analyses
+        # build from it (a locus along a parameter to infinity) may leave the ranges
+        with _quiet(debug), beyond_ranges():
             return int(args.func(args, sys.stdout))
     except _UsageError as exc:
         print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)

@@ -50,7 +50,7 @@ from .errors import RequestError
 
 __all__ = [
     "Range", "PARAM_RANGES", "GAIN_RANGES", "CHANNEL_RANGES", "DESIGN_RANGES",
-    "beyond_ranges", "check_gains", "check_number", "ranges_checked",
+    "beyond_ranges", "check_gains", "check_number", "ranges_checked", "within_ranges",
 ]
 
 
@@ -166,6 +166,16 @@ def beyond_ranges() -> Iterator[None]:
     still checked for being finite numbers of the right sign. The user's input never is.
     """
     token = _CHECKED.set(False)
+    try:
+        yield
+    finally:
+        _CHECKED.reset(token)
+
+
+@contextlib.contextmanager
+def within_ranges() -> Iterator[None]:
+    """Check the ranges within this block, also inside :func:`beyond_ranges` (user input)."""
+    token = _CHECKED.set(True)
     try:
         yield
     finally:

@@ -740,3 +740,21 @@ def test_impedance_json_and_plot(tmp_path, capsys) -> None:
 def test_impedance_refuses_an_effector(capsys) -> None:
     rc, out, err = run(["impedance", DATA / "effector5.toml"], capsys)
     assert rc == 2 and out == "" and "teleoperator" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("vary", ["G", "L", "Jm", "tau_amp"])
+def test_a_locus_along_a_parameter_may_sweep_beyond_its_range(vary, capsys) -> None:
+    # the file's values are in range; the locus goes down to 1e-6 of the nominal and to inf
+    r = run_json(["locus", E5, "--vary", vary], capsys)
+    assert r["vary"] == vary and r["n_points"] > 10
+
+
+def test_design_scenario_parameters_are_range_checked_on_loading(tmp_path, capsys) -> None:
+    text = (ROOT / "problems" / "design_default.toml").read_text(encoding="utf-8")
+    f = tmp_path / "p.toml"
+    f.write_text(text + '\n[[design.scenarios]]\nname = "bad"\nparams.slave = { Km = 1e-300 }\n',
+                 encoding="utf-8")
+    for cmd in ("analyze", "design"):
+        rc, out, err = run([cmd, f], capsys)
+        assert rc == 2 and err.count("\n") == 1, err
+        assert "design.scenarios[0].params" in err and "Km" in err and "1e-5 to 1e4 N·m/A" in err
