@@ -495,7 +495,7 @@ def test_interrupt_while_the_command_loads(module) -> None:
 
 _SIGNAL_AFTER = """
 import signal, sys
-sys.argv = ["teleop-design", "analyze", {problem!r}]
+sys.argv = ["teleop-design", "design", "--points", "5"]
 # Python's own SIGINT handler (Ctrl-C) after {delay} s of this process's CPU time (CPU time,
 # so that a loaded machine does not move where it lands)
 signal.signal(signal.SIGVTALRM, signal.default_int_handler)
@@ -505,12 +505,13 @@ sys.exit(main())
 """
 
 
-@pytest.mark.parametrize("delay", [0.05, 0.1, 0.2, 0.4, 0.6])
+@pytest.mark.parametrize("delay", [0.05, 0.1, 0.2, 0.4, 0.8, 1.5])
 def test_ctrl_c_at_any_moment_is_an_interruption(delay) -> None:
     # Wherever the interrupt lands (in the imports, in the analysis), the outcome is the same
-    # line and status; the imports take about 0.4 s of CPU, the analysis (an exact delay) 0.6 s more. (Not covered:
-    # the interpreter's start-up and the script's own lines before teleop_design loads.)
-    code = _SIGNAL_AFTER.format(delay=delay, problem=str(ROOT / "problems" / "design_default.toml"))
+    # line and status; the imports take about 0.5 s of CPU, the design (CasADi/IPOPT) tens of
+    # seconds. (Not covered: the interpreter's start-up and the script's lines before
+    # teleop_design loads.)
+    code = _SIGNAL_AFTER.format(delay=delay)
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)
     assert (res.returncode, res.stdout, res.stderr) == (130, "", "teleop-design: interrupted\n"), \
