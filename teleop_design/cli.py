@@ -954,10 +954,19 @@ def _design_options(dp: _DesignProblem, args: argparse.Namespace) -> tuple[str, 
     return method, points
 
 
+_OPTION_RANGES = {"--max-drag": "max_drag"}
+"""Options that set a ``[design]`` quantity: their range is that entry's (ranges.py)."""
+
+
 def _positive_number(text: str | None, source: str, key: str, unit: str) -> float | None:
+    from .ranges import DESIGN_RANGES
+
     x = _number(text, source, key)
     if x is not None and not (math.isfinite(x) and x > 0):
         raise CommandLineError(source, key, f"must be a positive number ({unit}), got {text!r}")
+    rng = DESIGN_RANGES.get(_OPTION_RANGES.get(key, ""))
+    if x is not None and rng is not None and x not in rng:
+        raise CommandLineError(source, key, f"is outside its range ({rng.describe()}), got {text}")
     return x
 
 

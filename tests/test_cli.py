@@ -759,3 +759,11 @@ def test_design_scenario_parameters_are_range_checked_on_loading(tmp_path, capsy
         rc, out, err = run([cmd, f], capsys)
         assert rc == 2 and err.count("\n") == 1, err
         assert "design.scenarios[0].params" in err and "Km" in err and "1e-5 to 1e4 N·m/A" in err
+
+
+def test_max_drag_outside_its_range_is_refused_before_computing(monkeypatch, capsys) -> None:
+    import teleop_design.design.front as front
+
+    monkeypatch.setattr(front, "pareto_front", lambda *a, **k: pytest.fail("computed"))
+    rc, out, err = run(["design", "--max-drag", "1e300"], capsys)
+    assert rc == 2 and err.count("\n") == 1 and "--max-drag" in err and "0 to 1e8 N·s/m" in err
