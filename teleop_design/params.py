@@ -25,7 +25,7 @@ class Params:
 
     Use :func:`preset` for the paper's values and :meth:`replace` to override some.
     Construction validates every value: a finite number within its physical range,
-    :data:`PARAM_RANGES` (for example Km from 1e-5 to 1e4 N·m/A, a mass 0 or from 1e-9 to
+    :data:`PARAM_RANGES` (for example Km from 1e-5 to 1e4 N·m/A, a mass 0 or from 1e-6 to
     1e5 kg; the table is in :mod:`teleop_design.ranges`), with ``R``, ``G``, ``Km``, ``Sp``
     and ``Sf`` positive. Whether a zero mass or inductance leaves the equations proper is
     checked when a model is built, where the structure is known.

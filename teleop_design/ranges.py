@@ -12,13 +12,13 @@ value                  accepted                          unit
 =====================  ===============================  =========
 Km                     1e-5 to 1e4                       N·m/A
 R                      1e-4 to 1e5                       Ω
-Jm                     0, or 1e-12 to 100                kg·m²
+Jm                     0, or 1e-10 to 100                kg·m²
 Bm                     0 to 1000                         N·m·s/rad
 L                      0, or 1e-8 to 100                 H
 tau_amp                0, or 1e-9 to 10                  s
-G                      1e-3 to 1e7                       rad/m
+G                      0.1 to 1e7                        rad/m
 B3, B4, B5, B6         0 to 1e7                          N·s/m
-M3, M5, M6             0, or 1e-9 to 1e5                 kg
+M3, M5, M6             0, or 1e-6 to 1e5                 kg
 K4, K5, Ke             0 to 1e12                         N/m
 Sp, Sf                 1e-4 to 1e4                       1
 Kp                     -1e10 to 1e10                     V/m
@@ -84,7 +84,7 @@ class Range:
         return (self.zero and x == 0.0) or self.low <= x <= self.high
 
     def describe(self) -> str:
-        """``"0, or 1e-9 to 1e5 kg"``: the range in words, with its unit."""
+        """``"0, or 1e-6 to 1e5 kg"``: the range in words, with its unit."""
         unit = "" if self.unit == "1" else f" {self.unit}"
         span = f"{_num(self.low)} to {_num(self.high)}{unit}"
         return f"0, or {span}" if self.zero and self.low > 0 else span
@@ -105,19 +105,19 @@ def _num(x: float) -> str:
 PARAM_RANGES: dict[str, Range] = {
     "Km": Range(1e-5, 1e4, "N·m/A"),
     "R": Range(1e-4, 1e5, "Ω"),
-    "Jm": Range(1e-12, 1e2, "kg·m²", zero=True),
+    "Jm": Range(1e-10, 1e2, "kg·m²", zero=True),
     "Bm": Range(0.0, 1e3, "N·m·s/rad"),
     "L": Range(1e-8, 1e2, "H", zero=True),
     "tau_amp": Range(1e-9, 10.0, "s", zero=True),
-    "G": Range(1e-3, 1e7, "rad/m"),
+    "G": Range(0.1, 1e7, "rad/m"),  # a pulley of radius 10 m down to a 1e7 rad/m screw-gear
     "B3": Range(0.0, 1e7, "N·s/m"),
-    "M3": Range(1e-9, 1e5, "kg", zero=True),
+    "M3": Range(1e-6, 1e5, "kg", zero=True),
     "B4": Range(0.0, 1e7, "N·s/m"),
     "K4": Range(0.0, 1e12, "N/m"),
-    "M5": Range(1e-9, 1e5, "kg", zero=True),
+    "M5": Range(1e-6, 1e5, "kg", zero=True),
     "B5": Range(0.0, 1e7, "N·s/m"),
     "K5": Range(0.0, 1e12, "N/m"),
-    "M6": Range(1e-9, 1e5, "kg", zero=True),
+    "M6": Range(1e-6, 1e5, "kg", zero=True),
     "B6": Range(0.0, 1e7, "N·s/m"),
     "Ke": Range(0.0, 1e12, "N/m"),
     "Sp": Range(1e-4, 1e4, "1"),

@@ -505,12 +505,12 @@ sys.exit(main())
 """
 
 
-@pytest.mark.parametrize("delay", [0.05, 0.1, 0.2, 0.4, 0.8, 1.5])
+@pytest.mark.parametrize("delay", [0.1, 0.2, 0.4, 0.8, 1.5])
 def test_ctrl_c_at_any_moment_is_an_interruption(delay) -> None:
     # Wherever the interrupt lands (in the imports, in the analysis), the outcome is the same
     # line and status; the imports take about 0.5 s of CPU, the design (CasADi/IPOPT) tens of
-    # seconds. (Not covered: the interpreter's start-up and the script's lines before
-    # teleop_design loads.)
+    # seconds. (Not covered: the interpreter's start-up, the script's own lines and Python's
+    # lookup of the module teleop_design.cli before its first line runs: the first ~0.05 s.)
     code = _SIGNAL_AFTER.format(delay=delay)
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)

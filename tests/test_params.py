@@ -153,7 +153,7 @@ def test_zero_mass_is_the_limit_of_a_small_mass() -> None:
     # poles converge (one pole runs off to −∞ like −(Bd + B4)/Md). The shift of a finite pole
     # λ is of first order, ~ Md·|λ|/(Bd + B4): 3.4e-8 for the fastest (1.25e5 rad/s) at
     # Md = 1e-12 kg.
-    # 1e-12 kg is below the physical range (from 1e-9 kg): a limit probed on purpose.
+    # 1e-12 kg is below the physical range (from 1e-6 kg): a limit probed on purpose.
     p0 = P.replace(Jm=0.0, M3=0.0)
     w0 = np.sort_complex(spectrum(Effector(p0, 5).closed_loop({"Kp": 1e4})).poles)
     with beyond_ranges():

@@ -274,7 +274,7 @@ def test_errors_are_value_errors() -> None:
 
 
 @pytest.mark.parametrize("text, key, words", [
-    (EFFECTOR + "[params]\nG = 1e-300\n", "params.G", "outside its range (0.001 to 1e7 rad/m)"),
+    (EFFECTOR + "[params]\nG = 1e-300\n", "params.G", "outside its range (0.1 to 1e7 rad/m)"),
     (EFFECTOR + "[params]\nKm = 51.9e3\n", "params.Km", "1e-5 to 1e4 N·m/A"),
     (EFFECTOR + "[params]\ntau_amp = 1e-300\n", "params.tau_amp", "0, or 1e-9 to 10 s"),
     (TELEOP + "[params.slave]\nSf = 1e15\n", "params.slave.Sf", "0.0001 to 1e4"),
