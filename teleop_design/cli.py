@@ -1460,7 +1460,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--to", dest="high", metavar="B", help="end of the range, or 'inf' (default inf)")
     p.add_argument(
         "--plot", metavar="FILE",
-        help=f"also draw the locus to FILE ({', '.join(PLOT_SUFFIXES)}; overwritten if it exists)",
+        help=f"also draw the locus to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if teleop-design wrote it)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=_cmd_locus)
@@ -1481,7 +1481,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", metavar="PROBLEM.toml", help="problem file (a teleoperator)")
     p.add_argument(
         "--plot", metavar="FILE",
-        help=f"draw the Bode plots to FILE ({', '.join(PLOT_SUFFIXES)}; overwritten if it exists)",
+        help=f"draw the Bode plots to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if teleop-design wrote it)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=_cmd_impedance)
@@ -1507,10 +1507,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("problem", metavar="PROBLEM.toml", help="problem file with a [design] table")
     _design_arguments(p)
-    p.add_argument("--csv", metavar="FILE", help="also write the front as CSV (overwritten if it exists)")
+    p.add_argument("--csv", metavar="FILE", help="also write the front as CSV (an existing file only if teleop-design wrote it)")
     p.add_argument(
         "--plot", metavar="FILE",
-        help=f"also draw the front to FILE ({', '.join(PLOT_SUFFIXES)}; overwritten if it exists)",
+        help=f"also draw the front to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if teleop-design wrote it)",
     )
     p.set_defaults(func=_cmd_pareto)
 
