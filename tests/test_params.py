@@ -15,6 +15,7 @@ from teleop_design.analysis.poles import spectrum
 from teleop_design.errors import ModelError, ParameterError, TeleopError
 from teleop_design.models import Effector, Teleoperator
 from teleop_design.params import PARAM_INFO, Params, preset
+from teleop_design.ranges import PARAM_RANGES, beyond_ranges
 
 P = preset()
 
@@ -152,9 +153,12 @@ def test_zero_mass_is_the_limit_of_a_small_mass() -> None:
     # poles converge (one pole runs off to −∞ like −(Bd + B4)/Md). The shift of a finite pole
     # λ is of first order, ~ Md·|λ|/(Bd + B4): 3.4e-8 for the fastest (1.25e5 rad/s) at
     # Md = 1e-12 kg.
+    # 1e-12 kg is below the physical range (from 1e-6 kg): a limit probed on purpose.
     p0 = P.replace(Jm=0.0, M3=0.0)
     w0 = np.sort_complex(spectrum(Effector(p0, 5).closed_loop({"Kp": 1e4})).poles)
-    w = spectrum(Effector(p0.replace(M3=1e-12), 5).closed_loop({"Kp": 1e4})).poles
+    with beyond_ranges():
+        small = p0.replace(M3=1e-12)
+    w = spectrum(Effector(small, 5).closed_loop({"Kp": 1e4})).poles
     w = np.sort_complex(w[np.abs(w) < 1e9])
     np.testing.assert_allclose(w, w0, rtol=1e-7)
 
@@ -179,7 +183,9 @@ def test_L_zero_removes_the_current_and_is_the_small_L_limit(order: int) -> None
     w0 = spectrum(Effector(P.replace(L=0.0), order).closed_loop(gains)).poles
     assert w0.size == order - 1
     # As L -> 0 the electrical pole runs to −R/L and the rest converge to the L = 0 model.
-    w = spectrum(Effector(P.replace(L=1e-10), order).closed_loop(gains)).poles
+    with beyond_ranges():  # 1e-10 H is below the physical range (from 1e-8 H): a limit
+        small = P.replace(L=1e-10)
+    w = spectrum(Effector(small, order).closed_loop(gains)).poles
     assert np.min(w.real) < -0.5 * P.R / 1e-10
     w = np.sort_complex(w[np.abs(w) < 1e8])
     np.testing.assert_allclose(w, np.sort_complex(w0), rtol=1e-6)
@@ -189,3 +195,60 @@ def test_order_and_model_errors() -> None:
     for bad in (4, 1, True, "5"):
         with pytest.raises(ModelError, match="order"):
             Effector(P, bad)  # type: ignore[arg-type]
+
+
+# --------------------------------------------------------------------------- ranges
+
+
+def test_ranges_cover_every_parameter_in_its_unit() -> None:
+    assert set(PARAM_RANGES) == set(PARAM_INFO)
+    for name, rng in PARAM_RANGES.items():
+        assert rng.unit == PARAM_INFO[name][0], name
+        assert getattr(P, name) in rng, name  # Table 1 itself is inside every range
+
+
+@pytest.mark.parametrize("name", list(PARAM_INFO))
+def test_values_outside_the_physical_range_are_refused_naming_it(name: str) -> None:
+    rng = PARAM_RANGES[name]
+    outside = [rng.high * 10, 1e300, 10**400]
+    if rng.low > 0:
+        outside += [rng.low / 10, 1e-300]
+    for bad in outside:
+        with pytest.raises(ParameterError) as info:
+            P.replace({name: bad})
+        assert info.value.key == name
+        assert name in str(info.value) and rng.describe() in str(info.value), str(info.value)
+        with pytest.raises(ParameterError):  # direct construction too
+            Params(**{name: bad})
+    for good in (rng.low, rng.high):
+        if good > 0 or rng.zero:
+            assert getattr(P.replace({name: good}), name) == good
+
+
+def test_the_papers_misprinted_Km_is_outside_its_range() -> None:
+    # Table 1 prints Km = 51.9e3 N·m/A; the value meant is 51.9e-3 (model.md, section 1)
+    with pytest.raises(ParameterError, match=r"Km .*outside its range .*N·m/A"):
+        P.replace(Km=51.9e3)
+
+
+def test_beyond_ranges_is_for_sweeps_and_still_needs_valid_numbers() -> None:
+    with beyond_ranges():
+        assert P.replace(K4=1e15).K4 == 1e15
+        with pytest.raises(ParameterError):
+            P.replace(K4=-1.0)
+        with pytest.raises(ParameterError):
+            P.replace(K4=math.inf)
+    with pytest.raises(ParameterError):  # and only inside the block
+        P.replace(K4=1e15)
+
+
+@pytest.mark.parametrize("bad", [None, 3, ["paper"]])
+def test_preset_of_a_non_name_is_a_parameter_error(bad) -> None:
+    with pytest.raises(ParameterError, match="preset") as info:
+        preset(bad)  # type: ignore[arg-type]
+    assert info.value.key == "preset"
+
+
+def test_replace_with_a_non_mapping_is_a_parameter_error() -> None:
+    with pytest.raises(ParameterError, match="mapping"):
+        P.replace([("K4", 1.0)])  # type: ignore[arg-type]
