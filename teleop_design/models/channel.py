@@ -62,21 +62,30 @@ class Channel:
     def __post_init__(self) -> None:
         if self.model not in CHANNEL_MODELS:
             raise ModelError(
-                f"channel model must be one of {', '.join(CHANNEL_MODELS)}, got {self.model!r}"
+                f"channel model must be one of {', '.join(CHANNEL_MODELS)}, got {self.model!r}",
+                key="channel.model",
             )
         if isinstance(self.T, bool) or not isinstance(self.T, (int, float)):
-            raise ModelError(f"channel T must be a number of seconds, got {self.T!r}")
+            raise ModelError(f"channel T must be a number of seconds, got {self.T!r}", key="channel.T")
         if not math.isfinite(self.T) or self.T < 0:
-            raise ModelError(f"channel T must be finite and non-negative (s), got {self.T!r}")
+            raise ModelError(
+                f"channel T must be finite and non-negative (s), got {self.T!r}", key="channel.T"
+            )
         object.__setattr__(self, "T", float(self.T))
         d = self.extra_delay
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d < 0:
-            raise ModelError(f"channel extra_delay must be finite and non-negative (s), got {d!r}")
+            raise ModelError(
+                f"channel extra_delay must be finite and non-negative (s), got {d!r}",
+                key="channel.extra_delay",
+            )
         object.__setattr__(self, "extra_delay", float(d))
         if self.model == "pade" and (
             isinstance(self.order, bool) or not isinstance(self.order, int) or not 1 <= self.order <= 10
         ):
-            raise ModelError(f"Padé order must be an integer from 1 to 10, got {self.order!r}")
+            raise ModelError(
+                f"Padé order must be an integer from 1 to 10, got {self.order!r}",
+                key="channel.order",
+            )
 
     @property
     def delay(self) -> float:

@@ -15,7 +15,8 @@ affine; otherwise ``ξ = x`` and ``E = I``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,9 +26,60 @@ from ..errors import RequestError
 from ..params import suggest
 from .lti import Signal
 
-__all__ = ["Affine", "LoopPlant", "ClosedLoop", "Realized", "close_loop"]
+__all__ = ["Affine", "LoopPlant", "ClosedLoop", "Realized", "close_loop", "check_gains"]
 
 Array = NDArray[np.float64]
+
+COEFFICIENT_MAX = 1e100
+"""Largest magnitude a realized loop coefficient may have (1/s, or its units). Beyond it the
+eigenvalue and port computations square or multiply coefficients past float64's 1.8e308;
+a gain or parameter that takes the loop there is refused, naming the input."""
+
+
+def check_gains(gains: Mapping[str, float], known: Sequence[str]) -> dict[str, float]:
+    """Validate gain values once, for every analysis: known names, finite real numbers.
+
+    Parameters
+    ----------
+    gains
+        Gain name -> value.
+    known
+        The loop's gain names.
+
+    Returns
+    -------
+    dict
+        The gains as floats.
+
+    Raises
+    ------
+    RequestError
+        ``gains`` is not a mapping, a name is not a gain of the loop (the closest suggested),
+        or a value is not a finite real number; ``key`` names the gain.
+    """
+    if not isinstance(gains, Mapping):
+        raise RequestError(
+            f"gains must be a mapping of gain names to values, got {type(gains).__name__}",
+            key="gains",
+        )
+    out: dict[str, float] = {}
+    for name, value in gains.items():
+        if not isinstance(name, str) or name not in known:
+            raise RequestError(
+                f"unknown gain {name!r}{suggest(str(name), list(known))} "
+                f"(gains: {', '.join(known)})",
+                key=str(name),
+            )
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise RequestError(f"gain {name} must be a number, got {value!r}", key=name)
+        try:
+            v = float(value)
+        except OverflowError:
+            v = math.inf
+        if not math.isfinite(v):
+            raise RequestError(f"gain {name} must be finite, got {value!r}", key=name)
+        out[name] = v
+    return out
 
 
 @dataclass(frozen=True)
@@ -128,18 +180,12 @@ class ClosedLoop:
 
     def check_gain(self, name: str) -> None:
         """Raise :class:`RequestError` if ``name`` is not a gain of this loop."""
-        if name not in self.A.terms:
-            raise RequestError(
-                f"unknown gain {name!r}{suggest(name, list(self.A.terms))} "
-                f"(gains: {', '.join(self.A.terms)})"
-            )
+        check_gains({name: 0.0}, tuple(self.A.terms))
 
     def with_gains(self, gains: Mapping[str, float] | None = None, **kw: float) -> ClosedLoop:
         """The same loop with some gains changed."""
         new = dict(self.gains)
-        for name, value in {**(gains or {}), **kw}.items():
-            self.check_gain(name)
-            new[name] = float(value)
+        new.update(check_gains({**(gains or {}), **kw}, tuple(self.A.terms)))
         return ClosedLoop(
             self.E, self.A, self.B, self.C, self.D, self.delayed, new,
             self.states, self.inputs, self.outputs, self.n_dynamic,
@@ -151,15 +197,19 @@ class ClosedLoop:
         Raises
         ------
         RequestError
-            The algebraic part is singular at these gains (a pole at infinity).
+            The algebraic part is singular at these gains (a pole at infinity); an unknown
+            or non-finite gain; or gains so large that the loop's coefficients leave the
+            range float64 computes with (``key`` names the largest gain).
         """
-        g = self.gains if gains is None else gains
-        A = self.A.at(g)
-        B = self.B.at(g)
-        C = self.C.at(g)
-        D = self.D.at(g)
-        dl = [(tau, M.at(g)) for tau, M in self.delayed]
+        g = self.gains if gains is None else check_gains(gains, tuple(self.A.terms))
+        with np.errstate(over="ignore", invalid="ignore"):  # refused by _check_range
+            A = self.A.at(g)
+            B = self.B.at(g)
+            C = self.C.at(g)
+            D = self.D.at(g)
+            dl = [(tau, M.at(g)) for tau, M in self.delayed]
         n = self.n_dynamic
+        self._check_range(g, [A, B, C, D] + [M for _, M in dl])
         if n == A.shape[0]:
             return Realized(A, B, C, D, tuple(dl))
         A11, A12, A21, A22 = A[:n, :n], A[:n, n:], A[n:, :n], A[n:, n:]
@@ -175,12 +225,29 @@ class ClosedLoop:
             )
         Sx, Sw = S[:, :n], S[:, n : n + B.shape[1]]
         Sd = [S[:, n + B.shape[1] + k * n : n + B.shape[1] + (k + 1) * n] for k in range(len(dl))]
-        return Realized(
+        out = Realized(
             A11 - A12 @ Sx,
             B[:n] - A12 @ Sw,
             C[:, :n] - C[:, n:] @ Sx,
             D - C[:, n:] @ Sw,
             tuple((tau, M[:n, :n] - A12 @ Sdk) for (tau, M), Sdk in zip(dl, Sd)),
+        )
+        self._check_range(g, [out.A, out.B, out.C, out.D] + [M for _, M in out.delayed])
+        return out
+
+    def _check_range(self, gains: Mapping[str, float], mats: Sequence[Array]) -> None:
+        """Refuse coefficients float64 cannot compute with, naming the largest gain."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            top = max((float(np.max(np.abs(M))) for M in mats if M.size), default=0.0)
+        if math.isfinite(top) and top <= COEFFICIENT_MAX:
+            return
+        named = {k: v for k, v in gains.items() if v}
+        key = max(named, key=lambda k: abs(named[k])) if named else None
+        what = f"{key} = {named[key]:.3g}" if key else "the parameters"
+        raise RequestError(
+            f"{what} makes the loop's coefficients reach {top:.3g} (more than "
+            f"{COEFFICIENT_MAX:.0e}): beyond what float64 can compute the loop's roots with",
+            key=key,
         )
 
     def to_statespace(self, gains: Mapping[str, float] | None = None):  # -> control.StateSpace
@@ -223,12 +290,7 @@ def close_loop(plant: LoopPlant, gains: Mapping[str, float]) -> ClosedLoop:
     gains
         Nominal gain values; names not in ``plant.structure`` are errors.
     """
-    for name in gains:
-        if name not in plant.structure:
-            raise RequestError(
-                f"unknown gain {name!r}{suggest(name, list(plant.structure))} "
-                f"(gains: {', '.join(plant.structure)})"
-            )
+    gains = check_gains(gains, tuple(plant.structure))
     n = plant.A.shape[0]
     m = plant.Bu.shape[1]
     Ks = plant.structure

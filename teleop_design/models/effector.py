@@ -19,12 +19,13 @@ sensor), ``F`` (force sensor) and ``x5``, ``v5`` (load position and velocity).
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
 
-from ..errors import ModelError
-from ..params import Params
+from ..errors import ModelError, ParameterError
+from ..params import PARAM_INFO, Params
 from .lti import Block, Signal
 
 __all__ = ["ORDERS", "effector_plant"]
@@ -66,10 +67,23 @@ def effector_plant(params: Params, order: int = 5) -> Block:
         The order is not 5, 3 or 2.
     ParameterError
         Zero parameters leave the equations improper (for instance a zero drive mass
-        with no damping to hold it).
+        with no damping to hold it), or the parameters put the model's coefficients out of
+        the range float64 computes with (``[1e-100, 1e100]`` in SI units; for instance
+        ``G = 1e-300``, whose ``Jm·G²`` underflows to zero). ``key`` names the parameter.
     """
+    try:
+        with np.errstate(all="ignore"):  # overflow and underflow are refused just below
+            block = _build(params, order)
+    except OverflowError:
+        block = None
+    if block is None or not _representable(block, params):
+        raise _range_error(params, order)
+    return block
+
+
+def _build(params: Params, order: int) -> Block:
     if isinstance(order, bool) or order not in ORDERS:
-        raise ModelError(f"effector order must be one of 5, 3, 2, got {order!r}")
+        raise ModelError(f"effector order must be one of 5, 3, 2, got {order!r}", key="order")
     p = params
     kt = p.force_constant
     Md, Bd = p.drive_mass, p.drive_damping
@@ -145,6 +159,60 @@ def effector_plant(params: Params, order: int = 5) -> Block:
         _OUTPUTS,
     )
     return block.to_standard(zero_names)
+
+
+_COEFF_MIN, _COEFF_MAX = 1e-100, 1e100
+"""Range of the magnitudes of a plant's nonzero coefficients (and of ``Sp``, ``Sf``) that the
+analyses compute with: eigenvalue, balancing and port solves multiply and square them, and
+outside it products underflow to zero or overflow to infinity in float64."""
+
+
+def _representable(block: Block, p: Params) -> bool:
+    with np.errstate(over="ignore", invalid="ignore"):
+        vals = np.concatenate([block.A.ravel(), block.B.ravel(), block.C.ravel(), block.D.ravel(),
+                               [p.Sp, p.Sf]])
+        mag = np.abs(vals[vals != 0])
+    return bool(np.all(np.isfinite(vals)) and np.all((mag >= _COEFF_MIN) & (mag <= _COEFF_MAX)))
+
+
+def _range_error(params: Params, order: int) -> ParameterError:
+    """The error for a plant float64 cannot compute with, naming the parameter at fault.
+
+    The culprit is the parameter whose Table 1 value alone makes the plant representable
+    (the first of them, in Table 1 order); if no single one does, the one furthest from its
+    Table 1 value in orders of magnitude.
+    """
+    from ..params import PRESETS
+
+    ref = PRESETS["paper"]
+    values = params.as_dict()
+    culprit = None
+    for name, v in values.items():
+        if v == getattr(ref, name):
+            continue
+        trial = params.replace({name: getattr(ref, name)})
+        try:
+            with np.errstate(all="ignore"):
+                if _representable(_build(trial, order), trial):
+                    culprit = name
+                    break
+        except (ParameterError, OverflowError):
+            continue
+    if culprit is None:
+        def distance(name: str) -> float:
+            v, r = values[name], getattr(ref, name)
+            return abs(math.log10(max(v, 1e-300) / max(r, 1.0 if r == 0 else r)))
+        culprit = max(values, key=distance)
+    unit = PARAM_INFO[culprit][0].replace("1", "").strip()
+    return ParameterError(
+        f"parameter {culprit} = {values[culprit]:.3g}{' ' + unit if unit else ''} takes the model's coefficients out "
+        f"of [{_COEFF_MIN:.0e}, {_COEFF_MAX:.0e}] (in SI units), where float64 cannot compute "
+        "its roots and responses",
+        key=culprit,
+    )
+
+
+_CHECKING = False
 
 
 def _add(base: dict[str, float], extra: dict[str, float], factor: float) -> dict[str, float]:

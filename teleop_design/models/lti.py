@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -98,11 +99,13 @@ class Block:
             if np.linalg.matrix_rank(A22) < alg.size:
                 names = [self.states[i].name for i in alg]
                 culprits = [zero_names.get(s, s) for s in names] if zero_names else names
+                key = re.match(r"\w+", culprits[0])
                 raise ParameterError(
                     "the equations are improper: with "
                     + " and ".join(f"{c} = 0" for c in culprits)
                     + " the algebraic part cannot be solved for "
-                    + ", ".join(names)
+                    + ", ".join(names),
+                    key=key.group(0) if key else None,
                 )
             # x_a = -A22^{-1} (A21 x_d + B2 u)
             S_x = -np.linalg.solve(A22, A[np.ix_(alg, dif)])

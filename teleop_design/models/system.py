@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import ModelError, ParameterError
 from ..params import Params
 from .channel import Channel
 from .closed_loop import ClosedLoop, LoopPlant, close_loop
@@ -49,6 +49,12 @@ class Effector:
     order: int = 5
 
     def __post_init__(self) -> None:
+        if not isinstance(self.params, Params):
+            raise ModelError(
+                f"params must be a Params (teleop_design.params.preset()), got "
+                f"{type(self.params).__name__}",
+                key="params",
+            )
         effector_plant(self.params, self.order)  # validate early
 
     @property
@@ -125,8 +131,36 @@ class Teleoperator:
     to_master: Channel = field(default_factory=Channel)
 
     def __post_init__(self) -> None:
-        effector_plant(self.master, self.master_order)
-        effector_plant(self.slave, self.slave_order)
+        for side, order in (("master", self.master_order), ("slave", self.slave_order)):
+            params = getattr(self, side)
+            if not isinstance(params, Params):
+                raise ModelError(
+                    f"{side} must be a Params (teleop_design.params.preset()), got "
+                    f"{type(params).__name__}",
+                    key=side,
+                )
+            try:
+                effector_plant(params, order)
+            except (ParameterError, ModelError) as exc:
+                key = f"{side}_order" if exc.key == "order" else (
+                    f"{side}.{exc.key}" if exc.key else side
+                )
+                raise type(exc)(f"{side}: {exc}", key=key) from None
+        for direction in ("to_slave", "to_master"):
+            ch = getattr(self, direction)
+            if not isinstance(ch, Channel):
+                raise ModelError(
+                    f"{direction} must be a Channel, got {type(ch).__name__}", key=direction
+                )
+            r = ch.realization()
+            mag = np.abs(np.concatenate([r.A.ravel(), r.B.ravel()]))
+            mag = mag[mag != 0]
+            if mag.size and not (np.min(mag) >= 1e-100 and np.max(mag) <= 1e100):
+                raise ModelError(
+                    f"{direction}: a {ch.model} channel with T = {ch.T:.3g} s has coefficients "
+                    f"out of [1e-100, 1e+100] 1/s, where float64 cannot compute the loop's roots",
+                    key="channel.T",
+                )
 
     @property
     def gain_names(self) -> tuple[str, ...]:
