@@ -187,8 +187,11 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
     ``algebraic`` (variables of a descriptor loop), ``gains`` (every gain, missing ones 0),
     ``order`` (number of finite poles), ``poles`` (``[real, imag]`` in rad/s),
     ``natural_frequency`` (``|s|``, rad/s), ``damping`` (``−Re s / |s|``), ``stable``,
-    ``spectral_abscissa`` (rad/s), ``condition`` (largest eigenvalue condition number),
-    ``metrics`` (:func:`teleop_design.analysis.criteria.criteria`), ``margins``
+    ``stability`` (``"stable"``, ``"unstable"`` or ``"undecided"`` where a pole lies within
+    its error bound of the axis, or the delay roots did not converge; ``stable`` is then
+    false) and ``stability_reason`` (why undecided, else ``null``), ``spectral_abscissa`` (rad/s), ``condition`` (largest eigenvalue condition number),
+    ``metrics`` (:func:`teleop_design.analysis.criteria.criteria`; a criterion that is not
+    applicable is ``null`` with its reason in ``metrics.not_applicable``), ``margins``
     (:func:`teleop_design.analysis.margins.margins`; ``null`` when every gain is zero) and
     ``units``. With an exact delay (``delay: true``) the poles are the ``order`` rightmost
     characteristic roots of the delay system and the spectral abscissa is that system's.
@@ -207,12 +210,20 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
             roots = delay_spectrum(loop, count=loop.n_dynamic)
             poles, sa, cond = roots.roots, roots.spectral_abscissa, None
             stable = bool(sa < 0 and roots.converged)
+            stability, reason = ("stable" if stable else "unstable"), None
+            if not roots.converged:
+                stability = "undecided"
+                reason = (f"the characteristic roots did not converge with {roots.n_nodes} "
+                          "collocation nodes")
         else:
             spec = spectrum(loop)
             poles, sa, cond, stable = spec.poles, spec.spectral_abscissa, spec.condition, spec.stable
+            stability, reason = spec.stability, spec.reason
         metrics = criteria(problem.system, problem.gains).as_dict()
         marg = margins(problem.system, problem.gains).as_dict() if any(loop.gains.values()) else None
     except RequestError as exc:
+        if exc.key is not None:
+            raise  # the command names the problem-file key of the input at fault
         raise CommandLineError(problem.source, "gains", str(exc)) from None
     n = loop.n_dynamic
     return {
@@ -225,6 +236,8 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
         "order": n,
         "delay": bool(loop.has_delay),
         "stable": bool(stable),
+        "stability": stability,
+        "stability_reason": reason,
         "spectral_abscissa": float(sa),
         "poles": [[float(p.real), float(p.imag)] for p in poles],
         "natural_frequency": [float(x) for x in np.abs(poles)],
@@ -379,20 +392,34 @@ def format_analyze(report: Mapping[str, Any]) -> str:
             f"  {re:>14.6g}  {im:>14.6g}  {wn:>12.6g}  {wn / (2 * math.pi):>10.5g}  {z:>8.4f}"
         )
     lines.append(f"spectral abscissa: {_g(report['spectral_abscissa'])} rad/s")
-    lines.append(f"stable:      {'yes' if report['stable'] else 'no'}")
+    verdict = report.get("stability", "stable" if report["stable"] else "unstable")
+    if verdict == "undecided":
+        lines.append(f"stable:      undecided at this conditioning: {report['stability_reason']}")
+    else:
+        lines.append(f"stable:      {'yes' if verdict == 'stable' else 'no'}")
     m = report["metrics"]
     fs = m["free_space"]
+    na = m.get("not_applicable", {})
+
+    def crit(name: str, text: str) -> str:
+        return f"not applicable: {na[name]}" if name in na else text
+
     lines.append("criteria:")
-    lines.append(f"  intersystem stiffness  {_g(m['intersystem_stiffness'])} N/m")
-    lines.append(
-        f"  free space             spring {_g(fs['stiffness'])} N/m, slew drag {_g(fs['drag'])} "
-        f"N·s/m, apparent mass {_g(fs['mass'])} kg"
-    )
-    lines.append(f"  force reflection       {_g(m['force_reflection_ratio'])} (ratio at 0 Hz)")
-    bw = m["force_bandwidth"]
-    lines.append(f"  force bandwidth        {'none found' if bw is None else _g(bw) + ' rad/s'}")
+    lines.append(f"  intersystem stiffness  {crit('intersystem_stiffness', _g(m['intersystem_stiffness']) + ' N/m')}")
+    lines.append("  free space             " + crit(
+        "free_space",
+        f"spring {_g(fs['stiffness'])} N/m, slew drag {_g(fs['drag'])} N·s/m, "
+        f"apparent mass {_g(fs['mass'])} kg",
+    ))
+    if report["system"]["kind"] == "teleoperator":
+        lines.append("  force reflection       " + crit(
+            "force_reflection_ratio", f"{_g(m['force_reflection_ratio'])} (ratio at 0 Hz)"))
+        bw = m["force_bandwidth"]
+        lines.append("  force bandwidth        " + crit(
+            "force_bandwidth", "none found" if bw is None else _g(bw) + " rad/s"))
     ke = m["critical_Ke"]
-    lines.append(f"  critical Ke            {'none (no Ke destabilizes)' if ke is None else _g(ke) + ' N/m'}")
+    lines.append("  critical Ke            " + crit(
+        "critical_Ke", "none (no Ke destabilizes)" if ke is None else _g(ke) + " N/m"))
     mg = report["margins"]
     if mg is not None:
         lines.append("margins:")

@@ -26,7 +26,7 @@ feel only for a stable loop (see :mod:`teleop_design.analysis.margins`).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -40,6 +40,7 @@ from .path import parameter_loop, path_along
 from .twoport import _hybrid_problem, as_loop, frequency_range, port_problem
 
 __all__ = [
+    "NotApplicable",
     "StaticContact",
     "static_contact",
     "intersystem_stiffness",
@@ -53,6 +54,13 @@ __all__ = [
     "Criteria",
     "criteria",
 ]
+
+class NotApplicable(RequestError):
+    """A criterion that the system's structure does not define (an order-3 effector's fixed
+    load has no stiffness) or that cannot be computed at these gains (a singular port
+    problem). :func:`criteria` reports it as not applicable, with this message as the reason,
+    and goes on with the others."""
+
 
 _HALF_POWER = 2.0  # |h12|² leaves |h12(0)|² by this factor: 10 log10 2 = 3.0103 dB
 
@@ -124,12 +132,12 @@ def static_contact(
     loop = as_loop(system, gains)
     if _kind(loop) == "effector":
         if _row_is_zero(loop, "x5"):
-            raise RequestError("an order-3 effector's load is fixed: it has no static stiffness")
+            raise NotApplicable("an order-3 effector's load is fixed: it has no static stiffness")
         prob = port_problem(loop, free=("F_ext",), prescribed=("x5",), cases=({"x5": 1.0},))
         k = float(prob.series(1)[0, 0, 0])
         return StaticContact(k, None, None)
     if _row_is_zero(loop, "x_h"):
-        raise RequestError("an order-3 master's load (the handle) is fixed: F_h cannot move it")
+        raise NotApplicable("an order-3 master's load (the handle) is fixed: F_h cannot move it")
     if _row_is_zero(loop, "x_e"):
         # order-3 slave: the load is held by the model; the slave pushes with its structure
         prob = port_problem(
@@ -173,7 +181,7 @@ def force_reflection_ratio(
     """
     sc = static_contact(system, gains)
     if sc.force_reflection_ratio is None:
-        raise RequestError("the force reflection ratio needs a teleoperator")
+        raise NotApplicable("the force reflection ratio needs a teleoperator")
     return sc.force_reflection_ratio
 
 
@@ -237,7 +245,9 @@ def free_space_impedance(
     else:
         force, motion = "F_h", "x_h"
     if _row_is_zero(loop, motion):
-        raise RequestError(f"the load at the port ({motion}) is fixed (order 3): it has no impedance")
+        raise NotApplicable(
+            f"the load at the port ({motion}) is fixed (order 3): it has no impedance"
+        )
     prob = port_problem(loop, free=(force,), prescribed=(motion,), cases=({motion: 1.0},))
     c = tuple(float(v) for v in prob.series(terms)[:, 0, 0])
     return FreeSpaceImpedance(c[0], c[1], c[2], c)
@@ -291,7 +301,7 @@ def force_bandwidth(
     """
     loop = as_loop(system, gains)
     if _kind(loop) != "teleoperator":
-        raise RequestError("the force-reflection bandwidth needs a teleoperator")
+        raise NotApplicable("the force-reflection bandwidth needs a teleoperator")
     prob = _hybrid_problem(loop)
     h0 = float(prob.series(1)[0, 0, 1])
     poles = prob.poles()
@@ -401,51 +411,92 @@ def contact_range(
 class Criteria:
     """The performance criteria of one design (SI units).
 
+    A criterion the system does not define, or that cannot be computed at these gains, is
+    ``None`` with its reason in ``not_applicable``; the others are still computed.
+
     Attributes
     ----------
     intersystem_stiffness
-        ``k_is``, N/m.
+        ``k_is``, N/m (``None``: not applicable).
     free_space
-        The free-space impedance series.
+        The free-space impedance series (``None``: not applicable).
     force_reflection_ratio
-        1 (``None`` for an effector).
+        1 (``None`` for an effector, or not applicable).
     force_bandwidth
         rad/s (``None`` for an effector, or where undefined; see :class:`ForceBandwidth`).
     critical_Ke
-        Smallest destabilizing environment stiffness, N/m (``None``: none).
+        Smallest destabilizing environment stiffness, N/m (``None``: none, or not applicable).
+    not_applicable
+        Criterion name (a key of :meth:`as_dict`) -> why it is not applicable.
     """
 
-    intersystem_stiffness: float
-    free_space: FreeSpaceImpedance
+    intersystem_stiffness: float | None
+    free_space: FreeSpaceImpedance | None
     force_reflection_ratio: float | None
     force_bandwidth: float | None
     critical_Ke: float | None
+    not_applicable: Mapping[str, str] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
-        """The ``"metrics"`` object of ``analyze --json`` (``None`` is JSON ``null``)."""
+        """The ``"metrics"`` object of ``analyze --json`` (``None`` is JSON ``null``).
+
+        ``"not_applicable"`` maps each criterion that could not be computed to the reason.
+        """
+        fs = self.free_space
         return {
             "intersystem_stiffness": self.intersystem_stiffness,
             "free_space": {
-                "stiffness": self.free_space.stiffness,
-                "drag": self.free_space.drag,
-                "mass": self.free_space.mass,
+                "stiffness": fs.stiffness if fs else None,
+                "drag": fs.drag if fs else None,
+                "mass": fs.mass if fs else None,
             },
             "force_reflection_ratio": self.force_reflection_ratio,
             "force_bandwidth": self.force_bandwidth,
             "critical_Ke": self.critical_Ke,
+            "not_applicable": dict(self.not_applicable),
         }
 
 
 def criteria(system: System, gains: Mapping[str, float] | None = None) -> Criteria:
     """Every criterion of ``../shared/docs/model.md``, section 3, except the margins.
 
+    A criterion that raises :class:`NotApplicable` (the structure does not define it, or its
+    port problem is singular at these gains) is ``None`` with the reason in
+    ``not_applicable``; the others are computed as usual.
+
     Raises
     ------
     RequestError
-        As the individual criteria (a fixed handle, a singular static problem).
+        Bad input (an unknown or non-finite gain, ``key`` naming it).
     """
-    sc = static_contact(system, gains)
-    fs = free_space_impedance(system, gains)
-    bw = force_bandwidth(system, gains).omega if isinstance(system, Teleoperator) else None
-    cr = contact_range(system, gains)
-    return Criteria(sc.stiffness, fs, sc.force_reflection_ratio, bw, cr.critical_Ke)
+    as_loop(system, gains)  # bad gains are errors, not inapplicable criteria
+    skipped: dict[str, str] = {}
+
+    def attempt(names: tuple[str, ...], compute: Any) -> Any:
+        try:
+            return compute()
+        except RequestError as exc:
+            if exc.key is not None and not isinstance(exc, NotApplicable):
+                raise
+            for name in names:
+                skipped[name] = str(exc)
+            return None
+
+    sc = attempt(("intersystem_stiffness", "force_reflection_ratio"),
+                 lambda: static_contact(system, gains))
+    fs = attempt(("free_space",), lambda: free_space_impedance(system, gains))
+    bw = None
+    if isinstance(system, Teleoperator):
+        fb = attempt(("force_bandwidth",), lambda: force_bandwidth(system, gains))
+        bw = fb.omega if fb is not None else None
+    cr = attempt(("critical_Ke",), lambda: contact_range(system, gains))
+    if not isinstance(system, Teleoperator):
+        skipped.pop("force_reflection_ratio", None)  # an effector has none at all
+    return Criteria(
+        sc.stiffness if sc else None,
+        fs,
+        sc.force_reflection_ratio if sc else None,
+        bw,
+        cr.critical_Ke if cr else None,
+        skipped,
+    )

@@ -225,7 +225,12 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
         w[idx[~done]] -= step[~done]
         active[idx[done]] = False
     ok = ~active & (w > 0) & (np.abs(w - cand) <= 1e-3 * np.maximum(cand, 1.0))
-    g0, dg0 = _G_batch(E, A0, b, c, np.zeros(1, complex))
+    try:
+        g0, dg0 = _G_batch(E, A0, b, c, np.zeros(1, complex))
+    except np.linalg.LinAlgError:
+        # A pole at s = 0 for every gain (A0 singular and b or c blind to it, as an order-3
+        # slave with no structure spring, K4 = 0): no crossing at ω = 0 to find.
+        g0 = dg0 = np.full(1, np.nan, complex)
     w, g, dg = np.r_[0.0, w[ok]], np.r_[g0, g[ok]], np.r_[dg0, dg[ok]]
     norm0 = np.linalg.norm(A0)
     bc = np.linalg.norm(b) * np.linalg.norm(c)

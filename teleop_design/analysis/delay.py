@@ -121,6 +121,7 @@ def characteristic_roots(
     count: int | None = None,
     max_nodes: int = 200,
     min_nodes: int = _MIN_NODES,
+    strict: bool = False,
 ) -> DelayRoots:
     """Rightmost roots of ``det(s I − A − Σ_k A_k e^(−s τ_k)) = 0``.
 
@@ -138,17 +139,33 @@ def characteristic_roots(
         Upper bound on the Chebyshev nodes; beyond it the result says ``converged=False``.
     min_nodes
         Lower bound on the nodes (to check the node rule with more nodes than it asks for).
+    strict
+        Raise where the node rule for the roots right of the axis already needs more than
+        ``max_nodes`` (the delay is too long for the loop's rates: ``R(0) τ_max > (max_nodes
+        − 8) / 1.5``) instead of returning ``converged=False`` after the work.
 
     Raises
     ------
     RequestError
-        Matrices of the wrong shape, non-finite entries, or a negative delay.
+        Matrices of the wrong shape, non-finite entries, or a negative delay; ``count`` not
+        an integer from 1 to ``10 n`` (``key="count"``); with ``strict``, a delay beyond the
+        stated limit (``key="channel.T"``).
     """
     A, terms = _check_terms(A, delayed)
     n = A.shape[0]
+    top = MAX_COUNT_PER_STATE * max(n, 1)
+    if count is not None and (
+        isinstance(count, bool) or not isinstance(count, (int, np.integer))
+        or not 1 <= count <= top
+    ):
+        raise RequestError(
+            f"count must be an integer from 1 to {top} ({MAX_COUNT_PER_STATE} per state of the "
+            f"loop), got {count!r}",
+            key="count",
+        )
     want = n if count is None else int(count)
     if want < 1:
-        raise RequestError(f"count must be a positive integer, got {count!r}")
+        raise RequestError(f"count must be a positive integer, got {count!r}", key="count")
     if not _MIN_NODES <= min_nodes <= max_nodes:
         raise RequestError(
             f"need {_MIN_NODES} <= min_nodes <= max_nodes, got {min_nodes!r} and {max_nodes!r}"
@@ -165,7 +182,10 @@ def characteristic_roots(
         res = np.array([_backward_error(A0, [], s, _null_vector(A0, [], s)) for s in w])
         return DelayRoots(w, float(np.max(w.real)), res, 0, True)
     tau_max = max(t for t, _ in terms)
-    N = min(max(_nodes(_radius(A0, terms, 0.0), tau_max), min_nodes), max_nodes)
+    R0 = _radius(A0, terms, 0.0)
+    if strict:
+        _check_resolvable(R0, tau_max, max_nodes, "the loop has")
+    N = min(max(_nodes(R0, tau_max), min_nodes), max_nodes)
     short = 0
     previous = -1
     while True:
@@ -206,9 +226,22 @@ def delay_spectrum(
         Gain values (default: the loop's nominal gains).
     count, max_nodes
         See :func:`characteristic_roots`; ``count`` defaults to the model order.
+
+    Raises
+    ------
+    RequestError
+        A bad ``count`` (``key="count"``), or a delay too long for the loop's rates to
+        resolve with ``max_nodes`` nodes (``key="channel.T"``; see
+        :func:`characteristic_roots`, ``strict``).
     """
+    if not isinstance(loop, ClosedLoop):
+        raise RequestError(
+            f"delay_spectrum needs a ClosedLoop (system.closed_loop(gains)), got "
+            f"{type(loop).__name__}",
+            key="loop",
+        )
     r = loop.realize(gains)
-    return characteristic_roots(r.A, r.delayed, count=count, max_nodes=max_nodes)
+    return characteristic_roots(r.A, r.delayed, count=count, max_nodes=max_nodes, strict=True)
 
 
 # ============================================================================ one delay
@@ -338,7 +371,7 @@ def matrix_delay_margin(
         raise RequestError(
             "the 'kronecker' method needs one shifted delay and no fixed delayed term"
         )
-    roots = characteristic_roots(A, sh + fx_pos, count=1)
+    roots = characteristic_roots(A, sh + fx_pos, count=1, strict=True)
     if not roots.spectral_abscissa < 0:
         return DelayMargin(0.0, None, base, "spectrum")
     if not sh:  # nothing the extra delay acts on
@@ -479,6 +512,13 @@ def delay_limits(
             "(with an exact delay the crossings go on without bound as the gain grows)"
         )
     A0, A1, terms0, terms1 = _standard_affine(loop, names)
+    tau_max = max([t for t, _ in terms0] + [0.0])
+    if tau_max > 0:
+        for k in (low, high):
+            Ak, tk, _ = _balance(A0 + k * A1, [(t, M0 + k * M1) for (t, M0), (_, M1)
+                                               in zip(terms0, terms1)])
+            _check_resolvable(_radius(Ak, tk, 0.0), tau_max, 200,
+                              f"at {'+'.join(names)} = {k:.4g} the loop has")
     found = _gain_crossings(A0, A1, terms0, terms1, low, high)
     bounds = sorted({low, high, *(c.gain for c in found)})
     intervals: list[tuple[float, float]] = []
@@ -589,8 +629,42 @@ def _perron(S: Array) -> float:
 
 def _radius(A: Array, terms: Terms, alpha: float) -> float:
     """``R(α)``: every root with ``Re s ≥ α`` has ``|s| ≤ R(α)``."""
-    S = np.abs(A) + sum((np.abs(M) * math.exp(-alpha * t) for t, M in terms), np.zeros_like(A))
+    S = np.abs(A) + sum(
+        (np.abs(M) * math.exp(min(-alpha * t, 700.0)) for t, M in terms), np.zeros_like(A)
+    )
     return _perron(S)
+
+
+MAX_COUNT_PER_STATE = 10
+"""``count`` of :func:`characteristic_roots` is at most this many roots per state."""
+
+
+def _check_resolvable(R: float, tau_max: float, max_nodes: int, what: str) -> None:
+    """Refuse a delay system the collocation cannot resolve within ``max_nodes`` nodes.
+
+    Every root right of the imaginary axis lies in ``|s| ≤ R``; resolving them takes
+    ``N = ceil(1.5 R τ_max) + 8`` nodes (module docstring), so the method's stated limit is
+    ``R τ_max ≤ (max_nodes − 8) / 1.5`` (128 at the default 200 nodes). Beyond it the roots
+    would be guessed from an unresolved discretization, and every analysis built on them
+    would spend minutes on generators of size ``n (N + 1)``.
+
+    Raises
+    ------
+    RequestError
+        ``key="channel.T"``: the delay (with the loop's largest rates) is too long.
+    """
+    need = _NODE_FACTOR * R * tau_max + _NODE_EXTRA
+    if math.isfinite(need) and _nodes(R, tau_max) <= max_nodes:
+        return
+    limit = (max_nodes - _NODE_EXTRA) / _NODE_FACTOR
+    raise RequestError(
+        f"an exact delay of {tau_max:.4g} s is beyond what the characteristic roots can be "
+        f"resolved for: {what} rates up to R = {R:.4g} rad/s, and R·τ = {R * tau_max:.4g} would "
+        f"need {need:.3g} collocation nodes, more than the limit of {max_nodes} (R·τ at most "
+        f"{limit:.4g}, here a delay of at most {limit / R:.3g} s); model a longer delay with a "
+        "'pade' channel",
+        key="channel.T",
+    )
 
 
 def _nodes(R: float, tau_max: float) -> int:

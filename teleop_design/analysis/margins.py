@@ -339,7 +339,8 @@ def margins(
     g = dict(gains or {})
     loop = system.closed_loop(g)
     poles, sa = _poles(loop)
-    stable = bool(sa < 0)
+    # delay-free: the decision of spectrum(), which refuses a pole within its error bound
+    stable = bool(sa < 0) if loop.has_delay else spectrum(loop).stable
     if stable:
         gm = gain_margins(system, g, delay_search=delay_search)
         common = (

@@ -210,13 +210,17 @@ def parameter_loop(system: System, gains: Mapping[str, float], vary: str) -> Clo
     ``slave.Ke``, ``B6``, ``K5``, …), the loop is ``A = A_0 + Σ g_i A_i + p A_p``; the returned
     :class:`~teleop_design.models.ClosedLoop` carries ``A_p`` under the name ``vary`` with the
     parameter's value as its nominal, so every gain-based analysis (exact delay limits
-    included) applies to it unchanged.
+    included) applies to it unchanged. Where it multiplies a gain's term (an order-2 side's
+    force sensor reads the load's spring, so ``Ke`` scales with ``Kf``), the loop is affine in
+    it at fixed gains only: the gains are then folded in at their values, and the returned
+    loop has the parameter as its only gain. A descriptor loop (order 2) is handled the same
+    way, its algebraic part unchanged by the parameter.
 
     Raises
     ------
     RequestError
-        ``vary`` is not a parameter of the system, does not enter affinely, or multiplies a
-        gain (its effect then depends on the gains, which is not affine jointly).
+        ``vary`` is not a parameter of the system, does not enter affinely, or changes the
+        loop's structure.
     """
     side, _, base = vary.rpartition(".")
     if base not in PARAM_INFO:
@@ -242,15 +246,19 @@ def parameter_loop(system: System, gains: Mapping[str, float], vary: str) -> Clo
         la, lb, lc = at(h), at(2 * h), at(3 * h)
     except (ParameterError, ValueError) as exc:
         raise RequestError(f"cannot vary {vary!r}: {exc}") from None
-    if la.descriptor or la.E.shape != lb.E.shape or not np.array_equal(la.E, lb.E):
+    if la.E.shape != lb.E.shape or not np.array_equal(la.E, lb.E):
         raise RequestError(f"{vary!r} changes the loop's structure; it cannot be an affine term")
+    mats = [(x.A, y.A) for x, y in ((la, lb),)] + [
+        (da, db) for (_, da), (_, db) in zip(la.delayed, lb.delayed)
+    ] + [(la.B, lb.B), (la.C, lb.C), (la.D, lb.D)]
+    if any(not np.allclose(a.terms[name], b.terms[name], rtol=1e-12, atol=0)
+           for a, b in mats for name in a.terms):
+        # The parameter multiplies a gain's term (an order-2 side's force sensor reads the
+        # load's spring): at the nominal gains the loop is still affine in it, so the gains
+        # are frozen at their values and only the parameter varies.
+        la, lb, lc = (_frozen(x) for x in (la, lb, lc))
 
     def slope(a: Affine, b: Affine, c: Affine, what: str) -> tuple[Array, Array]:
-        for name in a.terms:
-            if not np.allclose(a.terms[name], b.terms[name], rtol=1e-12, atol=0):
-                raise RequestError(
-                    f"{vary!r} multiplies the gain {name}, so it does not enter the loop affinely"
-                )
         d = (b.const - a.const) / h
         scale = max(float(np.max(np.abs(a.const))), 1e-300)
         if np.max(np.abs(c.const - a.const - 2 * h * d)) > 1e-11 * scale:
@@ -276,4 +284,16 @@ def parameter_loop(system: System, gains: Mapping[str, float], vary: str) -> Clo
         delayed,
         {**la.gains, vary: float(nominal)},
         la.states, la.inputs, la.outputs, la.n_dynamic,
+    )
+
+
+def _frozen(loop: ClosedLoop) -> ClosedLoop:
+    """``loop`` with every gain term folded into the constant at its nominal gains."""
+    def f(a: Affine) -> Affine:
+        return Affine(a.at(loop.gains), {})
+
+    return ClosedLoop(
+        loop.E, f(loop.A), f(loop.B), f(loop.C), f(loop.D),
+        tuple((tau, f(M)) for tau, M in loop.delayed),
+        {}, loop.states, loop.inputs, loop.outputs, loop.n_dynamic,
     )

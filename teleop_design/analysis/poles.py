@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import scipy.linalg as sla
@@ -14,20 +15,45 @@ from ..models.closed_loop import ClosedLoop
 __all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping"]
 
 
+_EPS = float(np.finfo(float).eps)
+
+
 @dataclass(frozen=True)
 class Spectrum:
     """The closed-loop poles at fixed gains (no delay), rad/s.
 
-    ``stable`` is decided with the tolerance ``tol`` (rad/s) on the real parts: a pole with
-    ``|Re s| <= tol`` counts as on the axis, so not stable.
+    Stability is decided pole by pole from an error bound. The eigenvalues come from a
+    backward-stable QR iteration on the balanced matrix ``A_b``: they are exact for
+    ``A_b + E`` with ``‖E‖₂ ≤ δ = 10 n ε ‖A_b‖₂``, so each computed pole lies within
+    ``κ_i δ`` (to first order) of a true one, ``κ_i`` its eigenvalue condition number. A pole
+    with ``Re s < −κ_i δ`` is certainly stable, one with ``Re s > κ_i δ`` certainly unstable;
+    one within its bound of the axis is *undecided* at this conditioning, and so is the loop
+    (``stability == "undecided"``, ``stable`` False).
     """
 
     poles: NDArray[np.complex128]
     spectral_abscissa: float
     stable: bool
     tol: float
+    """The largest error bound ``κ_i δ`` among the poles, rad/s."""
     condition: float
     """Largest eigenvalue condition number of the balanced matrix (sensitivity of a pole)."""
+    bounds: NDArray[np.float64] | None = None
+    """Error bound ``κ_i δ`` of each pole, rad/s."""
+    stability: Literal["stable", "unstable", "undecided"] = "stable"
+    """The decision: ``"undecided"`` where a pole is within its error bound of the axis."""
+
+    @property
+    def reason(self) -> str | None:
+        """Why the decision is ``"undecided"`` (``None`` otherwise)."""
+        if self.stability != "undecided" or self.bounds is None:
+            return None
+        i = int(np.argmax(np.where(np.abs(self.poles.real) <= self.bounds, self.bounds, -1.0)))
+        return (
+            f"the pole at {self.poles[i].real:.6g}{self.poles[i].imag:+.6g}j rad/s lies within "
+            f"its error bound ({self.bounds[i]:.3g} rad/s, from its eigenvalue condition "
+            "number) of the imaginary axis"
+        )
 
 
 def eigvals_scaled(A: NDArray[np.float64]) -> NDArray[np.complex128]:
@@ -58,11 +84,19 @@ def spectrum(loop: ClosedLoop, gains: Mapping[str, float] | None = None) -> Spec
     w, vl, vr = w[order], vl[:, order], vr[:, order]
     num = np.linalg.norm(vl, axis=0) * np.linalg.norm(vr, axis=0)
     den = np.abs(np.sum(vl.conj() * vr, axis=0))
-    cond = float(np.max(num / np.maximum(den, 1e-300))) if w.size else 1.0
-    scale = max(1.0, float(np.max(np.abs(w)))) if w.size else 1.0
-    tol = 1e-12 * scale * cond
+    kappa = num / np.maximum(den, 1e-300)
+    cond = float(np.max(kappa)) if w.size else 1.0
+    delta = 10 * w.size * _EPS * (float(np.linalg.norm(Ab, 2)) if w.size else 0.0)
+    bounds = kappa * delta
+    tol = float(np.max(bounds)) if w.size else 0.0
     sa = float(np.max(w.real)) if w.size else -np.inf
-    return Spectrum(w, sa, bool(sa < -tol), tol, cond)
+    if np.any(w.real > bounds):
+        verdict: Literal["stable", "unstable", "undecided"] = "unstable"
+    elif np.all(w.real < -bounds):
+        verdict = "stable"
+    else:
+        verdict = "undecided"
+    return Spectrum(w, sa, verdict == "stable", tol, cond, bounds, verdict)
 
 
 def damping(poles: NDArray[np.complex128]) -> NDArray[np.float64]:

@@ -153,7 +153,7 @@ class PortProblem:
         self, K: NDArray[Any], rhs: NDArray[Any], where: str, limit: float = _COND_SINGULAR
     ) -> NDArray[Any]:
         Kb, d = self._balanced(K)
-        cond = np.linalg.cond(Kb)
+        cond = _skeel(Kb)
         if not np.isfinite(cond) or cond > limit:
             raise RequestError(
                 f"the port problem is singular at {where} (condition {cond:.2e}): the loop has a "
@@ -243,7 +243,7 @@ class PortProblem:
                      np.zeros_like(self.K0))
             )
         Kb0, d0 = self._balanced(Ks[0])
-        cond = np.linalg.cond(Kb0)
+        cond = _skeel(Kb0)
         if not np.isfinite(cond) or cond > _COND_MAX:
             self._solve(Ks[0], self.rhs, "s = 0", _COND_MAX)  # raises with the explanation
         lu = sla.lu_factor(Kb0)
@@ -267,6 +267,25 @@ class PortProblem:
         z = sla.eigvals(Kb0, -self.K1)  # K1 is diagonal: unchanged by the scaling
         z = z[np.isfinite(z)]
         return z[np.lexsort((z.imag, z.real))]
+
+
+def _skeel(M: NDArray[Any]) -> float:
+    """Skeel's condition number ``‖ |M⁻¹| |M| ‖∞`` (``inf`` for a singular ``M``).
+
+    It bounds the relative error of each solution component from a componentwise small
+    backward error (what the scaled solves give), and unlike ``‖M‖ ‖M⁻¹‖`` it is unchanged by
+    row scaling: a very stiff contact (``Ke = 1e9`` N/m) makes one row of ``K(0)`` large
+    without making the solution less accurate (normwise 2e13, Skeel 8e6 at ``Ke = 1e9``).
+    """
+    if M.size == 0:
+        return 1.0
+    try:
+        with np.errstate(all="ignore"):
+            Mi = np.linalg.inv(M)
+            c = float(np.max(np.sum(np.abs(Mi) @ np.abs(M), axis=1)))
+    except np.linalg.LinAlgError:
+        return math.inf
+    return c if math.isfinite(c) else math.inf
 
 
 def _solve_scaled(M: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
