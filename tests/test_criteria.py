@@ -553,7 +553,8 @@ def test_criteria_summary_keys():
     c = criteria(Teleoperator(), {"master.Kp": 1e4, "slave.Kp": 1e4})
     d = c.as_dict()
     assert set(d) == {"intersystem_stiffness", "free_space", "force_reflection_ratio",
-                      "force_bandwidth", "critical_Ke"}
+                      "force_bandwidth", "critical_Ke", "not_applicable"}
+    assert d["not_applicable"] == {}
     assert set(d["free_space"]) == {"stiffness", "drag", "mass"}
     assert d["critical_Ke"] is None
     assert d["intersystem_stiffness"] == intersystem_stiffness(

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from ..errors import RequestError
 from .path import Path
+from .poles import finite_eigvals
 
 __all__ = ["Crossing", "StabilityLimits", "crossings", "stability_limits", "unstable_count"]
 
@@ -184,8 +185,7 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
         # of (A0², b, cᵀ), and a crossing at jω is a real negative μ = −ω².
         M = np.block([[A0 @ A0, b[:, None]], [c[None, :], np.zeros((1, 1))]])
         N = sla.block_diag(np.eye(n), np.zeros((1, 1)))
-        mu = sla.eigvals(M, N, check_finite=False)
-        mu = mu[np.isfinite(mu)]
+        mu = finite_eigvals(M, N)
         scale = max(1.0, float(np.max(np.abs(mu)))) if mu.size else 1.0
         keep = (np.abs(mu.imag) <= 1e-6 * np.maximum(np.abs(mu), 1e-6 * scale)) & (mu.real < 0)
         cand = np.sqrt(-mu[keep].real)
@@ -199,8 +199,7 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
             ]
         )
         N = sla.block_diag(E, E, np.zeros((1, 1)))
-        z = sla.eigvals(M, N, check_finite=False)
-        z = z[np.isfinite(z)]
+        z = finite_eigvals(M, N)
         scale = max(1.0, float(np.max(np.abs(z)))) if z.size else 1.0
         on_axis = np.abs(z.real) <= 1e-5 * np.maximum(np.abs(z), 1e-3 * scale)
         cand = np.abs(z[on_axis].imag)

@@ -13,6 +13,7 @@ from scipy.optimize import linear_sum_assignment
 from ..errors import RequestError
 from .crossings import StabilityLimits, _rank_one, stability_limits
 from .path import Path
+from .poles import finite_eigvals
 
 __all__ = ["RootLocus", "root_locus", "locus_poles", "sort_branches", "locus_zeros"]
 
@@ -103,8 +104,8 @@ def locus_zeros(path: Path) -> CArray | None:
         return None
     M = np.block([[path.A0, b[:, None]], [c[None, :], np.zeros((1, 1))]])
     N = sla.block_diag(path.E, np.zeros((1, 1)))
-    z = sla.eigvals(M, N)
-    z = z[np.isfinite(z) & (np.abs(z) < 1e12)]
+    z = finite_eigvals(M, N)
+    z = z[np.abs(z) < 1e12]
     return z[np.lexsort((z.imag, z.real))]
 
 

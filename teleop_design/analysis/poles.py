@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from ..models.closed_loop import ClosedLoop
 
-__all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping"]
+__all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping", "finite_eigvals"]
 
 
 _EPS = float(np.finfo(float).eps)
@@ -54,6 +54,25 @@ class Spectrum:
             f"its error bound ({self.bounds[i]:.3g} rad/s, from its eigenvalue condition "
             "number) of the imaginary axis"
         )
+
+
+def finite_eigvals(M: NDArray[np.float64], N: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """The finite eigenvalues of the pencil ``M − λ N`` (``N`` may be singular).
+
+    QZ gives ``λ = α/β`` with ``|α| ≤ ‖M‖``, ``|β| ≤ ‖N‖`` and a backward error of about
+    ``n ε ‖N‖`` in the triangular ``β``; an eigenvalue at infinity comes out with a ``β`` of
+    that size, which some BLAS kernels leave nonzero (a "pole" at 6e17 rad/s with OpenBLAS's
+    Sandybridge kernel, exactly infinite with Haswell). An eigenvalue is kept as finite only
+    if ``|β| > 100 n ε ‖N‖₂``.
+    """
+    n = M.shape[0]
+    if n == 0:
+        return np.zeros(0, complex)
+    ab = sla.eigvals(M, N, homogeneous_eigvals=True, check_finite=False)
+    alpha, beta = ab[0], ab[1]
+    tol = 100 * n * _EPS * float(np.linalg.norm(N, 2))
+    keep = np.abs(beta) > tol
+    return alpha[keep] / beta[keep]
 
 
 def eigvals_scaled(A: NDArray[np.float64]) -> NDArray[np.complex128]:

@@ -69,7 +69,7 @@ from scipy.optimize import minimize_scalar
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..models.system import System
-from .poles import spectrum
+from .poles import finite_eigvals, spectrum
 
 __all__ = [
     "PortProblem",
@@ -264,8 +264,9 @@ class PortProblem:
         if self.has_delay:
             return None
         Kb0, _ = self._balanced(self.K0)
-        z = sla.eigvals(Kb0, -self.K1)  # K1 is diagonal: unchanged by the scaling
-        z = z[np.isfinite(z)]
+        # K1 is singular (the border): the pencil's infinite eigenvalues are dropped by their
+        # β (some BLAS kernels return them finite, at 6e17 rad/s), see finite_eigvals.
+        z = finite_eigvals(Kb0, -self.K1)  # K1 is diagonal: unchanged by the scaling
         return z[np.lexsort((z.imag, z.real))]
 
 
