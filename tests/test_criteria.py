@@ -66,6 +66,7 @@ from teleop_design.errors import RequestError
 from teleop_design.models import Affine, Channel, ClosedLoop, Effector, Teleoperator
 from teleop_design.params import preset
 
+P = preset()
 REL = 1e-9  # closed forms against the state-space route (both exact: rounding only)
 
 
@@ -559,3 +560,104 @@ def test_criteria_summary_keys():
     assert d["critical_Ke"] is None
     assert d["intersystem_stiffness"] == intersystem_stiffness(
         Teleoperator(), {"master.Kp": 1e4, "slave.Kp": 1e4})
+
+
+# --------------------------------------------------------------------------- issue 7
+
+
+def test_order_three_effector_criteria_not_applicable_and_the_rest_computed():
+    """fig5b: an order-3 effector's load is fixed, so it has no static stiffness nor
+    free-space impedance; these are reported not applicable with the reason, and the contact
+    range (Ke does not enter: all or nothing) is still computed. The whole analysis used to
+    stop on the first."""
+    from teleop_design.analysis.criteria import NotApplicable
+
+    e = Effector(order=3)
+    g = {"Kp": 1e4}
+    with pytest.raises(NotApplicable):
+        static_contact(e, g)
+    c = criteria(e, g)
+    assert c.intersystem_stiffness is None and c.free_space is None
+    assert set(c.not_applicable) == {"intersystem_stiffness", "free_space"}
+    assert "fixed" in c.not_applicable["intersystem_stiffness"]
+    assert c.critical_Ke is None  # stable, and Ke cannot destabilize a held load
+    assert spectrum(e.closed_loop(g)).stable
+    d = c.as_dict()
+    assert d["free_space"] == {"stiffness": None, "drag": None, "mass": None}
+
+
+def test_bad_gains_are_errors_not_inapplicable_criteria():
+    with pytest.raises(RequestError) as e:
+        criteria(Teleoperator(), {"slave.Kp": math.nan})
+    assert e.value.key == "slave.Kp"
+
+
+def test_very_stiff_contact_is_a_regular_port_problem():
+    """Slave Ke = 1e9 N/m used to be refused ("the port problem is singular at s = 0",
+    normwise condition 2e13 of the balanced K(0)). With the slave's load held (x_e = 0) the
+    contact spring carries no force, so k_is and the force reflection ratio are exactly those
+    of Ke = 0 (the reference, computed with a condition near 1e8). Skeel's condition of the
+    stiff problem is 8e6, so ε·8e6 ≈ 2e-9 bounds the relative error: 1e-8 is used."""
+    g = {"master.Kp": 8000.0, "slave.Kp": 1e4}
+    ref = static_contact(Teleoperator(), g)
+    for ke in (1e7, 1e9, 1e10):
+        sc = static_contact(Teleoperator(slave=P.replace(Ke=ke)), g)
+        assert sc.stiffness == pytest.approx(ref.stiffness, rel=1e-8)
+        assert sc.force_reflection_ratio == pytest.approx(ref.force_reflection_ratio, rel=1e-8)
+
+
+@pytest.mark.parametrize("kp_master", [0.0, 5000.0])
+def test_order_three_slave_without_structure_spring(kp_master):
+    """fig8a with the slave's K4 = 0 (used to be LinAlgError "Singular matrix" in the exact
+    crossings): the order-3 slave's drive then meets its held load through the damper B4
+    only. At DC the damper carries no force, so the slave follows the master with no static
+    load, the master's controller sees no position error, and the handle's only static
+    restoring force is the master's own spring: k_is = K5 = 113.2 N/m and the force
+    reflected is 0 (closed form; the balanced static problem has condition near 1e8, so
+    1e-9 relative and 1e-9 absolute)."""
+    from teleop_design.analysis.crossings import stability_limits
+    from teleop_design.analysis.path import path_along
+
+    t = Teleoperator(slave=P.replace(K4=0.0), master_order=2, slave_order=3)
+    g = {"master.Kp": kp_master, "slave.Kp": 1e4}
+    sc = static_contact(t, g)
+    assert sc.stiffness == pytest.approx(P.K5, rel=1e-9)
+    assert abs(sc.force_reflection_ratio) <= 1e-9
+    lim = stability_limits(path_along(t, g, "master.Kp"), 0.0, np.inf)
+    for a, b in lim.stable_intervals:  # each interval checked by its own poles
+        k = 0.5 * (a + b) if np.isfinite(b) else 2 * a + 1.0
+        assert spectrum(t.closed_loop({**g, "master.Kp": k})).stable
+
+
+def test_analyze_report_goes_on_past_an_inapplicable_criterion():
+    """`analyze problems/fig5b.toml` used to exit 2; the report now marks the two criteria
+    not applicable in the JSON and the text, and has everything else."""
+    from pathlib import Path
+
+    from teleop_design.cli import analyze_report, format_analyze
+    from teleop_design.problem_file import load_problem
+
+    root = Path(__file__).resolve().parents[1]
+    rep = analyze_report(load_problem(root / "problems" / "fig5b.toml"))
+    assert rep["metrics"]["intersystem_stiffness"] is None
+    assert set(rep["metrics"]["not_applicable"]) == {"intersystem_stiffness", "free_space"}
+    assert rep["stability"] == "stable" and rep["margins"] is not None
+    text = format_analyze(rep)
+    assert "intersystem stiffness  not applicable: an order-3 effector's load is fixed" in text
+
+
+def test_analyze_report_fig9a_decides_stability_without_contradiction():
+    """fig9a printed `spectral abscissa: -2.65445 rad/s` beside `stable: no`: the tolerance
+    was the largest eigenvalue condition number (5e10, from the double pole at −19.27 rad/s
+    of the two identical lags) times the largest pole, applied to every pole. Pole by pole,
+    the rightmost pole (condition ~1e2) is 1e10 times its error bound from the axis."""
+    from pathlib import Path
+
+    from teleop_design.cli import analyze_report, format_analyze
+    from teleop_design.problem_file import load_problem
+
+    root = Path(__file__).resolve().parents[1]
+    rep = analyze_report(load_problem(root / "problems" / "fig9a.toml"))
+    assert rep["spectral_abscissa"] < 0
+    assert rep["stable"] and rep["stability"] == "stable" and rep["stability_reason"] is None
+    assert "stable:      yes" in format_analyze(rep)

@@ -19,6 +19,7 @@ Units: s (delays), rad/s (frequencies, roots), V/m (Kp).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import control
 import numpy as np
@@ -456,3 +457,100 @@ def test_no_root_is_missed(T: float, gains: dict) -> None:
     R = 1.05 * float(np.max(np.abs(np.linalg.eigvals(S))))
     inside = int(np.sum(roots.roots.real > alpha))
     assert _winding_count(r.A, r.delayed, alpha, R) == inside
+
+
+# --------------------------------------------------------------------------- limits (issue 7)
+
+
+def _delay_tele(T: float, **kw) -> Teleoperator:
+    ch = Channel("delay", T)
+    return Teleoperator(to_slave=ch, to_master=ch, **kw)
+
+
+def test_count_is_validated():
+    """count=10**6 used to Newton-refine every eigenvalue of the largest collocation for
+    minutes; it is at most 10 roots per state."""
+    loop = _delay_tele(0.002).closed_loop({"master.Kp": 2000.0, "slave.Kp": 2000.0})
+    n = loop.n_dynamic
+    for bad in (10**6, 10 * n + 1, 0, -1, 2.5, True, "3"):
+        with pytest.raises(RequestError) as e:
+            delay_spectrum(loop, count=bad)
+        assert e.value.key == "count"
+    assert delay_spectrum(loop, count=2 * n).roots.size >= 2 * n
+
+
+def test_unknown_or_non_finite_gains_are_refused():
+    """delay_spectrum(loop, {"bogus": 1.0}) used to compute with every gain zero."""
+    loop = _delay_tele(0.002).closed_loop({"master.Kp": 2000.0})
+    with pytest.raises(RequestError) as e:
+        delay_spectrum(loop, {"bogus": 1.0})
+    assert e.value.key == "bogus"
+    with pytest.raises(RequestError, match="did you mean 'master.Kp'") as e:
+        delay_spectrum(loop, {"master.kp": 1.0})
+    with pytest.raises(RequestError) as e:
+        delay_spectrum(loop, {"slave.Kp": math.nan})
+    assert e.value.key == "slave.Kp"
+
+
+def test_stated_limit_of_the_collocation_on_a_closed_form():
+    """dx/dt = −a x(t − τ): R(0) = a bounds the roots right of the axis, and the stated limit
+    is R(0)·τ ≤ (200 − 8)/1.5 = 128. At aτ = 100 (inside) the rightmost roots are the
+    Lambert-W closed form s = W_0(−aτ)/τ (Newton-refined to a backward error below 1e-10,
+    so 1e-8 relative is safe for this well-separated simple root); at aτ = 200 (outside) a
+    strict call refuses with the delay named, instead of spending minutes on a generator
+    it cannot resolve, and a non-strict call says converged=False."""
+    a = 1.0
+    r = characteristic_roots(np.array([[0.0]]), [(100.0, np.array([[-a]]))], count=2, strict=True)
+    w = complex(lambertw(-a * 100.0, 0)) / 100.0
+    assert r.converged
+    assert r.roots[0] == pytest.approx(complex(w.real, abs(w.imag)), rel=1e-8)
+    with pytest.raises(RequestError, match="limit of 200") as e:
+        characteristic_roots(np.array([[0.0]]), [(200.0, np.array([[-a]]))], strict=True)
+    assert e.value.key == "channel.T"
+    assert not characteristic_roots(
+        np.array([[0.0]]), [(200.0, np.array([[-a]]))], count=1, max_nodes=60).converged
+
+
+@pytest.mark.parametrize("T", [10.0, 1e6, 1e300])
+def test_long_exact_delays_stop_at_the_stated_limit(T):
+    """An exact delay of 10 s (and 1e6, 1e300 s: OverflowError before) on the paper's
+    teleoperator: its rates reach R ≈ 5165 rad/s, so the limit is about 24.8 ms; every
+    analysis of the delay system refuses at once, naming the delay."""
+    t = _delay_tele(T)
+    g = {"master.Kp": 2000.0, "slave.Kp": 2000.0}
+    with pytest.raises(RequestError, match="at most 0.0248 s") as e:
+        delay_spectrum(t.closed_loop(g))
+    assert e.value.key == "channel.T"
+    with pytest.raises(RequestError) as e:
+        delay_margin(t, g)
+    assert e.value.key == "channel.T"
+    with pytest.raises(RequestError) as e:
+        delay_limits(t.closed_loop(g), "master.Kp", 0.0, 4000.0)
+    assert e.value.key == "channel.T"
+
+
+def test_gains_that_raise_the_rates_past_the_limit_are_refused():
+    """slave Kp = 1e12 V/m (rates near 4e5 rad/s) or master Kf = −1e4 V/N with a 2 ms delay
+    used to run for minutes; the roots cannot be resolved within 200 nodes there."""
+    t = _delay_tele(0.002)
+    for g in ({"slave.Kp": 1e12}, {"master.Kp": 2000.0, "master.Kf": -1e4}):
+        with pytest.raises(RequestError) as e:
+            delay_spectrum(t.closed_loop(g))
+        assert e.value.key == "channel.T"
+
+
+def test_order_two_slave_with_an_exact_delay_has_a_contact_range():
+    """An order-2 slave is a descriptor loop (its force sensor feeds through the command), and
+    Ke enters its force-gain term too; the contact range used to be refused ("changes the
+    loop's structure"). Checked against the spectral abscissa of the delay system built with
+    each Ke directly (no crossing code)."""
+    from teleop_design.analysis.criteria import contact_range
+
+    g = {"master.Kp": 2000.0, "slave.Kp": 2000.0, "slave.Kf": 0.02}
+    t = _delay_tele(0.002, slave_order=2)
+    cr = contact_range(t, g, Ke_max=1e8)
+    assert cr.searched_to == 1e8
+    for ke in (0.0, 1e2, 1e4, 1e6, 3e7, 1e8 * (1 - 1e-9)):
+        sa = delay_spectrum(replace(t, slave=t.slave.replace(Ke=ke)).closed_loop(g)).spectral_abscissa
+        inside = any(a <= ke < b for a, b in cr.stable_intervals)
+        assert inside == (sa < 0), (ke, sa, cr.stable_intervals)

@@ -24,6 +24,7 @@ from teleop_design.analysis.margins import (
     scaled_loop,
     spectral_abscissa,
 )
+from teleop_design.analysis.poles import spectrum
 from teleop_design.errors import RequestError
 from teleop_design.models import Channel, Effector, Teleoperator
 from teleop_design.params import preset
@@ -181,3 +182,51 @@ def test_bad_delay_search():
     t = Teleoperator(to_slave=Channel("delay", 1e-3), to_master=Channel("delay", 1e-3))
     with pytest.raises(RequestError, match="delay_search"):
         common_gain_margin(t, {"master.Kp": 1e3, "slave.Kp": 1e3}, delay_search=0.5)
+
+
+# --------------------------------------------------------------------------- the decision (issue 7)
+
+
+def _loop_of(A: np.ndarray):
+    """A bare closed loop dx/dt = A x (no inputs, no outputs, no gains)."""
+    from teleop_design.models import Affine, ClosedLoop, Signal
+
+    n = A.shape[0]
+    z = np.zeros((n, 0))
+    return ClosedLoop(np.eye(n), Affine(A), Affine(z), Affine(z.T), Affine(np.zeros((0, 0))),
+                      (), {}, tuple(Signal(f"x{i}", "1") for i in range(n)), (), (), n)
+
+
+def test_stability_is_decided_pole_by_pole_or_said_undecided():
+    """A = Q diag(λ, −1, −2) Qᵀ with a dense orthogonal Q: a normal matrix (every eigenvalue
+    condition number 1), so each pole's error bound is δ = 10·3·ε·‖A‖₂ = 1.3e-14 rad/s.
+    λ = −1e-10 is stable beyond its bound, λ = +1e-10 unstable beyond it, and λ = −1e-16 lies
+    inside it: truly stable, but not decidable from float64 eigenvalues, so "undecided" with
+    the reason, rather than a verdict that contradicts the spectral abscissa."""
+    Q, _ = np.linalg.qr(np.random.default_rng(3).standard_normal((3, 3)))
+    out = {}
+    for lam in (-1e-10, 1e-10, -1e-16):
+        sp = spectrum(_loop_of(Q @ np.diag([lam, -1.0, -2.0]) @ Q.T))
+        out[lam] = sp
+        assert sp.tol == pytest.approx(10 * 3 * np.finfo(float).eps * 2.0, rel=0.05)
+    assert out[-1e-10].stability == "stable" and out[-1e-10].stable
+    assert out[1e-10].stability == "unstable" and not out[1e-10].stable
+    assert out[-1e-16].stability == "undecided" and not out[-1e-16].stable
+    assert "error bound" in out[-1e-16].reason
+    assert out[-1e-10].reason is None
+
+
+def test_a_double_pole_does_not_blur_the_others():
+    """fig9a's two identical lags make a double pole (condition number 5e10) at −19.27 rad/s;
+    its own first-order bound (κ δ ≈ 8 rad/s, conservative for a nearly defective pair) is
+    still short of the axis, and the rightmost pole at −2.65 rad/s is decided on its own
+    bound (~2e-8 rad/s). The old rule applied 5e10 × |largest pole| × 1e-12 = 270 rad/s to
+    every pole and said "not stable"."""
+    ch = Channel("lag", 0.0519)
+    t = Teleoperator(to_slave=ch, to_master=ch)
+    sp = spectrum(t.closed_loop({"slave.Kp": 1e4}))
+    assert sp.condition > 1e9
+    assert sp.stability == "stable"
+    assert np.all(sp.poles.real < -sp.bounds)
+    i = int(np.argmax(sp.poles.real))
+    assert sp.bounds[i] < 1e-6

@@ -4,6 +4,8 @@ against reduced order at low gain (model.md section 1, paper section 3.2)."""
 
 from __future__ import annotations
 
+import math
+
 import control
 import numpy as np
 import pytest
@@ -314,3 +316,99 @@ def test_reduced_order2_misses_the_jitter_mode() -> None:
     assert len(crossings(path_along(Effector(P, 5), {}, "Kp"))) == 1
     assert len(crossings(path_along(Effector(P, 3), {}, "Kp"))) == 1
     assert crossings(path_along(Effector(P, 2), {}, "Kp")) == ()
+
+
+# --------------------------------------------------------------------------- bad input (issue 7)
+
+
+def test_gains_are_validated_in_one_place_for_every_route():
+    """Unknown names (with a suggestion) and non-finite values are refused, naming the gain,
+    whether the gains come to closed_loop, with_gains or realize."""
+    from teleop_design.errors import RequestError
+
+    t = Teleoperator()
+    with pytest.raises(RequestError, match="did you mean 'slave.Kp'") as e:
+        t.closed_loop({"slave.kp": 1.0})
+    assert e.value.key == "slave.kp"
+    loop = t.closed_loop({"master.Kp": 1e4})
+    with pytest.raises(RequestError) as e:
+        loop.realize({"bogus": 1.0})  # used to compute with every gain zero
+    assert e.value.key == "bogus"
+    for bad in (math.nan, math.inf, -math.inf, "1e4", None):
+        with pytest.raises(RequestError) as e:
+            loop.with_gains({"master.Kp": bad})
+        assert e.value.key == "master.Kp"
+        with pytest.raises(RequestError) as e:
+            t.closed_loop({"slave.Kf": bad})
+        assert e.value.key == "slave.Kf"
+    with pytest.raises(RequestError) as e:
+        Effector().closed_loop({"Kp": math.nan})
+    assert e.value.key == "Kp"
+
+
+def test_systems_refuse_what_is_not_a_parameter_set():
+    from teleop_design.errors import ModelError
+
+    for kw, key in (({"master": None}, "master"), ({"slave": "paper"}, "slave"),
+                    ({"to_slave": None}, "to_slave")):
+        with pytest.raises(ModelError) as e:
+            Teleoperator(**kw)
+        assert e.value.key == key
+    with pytest.raises(ModelError) as e:
+        Effector(params=None)
+    assert e.value.key == "params"
+    with pytest.raises(ModelError) as e:
+        Teleoperator(slave_order=4)
+    assert e.value.key == "slave_order"
+
+
+@pytest.mark.parametrize(
+    "name, value",
+    [("G", 1e-300), ("Km", 1e-300), ("Sp", 1e-300), ("B5", 1e300), ("Ke", 1e300),
+     ("tau_amp", 1e-300), ("K4", 1e300), ("Jm", 1e300)],
+)
+def test_parameters_float64_cannot_compute_with_are_named(name, value):
+    """G = 1e-300 makes Jm·G² underflow to 0 (the drive mass vanishes); Ke = 1e300 puts
+    Ke/M5 near 4e299, which the eigenvalue solvers overflow on. Both used to reach the user
+    as LinAlgError or "array must not contain infs or NaNs"; now a ParameterError names the
+    parameter, prefixed with its side in a teleoperator."""
+    from teleop_design.errors import ParameterError
+
+    with pytest.raises(ParameterError) as e:
+        Teleoperator(slave=P.replace({name: value}))
+    assert e.value.key == f"slave.{name}"
+    with pytest.raises(ParameterError) as e:
+        Effector(P.replace({name: value}))
+    assert e.value.key == name
+
+
+def test_wide_but_representable_parameters_are_accepted():
+    """A stiff contact (1e9 N/m), a tiny inductance and a 100x reducer stay in range."""
+    for over in ({"Ke": 1e9}, {"L": 1e-9}, {"G": 1e4}, {"K4": 1e9}):
+        spectrum(Teleoperator(slave=P.replace(over)).closed_loop({"slave.Kp": 1e4}))
+
+
+def test_huge_gains_are_refused_naming_the_gain():
+    from teleop_design.errors import RequestError
+
+    t = Teleoperator()
+    for g in (1e300, -1e300, 1e120):
+        with pytest.raises(RequestError) as e:
+            t.closed_loop({"master.Kp": 1e4, "slave.Kp": g}).realize()
+        assert e.value.key == "slave.Kp"
+        with pytest.raises(RequestError) as e:
+            spectrum(t.closed_loop({"master.Kf": g}))
+        assert e.value.key == "master.Kf"
+    spectrum(t.closed_loop({"slave.Kp": 1e8}))  # large, but computable
+
+
+def test_channel_coefficients_out_of_range_name_the_channel_time():
+    from teleop_design.errors import ModelError
+
+    for ch in (Channel("pade", 1e300), Channel("lag", 1e-300)):
+        with pytest.raises(ModelError) as e:
+            Teleoperator(to_slave=ch)
+        assert e.value.key == "channel.T"
+    with pytest.raises(ModelError) as e:
+        Channel("delay", math.nan)
+    assert e.value.key == "channel.T"

@@ -219,3 +219,57 @@ def test_impedance_figure(tmp_path):
     out = tmp_path / "bode.png"
     fig.savefig(out, dpi=40)
     assert out.stat().st_size > 0
+
+
+# --------------------------------------------------------------------------- issue 7
+
+
+def test_pencil_eigenvalues_at_infinity_are_dropped_by_their_beta():
+    """M − λN with N = diag(1, 1, 0): one infinite eigenvalue. Perturbing N's zero by 1e-17
+    (rounding size, as QZ leaves it on some BLAS kernels) gives a "finite" eigenvalue near
+    1e17 that isfinite keeps; finite_eigvals drops it (|β| below 100·n·ε·‖N‖) and keeps the
+    true ones, the roots of det = 0 worked by hand: M = [[2, 1, 0], [0, 3, 1], [0, 1, 1]]
+    has det(M − λN) = (2 − λ)((3 − λ)·1 − 1) = (2 − λ)(2 − λ): λ = 2 twice."""
+    from teleop_design.analysis.poles import finite_eigvals
+
+    M = np.array([[2.0, 1.0, 0.0], [0.0, 3.0, 1.0], [0.0, 1.0, 1.0]])
+    for eps in (0.0, 1e-17):
+        N = np.diag([1.0, 1.0, eps])
+        z = finite_eigvals(M, N)
+        assert z.size == 2
+        assert np.allclose(z, 2.0, atol=1e-7)  # a double root: error ~ sqrt(ε)
+
+
+def test_hybrid_poles_have_no_spurious_infinite_pole():
+    """The force bandwidth's frequency range comes from these poles: a spurious 6e17 rad/s
+    pole (OpenBLAS Sandybridge) made it start at 6e15 rad/s and the bandwidth come out as
+    6e15 rad/s in test_criteria's similarity test. The clamped system's finite poles here are
+    those of the original coordinates (a similarity changes none), all below 1e4 rad/s; the
+    transformed loop must give the same count and the same largest magnitude (1e-6 relative:
+    eigenvalues of a balanced pencil of condition near 1e2)."""
+    import scipy.linalg as sla
+
+    from teleop_design.analysis.twoport import _hybrid_problem
+
+    rng = np.random.default_rng(7)
+    t = Teleoperator()
+    loop = t.closed_loop({"master.Kp": 4e3, "slave.Kp": 5e3, "master.Kf": 0.01, "slave.Kd": 5.0})
+    n = loop.E.shape[0]
+    _, (d, _) = sla.matrix_balance(loop.realize().A, permute=False, separate=True)
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    S = np.exp(rng.uniform(np.log(1e-2), np.log(1e2), n))  # a change of units per state
+    T = np.diag(d) @ Q @ np.diag(S)
+    Ti = np.linalg.inv(T)
+    from teleop_design.models import Affine, ClosedLoop
+
+    def sim(a, left, right):
+        def f(M):
+            return (Ti @ M if left else M) @ (T if right else np.eye(M.shape[1]))
+        return Affine(f(a.const), {k: f(v) for k, v in a.terms.items()})
+
+    other = ClosedLoop(loop.E, sim(loop.A, True, True), sim(loop.B, True, False),
+                       sim(loop.C, False, True), loop.D, (), loop.gains, loop.states,
+                       loop.inputs, loop.outputs, loop.n_dynamic)
+    p0, p1 = _hybrid_problem(loop).poles(), _hybrid_problem(other).poles()
+    assert p0.size == p1.size and np.max(np.abs(p0)) < 1e4
+    assert np.max(np.abs(p1)) == pytest.approx(np.max(np.abs(p0)), rel=1e-6)

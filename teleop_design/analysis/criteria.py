@@ -355,7 +355,8 @@ class ContactRange:
         The varied parameter (``"slave.Ke"``, or ``"Ke"`` for an effector).
     searched_to
         Top of the searched range, N/m: ``inf`` (exact over ``Ke >= 0``) delay-free,
-        ``Ke_max`` with a pure-delay channel.
+        ``Ke_max`` with a pure-delay channel, or less where the exact-delay roots cannot be
+        resolved up to ``Ke_max`` (:func:`~teleop_design.analysis.delay.resolvable_top`).
     """
 
     stable_intervals: tuple[tuple[float, float], ...]
@@ -389,10 +390,17 @@ def contact_range(
     if loop.has_delay:
         if not (isinstance(Ke_max, (int, float)) and np.isfinite(Ke_max) and Ke_max > 0):
             raise RequestError(f"Ke_max must be a positive finite stiffness (N/m), got {Ke_max!r}")
-        from .delay import delay_limits
+        from .delay import delay_limits, resolvable_top
 
-        top = float(Ke_max)
-        lim = delay_limits(parameter_loop(system, gains or {}, vary), vary, 0.0, top)
+        ploop = parameter_loop(system, gains or {}, vary)
+        # the exact-delay roots resolve only to a stated limit (R·τ ≤ 128): search to it
+        top = resolvable_top(ploop, vary, 0.0, float(Ke_max))
+        if top is None:
+            raise NotApplicable(
+                "the exact delay is too long for the loop's rates at every Ke: the contact "
+                "range cannot be searched"
+            )
+        lim = delay_limits(ploop, vary, 0.0, top)
     else:
         top = np.inf
         lim = stability_limits(path_along(system, gains or {}, vary), 0.0, np.inf)

@@ -512,13 +512,8 @@ def delay_limits(
             "(with an exact delay the crossings go on without bound as the gain grows)"
         )
     A0, A1, terms0, terms1 = _standard_affine(loop, names)
-    tau_max = max([t for t, _ in terms0] + [0.0])
-    if tau_max > 0:
-        for k in (low, high):
-            Ak, tk, _ = _balance(A0 + k * A1, [(t, M0 + k * M1) for (t, M0), (_, M1)
-                                               in zip(terms0, terms1)])
-            _check_resolvable(_radius(Ak, tk, 0.0), tau_max, 200,
-                              f"at {'+'.join(names)} = {k:.4g} the loop has")
+    for k in (low, high):
+        _check_at(A0, A1, terms0, terms1, k, f"at {'+'.join(names)} = {k:.4g} the loop has")
     found = _gain_crossings(A0, A1, terms0, terms1, low, high)
     bounds = sorted({low, high, *(c.gain for c in found)})
     intervals: list[tuple[float, float]] = []
@@ -536,6 +531,36 @@ def delay_limits(
     base = names[0].rpartition(".")[2]
     unit = GAIN_UNITS.get(base) or PARAM_INFO.get(base, ("",))[0]
     return StabilityLimits(label, unit, float(low), float(high), tuple(found), tuple(intervals))
+
+
+def _check_at(A0: Array, A1: Array, terms0: Terms, terms1: Terms, k: float, what: str) -> None:
+    tau_max = max([t for t, _ in terms0] + [0.0])
+    if tau_max > 0:
+        Ak, tk, _ = _balance(A0 + k * A1, [(t, M0 + k * M1) for (t, M0), (_, M1)
+                                           in zip(terms0, terms1)])
+        _check_resolvable(_radius(Ak, tk, 0.0), tau_max, 200, what)
+
+
+def resolvable_top(loop: ClosedLoop, vary: str | Sequence[str], low: float, high: float) -> float | None:
+    """The largest ``k ≤ high`` (halving from ``high``) at which the delay system along ``vary``
+    is within the stated limit of the collocation (``R(0) τ_max ≤ 128``, see
+    :func:`characteristic_roots`), or ``None`` if none above ``low`` is.
+
+    A search range of :func:`delay_limits` (a gain margin, the contact range's ``Ke``) is cut
+    to it, and the result says how far it searched.
+    """
+    names = _names(loop, vary)
+    A0, A1, terms0, terms1 = _standard_affine(loop, names)
+    k = float(high)
+    for _ in range(80):
+        if k <= low:
+            return None
+        try:
+            _check_at(A0, A1, terms0, terms1, k, "")
+            return k
+        except RequestError:
+            k = 0.5 * k if low >= 0 else low + 0.5 * (k - low)
+    return None
 
 
 def delay_locus(

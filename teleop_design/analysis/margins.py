@@ -164,12 +164,17 @@ def gain_margin(
     nominal = float(loop.gains[name])
     unit = GAIN_UNITS[name.rpartition(".")[2]]
     if loop.has_delay:
-        from .delay import delay_limits
+        from .delay import delay_limits, resolvable_top
 
         _check_search(delay_search)
         if nominal == 0:
             return GainMargin(name, unit, 0.0, None, None, None, delay_search)
         ends = sorted((0.0, delay_search * nominal))
+        if nominal > 0:  # the exact-delay roots resolve only to a stated limit: search to it
+            top = resolvable_top(loop, name, nominal, ends[1])
+            if top is not None and top < ends[1]:
+                ends[1] = top
+                delay_search = top / nominal
         lim = delay_limits(loop, name, ends[0], ends[1])
         return _margin_from(name, unit, nominal, lim, delay_search)
     lim = stability_limits(path_along(system, gains, name), -np.inf, np.inf)
@@ -251,9 +256,12 @@ def common_gain_margin(
     if not any(loop.gains.values()):
         raise RequestError("every gain is zero: there is no common gain margin")
     if loop.has_delay:
-        from .delay import delay_limits
+        from .delay import delay_limits, resolvable_top
 
         _check_search(delay_search)
+        top = resolvable_top(scaled_loop(loop), "scale", 1.0, float(delay_search))
+        if top is not None:  # the exact-delay roots resolve only to a stated limit
+            delay_search = top
         lim = delay_limits(scaled_loop(loop), "scale", 0.0, float(delay_search))
         return _margin_from("scale", "1", 1.0, lim, delay_search)
     lim = stability_limits(scale_path(loop), 0.0, np.inf)
