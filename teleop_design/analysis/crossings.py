@@ -138,6 +138,8 @@ def _check_range(low: float, high: float) -> None:
 
 
 def _interior(a: float, b: float) -> float:
+    if np.isinf(a) and np.isinf(b):
+        return 0.0  # no crossing on the whole line: any point decides
     if np.isinf(b):
         return max(2.0 * a, a + 1.0) if a >= 0 else (a / 2.0 if a < -1 else 1.0)
     if np.isinf(a):

@@ -750,11 +750,13 @@ def _M(A: Array, terms: Terms, s: complex) -> tuple[CArray, CArray]:
 
 
 def _backward_error(A: Array, terms: Terms, s: complex, v: CArray) -> float:
-    M, _ = _M(A, terms, s)
-    scale = abs(s) + np.linalg.norm(A, 2) + sum(
-        np.linalg.norm(Ak, 2) * abs(np.exp(-s * t)) for t, Ak in terms
-    )
-    return float(np.linalg.norm(M @ v) / (max(scale, 1e-300) * np.linalg.norm(v)))
+    with np.errstate(over="ignore", invalid="ignore"):  # non-finite: reported as inf
+        M, _ = _M(A, terms, s)
+        scale = abs(s) + np.linalg.norm(A, 2) + sum(
+            np.linalg.norm(Ak, 2) * abs(np.exp(-s * t)) for t, Ak in terms
+        )
+        e = float(np.linalg.norm(M @ v) / (max(scale, 1e-300) * np.linalg.norm(v)))
+    return e if math.isfinite(e) else math.inf
 
 
 def _null_vector(A: Array, terms: Terms, s: complex) -> CArray:
@@ -834,8 +836,8 @@ def _roots_at(A: Array, terms: Terms, N: int, want: int) -> tuple[CArray, Array,
             v0 = (v0.real if np.linalg.norm(v0.real) >= np.linalg.norm(v0.imag) else v0.imag)
             v0 = v0.astype(complex)
         s, v, ok = _newton(A, terms, s0, v0)
-        if not ok:
-            continue
+        if not ok or not np.isfinite(s) or -s.real * tau_max > 700.0:
+            continue  # failed, or so far left that e^(−sτ) overflows: not a wanted root
         if abs(s.imag) <= 1e-12 * abs(s):
             s = complex(s.real, 0.0)
         if s.imag < 0:

@@ -81,8 +81,19 @@ class Path:
         return A[:n, :n] - A[:n, n:] @ np.linalg.solve(A[n:, n:], A[n:, :n])
 
     def poles(self, k: float) -> NDArray[np.complex128]:
-        """Finite closed-loop poles at ``k`` (rad/s), balanced, sorted by real part."""
-        A = self.standard(k)
+        """Finite closed-loop poles at ``k`` (rad/s), balanced, sorted by real part.
+
+        Where ``A(k)`` leaves float64's range (a ``k`` beyond 1e100 / the largest slope, as
+        the interior point of an interval past a crossing at an extreme gain), the poles
+        cannot be computed and are NaN: such an interval is never reported stable.
+        """
+        with np.errstate(over="ignore", invalid="ignore"):
+            try:
+                A = self.standard(k)
+            except np.linalg.LinAlgError:
+                A = np.full((self.n_dynamic, self.n_dynamic), np.nan)
+        if not np.all(np.isfinite(A)) or np.max(np.abs(A), initial=0.0) > 1e100:
+            return np.full(self.n_dynamic, complex(np.nan, np.nan))
         Ab, _ = sla.matrix_balance(A, permute=False)
         w = np.linalg.eigvals(Ab)
         return w[np.lexsort((w.imag, w.real))]
