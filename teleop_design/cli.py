@@ -189,7 +189,8 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
     ``natural_frequency`` (``|s|``, rad/s), ``damping`` (``−Re s / |s|``), ``stable``,
     ``stability`` (``"stable"``, ``"unstable"`` or ``"undecided"`` where a pole lies within
     its error bound of the axis, or the delay roots did not converge; ``stable`` is then
-    false) and ``stability_reason`` (why undecided, else ``null``), ``spectral_abscissa`` (rad/s), ``condition`` (largest eigenvalue condition number),
+    false) and ``stability_reason`` (why undecided, else ``null``), ``spectral_abscissa``
+    (rad/s), ``condition`` (largest eigenvalue condition number),
     ``metrics`` (:func:`teleop_design.analysis.criteria.criteria`; a criterion that is not
     applicable is ``null`` with its reason in ``metrics.not_applicable``), ``margins``
     (:func:`teleop_design.analysis.margins.margins`; ``null`` when every gain is zero) and
@@ -405,7 +406,8 @@ def format_analyze(report: Mapping[str, Any]) -> str:
         return f"not applicable: {na[name]}" if name in na else text
 
     lines.append("criteria:")
-    lines.append(f"  intersystem stiffness  {crit('intersystem_stiffness', _g(m['intersystem_stiffness']) + ' N/m')}")
+    lines.append("  intersystem stiffness  " + crit(
+        "intersystem_stiffness", f"{_g(m['intersystem_stiffness'])} N/m"))
     lines.append("  free space             " + crit(
         "free_space",
         f"spring {_g(fs['stiffness'])} N/m, slew drag {_g(fs['drag'])} N·s/m, "
