@@ -197,36 +197,38 @@ def _loop_of(A: np.ndarray):
                       (), {}, tuple(Signal(f"x{i}", "1") for i in range(n)), (), (), n)
 
 
-def test_stability_is_decided_pole_by_pole_or_said_undecided():
-    """A = Q diag(λ, −1, −2) Qᵀ with a dense orthogonal Q: a normal matrix (every eigenvalue
-    condition number 1), so each pole's error bound is δ = 10·3·ε·‖A‖₂ = 1.3e-14 rad/s.
-    λ = −1e-10 is stable beyond its bound, λ = +1e-10 unstable beyond it, and λ = −1e-16 lies
-    inside it: truly stable, but not decidable from float64 eigenvalues, so "undecided" with
-    the reason, rather than a verdict that contradicts the spectral abscissa."""
+def test_stability_is_decided_from_the_backward_error_or_said_undecided():
+    """A = Q diag(λ, −1, −2) Qᵀ with a dense orthogonal Q: a normal matrix, so its distance
+    to a matrix with a pole on the axis is β = |λ| exactly, and the eigenvalues' backward
+    error is δ = 10·3·ε·‖A‖₂ = 1.3e-14 rad/s. λ = −1e-10 is decided stable (β ≫ 2δ),
+    λ = +1e-10 unstable, and λ = −1e-16 (β < 2δ) is truly stable but not decidable from
+    float64 eigenvalues: "undecided" with the reason, rather than a verdict that contradicts
+    the spectral abscissa."""
     Q, _ = np.linalg.qr(np.random.default_rng(3).standard_normal((3, 3)))
     out = {}
     for lam in (-1e-10, 1e-10, -1e-16):
         sp = spectrum(_loop_of(Q @ np.diag([lam, -1.0, -2.0]) @ Q.T))
         out[lam] = sp
-        assert sp.tol == pytest.approx(10 * 3 * np.finfo(float).eps * 2.0, rel=0.05)
+        assert sp.tol == pytest.approx(10 * 3 * np.finfo(float).eps * 2.0, rel=1e-6)
+        # β = |λ| up to the rounding of forming A (ε‖A‖ ≈ 4e-16)
+        assert sp.distance == pytest.approx(abs(lam), abs=2e-15)
     assert out[-1e-10].stability == "stable" and out[-1e-10].stable
     assert out[1e-10].stability == "unstable" and not out[1e-10].stable
     assert out[-1e-16].stability == "undecided" and not out[-1e-16].stable
-    assert "error bound" in out[-1e-16].reason
+    assert "imaginary axis" in out[-1e-16].reason
     assert out[-1e-10].reason is None
 
 
-def test_a_double_pole_does_not_blur_the_others():
-    """fig9a's two identical lags make a double pole (condition number 5e10) at −19.27 rad/s;
-    its own first-order bound (κ δ ≈ 8 rad/s, conservative for a nearly defective pair) is
-    still short of the axis, and the rightmost pole at −2.65 rad/s is decided on its own
-    bound (~2e-8 rad/s). The old rule applied 5e10 × |largest pole| × 1e-12 = 270 rad/s to
-    every pole and said "not stable"."""
+def test_a_double_pole_does_not_blur_the_decision():
+    """fig9a's two identical lags make a (nearly defective) double pole at −19.27 rad/s whose
+    eigenvalue condition number is 5e10 with one BLAS kernel and larger with another, so a
+    first-order bound κ·δ per pole (8 rad/s, or beyond 19 rad/s) flips with the kernel. The
+    old rule applied 5e10 × |largest pole| × 1e-12 = 270 rad/s to every pole and said "not
+    stable". The distance to the axis does not depend on eigenvectors: σ_min(A_b − jωI) at
+    ω = 0 alone is about |−2.65|/κ(−2.65) ≫ 2δ ≈ 1e-10 rad/s."""
     ch = Channel("lag", 0.0519)
     t = Teleoperator(to_slave=ch, to_master=ch)
     sp = spectrum(t.closed_loop({"slave.Kp": 1e4}))
     assert sp.condition > 1e9
     assert sp.stability == "stable"
-    assert np.all(sp.poles.real < -sp.bounds)
-    i = int(np.argmax(sp.poles.real))
-    assert sp.bounds[i] < 1e-6
+    assert sp.distance > 1e3 * 2 * sp.tol

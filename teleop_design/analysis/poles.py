@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
@@ -9,10 +10,11 @@ from typing import Literal
 import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
+from scipy.optimize import minimize_scalar
 
 from ..models.closed_loop import ClosedLoop
 
-__all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping", "finite_eigvals"]
+__all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping", "finite_eigvals", "distance_to_axis"]
 
 
 _EPS = float(np.finfo(float).eps)
@@ -22,38 +24,71 @@ _EPS = float(np.finfo(float).eps)
 class Spectrum:
     """The closed-loop poles at fixed gains (no delay), rad/s.
 
-    Stability is decided pole by pole from an error bound. The eigenvalues come from a
-    backward-stable QR iteration on the balanced matrix ``A_b``: they are exact for
-    ``A_b + E`` with ``‖E‖₂ ≤ δ = 10 n ε ‖A_b‖₂``, so each computed pole lies within
-    ``κ_i δ`` (to first order) of a true one, ``κ_i`` its eigenvalue condition number. A pole
-    with ``Re s < −κ_i δ`` is certainly stable, one with ``Re s > κ_i δ`` certainly unstable;
-    one within its bound of the axis is *undecided* at this conditioning, and so is the loop
-    (``stability == "undecided"``, ``stable`` False).
+    Stability is decided from the backward error of the eigenvalues. They come from a
+    backward-stable QR iteration on the balanced matrix ``A_b``: exact for ``A_b + E`` with
+    ``‖E‖₂ ≤ δ = 10 n ε ‖A_b‖₂`` (``tol``). The count of poles right of the imaginary axis is
+    the same for every matrix within ``δ`` of ``A_b`` when its distance to the axis,
+    ``β = min_ω σ_min(A_b − jωI)``, exceeds ``δ``; the decision is made where ``β > 2δ`` (the
+    second ``δ`` for the rounding in ``σ_min`` itself), and is ``"undecided"`` otherwise,
+    ``stable`` then False. Unlike a first-order bound ``κ_i δ`` per pole, this holds for a
+    (nearly) defective double pole, whose condition number ``κ_i`` (5e10 to above 1e12 for
+    fig9a's two identical lags) changes with the BLAS kernel.
     """
 
     poles: NDArray[np.complex128]
     spectral_abscissa: float
     stable: bool
     tol: float
-    """The largest error bound ``κ_i δ`` among the poles, rad/s."""
+    """``δ``, the backward error of the eigenvalues, rad/s."""
     condition: float
     """Largest eigenvalue condition number of the balanced matrix (sensitivity of a pole)."""
     bounds: NDArray[np.float64] | None = None
-    """Error bound ``κ_i δ`` of each pole, rad/s."""
+    """First-order error estimate ``κ_i δ`` of each pole, rad/s (information only)."""
+    distance: float = math.inf
+    """``β``, the distance of ``A_b`` to a matrix with a pole on the imaginary axis, rad/s."""
     stability: Literal["stable", "unstable", "undecided"] = "stable"
-    """The decision: ``"undecided"`` where a pole is within its error bound of the axis."""
+    """The decision: ``"undecided"`` where ``β ≤ 2δ`` (a pole within rounding of the axis)."""
 
     @property
     def reason(self) -> str | None:
         """Why the decision is ``"undecided"`` (``None`` otherwise)."""
         if self.stability != "undecided" or self.bounds is None:
             return None
-        i = int(np.argmax(np.where(np.abs(self.poles.real) <= self.bounds, self.bounds, -1.0)))
+        i = int(np.argmax(self.poles.real))
         return (
-            f"the pole at {self.poles[i].real:.6g}{self.poles[i].imag:+.6g}j rad/s lies within "
-            f"its error bound ({self.bounds[i]:.3g} rad/s, from its eigenvalue condition "
-            "number) of the imaginary axis"
+            f"a change of {self.distance:.3g} rad/s, below twice the eigenvalues' backward "
+            f"error {self.tol:.3g} rad/s, puts a pole on the imaginary axis (the rightmost is "
+            f"at {self.poles[i].real:.6g}{self.poles[i].imag:+.6g}j rad/s)"
         )
+
+
+def distance_to_axis(A: NDArray[np.float64], poles: NDArray[np.complex128]) -> float:
+    """``β = min_{ω ≥ 0} σ_min(A − jωI)`` (rad/s), the smallest perturbation (2-norm) that
+    puts an eigenvalue of ``A`` on the imaginary axis (``A`` real: ``ω ≥ 0`` suffices).
+
+    ``σ_min`` is evaluated at ``ω = 0``, at ``|Im λ|`` of every pole (where its dips lie: the
+    exact minimum for a normal matrix) and on a logarithmic grid up to ten times the largest
+    pole, and each local minimum is refined by bounded Brent.
+    """
+    n = A.shape[0]
+    if n == 0:
+        return math.inf
+    eye = np.eye(n)
+
+    def smin(w: float) -> float:
+        return float(np.linalg.svd(A - 1j * w * eye, compute_uv=False)[-1])
+
+    top = 10.0 * max(float(np.max(np.abs(poles))), 1.0)
+    grid = np.unique(np.r_[0.0, np.abs(poles.imag), np.geomspace(top * 1e-8, top, 60)])
+    vals = np.array([smin(w) for w in grid])
+    best = float(np.min(vals))
+    for i in np.argsort(vals)[:4]:
+        lo, hi = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+        if hi > lo:
+            r = minimize_scalar(smin, bounds=(lo, hi), method="bounded",
+                                options={"xatol": 1e-12 * max(hi, 1.0)})
+            best = min(best, float(r.fun))
+    return best
 
 
 def finite_eigvals(M: NDArray[np.float64], N: NDArray[np.float64]) -> NDArray[np.complex128]:
@@ -106,16 +141,15 @@ def spectrum(loop: ClosedLoop, gains: Mapping[str, float] | None = None) -> Spec
     kappa = num / np.maximum(den, 1e-300)
     cond = float(np.max(kappa)) if w.size else 1.0
     delta = 10 * w.size * _EPS * (float(np.linalg.norm(Ab, 2)) if w.size else 0.0)
-    bounds = kappa * delta
-    tol = float(np.max(bounds)) if w.size else 0.0
     sa = float(np.max(w.real)) if w.size else -np.inf
-    if np.any(w.real > bounds):
-        verdict: Literal["stable", "unstable", "undecided"] = "unstable"
-    elif np.all(w.real < -bounds):
-        verdict = "stable"
+    beta = distance_to_axis(Ab, w)
+    verdict: Literal["stable", "unstable", "undecided"]
+    if beta > 2 * delta:
+        verdict = "stable" if sa < 0 else "unstable"
     else:
         verdict = "undecided"
-    return Spectrum(w, sa, verdict == "stable", tol, cond, bounds, verdict)
+    return Spectrum(w, sa, verdict == "stable", delta, cond, bounds=kappa * delta,
+                    distance=beta, stability=verdict)
 
 
 def damping(poles: NDArray[np.complex128]) -> NDArray[np.float64]:
