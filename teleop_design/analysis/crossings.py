@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from ..errors import RequestError
 from .path import Path
+from .poles import finite_eigvals
 
 __all__ = ["Crossing", "StabilityLimits", "crossings", "stability_limits", "unstable_count"]
 
@@ -137,6 +138,8 @@ def _check_range(low: float, high: float) -> None:
 
 
 def _interior(a: float, b: float) -> float:
+    if np.isinf(a) and np.isinf(b):
+        return 0.0  # no crossing on the whole line: any point decides
     if np.isinf(b):
         return max(2.0 * a, a + 1.0) if a >= 0 else (a / 2.0 if a < -1 else 1.0)
     if np.isinf(a):
@@ -184,8 +187,7 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
         # of (A0², b, cᵀ), and a crossing at jω is a real negative μ = −ω².
         M = np.block([[A0 @ A0, b[:, None]], [c[None, :], np.zeros((1, 1))]])
         N = sla.block_diag(np.eye(n), np.zeros((1, 1)))
-        mu = sla.eigvals(M, N, check_finite=False)
-        mu = mu[np.isfinite(mu)]
+        mu = finite_eigvals(M, N)
         scale = max(1.0, float(np.max(np.abs(mu)))) if mu.size else 1.0
         keep = (np.abs(mu.imag) <= 1e-6 * np.maximum(np.abs(mu), 1e-6 * scale)) & (mu.real < 0)
         cand = np.sqrt(-mu[keep].real)
@@ -199,8 +201,7 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
             ]
         )
         N = sla.block_diag(E, E, np.zeros((1, 1)))
-        z = sla.eigvals(M, N, check_finite=False)
-        z = z[np.isfinite(z)]
+        z = finite_eigvals(M, N)
         scale = max(1.0, float(np.max(np.abs(z)))) if z.size else 1.0
         on_axis = np.abs(z.real) <= 1e-5 * np.maximum(np.abs(z), 1e-3 * scale)
         cand = np.abs(z[on_axis].imag)
@@ -225,7 +226,12 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
         w[idx[~done]] -= step[~done]
         active[idx[done]] = False
     ok = ~active & (w > 0) & (np.abs(w - cand) <= 1e-3 * np.maximum(cand, 1.0))
-    g0, dg0 = _G_batch(E, A0, b, c, np.zeros(1, complex))
+    try:
+        g0, dg0 = _G_batch(E, A0, b, c, np.zeros(1, complex))
+    except np.linalg.LinAlgError:
+        # A pole at s = 0 for every gain (A0 singular and b or c blind to it, as an order-3
+        # slave with no structure spring, K4 = 0): no crossing at ω = 0 to find.
+        g0 = dg0 = np.full(1, np.nan, complex)
     w, g, dg = np.r_[0.0, w[ok]], np.r_[g0, g[ok]], np.r_[dg0, dg[ok]]
     norm0 = np.linalg.norm(A0)
     bc = np.linalg.norm(b) * np.linalg.norm(c)
