@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Iterator
 from contextvars import ContextVar
 from dataclasses import dataclass
 
@@ -50,7 +50,7 @@ from .errors import RequestError
 
 __all__ = [
     "Range", "PARAM_RANGES", "GAIN_RANGES", "CHANNEL_RANGES", "DESIGN_RANGES",
-    "beyond_ranges", "check_gains", "check_number", "ranges_checked", "within_ranges",
+    "beyond_ranges", "check_number", "ranges_checked", "within_ranges",
 ]
 
 
@@ -215,47 +215,3 @@ def check_number(value: object, rng: Range, name: str, *, what: str = "") -> flo
     if x not in rng:
         raise RequestError(f"{label} is outside its range ({rng.describe()}), got {x:g}", key=name)
     return x
-
-
-def check_gains(
-    gains: Mapping[str, object] | None, names: Iterable[str]
-) -> dict[str, float]:
-    """Validate a gain mapping against the gain names of a system.
-
-    Parameters
-    ----------
-    gains
-        ``{name: value}`` (``None`` is no gains); names like ``"Kp"`` (effector) or
-        ``"master.Kp"`` (teleoperator).
-    names
-        The system's gain names (``system.gain_names``).
-
-    Returns
-    -------
-    dict
-        The gains as floats.
-
-    Raises
-    ------
-    RequestError
-        ``gains`` is not a mapping, names a gain the system does not have (the closest name is
-        suggested), or a value is not a finite number within :data:`GAIN_RANGES`; ``key`` is
-        the gain's name (``"master.Kp"``), or ``"gains"`` for a wrong type.
-    """
-    from .params import suggest
-
-    names = tuple(names)
-    if gains is None:
-        return {}
-    if not isinstance(gains, Mapping):
-        raise RequestError(
-            f"gains must be a mapping of gain names to values ({', '.join(names)}), "
-            f"got {type(gains).__name__}", key="gains",
-        )
-    out = {}
-    for name, value in gains.items():
-        if not isinstance(name, str) or name not in names:
-            hint = suggest(name, names) if isinstance(name, str) else ""
-            raise RequestError(f"unknown gain {name!r}{hint} (gains: {', '.join(names)})", key=str(name))
-        out[name] = check_number(value, GAIN_RANGES[name.rpartition(".")[2]], name, what="gain")
-    return out

@@ -317,8 +317,8 @@ def _call(name: str):
     """The bad call ``name`` of the issue, and the argument it must name."""
     from teleop_design import Params, Teleoperator, preset
     from teleop_design.analysis.poles import spectrum
+    from teleop_design.models.closed_loop import check_gains
     from teleop_design.problem_file import load_problem
-    from teleop_design.ranges import check_gains
 
     calls = {
         "load_problem(None)": (lambda: load_problem(None), "path"),

@@ -20,6 +20,7 @@ from ..errors import ParameterError, RequestError
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, POSITIVE, suggest
+from ..ranges import beyond_ranges
 
 __all__ = ["Path", "parameter_loop", "path_along", "vary_names"]
 
@@ -159,10 +160,11 @@ def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
     sides = [side] if side else (["master", "slave"] if is_tele else [""])
 
     def with_value(k: float) -> System:
-        if isinstance(system, Effector):
-            return replace(system, params=system.params.replace({base: k}))
-        changes = {s: system.side_params(s).replace({base: k}) for s in sides}
-        return replace(system, **changes)
+        with beyond_ranges():  # a locus may run past the physical range, to infinity
+            if isinstance(system, Effector):
+                return replace(system, params=system.params.replace({base: k}))
+            changes = {s: system.side_params(s).replace({base: k}) for s in sides}
+            return replace(system, **changes)
 
     def build(k: float) -> Array:
         return with_value(k).closed_loop(gains).realize().A
@@ -242,10 +244,11 @@ def parameter_loop(system: System, gains: Mapping[str, float], vary: str) -> Clo
     sides = [side] if side else (["master", "slave"] if is_tele else [""])
 
     def at(k: float) -> ClosedLoop:
-        if isinstance(system, Effector):
-            return replace(system, params=system.params.replace({base: k})).closed_loop(gains)
-        changes = {s: system.side_params(s).replace({base: k}) for s in sides}
-        return replace(system, **changes).closed_loop(gains)
+        with beyond_ranges():  # the loop is sampled past the physical range too
+            if isinstance(system, Effector):
+                return replace(system, params=system.params.replace({base: k})).closed_loop(gains)
+            changes = {s: system.side_params(s).replace({base: k}) for s in sides}
+            return replace(system, **changes).closed_loop(gains)
 
     nominal = (
         getattr(system.params, base)

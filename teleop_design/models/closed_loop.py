@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from ..errors import RequestError
 from ..params import suggest
+from ..ranges import GAIN_RANGES, check_number, ranges_checked
 from .lti import Signal
 
 __all__ = ["Affine", "LoopPlant", "ClosedLoop", "Realized", "close_loop", "check_gains"]
@@ -55,7 +56,9 @@ def check_gains(gains: Mapping[str, float], known: Sequence[str]) -> dict[str, f
     ------
     RequestError
         ``gains`` is not a mapping, a name is not a gain of the loop (the closest suggested),
-        or a value is not a finite real number; ``key`` names the gain.
+        or a value is not a finite real number, or (where ranges are checked, see
+        :func:`~teleop_design.ranges.beyond_ranges`) a gain ``Kp``, ``Kf`` or ``Kd`` lies outside
+        :data:`~teleop_design.ranges.GAIN_RANGES`; ``key`` names the gain.
     """
     if not isinstance(gains, Mapping):
         raise RequestError(
@@ -70,6 +73,10 @@ def check_gains(gains: Mapping[str, float], known: Sequence[str]) -> dict[str, f
                 f"(gains: {', '.join(known)})",
                 key=str(name),
             )
+        rng = GAIN_RANGES.get(name.rpartition(".")[2]) if ranges_checked() else None
+        if rng is not None:  # a user's gain: within its physical range
+            out[name] = check_number(value, rng, name, what="gain")
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
             raise RequestError(f"gain {name} must be a number, got {value!r}", key=name)
         try:
