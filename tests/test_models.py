@@ -371,20 +371,27 @@ def test_parameters_float64_cannot_compute_with_are_named(name, value):
     """G = 1e-300 makes Jm·G² underflow to 0 (the drive mass vanishes); Ke = 1e300 puts
     Ke/M5 near 4e299, which the eigenvalue solvers overflow on. Both used to reach the user
     as LinAlgError or "array must not contain infs or NaNs"; now a ParameterError names the
-    parameter, prefixed with its side in a teleoperator."""
+    parameter, prefixed with its side in a teleoperator. These values are outside the
+    physical ranges (teleop_design.ranges), which refuse them where a user gives them; the
+    model's own check is for what sweeps build beyond the ranges, so it is tested there."""
     from teleop_design.errors import ParameterError
+    from teleop_design.ranges import beyond_ranges
 
+    with pytest.raises(ParameterError):
+        P.replace({name: value})  # the range refuses it first
+    with beyond_ranges():
+        extreme = P.replace({name: value})
     with pytest.raises(ParameterError) as e:
-        Teleoperator(slave=P.replace({name: value}))
+        Teleoperator(slave=extreme)
     assert e.value.key == f"slave.{name}"
     with pytest.raises(ParameterError) as e:
-        Effector(P.replace({name: value}))
+        Effector(extreme)
     assert e.value.key == name
 
 
 def test_wide_but_representable_parameters_are_accepted():
     """A stiff contact (1e9 N/m), a tiny inductance and a 100x reducer stay in range."""
-    for over in ({"Ke": 1e9}, {"L": 1e-9}, {"G": 1e4}, {"K4": 1e9}):
+    for over in ({"Ke": 1e9}, {"L": 1e-8}, {"G": 1e4}, {"K4": 1e9}):
         spectrum(Teleoperator(slave=P.replace(over)).closed_loop({"slave.Kp": 1e4}))
 
 

@@ -200,7 +200,7 @@ def test_load_problem_reads_file_and_bom(tmp_path) -> None:
         (TELEOP + "[params.slave]\nKe = -5.0\n", "params.slave.Ke", "non-negative"),
         (TELEOP + "[params]\nmaster = 3\n", "params.master", "table"),
         # The load mass and every damper at it zero: the load's equation is improper.
-        (EFFECTOR + "[params]\nM5 = 0.0\nB4 = 0.0\nB5 = 0.0\n", "params", "improper"),
+        (EFFECTOR + "[params]\nM5 = 0.0\nB4 = 0.0\nB5 = 0.0\n", "params.M5", "improper"),
         (EFFECTOR + "[gains]\nKq = 1.0\n", "gains.Kq", "unknown key"),
         (EFFECTOR + "[gains]\nkp = 1.0\n", "gains.kp", "did you mean 'Kp'"),
         (EFFECTOR + "[gains]\nKp = true\n", "gains.Kp", "must be a number"),
