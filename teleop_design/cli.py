@@ -74,6 +74,7 @@ try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an inte
     from .models.system import GAIN_UNITS, Effector, System
     from .params import PARAM_INFO, PRESETS, Params
     from .problem_file import Problem, load_problem, locus_end_problem, vary_problem
+    from ._threads import single_blas_thread
     from .ranges import beyond_ranges, within_ranges
 except KeyboardInterrupt:
     from .errors import interrupted_while_loading
@@ -1687,7 +1688,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.stderr = stderr
         # every value from the user is checked as it is loaded (_load); what the analyses
         # build from it (a locus along a parameter to infinity) may leave the ranges
-        with _quiet(debug), beyond_ranges():
+        with _quiet(debug), beyond_ranges(), single_blas_thread():
             return int(args.func(args, sys.stdout))
     except _UsageError as exc:
         print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)

@@ -32,6 +32,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import brentq
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..models.system import Effector, System, Teleoperator
@@ -105,6 +106,7 @@ class StaticContact:
     force_reflection_ratio: float | None
 
 
+@with_single_blas_thread
 def static_contact(
     system: System | ClosedLoop, gains: Mapping[str, float] | None = None
 ) -> StaticContact:
@@ -155,6 +157,7 @@ def static_contact(
     return StaticContact(k, f_env, ratio)
 
 
+@with_single_blas_thread
 def intersystem_stiffness(
     system: System | ClosedLoop, gains: Mapping[str, float] | None = None
 ) -> float:
@@ -166,6 +169,7 @@ def intersystem_stiffness(
     return static_contact(system, gains).stiffness
 
 
+@with_single_blas_thread
 def force_reflection_ratio(
     system: System | ClosedLoop, gains: Mapping[str, float] | None = None
 ) -> float:
@@ -210,6 +214,7 @@ class FreeSpaceImpedance:
     coefficients: tuple[float, ...]
 
 
+@with_single_blas_thread
 def free_space_impedance(
     system: System | ClosedLoop, gains: Mapping[str, float] | None = None, terms: int = 3
 ) -> FreeSpaceImpedance:
@@ -279,6 +284,7 @@ class ForceBandwidth:
     omega_max: float
 
 
+@with_single_blas_thread
 def force_bandwidth(
     system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
@@ -366,6 +372,7 @@ class ContactRange:
     searched_to: float
 
 
+@with_single_blas_thread
 def contact_range(
     system: System, gains: Mapping[str, float] | None = None, *, Ke_max: float = 1e9
 ) -> ContactRange:
@@ -465,6 +472,7 @@ class Criteria:
         }
 
 
+@with_single_blas_thread
 def criteria(system: System, gains: Mapping[str, float] | None = None) -> Criteria:
     """Every criterion of ``../shared/docs/model.md``, section 3, except the margins.
 

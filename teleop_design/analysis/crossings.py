@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from .path import Path
 from .poles import finite_eigvals
@@ -76,11 +77,13 @@ class StabilityLimits:
     stable_intervals: tuple[tuple[float, float], ...]
 
 
+@with_single_blas_thread
 def unstable_count(path: Path, k: float, tol: float = 0.0) -> int:
     """Number of poles with real part above ``tol`` (rad/s) at ``k``."""
     return int(np.sum(path.poles(k).real > tol))
 
 
+@with_single_blas_thread
 def crossings(path: Path, low: float = 0.0, high: float = np.inf) -> tuple[Crossing, ...]:
     """Every imaginary-axis crossing along ``path`` with ``low <= k <= high``, sorted by gain.
 
@@ -108,6 +111,7 @@ def crossings(path: Path, low: float = 0.0, high: float = np.inf) -> tuple[Cross
     return tuple(_dedupe(kept))
 
 
+@with_single_blas_thread
 def stability_limits(path: Path, low: float = 0.0, high: float = np.inf) -> StabilityLimits:
     """Crossings in ``[low, high]`` and the stable intervals they bound.
 

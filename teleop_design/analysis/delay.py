@@ -57,6 +57,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..models.system import GAIN_UNITS, Effector, System, Teleoperator
@@ -114,6 +115,7 @@ class DelayRoots:
     converged: bool
 
 
+@with_single_blas_thread
 def characteristic_roots(
     A: Array,
     delayed: Terms = (),
@@ -209,6 +211,7 @@ def characteristic_roots(
     return DelayRoots(roots, sa, res, N, bool(converged))
 
 
+@with_single_blas_thread
 def delay_spectrum(
     loop: ClosedLoop,
     gains: Mapping[str, float] | None = None,
@@ -272,6 +275,7 @@ class DelayCrossing:
     direction: Literal["unstable", "stable"]
 
 
+@with_single_blas_thread
 def delay_crossings(A: Array, A_d: Array) -> tuple[DelayCrossing, ...]:
     """Every imaginary-axis crossing of ``dx/dt = A x + A_d x(t − τ)``, ``τ ≥ 0``.
 
@@ -320,6 +324,7 @@ class DelayMargin:
     method: MarginMethod
 
 
+@with_single_blas_thread
 def matrix_delay_margin(
     A: Array,
     shifted: Terms,
@@ -398,6 +403,7 @@ def matrix_delay_margin(
     return DelayMargin(delta, omega, base + delta, "sweep")
 
 
+@with_single_blas_thread
 def delay_margin(
     system: System,
     gains: Mapping[str, float],
@@ -484,6 +490,7 @@ class DelayLocus:
     limits: StabilityLimits
 
 
+@with_single_blas_thread
 def delay_limits(
     loop: ClosedLoop, vary: str | Sequence[str], low: float, high: float
 ) -> StabilityLimits:
@@ -563,6 +570,7 @@ def resolvable_top(loop: ClosedLoop, vary: str | Sequence[str], low: float, high
     return None
 
 
+@with_single_blas_thread
 def delay_locus(
     loop: ClosedLoop,
     vary: str | Sequence[str],

@@ -10,6 +10,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from .crossings import StabilityLimits, _rank_one, stability_limits
 from .path import Path
@@ -57,6 +58,7 @@ class RootLocus:
         return plot_locus(self, ax=ax, **kwargs)
 
 
+@with_single_blas_thread
 def locus_poles(path: Path, gains: Array) -> CArray:
     """Finite poles at each value of ``gains`` (unsorted within a row), shape ``(K, n)``.
 
@@ -95,6 +97,7 @@ def sort_branches(poles: CArray) -> CArray:
     return out
 
 
+@with_single_blas_thread
 def locus_zeros(path: Path) -> CArray | None:
     """Finite zeros of the rank-one loop ``cᵀ (sE − A0)⁻¹ b`` (where the branches end)."""
     if path.A0 is None or path.A1 is None:
@@ -109,6 +112,7 @@ def locus_zeros(path: Path) -> CArray | None:
     return z[np.lexsort((z.imag, z.real))]
 
 
+@with_single_blas_thread
 def root_locus(
     path: Path,
     low: float = 0.0,

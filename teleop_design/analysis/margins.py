@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import GAIN_UNITS, Effector, System, Teleoperator
@@ -61,12 +62,14 @@ def _poles(loop: ClosedLoop) -> tuple[np.ndarray, float]:
     return sp.poles, float(sp.spectral_abscissa)
 
 
+@with_single_blas_thread
 def spectral_abscissa(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> float:
     """Largest real part of the closed-loop poles, rad/s (the exact delay system's roots
     where a channel is a pure delay)."""
     return _poles(_loop(system, gains))[1]
 
 
+@with_single_blas_thread
 def min_damping(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> float | None:
     """Smallest damping ratio ``−Re s / |s|`` of the complex poles (1), ``None`` if none.
 
@@ -145,6 +148,7 @@ def _margin_from(
                       float(near / nominal), searched)
 
 
+@with_single_blas_thread
 def gain_margin(
     system: System, gains: Mapping[str, float], name: str, *, delay_search: float = DELAY_SEARCH
 ) -> GainMargin:
@@ -181,6 +185,7 @@ def gain_margin(
     return _margin_from(name, unit, nominal, lim, None)
 
 
+@with_single_blas_thread
 def gain_margins(
     system: System, gains: Mapping[str, float], *, delay_search: float = DELAY_SEARCH
 ) -> dict[str, GainMargin]:
@@ -233,6 +238,7 @@ def scale_path(loop: ClosedLoop) -> Path:
     )
 
 
+@with_single_blas_thread
 def common_gain_margin(
     system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
@@ -325,6 +331,7 @@ class Margins:
         }
 
 
+@with_single_blas_thread
 def margins(
     system: System,
     gains: Mapping[str, float] | None = None,

@@ -21,6 +21,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 
@@ -67,6 +68,7 @@ class Simulation:
         return self.w[:, self.input_names.index(name)]
 
 
+@with_single_blas_thread
 def simulate(
     loop: ClosedLoop,
     inputs: InputLaw,

@@ -66,6 +66,7 @@ import scipy.linalg as sla
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..models.system import System
@@ -313,6 +314,7 @@ def _solve_scaled(M: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
     return out
 
 
+@with_single_blas_thread
 def port_problem(
     loop: ClosedLoop,
     *,
@@ -492,6 +494,7 @@ def frequency_range(loop: ClosedLoop, extra: Sequence[complex] = ()) -> tuple[fl
     return 1e-2 * min(mags), 1e2 * max(mags)
 
 
+@with_single_blas_thread
 def hybrid_response(
     system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
@@ -612,6 +615,7 @@ def _conditions(prob: PortProblem, w: Array) -> Array:
     return np.array([a, b, prod, eta, np.abs(h11), np.abs(h22), 2 * np.abs(a * b) + mag])
 
 
+@with_single_blas_thread
 def llewellyn(
     system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
