@@ -63,6 +63,7 @@ try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an inte
     import numpy as np
 
     from . import __version__
+    from ._threads import single_blas_thread
     from .analysis.criteria import criteria
     from .analysis.locus import RootLocus, root_locus
     from .analysis.margins import margins
@@ -74,7 +75,6 @@ try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an inte
     from .models.system import GAIN_UNITS, Effector, System
     from .params import PARAM_INFO, PRESETS, Params
     from .problem_file import Problem, load_problem, locus_end_problem, vary_problem
-    from ._threads import single_blas_thread
     from .ranges import beyond_ranges, within_ranges
 except KeyboardInterrupt:
     from .errors import interrupted_while_loading
