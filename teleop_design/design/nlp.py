@@ -625,6 +625,12 @@ class _Formulation:
         keep = [s for s in roots if s.real / case.omega_r(complex(s)) > -RELEVANT]
         return [_Root(complex(s), case.null_vector(phi, complex(s))) for s in keep]
 
+    def _complete(self, state: _State, phi: Array) -> None:
+        """Seed the roots of the cases added since ``state`` was made (by the check of
+        another level): a state has one root list per case."""
+        while len(state.roots) < len(self.cases):
+            state.roots.append(self._seed_roots(self.cases[len(state.roots)], phi))
+
     def _far_roots(self, state: _State) -> set[tuple[int, int]]:
         """Tracked roots that have moved far from every bound (``Re s < −RELEVANT ω_r``)."""
         return {(ci, ri) for ci, (case, roots) in enumerate(zip(self.cases, state.roots))
@@ -659,8 +665,7 @@ class _Formulation:
         ``keep`` holds the first objective at least that good, for a lexicographic step)."""
         state = _State(state.t.copy(), [list(r) for r in state.roots])
         phi = self.phi(state.t)
-        while len(state.roots) < len(self.cases):  # a case added since has no roots yet
-            state.roots.append(self._seed_roots(self.cases[len(state.roots)], phi))
+        self._complete(state, phi)
         eps = bound if which == 0 else None
         iters = 0
         for _ in range(3):
@@ -1009,6 +1014,7 @@ class _Formulation:
         """Track what the check found violated; ``False`` if there is nothing to add."""
         changed = False
         phi = self.phi(state.t)
+        self._complete(state, phi)  # the levels are solved before any is checked
         for cv in ev.violated:
             if cv.name in ("stable", "spectral_abscissa", "min_damping"):
                 kinds = ("nominal",)
