@@ -845,8 +845,9 @@ def _design_options(dp: _DesignProblem, args: argparse.Namespace) -> tuple[str, 
     src = dp.problem.source
     method = dp.spec.method if args.method is None else args.method
     points = dp.spec.points if args.points is None else args.points
-    if not 1 <= points <= 500:
-        raise CommandLineError(src, "--points", f"must be from 1 to 500, got {points}")
+    if not 2 <= points <= 500:
+        raise CommandLineError(src, "--points", f"must be from 2 to 500 (a front has two ends), "
+                                                f"got {points}")
     return method, points
 
 
@@ -1032,11 +1033,24 @@ def _binding_key(spec: Any, front: Any) -> str:
     return "design"
 
 
-def _front_failure(dp: _DesignProblem, front: Any) -> CommandLineError:
-    status = front.status.value
-    what = "infeasible" if status == "infeasible" else "the method failed"
-    return CommandLineError(dp.problem.source, _binding_key(dp.spec, front),
-                            f"{what}: {front.message or status}")
+EXIT_METHOD_FAILED = 4
+"""Exit status of ``pareto`` and ``design`` when the design method failed (front status
+``failed``): the problem may have feasible designs that another method finds. 2 is kept for
+bad input and for requests that cannot be met (an infeasible problem)."""
+
+
+def _front_failure(dp: _DesignProblem, front: Any) -> int:
+    """Print the one error line of a front that is not OK and return its exit status: 2 for
+    an infeasible problem (the request cannot be met), :data:`EXIT_METHOD_FAILED` when the
+    method failed."""
+    if front.status.value == "infeasible":
+        raise CommandLineError(dp.problem.source, _binding_key(dp.spec, front),
+                               f"infeasible: {front.message or 'no design meets every constraint'}")
+    msg = front.message or f"the {front.method} method failed"
+    if "method failed" not in msg:
+        msg = f"the {front.method} method failed: {msg}"
+    print(f"{PROG}: error: {dp.problem.source}: {_one_line(msg)}", file=sys.stderr)
+    return EXIT_METHOD_FAILED
 
 
 def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
@@ -1072,7 +1086,7 @@ def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
     else:
         out.write(format_pareto(report) + "\n")
     if front.status.value != "ok":
-        raise _front_failure(dp, front)
+        return _front_failure(dp, front)
     return 0
 
 
@@ -1250,7 +1264,7 @@ def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
             text += f"\nreport written: {report_dir / REPORT_NAME} ({len(report['report'])} files)"
         out.write(text + "\n")
     if front.status.value != "ok":
-        raise _front_failure(dp, front)
+        return _front_failure(dp, front)
     if rec.point is None:
         raise CommandLineError(src, "--max-drag", rec.message)
     return 0 if result.verified else 1
@@ -1266,7 +1280,7 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=METHODS,
                    help="design method (default: the file's design.method)")
     p.add_argument("--points", type=_int_arg, metavar="N",
-                   help="points on the front (default: the file's design.points)")
+                   help="points on the front, 2 to 500 (default: the file's design.points)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
@@ -1369,8 +1383,10 @@ def build_parser() -> argparse.ArgumentParser:
             "(N·s/m), each meeting every constraint of the problem in every scenario "
             "(re-evaluated exactly), with the constraint values and which are active, and the "
             "front's hypervolume. A progress bar is drawn on stderr when it is a terminal "
-            "(never under --json). An infeasible problem exits with status 2 and names the "
-            "binding constraint."
+            "(never under --json). Exit status: 0 a front was found; 2 bad input, or an "
+            "infeasible problem (the request cannot be met; the binding constraint is named); "
+            "3 an internal error; 4 the method failed (none of the designs it proposed is "
+            "feasible, which says nothing about the problem: try --method grid)."
         ),
         epilog="examples:\n"
         "  teleop-design pareto problems/design_default.toml\n"
@@ -1401,8 +1417,11 @@ def build_parser() -> argparse.ArgumentParser:
             "Without PROBLEM.toml the paper's teleoperator under 2 ms of channel delay is "
             "designed, and its defaults are printed. --report DIR writes a Markdown report "
             "with figures; files in DIR that teleop-design did not write are never "
-            "overwritten. Exit status: 0 verified, 1 recommended but not verified, 2 bad input, "
-            "an infeasible problem, or a --max-drag no design meets."
+            "overwritten. Exit status: 0 verified; 1 recommended but not verified (the "
+            "issues are listed); 2 bad input, an infeasible problem (the request cannot be "
+            "met; the binding constraint is named) or a --max-drag no design on the front "
+            "meets; 3 an internal error; 4 the method failed (none of the designs it proposed "
+            "is feasible, which says nothing about the problem: try --method grid)."
         ),
         epilog="examples:\n"
         "  teleop-design design\n"

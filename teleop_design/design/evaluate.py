@@ -22,6 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..analysis.criteria import (
+    ContactRange,
     contact_range,
     force_bandwidth,
     free_space_impedance,
@@ -37,7 +38,7 @@ from ..models.system import System, Teleoperator
 from .result import ConstraintValue, Evaluation
 from .spec import OBJECTIVE_UNITS, DesignSpec
 
-__all__ = ["evaluate", "objectives"]
+__all__ = ["evaluate", "objectives", "contact_range_of"]
 
 _ACTIVE_RTOL = 1e-3  # a constraint within 0.1 % of its bound counts as active
 
@@ -142,15 +143,48 @@ def _scenario(
     return out
 
 
+_SCALE_SAMPLES = 48  # gain scales sampled where the exact crossings do not apply
+
+
 def _common_margin(loop, need: float) -> float:  # type: ignore[no-untyped-def]
-    """The common gain margin, searched to twice the requirement (``inf`` beyond it)."""
+    """The common gain margin, searched to twice the requirement (``inf`` beyond it).
+
+    Exact crossings along the common scale; where the delay system is not affine in it (a
+    force gain on a second-order side, whose algebraic part the scale changes), the
+    rightmost root at :data:`_SCALE_SAMPLES` scales spaced geometrically over ``(1, top]``,
+    the first unstable one refined by bisection to 1e-4 (relative): sampled, not exact.
+    """
     top = max(2.0 * need, 2.0)
     if loop.has_delay:
-        lim = delay_limits(scaled_loop(loop), "scale", 1.0, top)
+        try:
+            lim = delay_limits(scaled_loop(loop), "scale", 1.0, top)
+        except RequestError:
+            return _sampled_margin(loop, top)
     else:
         lim = stability_limits(scale_path(loop), 1.0, np.inf)
     ups = [x.gain for x in lim.crossings if x.gain > 1.0 and x.direction == "unstable"]
     return float(min(ups)) if ups else math.inf
+
+
+def _sampled_margin(loop, top: float) -> float:  # type: ignore[no-untyped-def]
+    """The first unstable common gain scale in ``(1, top]`` by sampling (``inf`` if none)."""
+    gains = dict(loop.gains)
+
+    def stable(k: float) -> bool:
+        g = {n: k * v for n, v in gains.items()}
+        return bool(delay_spectrum(loop, g, count=1).spectral_abscissa < 0)
+
+    lo = 1.0
+    for k in np.geomspace(1.0, top, _SCALE_SAMPLES + 1)[1:]:
+        if stable(float(k)):
+            lo = float(k)
+            continue
+        hi = float(k)
+        while hi - lo > 1e-4 * lo:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+        return hi
+    return math.inf
 
 
 def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float) -> float:
@@ -181,5 +215,45 @@ def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float)
 
 def _contact(system: System, gains: Mapping[str, float], ke_max: float) -> float:
     """The smallest destabilizing Ke (N/m), searched to twice ``ke_max`` (``inf`` beyond)."""
-    cr = contact_range(system, gains, Ke_max=2.0 * ke_max)
+    cr = contact_range_of(system, gains, 2.0 * ke_max)
     return math.inf if cr.critical_Ke is None else float(cr.critical_Ke)
+
+
+_KE_SAMPLES = 48  # environment stiffnesses sampled where the exact crossings do not apply
+
+
+def contact_range_of(system: System, gains: Mapping[str, float], ke_top: float) -> ContactRange:
+    """:func:`~teleop_design.analysis.criteria.contact_range` over ``[0, ke_top]`` N/m, or,
+    where its exact crossings do not apply (an exact delay with a second-order slave, whose
+    force sensor makes ``Ke`` enter the loop's algebraic part), the rightmost root at
+    ``Ke = 0`` and :data:`_KE_SAMPLES` stiffnesses spaced geometrically over
+    ``[1e-4 ke_top, ke_top]``, the first unstable one refined by bisection to 1e-4
+    (relative): sampled, not exact (``crossings`` is empty; the stable interval found is
+    the first one only)."""
+    try:
+        return contact_range(system, gains, Ke_max=ke_top)
+    except RequestError:
+        if not system.closed_loop(gains).has_delay:
+            raise
+    vary = "slave.Ke" if isinstance(system, Teleoperator) else "Ke"
+
+    def stable(ke: float) -> bool:
+        if isinstance(system, Teleoperator):
+            s = replace(system, slave=system.slave.replace(Ke=ke))
+        else:
+            s = replace(system, params=system.params.replace(Ke=ke))
+        return bool(delay_spectrum(s.closed_loop(gains), count=1).spectral_abscissa < 0)
+
+    if not stable(0.0):
+        return ContactRange((), 0.0, (), vary, float(ke_top))
+    lo = 0.0
+    for ke in np.geomspace(1e-4 * ke_top, ke_top, _KE_SAMPLES):
+        if stable(float(ke)):
+            lo = float(ke)
+            continue
+        hi = float(ke)
+        while hi - lo > 1e-4 * hi:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+        return ContactRange(((0.0, hi),), hi, (), vary, float(ke_top))
+    return ContactRange(((0.0, float(ke_top)),), None, (), vary, float(ke_top))

@@ -36,10 +36,22 @@ Sweeps (``placement`` and ``lmi``)
       ``[0, 0.95 α_top]``, ``α_top`` the best decay rate its start search finds in the box.
       About seconds per ``α``.
 
-Infeasible problems (:func:`binding_constraint`)
-    The binding constraint is the one violated at the most of the designs evaluated in full;
-    a tie goes to the one whose least-violating design misses its bound by the smallest
-    relative amount. The message gives the count and that closest value.
+Infeasible problems (:func:`unmeetable_limit`, :func:`binding_constraint`)
+    A ``max_drag`` or ``max_mass`` that every design of the box sample of the problem's
+    reference exceeds cannot be met even alone: it is the binding constraint, whatever else
+    the designs evaluated in full violate (those designs sit where the method was drawn, not
+    where the limit could be met). Otherwise the binding constraint is the one violated at
+    the most of the designs evaluated in full; a tie goes to the one whose least-violating
+    design misses its bound by the smallest relative amount. The message gives the count
+    and that closest value.
+
+Statuses
+    ``OK``: at least one verified point. ``INFEASIBLE``: the request cannot be met: no point
+    of the grid (which covers the box) meets every constraint, a smooth limit is exceeded
+    everywhere in the box sample, or (nlp) IPOPT proved its starts locally infeasible.
+    ``FAILED``: the method failed: a method that proposes a few designs (placement, lmi, an
+    nlp whose starts neither converged nor were shown infeasible) found none feasible, which
+    says nothing about the problem; the message says so and suggests another method.
 """
 
 from __future__ import annotations
@@ -60,7 +72,7 @@ from .spec import METHODS, SENSE, DesignSpec
 
 __all__ = [
     "Progress", "pareto_front", "reference_point", "hypervolume_of", "assemble_front",
-    "binding_constraint", "spread", "placement_front", "lmi_front",
+    "binding_constraint", "unmeetable_limit", "spread", "placement_front", "lmi_front",
 ]
 
 Array = NDArray[np.float64]
@@ -73,6 +85,7 @@ _UNION_MARGIN = 0.1
 _PLACEMENT_ZETA = 0.1
 _PLACEMENT_INSIDE = 1.02
 _LMI_TOP = 0.95
+_NO_DESIGN = "no design meets every constraint: "
 
 
 # --------------------------------------------------------------------------- dispatch
@@ -95,7 +108,10 @@ def pareto_front(
     method
         ``"grid"``, ``"nlp"``, ``"placement"`` or ``"lmi"``; default ``spec.method``.
     points
-        Points on the front (default ``spec.points``).
+        Points on the front (default ``spec.points``): an integer from 2 to 500, the range of
+        ``design.points`` (a front needs its two ends). The grid's resolution does not depend
+        on it (:func:`~teleop_design.design.grid.grid_axes`, about 1000 points), so neither
+        does the grid's worst-case cost.
     progress
         Called with the fraction done (0 to 1).
     rng
@@ -115,10 +131,12 @@ def pareto_front(
     """
     method = spec.method if method is None else method
     if method not in METHODS:
-        raise RequestError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+        raise RequestError(f"method must be one of {', '.join(METHODS)}, got {method!r}",
+                           key="method")
     n = spec.points if points is None else points
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= 500:
-        raise RequestError(f"points must be an integer from 1 to 500, got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 2 <= n <= 500:
+        raise RequestError(f"points must be an integer from 2 to 500 (a front has two ends), "
+                           f"got {n!r}", key="points")
     n = int(n)
     rng = np.random.default_rng(0) if rng is None else rng
     if method == "grid":
@@ -181,15 +199,23 @@ def _problem_reference(spec: DesignSpec) -> tuple[float, float]:
 
 def _box_objectives(spec: DesignSpec, names: tuple[str, ...]) -> Array:
     """The objectives over the box sample of the problem's reference, shape ``(m^d, 2)``."""
-    from .grid import grid_axes, grid_objectives
+    from .grid import grid_objectives
+
+    _, gains = _box_sample(spec)
+    return grid_objectives(spec, gains)
+
+
+def _box_sample(spec: DesignSpec) -> tuple[Array, list[dict[str, float]]]:
+    """The box sample of the problem's reference: ``m`` values per axis (module docstring),
+    as variable values ``(m^d, d)`` and gain sets."""
+    from .grid import grid_axes
 
     d = len(spec.variables)
     m = max(2, int(math.floor(_REFERENCE_SAMPLE ** (1.0 / d) + 1e-9)))
     axes = grid_axes(spec, m)
     mesh = np.meshgrid(*axes, indexing="ij")
     values = np.column_stack([a.ravel() for a in mesh])
-    gains = [spec.gains(list(row)) for row in values]
-    return grid_objectives(spec, gains)
+    return values, [spec.gains(list(row)) for row in values]
 
 
 def hypervolume_of(
@@ -261,12 +287,16 @@ def assemble_front(
     feas = [e for e in evaluations if e.feasible]
     if not feas:
         pool = list(diagnosis if diagnosis is not None else evaluations)
-        name, message = binding_constraint(pool)
+        alone = unmeetable_limit(spec)
+        name, message = alone if alone is not None else binding_constraint(pool)
         extra["binding"] = name
         status = FrontStatus.INFEASIBLE
-        if not exhaustive:
+        if not exhaustive and alone is None:
+            # a few proposed designs prove nothing about the problem: the method failed
             status = FrontStatus.FAILED
-            message = f"{method}: none of its {len(evaluations)} designs is feasible; " + message
+            message = (f"the {method} method failed: none of its {len(evaluations)} designs meets "
+                       f"every constraint ({message.removeprefix(_NO_DESIGN)}); the problem may "
+                       f"still have feasible designs (try method 'grid' or 'nlp')")
         return Front(method, tuple(spec.objectives), (), 0.0, reference, status, message, count,
                      seconds, extra)
     senses = [SENSE[o] for o in spec.objectives]
@@ -290,6 +320,8 @@ def binding_constraint(evaluations: Sequence[Evaluation]) -> tuple[str, str]:
 
     The constraint violated at the most designs; a tie goes to the one whose least-violating
     design is closest to its bound (relative). ``("", message)`` without any evaluation.
+    (A ``max_drag`` or ``max_mass`` that no design of the box meets is found first, by
+    :func:`unmeetable_limit`.)
     """
     if not evaluations:
         return "", "no design could be evaluated"
@@ -317,9 +349,38 @@ def binding_constraint(evaluations: Sequence[Evaluation]) -> tuple[str, str]:
         value_text = f"{name} = {cv.value:.4g}{unit}"
     where = "" if cv.scenario == "nominal" else f" (scenario {cv.scenario!r})"
     return name, (
-        f"no design meets every constraint: {shown} is violated at {counts[name]} of the {m} "
+        f"{_NO_DESIGN}{shown} is violated at {counts[name]} of the {m} "
         f"designs evaluated in full; the closest has {value_text}{where}"
     )
+
+
+def unmeetable_limit(spec: DesignSpec) -> tuple[str, str] | None:
+    """``(name, message)`` of a ``max_drag`` or ``max_mass`` that every design of the box
+    sample of the problem's reference exceeds (the request, not a method, is at fault), else
+    ``None``."""
+    c = spec.constraints
+    limits = [(n, o, lim) for n, o, lim in (("max_drag", "drag", c.max_drag),
+                                            ("max_mass", "mass", c.max_mass)) if lim is not None]
+    if not limits:
+        return None
+    from .grid import _criteria
+
+    values, gains = _box_sample(spec)
+    try:
+        crit = _criteria(spec, gains, tuple(o for _, o, _ in limits))
+    except TeleopError:
+        return None
+    for name, o, lim in limits:
+        col = np.asarray(crit[o], float)
+        col = col[np.isfinite(col)]
+        if col.size and float(np.min(col)) > lim:
+            unit = "N·s/m" if o == "drag" else "kg"
+            return name, (
+                f"{_NO_DESIGN}{name} <= {lim:g} {unit} is violated at "
+                f"every one of the {len(gains)} designs of a sample of the variable box (the "
+                f"smallest {o} there is {float(np.min(col)):.4g} {unit})"
+            )
+    return None
 
 
 def _relative_violation(cv: ConstraintValue) -> float:

@@ -55,7 +55,6 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..analysis.criteria import contact_range
 from ..analysis.crossings import stability_limits
 from ..analysis.delay import delay_limits, delay_spectrum
 from ..analysis.margins import scale_path, scaled_loop
@@ -66,7 +65,7 @@ from ..errors import RequestError, TeleopError
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import System, Teleoperator
 from .batch import BatchEvaluator
-from .evaluate import _delay_range, evaluate, objectives
+from .evaluate import _delay_range, contact_range_of, evaluate, objectives
 from .pareto import nondominated
 from .result import Evaluation, Front
 from .spec import SENSE, DesignSpec
@@ -422,7 +421,7 @@ def _check_point(spec: DesignSpec, gains: Mapping[str, float]) -> str | None:
                 return "common_gain_margin"
     if c.Ke_max is not None and c.Ke_max > 0:
         for system, _ in cases:
-            cr = contact_range(system, gains, Ke_max=c.Ke_max)
+            cr = contact_range_of(system, gains, c.Ke_max)
             if cr.critical_Ke is not None and cr.critical_Ke < c.Ke_max:
                 return "Ke_max"
             if not _stable_with(system, gains, Ke=c.Ke_max):

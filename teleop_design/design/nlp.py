@@ -82,7 +82,13 @@ from ..models.channel import Channel
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import Effector, System, Teleoperator
 from .evaluate import evaluate
-from .front import Progress, assemble_front, binding_constraint, reference_point
+from .front import (
+    Progress,
+    assemble_front,
+    binding_constraint,
+    reference_point,
+    unmeetable_limit,
+)
 from .result import ConstraintValue, Evaluation, Front, FrontStatus
 from .spec import SENSE, DesignSpec
 
@@ -118,6 +124,7 @@ _IPOPT = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
     "print_time": False,
+    "show_eval_warnings": False,  # a NaN evaluation is IPOPT's Invalid_Number_Detected, reported
     "ipopt.tol": 1e-8,
     "ipopt.acceptable_tol": 1e-6,
     "ipopt.constr_viol_tol": 1e-9,
@@ -704,7 +711,9 @@ class _Formulation:
                 self.evaluations += _evaluate_cost(spec)
             if not sol.converged:
                 kind = NlpStatus.INFEASIBLE if "Infeasible" in sol.status else NlpStatus.FAILED
-                msg = f"IPOPT: {sol.status}; {_violations(ev)}"
+                what = (" (the model evaluated to NaN or inf at a trial point)"
+                        if sol.status == "Invalid_Number_Detected" else "")
+                msg = f"IPOPT: {sol.status}{what}; {_violations(ev)}"
                 return self._point(kind, sol, ev, msg, ev0, (solves, iters), t0)
             if ev is not None and ev.feasible:
                 return self._point(NlpStatus.OPTIMAL, sol, ev, f"IPOPT: {sol.status}", ev0,
@@ -1482,11 +1491,19 @@ def _no_front(spec: DesignSpec, form: _Formulation, tried: list[NlpPoint], t0: f
     extra: dict[str, object] = {"starts": len(tried),
                                 "solver": tuple(sorted({p.message for p in tried}))}
     seconds = time.perf_counter() - t0
+    alone = unmeetable_limit(spec)
+    if alone is not None:
+        # a smooth limit no design of the box meets: the request, not the method
+        name, msg = alone
+        extra["binding"] = name
+        return Front("nlp", spec.objectives, (), 0.0, reference_point(spec),
+                     FrontStatus.INFEASIBLE, msg, form.evaluations, seconds, extra)
+    name, msg = binding_constraint(evs)
     if not evs:
-        msg = "the solver produced no point to check: " + "; ".join(extra["solver"])  # type: ignore[arg-type]
+        msg = ("the nlp method failed: the solver produced no point to check: "
+               + "; ".join(extra["solver"]))  # type: ignore[arg-type]
         return Front("nlp", spec.objectives, (), 0.0, reference_point(spec), FrontStatus.FAILED,
                      msg, form.evaluations, seconds, extra)
-    name, msg = binding_constraint(evs)
     extra["binding"] = name
     if name == "llewellyn":
         return Front("nlp", spec.objectives, (), 0.0, reference_point(spec), FrontStatus.FAILED,
@@ -1498,6 +1515,10 @@ def _no_front(spec: DesignSpec, form: _Formulation, tried: list[NlpPoint], t0: f
     infeasible = any(p.status is NlpStatus.INFEASIBLE for p in tried)
     status = FrontStatus.INFEASIBLE if infeasible else FrontStatus.FAILED
     msg = f"{msg} (nlp, {len(tried)} starts)"
+    if status is FrontStatus.FAILED:
+        msg = (f"the nlp method failed: no start reached a verified design "
+               f"({msg.removeprefix('no design meets every constraint: ')}); the problem may "
+               f"still have feasible designs (try method 'grid')")
     return Front("nlp", spec.objectives, (), 0.0, reference_point(spec), status, msg,
                  form.evaluations, seconds, extra)
 

@@ -55,7 +55,6 @@ from numpy.typing import NDArray
 
 from ..analysis.criteria import (
     ContactRange,
-    contact_range,
     free_space_impedance,
     static_contact,
 )
@@ -66,7 +65,7 @@ from ..analysis.simulate import Simulation, simulate
 from ..errors import RequestError
 from ..models.channel import Channel
 from ..models.system import System, Teleoperator
-from .evaluate import evaluate, objectives
+from .evaluate import contact_range_of, evaluate, objectives
 from .pareto import knee, to_minimization
 from .result import Evaluation, Front, FrontPoint
 from .spec import SENSE, DesignSpec
@@ -850,9 +849,17 @@ def verify(
         issues.append("the characteristic roots did not converge to the required accuracy")
     if not sa < 0:
         issues.append(f"unstable: the rightmost root has real part {sa:.5g} rad/s")
-    marg = margins(system, g) if with_margins else None
+    marg = None
+    if with_margins:
+        try:
+            marg = margins(system, g)
+        except RequestError:
+            # a margin the exact analyses cannot give here (a per-gain margin of a force gain
+            # on a second-order side under an exact delay); the constrained margins are
+            # checked by evaluate() anyway
+            marg = None
     ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))  # type: ignore[arg-type]
-    contact = contact_range(system, g, Ke_max=ke_top)
+    contact = contact_range_of(system, g, ke_top)
     fs = free_space_impedance(system, g)
     try:
         sc = static_contact(system, g)

@@ -67,9 +67,12 @@ class FrontStatus(Enum):
     OK = "ok"
     """At least one feasible point was found; every point was verified."""
     INFEASIBLE = "infeasible"
-    """No design within the bounds meets every constraint (``message`` names the binding one)."""
+    """The request cannot be met: no design within the bounds meets every constraint, as far
+    as the method can tell for the whole box (``message`` names the binding one)."""
     FAILED = "failed"
-    """The method itself failed (solver error); ``message`` says how."""
+    """The method failed (a solver error, or none of the few designs it proposed is feasible):
+    this says nothing about the problem, which may have feasible designs that another method
+    finds; ``message`` says how it failed."""
 
 
 @dataclass(frozen=True)

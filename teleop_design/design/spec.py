@@ -33,13 +33,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
-from ..errors import ProblemFileError
+import numpy as np
+
+from ..errors import ProblemFileError, RequestError
 from ..models.system import GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, suggest
 
 __all__ = [
     "Variable", "Constraints", "Scenario", "DesignSpec", "parse_design", "OBJECTIVES",
-    "METHODS", "SENSE",
+    "METHODS", "SENSE", "CONSTRAINT_RANGES", "GAIN_BOUND", "FORCE_REFLECTION_RANGE",
 ]
 
 Method = Literal["grid", "nlp", "placement", "lmi"]
@@ -60,6 +62,28 @@ OBJECTIVE_UNITS: dict[str, str] = {
     "mass": "kg",
     "force_bandwidth": "rad/s",
 }
+
+CONSTRAINT_RANGES: dict[str, tuple[float, float, bool, str]] = {
+    "common_gain_margin": (1.0, 100.0, True, ""),
+    "min_damping": (0.0, 1.0, False, ""),
+    "spectral_abscissa": (-1e6, 1e6, True, "rad/s"),
+    "delay_max": (0.0, 1.0, True, "s"),
+    "Ke_max": (0.0, 1e9, True, "N/m"),
+    "max_drag": (0.0, 1e9, True, "N·s/m"),
+    "max_mass": (0.0, 1e6, True, "kg"),
+}
+"""Accepted range of each numeric constraint: ``(low, high, high included, unit)``.
+
+``Ke_max`` is at most 1e9 N/m, stiffer than any contact a teleoperator's slave meets (a
+steel wall through a small contact patch is of order 1e7 to 1e8 N/m): the contact range is
+searched by exact crossings up to twice ``Ke_max``, whose cost grows without bound with the
+range (about 2 s to 2e9 N/m, 20 s to 2e10 N/m on the default problem). ``delay_max`` is at
+most 1 s, ``common_gain_margin`` at most 100 (a factor on every gain), ``spectral_abscissa``
+within ±1e6 rad/s."""
+GAIN_BOUND = 1e9
+"""Largest magnitude of a design variable's bounds (V/m, V/N, V·s/m)."""
+FORCE_REFLECTION_RANGE = (1e-3, 1e3)
+"""Accepted ``design.force_reflection`` and ``design.force_reflection_range`` values (1)."""
 
 _DESIGN_KEYS = ("method", "points", "objectives", "force_reflection", "variables",
                 "constraints", "scenarios")
@@ -120,13 +144,49 @@ class DesignSpec:
     extra: Mapping[str, Any] = field(default_factory=dict)
 
     def gains(self, values: Mapping[str, float] | list[float] | tuple[float, ...]) -> dict[str, float]:
-        """Full gain dictionary from variable values (by name, or in variable order)."""
-        if not isinstance(values, Mapping):
-            values = {v.name: float(x) for v, x in zip(self.variables, values)}
+        """Full gain dictionary from variable values (by name, or in variable order).
+
+        Parameters
+        ----------
+        values
+            One finite value per design variable, keyed by the variable's name (``"Kp"``,
+            ``"master.Kf"``, as in ``[design.variables]``) or in variable order; units
+            V/m, V/N, V·s/m.
+
+        Raises
+        ------
+        RequestError
+            An unknown or missing variable name (the nearest known one suggested), a
+            sequence of the wrong length, or a value that is not a finite number.
+        """
+        names = [v.name for v in self.variables]
+        if isinstance(values, Mapping):
+            for k in values:
+                if k not in names:
+                    raise RequestError(
+                        f"{k!r} is not a design variable{suggest(str(k), names)} (variables: "
+                        f"{', '.join(names)})", key=f"design.variables.{k}")
+            missing = [n for n in names if n not in values]
+            if missing:
+                raise RequestError(f"the values miss the design variables {', '.join(missing)}",
+                                   key=f"design.variables.{missing[0]}")
+        else:
+            if isinstance(values, (str, bytes)) or not hasattr(values, "__len__"):
+                raise RequestError(f"values must be a mapping or a sequence of numbers, got "
+                                   f"{type(values).__name__}", key="values")
+            if len(values) != len(names):
+                raise RequestError(f"values needs {len(names)} numbers (one per design variable: "
+                                   f"{', '.join(names)}), got {len(values)}", key="values")
+            values = dict(zip(names, values))
         g = dict(self.base_gains)
         for var in self.variables:
+            x = values[var.name]
+            if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)) \
+                    or not math.isfinite(float(x)):
+                raise RequestError(f"the value of {var.name} must be a finite number, got {x!r}",
+                                   key=f"design.variables.{var.name}")
             for t in var.targets:
-                g[t] = float(values[var.name])
+                g[t] = float(x)
         if self.force_reflection is not None:
             g["slave.Kp"] = self.force_reflection * g.get("master.Kp", 0.0)
         return g
@@ -195,6 +255,10 @@ def parse_design(
         scale = spec.get("scale", "linear")
         if scale not in ("log", "linear"):
             raise err(f"{key}.scale", f"must be 'log' or 'linear', got {scale!r}")
+        for which, x in (("low", low), ("high", high)):
+            if abs(x) > GAIN_BOUND:
+                raise err(f"{key}.{which}", f"must be within ±{GAIN_BOUND:g} (the gain's unit), "
+                                            f"got {x:g}")
         if not low < high:
             raise err(key, f"needs low < high, got low = {low}, high = {high}")
         if scale == "log" and low <= 0:
@@ -210,8 +274,10 @@ def parse_design(
         if not is_tele:
             raise err("design.force_reflection", "applies to a teleoperator")
         ratio = _num(table, "force_reflection", "design", err)
-        if ratio <= 0:
-            raise err("design.force_reflection", f"must be positive, got {ratio}")
+        if not FORCE_REFLECTION_RANGE[0] <= ratio <= FORCE_REFLECTION_RANGE[1]:
+            raise err("design.force_reflection",
+                      f"must be in [{FORCE_REFLECTION_RANGE[0]:g}, {FORCE_REFLECTION_RANGE[1]:g}], "
+                      f"got {ratio:g}")
         if any("slave.Kp" in v.targets for v in variables):
             raise err("design.force_reflection",
                       "ties slave.Kp to master.Kp, so slave.Kp cannot also be a variable")
@@ -230,12 +296,11 @@ def parse_design(
             values[k] = ct[k]
             continue
         x = _num(ct, k, "design.constraints", err)
-        if k != "spectral_abscissa" and x < 0:
-            raise err(f"design.constraints.{k}", f"must be non-negative, got {x}")
-        if k == "common_gain_margin" and x < 1:
-            raise err("design.constraints.common_gain_margin", f"must be at least 1, got {x}")
-        if k == "min_damping" and x >= 1:
-            raise err("design.constraints.min_damping", f"must be below 1, got {x}")
+        lo, hi, closed, unit = CONSTRAINT_RANGES[k]
+        if not (lo <= x <= hi if closed else lo <= x < hi):
+            top = f"{hi:g}]" if closed else f"{hi:g})"
+            raise err(f"design.constraints.{k}",
+                      f"must be in [{lo:g}, {top}{' ' + unit if unit else ''}, got {x:g}")
         values[k] = x
     if values.get("delay_max") and not is_tele:
         raise err("design.constraints.delay_max", "applies to a teleoperator (an effector has no channel)")
