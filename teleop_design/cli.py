@@ -1112,7 +1112,8 @@ def design_report(dp: _DesignProblem, result: Any) -> dict[str, Any]:
     ``drag`` (N·s/m), ``mass`` (kg), ``free_stiffness`` (N/m), ``force_reflection_ratio``,
     ``verified`` (true only when every constraint held in the independent check and both
     simulations stayed bounded and settled), ``issues``, ``recommendation`` (``status``,
-    ``message``, ``index``, ``max_drag``, ``smallest_drag``), ``constraints`` (as in
+    ``message``, ``index``, ``max_drag``, ``smallest_drag``, ``rejected``: the points that
+    failed verification before it, each ``{index, issues}``), ``constraints`` (as in
     :func:`pareto_report`), ``margins``, ``contact_range``, ``roots`` (``[real, imag]``,
     rad/s), ``simulations`` (``slew``, ``wall``), ``front`` (:func:`pareto_report`) and
     ``units``.
@@ -1138,6 +1139,7 @@ def design_report(dp: _DesignProblem, result: Any) -> dict[str, Any]:
         "recommendation": _json_ready({
             "status": rec.status.value, "message": rec.message, "index": rec.index,
             "max_drag": rec.max_drag, "smallest_drag": rec.smallest_drag,
+            "rejected": [{"index": i, "issues": list(why)} for i, why in rec.rejected],
         }),
     })
     if v is not None:
@@ -1202,7 +1204,7 @@ def _wall_json(w: Any) -> dict[str, Any] | None:
         "steady_wall_force": list(w.steady_wall_force), "steady_ratio": w.steady_ratio,
         "incremental_ratio": w.incremental_ratio, "predicted_ratio": w.predicted_ratio,
         "ratio_error": w.ratio_error, "in_contact_range": w.in_contact_range,
-        "bounded": w.bounded, "settled": w.settled,
+        "bounded": w.bounded, "settled": w.settled, "pressed": list(w.pressed),
     }
 
 
@@ -1222,7 +1224,7 @@ def _refuse_foreign(out_dir: Path, names: Sequence[str], key: str) -> None:
 
 def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
     from .design.front import pareto_front
-    from .design.recommend import DesignResult, recommend, verify
+    from .design.recommend import DesignResult, nearest_verified, recommend, verify
     from .design.report import REPORT_NAME, format_design, write_design_report
 
     dp = _load_design(args.problem)
@@ -1244,7 +1246,13 @@ def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
     rec = recommend(front, dp.spec, max_drag=max_drag)
     if bar is not None and rec.point is not None:
         sys.stderr.write("verifying the recommendation (exact roots, margins, simulations) ...\n")
-    ver = verify(dp.spec, rec.point.gains) if rec.point is not None else None
+    ver = None
+    if rec.point is not None:
+        ver = verify(dp.spec, rec.point.gains)
+        if not ver.verified and bar is not None:
+            sys.stderr.write("the recommendation failed its verification; verifying the nearest "
+                             "front points ...\n")
+        rec, ver = nearest_verified(front, dp.spec, rec, ver)
     result = DesignResult(front, rec, ver)
     note = _default_note(dp)
     report = design_report(dp, result)

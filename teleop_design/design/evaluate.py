@@ -27,6 +27,7 @@ from ..analysis.criteria import (
     force_bandwidth,
     free_space_impedance,
     intersystem_stiffness,
+    static_contact,
 )
 from ..analysis.crossings import stability_limits
 from ..analysis.delay import delay_limits, delay_margin, delay_spectrum
@@ -38,7 +39,7 @@ from ..models.system import System, Teleoperator
 from .result import ConstraintValue, Evaluation
 from .spec import OBJECTIVE_UNITS, DesignSpec
 
-__all__ = ["evaluate", "objectives", "contact_range_of"]
+__all__ = ["evaluate", "objectives", "contact_range_of", "force_reflection"]
 
 _ACTIVE_RTOL = 1e-3  # a constraint within 0.1 % of its bound counts as active
 
@@ -136,6 +137,12 @@ def _scenario(
             out.append(_cv("max_drag", z.drag, c.max_drag, "<=", OBJECTIVE_UNITS["drag"]))
         if c.max_mass is not None:
             out.append(_cv("max_mass", z.mass, c.max_mass, "<=", OBJECTIVE_UNITS["mass"]))
+    if c.min_force_reflection is not None or c.max_force_reflection is not None:
+        ratio = force_reflection(system, gains)
+        if c.min_force_reflection is not None:
+            out.append(_cv("min_force_reflection", ratio, c.min_force_reflection, ">=", "1"))
+        if c.max_force_reflection is not None:
+            out.append(_cv("max_force_reflection", ratio, c.max_force_reflection, "<=", "1"))
     if c.llewellyn:
         ll = llewellyn(system, gains)
         out.append(ConstraintValue("llewellyn", float(ll.worst_value), 1.0, ">=", bool(ll.holds),
@@ -144,6 +151,16 @@ def _scenario(
 
 
 _SCALE_SAMPLES = 48  # gain scales sampled where the exact crossings do not apply
+
+
+def force_reflection(system: System, gains: Mapping[str, float]) -> float:
+    """The static force reflection ratio (1) of :func:`static_contact`: the slave's force on
+    a rigid environment over the operator's force (NaN where it does not exist)."""
+    try:
+        ratio = static_contact(system, gains).force_reflection_ratio
+    except RequestError:
+        return math.nan
+    return math.nan if ratio is None else float(ratio)
 
 
 def _common_margin(loop, need: float) -> float:  # type: ignore[no-untyped-def]

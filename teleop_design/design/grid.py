@@ -12,7 +12,9 @@ Grid
 Stages, cheapest first
     1. The objectives of every point in one call of
        :class:`~teleop_design.design.batch.BatchEvaluator` (the ``s = 0`` series of the
-       bordered port problems, stacked); ``max_drag`` and ``max_mass`` from the same call.
+       bordered port problems, stacked); ``max_drag`` and ``max_mass`` from the same call;
+       ``min_force_reflection`` / ``max_force_reflection`` from the static contact problem
+       of each point (one small solve each, in every scenario).
     2. Stability along every line of the first variable, the others fixed. The gains on a
        line are ``g(k) = g₀ + k d`` (``d`` sets the variable's targets, and the
        force-reflection ratio on ``slave.Kp``), so the loop is affine in ``k`` and its exact
@@ -65,7 +67,7 @@ from ..errors import RequestError, TeleopError
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import System, Teleoperator
 from .batch import BatchEvaluator
-from .evaluate import _delay_range, contact_range_of, evaluate, objectives
+from .evaluate import _delay_range, contact_range_of, evaluate, force_reflection, objectives
 from .pareto import nondominated
 from .result import Evaluation, Front
 from .spec import SENSE, DesignSpec
@@ -78,7 +80,7 @@ DEFAULT_TOTAL = 1024
 """About how many points the default resolution gives (module docstring)."""
 
 STAGES: tuple[str, ...] = (
-    "objectives", "max_drag", "max_mass", "stable (line)", "delay_max", "stable",
+    "objectives", "max_drag", "max_mass", "force_reflection", "stable (line)", "delay_max", "stable",
     "spectral_abscissa", "min_damping", "common_gain_margin", "Ke_max", "llewellyn",
     "evaluate",
 )
@@ -239,6 +241,14 @@ def grid_front(
     for stage, key, lim in (("max_drag", "drag", c.max_drag), ("max_mass", "mass", c.max_mass)):
         if lim is not None:
             fail(np.flatnonzero(~(crit[key] <= lim)), stage)
+    if c.min_force_reflection is not None or c.max_force_reflection is not None:
+        lo = -math.inf if c.min_force_reflection is None else c.min_force_reflection
+        hi = math.inf if c.max_force_reflection is None else c.max_force_reflection
+        for s_ in spec.scenarios:
+            idx = np.flatnonzero(state != _INFEASIBLE)
+            ratio = np.array([force_reflection(s_.system, gains[i]) for i in idx])
+            count += idx.size
+            fail(idx[~((ratio >= lo) & (ratio <= hi))], "force_reflection")
     report(0.02)
     t1 = time.perf_counter()
 

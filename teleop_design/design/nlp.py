@@ -57,6 +57,9 @@ Counting
     port system in it; one :func:`evaluate` counts one per scenario (as the ``grid`` method
     counts it); one root computation of one loop counts one.
 
+``min_force_reflection`` and ``max_force_reflection`` are linear in the unknowns of the
+held port system (``f_env − r k_is >= 0``, ``f_env = −F_e``), scaled by ``k_is`` at the start.
+
 The ``llewellyn`` constraint is not smooth in this form (a condition over all frequencies):
 the NLP does not model it, the check enforces it (designs failing it are dropped). The
 ``force_bandwidth`` objective is not supported (the first crossing of a level over
@@ -524,6 +527,8 @@ class _Port:
     stiffness_scale: float
     row_scale: Array  # 1 / the size of each row of K0, K1, K2 at the start
     stiffness_row_scale: Array | None
+    held_force_scale: float = 1.0  # F_e = held_force_scale · z_b[index + 1] (held system)
+    stiffness_ref: float = 1.0  # |k_is| at the start, N/m (scales the force-reflection rows)
 
 
 class _Formulation:
@@ -567,6 +572,8 @@ class _Formulation:
                 need.add("drag")
             if c.max_mass is not None:
                 need.add("mass")
+            if c.min_force_reflection is not None or c.max_force_reflection is not None:
+                need.add("intersystem_stiffness")
             if need:
                 self.ports[sc.name] = _port(sys_, spec, need, sc.name, phi0)
 
@@ -882,6 +889,19 @@ class _Formulation:
             if spec.constraints.max_mass is not None:
                 g.append(series["mass"] * smooth_scale[2 * pi + 1])
                 kinds.append(("smooth", pi, 1, "max_mass"))
+            cons = spec.constraints
+            if len(ys) > 3 and (cons.min_force_reflection is not None
+                                or cons.max_force_reflection is not None):
+                # ratio = f_env / k_is with f_env = −F_e: linear in the held system's unknowns
+                # (k_is > 0 on every design of interest), scaled by k_is at the start
+                k = port.stiffness_scale * ys[3][port.index]
+                f_env = -port.held_force_scale * ys[3][port.index + 1]
+                if cons.min_force_reflection is not None:
+                    g.append((f_env - cons.min_force_reflection * k) / port.stiffness_ref)
+                    kinds.append(("ratio", pi, 0, "min_force_reflection"))
+                if cons.max_force_reflection is not None:
+                    g.append((cons.max_force_reflection * k - f_env) / port.stiffness_ref)
+                    kinds.append(("ratio", pi, 1, "max_force_reflection"))
         x = ca.vertcat(*xs)
         nlp = {"x": x, "f": f, "g": ca.vertcat(*g), "p": ca.vertcat(*ps)}
         solver = ca.nlpsol("nlp", "ipopt", nlp, _IPOPT)
@@ -970,6 +990,8 @@ class _Formulation:
                         lo = eps / r1
             elif kind == "smooth":
                 hi = 1.0 - _SMOOTH_BACKOFF
+            elif kind == "ratio":
+                lo = _SMOOTH_BACKOFF
             elif kind == "distinct":
                 lo = _APART**2
             lbg.append(lo)
@@ -993,6 +1015,8 @@ class _Formulation:
                 pull[(ci, ri)] = max(pull.get((ci, ri), 0.0), abs(float(mu)))
             if kind in ("stable", "abscissa", "damping", "smooth") and abs(mu) > 1e-8 \
                     and abs(val - hi) <= 1e-6 * max(1.0, abs(hi)):
+                active.add(what)
+            if kind == "ratio" and abs(mu) > 1e-8 and abs(val - lo) <= 1e-6:
                 active.add(what)
         # unpack
         t = np.clip(xs[: self.m], 0.0, 1.0)
@@ -1273,8 +1297,11 @@ def _port(system: System, spec: DesignSpec, need: set[str], scenario: str, phi0:
     held_row = None
     if held_K0 is not None:
         held_row = 1.0 / np.maximum(np.max(np.abs(held_K0.num(phi0)), axis=1), 1e-300)
-    return _Port(scenario, K0b, K1b, K2b, rhs / d, n, float(d[n]), held_rhs, held_K0,
-                 float(held_d[n]), 1.0 / np.maximum(row, 1e-300), held_row)
+    port = _Port(scenario, K0b, K1b, K2b, rhs / d, n, float(d[n]), held_rhs, held_K0,
+                 float(held_d[n]), 1.0 / np.maximum(row, 1e-300), held_row,
+                 float(held_d[n + 1]) if held is not None else 1.0)
+    k0 = _port_values(port, _port_unknowns(port, phi0))["intersystem_stiffness"]
+    return replace(port, stiffness_ref=float(abs(k0)) if np.isfinite(k0) and k0 != 0 else 1.0)
 
 
 def _add(a: _Lifted, b: _Lifted) -> _Lifted:

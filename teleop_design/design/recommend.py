@@ -25,7 +25,8 @@ gains with nothing the optimizer computed:
 
   *wall*: the operator pushes the master with a constant force (``forces[0]``, then
   ``forces[1]``, each reached along a quintic rise) and the slave, free at first, strikes a
-  unilateral wall ``gap`` metres in front of it: force on the slave
+  unilateral wall ``gap`` metres in front of it (at most half the slave's static travel
+  under ``forces[0]``, so that it presses on the wall at both levels): force on the slave
   ``F_e = −(Kw (x_e − x_wall) + Bw v_e)`` only while ``x_e > x_wall`` (a wall pushes, never
   pulls). The change of the steady wall force between the two levels over the change of the
   operator's force is the static force reflection ratio seen through a wall of stiffness
@@ -86,6 +87,8 @@ __all__ = [
     "verify",
     "DesignResult",
     "design",
+    "nearest_verified",
+    "FALLBACK_TRIES",
 ]
 
 Array = NDArray[np.float64]
@@ -122,6 +125,10 @@ class RecommendationStatus(Enum):
     it goes)."""
     NO_DESIGN = "no_design"
     """The front has no point: the problem is infeasible or the method failed."""
+    NEAREST_VERIFIED = "nearest_verified"
+    """The first choice (knee, compromise or max-drag point) failed its verification: the
+    nearest front point that passes is recommended instead (:func:`nearest_verified`);
+    ``rejected`` names the points that failed and why."""
 
 
 @dataclass(frozen=True)
@@ -146,6 +153,9 @@ class Recommendation:
         The least drag of any point on the front, N·s/m (``None`` for an empty front).
     message
         One sentence saying what was chosen, or why nothing was.
+    rejected
+        Front points verified and rejected before this one, as ``(index, issues)``: the first
+        choice and the nearer points (:func:`nearest_verified`); empty otherwise.
     """
 
     status: RecommendationStatus
@@ -156,6 +166,7 @@ class Recommendation:
     max_drag: float | None
     smallest_drag: float | None
     message: str
+    rejected: tuple[tuple[int, tuple[str, ...]], ...] = ()
 
     @property
     def found(self) -> bool:
@@ -316,7 +327,10 @@ class WallSettings:
     Attributes
     ----------
     gap
-        Distance from the slave's rest position to the wall, m.
+        Distance from the slave's rest position to the wall, m; brought in to half the
+        slave's static free-space travel under ``forces[0]`` where that is shorter, so that
+        the slave presses on the wall at both force levels (the result's ``settings`` hold
+        the gap used).
     stiffness
         Wall stiffness ``Kw``, N/m (``None``: the problem's ``Ke_max``, else 1e5 N/m).
     damping
@@ -491,6 +505,9 @@ class WallResult:
     in_contact_range: bool
     bounded: bool
     settled: bool
+    pressed: tuple[bool, bool] = (True, True)
+    """Whether the slave pressed on the wall throughout the measuring window of each force
+    level (the ratio of the changes means nothing otherwise)."""
 
     @property
     def wall_force(self) -> Array:
@@ -645,6 +662,29 @@ def _approach_time(s: WallSettings, k_fs: float, b_fs: float, m_fs: float) -> fl
     return 1.5 * (viscous + inertial) + s.rise
 
 
+def _free_travel(system: Teleoperator, gains: Mapping[str, float], force: float) -> float:
+    """Static slave displacement ``x_e`` (m) in free space under an operator force ``force``
+    (N): the DC solution of the closed loop, delays at ``e^0 = 1``; ``inf`` where the loop
+    has no static equilibrium (no spring to ground)."""
+    loop = system.closed_loop(gains)
+    r = loop.realize()
+    names_in = [i.name for i in loop.inputs]
+    names_out = [o.name for o in loop.outputs]
+    A0 = r.A + sum((M for _, M in r.delayed), np.zeros_like(r.A))
+    w = np.zeros(r.B.shape[1])
+    w[names_in.index("F_h")] = force
+    try:
+        x = np.linalg.solve(A0, -r.B @ w)
+    except np.linalg.LinAlgError:
+        return math.inf
+    ie = names_out.index("x_e")
+    xe = float(r.C[ie] @ x + r.D[ie] @ w)
+    return abs(xe) if math.isfinite(xe) else math.inf
+
+
+_GAP_SHARE = 0.5  # the wall at most half the slave's free travel under the first force
+
+
 def _wall(
     system: Teleoperator,
     gains: Mapping[str, float],
@@ -655,6 +695,12 @@ def _wall(
 ) -> WallResult:
     kw = float(s.stiffness)  # type: ignore[arg-type]
     bw = s.damping
+    # Both force levels must press on the wall, else the ratio of the changes is taken
+    # between free space and contact: the wall no farther than half the slave's static
+    # travel under the first force.
+    travel = _free_travel(system, gains, s.forces[0])
+    if math.isfinite(travel) and travel > 0 and s.gap > _GAP_SHARE * travel:
+        s = replace(s, gap=_GAP_SHARE * travel)
     stiff = replace(system, slave=system.slave.replace(
         Ke=system.slave.Ke + kw, B6=system.slave.B6 + bw))
     hold = _auto_hold(_decay_rate(stiff, gains)) if s.hold is None else s.hold
@@ -696,6 +742,8 @@ def _wall(
     k_t2 = min(int(t2 / step), n)
     w1, _ = _window_stats(Fw, k_t2, width)
     w2, dev_last = _window_stats(Fw, n, width)
+    pressed = (bool(np.all(Fw[max(k_t2 - width, 0):k_t2] > 0)),
+               bool(np.all(Fw[max(n - width, 0):n] > 0)))
     settling = None
     if contact_time is not None and w1 > 0:
         off = np.abs(Fw[k0:k_t2] - w1) > 0.05 * w1
@@ -710,7 +758,7 @@ def _wall(
     return WallResult(
         sim, s, x_wall, contact_time is not None, contact_time, strike, peak, bounces, settling,
         (float(w1), float(w2)), float(w2 / f2), float(incr), float(ratio), float(err),
-        bool(in_range), bounded, settled,
+        bool(in_range), bounded, settled, pressed,
     )
 
 
@@ -899,11 +947,79 @@ def _simulation_issues(slew: SlewResult, wall: WallResult) -> list[str]:
         out.append("the wall-strike simulation grows without bound")
     elif not wall.settled:
         out.append("the wall-strike simulation has not settled at the end of its hold")
+    elif not all(wall.pressed):
+        lvl = " and ".join(f"{f:g} N" for f, p in zip(wall.settings.forces, wall.pressed) if not p)
+        out.append(f"the slave did not stay pressed on the wall under {lvl}, so the force "
+                   f"reflection cannot be measured there")
     elif not wall.ratio_consistent:
         out.append(f"the force reflection measured at the wall, {wall.incremental_ratio:.5g}, "
                    f"differs from the static ratio {wall.predicted_ratio:.5g} by "
                    f"{100 * wall.ratio_error:.3g} % (tolerance {100 * CONSISTENCY:g} %)")
     return out
+
+
+# =========================================================================== fallback
+
+
+FALLBACK_TRIES = 8
+"""Front points verified at most, after the first choice, in search of one that passes."""
+
+
+def nearest_verified(
+    front: Front,
+    spec: DesignSpec,
+    rec: Recommendation,
+    first: Verification,
+    *,
+    tries: int = FALLBACK_TRIES,
+    simulate_s: float | None = None,
+    with_margins: bool = True,
+) -> tuple[Recommendation, Verification]:
+    """Where the recommended point failed its verification, the nearest front point that
+    passes.
+
+    The other points are taken by their distance to the recommended one, both objectives
+    normalised to [0, 1] over the front (under ``max_drag``, only points within it), and
+    verified in turn (at most ``tries``) until one passes. It is returned with status
+    ``NEAREST_VERIFIED`` and a message saying why the first choice was rejected; if none
+    passes, ``rec`` and ``first`` are returned unchanged, with the points tried in
+    ``rejected``.
+
+    Parameters
+    ----------
+    front, spec
+        The front and its problem.
+    rec, first
+        The recommendation and its verification.
+    tries
+        Most points verified after the first choice.
+    simulate_s, with_margins
+        See :func:`verify`.
+    """
+    if first.verified or rec.point is None or rec.index is None or len(front.points) < 2:
+        return rec, first
+    values = np.array([[p.objectives[o] for o in front.objectives] for p in front.points])
+    v = to_minimization(values, [SENSE[o] for o in front.objectives])
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    u = (v - lo) / np.where(hi > lo, hi - lo, 1.0)
+    dist = np.hypot(*(u - u[rec.index]).T)
+    k, b = _stiffness_drag(front, spec)
+    order = [int(i) for i in np.argsort(dist, kind="stable") if i != rec.index
+             and (rec.max_drag is None or b[i] <= rec.max_drag)]
+    rejected = [(int(rec.index), tuple(first.issues))]
+    for i in order[:max(int(tries), 0)]:
+        ver = verify(spec, front.points[i].gains, simulate_s=simulate_s, with_margins=with_margins)
+        if ver.verified:
+            why = first.issues[0] if first.issues else "not verified"
+            msg = (f"{rec.message}, failed its verification ({why}); recommended instead: the "
+                   f"nearest front point that passes (point {i + 1} of {len(front.points)}): "
+                   f"k_is = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m")
+            return (Recommendation(RecommendationStatus.NEAREST_VERIFIED, front.points[i], i,
+                                   float(k[i]), float(b[i]), rec.max_drag, rec.smallest_drag, msg,
+                                   tuple(rejected)),
+                    ver)
+        rejected.append((i, tuple(ver.issues)))
+    return replace(rec, rejected=tuple(rejected)), first
 
 
 # =========================================================================== design
@@ -939,6 +1055,9 @@ def design(
 ) -> DesignResult:
     """The Pareto front of ``spec``, the recommended design on it, and its verification.
 
+    Where the first choice fails its verification, the nearest front point that passes is
+    recommended instead (:func:`nearest_verified`, status ``NEAREST_VERIFIED``).
+
     Parameters
     ----------
     spec
@@ -971,6 +1090,9 @@ def design(
     max_drag = _check_drag(max_drag)  # before the (slow) front
     front = pareto_front(spec, method=method, points=points, progress=progress, rng=rng)
     rec = recommend(front, spec, max_drag=max_drag)
-    ver = (verify(spec, rec.point.gains, simulate_s=simulate_s, with_margins=with_margins)
-           if rec.point is not None else None)
+    ver = None
+    if rec.point is not None:
+        ver = verify(spec, rec.point.gains, simulate_s=simulate_s, with_margins=with_margins)
+        rec, ver = nearest_verified(front, spec, rec, ver, simulate_s=simulate_s,
+                                    with_margins=with_margins)
     return DesignResult(front, rec, ver)

@@ -18,6 +18,8 @@
     Ke_max = 1e5                         # N/m: stable in contact with any Ke in [0, 1e5]
     max_drag = 80.0                      # N·s/m
     max_mass = 10.0                      # kg
+    min_force_reflection = 0.5           # static force on a rigid wall / operator force
+    max_force_reflection = 2.0           # (1): the range the operator feels
     llewellyn = false                    # absolute stability of the two-port
     [[design.scenarios]]                 # more parameter sets that must all meet everything
     name = "payload 1 kg"
@@ -71,6 +73,8 @@ CONSTRAINT_RANGES: dict[str, tuple[float, float, bool, str]] = {
     "Ke_max": (0.0, 1e9, True, "N/m"),
     "max_drag": (0.0, 1e9, True, "N·s/m"),
     "max_mass": (0.0, 1e6, True, "kg"),
+    "min_force_reflection": (0.0, 1e3, True, ""),
+    "max_force_reflection": (0.0, 1e3, True, ""),
 }
 """Accepted range of each numeric constraint: ``(low, high, high included, unit)``.
 
@@ -89,7 +93,8 @@ _DESIGN_KEYS = ("method", "points", "objectives", "force_reflection", "variables
                 "constraints", "scenarios")
 _VAR_KEYS = ("low", "high", "scale", "tied")
 _CON_KEYS = ("common_gain_margin", "min_damping", "spectral_abscissa", "delay_max", "Ke_max",
-             "max_drag", "max_mass", "llewellyn")
+             "max_drag", "max_mass", "min_force_reflection", "max_force_reflection",
+             "llewellyn")
 
 
 @dataclass(frozen=True)
@@ -109,7 +114,11 @@ class Variable:
 
 @dataclass(frozen=True)
 class Constraints:
-    """Optional constraints; ``None`` means not imposed. Units: rad/s, s, N/m, N·s/m, kg."""
+    """Optional constraints; ``None`` means not imposed. Units: rad/s, s, N/m, N·s/m, kg.
+
+    ``min_force_reflection`` and ``max_force_reflection`` bound the static force reflection
+    ratio (1): the force the slave applies to a rigid environment over the operator's force
+    (:func:`~teleop_design.analysis.criteria.static_contact`), in every scenario."""
 
     common_gain_margin: float | None = None
     min_damping: float | None = None
@@ -118,6 +127,8 @@ class Constraints:
     Ke_max: float | None = None
     max_drag: float | None = None
     max_mass: float | None = None
+    min_force_reflection: float | None = None
+    max_force_reflection: float | None = None
     llewellyn: bool = False
 
 
@@ -302,6 +313,15 @@ def parse_design(
             raise err(f"design.constraints.{k}",
                       f"must be in [{lo:g}, {top}{' ' + unit if unit else ''}, got {x:g}")
         values[k] = x
+    fr_keys = ("min_force_reflection", "max_force_reflection")
+    if any(k in values for k in fr_keys) and not is_tele:
+        k = next(k for k in fr_keys if k in values)
+        raise err(f"design.constraints.{k}", "applies to a teleoperator (force reflection is "
+                                             "the slave's force over the operator's)")
+    lo_fr, hi_fr = values.get(fr_keys[0]), values.get(fr_keys[1])
+    if lo_fr is not None and hi_fr is not None and not lo_fr <= hi_fr:
+        raise err("design.constraints.max_force_reflection",
+                  f"must be at least min_force_reflection ({lo_fr:g}), got {hi_fr:g}")
     if values.get("delay_max") and not is_tele:
         raise err("design.constraints.delay_max", "applies to a teleoperator (an effector has no channel)")
     constraints = Constraints(**values)
