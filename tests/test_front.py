@@ -251,3 +251,106 @@ def test_grid_and_nlp_fronts_agree(free):
         delta = max(delta, abs(k1 / k0 - 1.0))
     assert delta < 0.2  # the bound is informative: a fine enough grid
     assert hg >= (1.0 - delta) * hn, (hg / hn, delta)
+
+
+# --------------------------------------------------------------------------- issue 7: inputs
+
+
+def test_gains_of_an_unknown_variable_name_it_and_suggest_the_nearest(spec):
+    with pytest.raises(RequestError, match=r"'Kq' is not a design variable; did you mean 'Kp'") as e:
+        spec.gains({"Kq": 1.0})
+    assert e.value.key == "design.variables.Kq"
+    with pytest.raises(RequestError, match="miss the design variables Kf"):
+        spec.gains({"Kp": 1000.0})
+    with pytest.raises(RequestError, match="needs 2 numbers"):
+        spec.gains([1000.0])
+    with pytest.raises(RequestError, match="finite number"):
+        spec.gains([1000.0, float("nan")])
+    assert spec.gains({"Kp": 1000.0, "Kf": 0.01}) == spec.gains([1000.0, 0.01])
+
+
+@pytest.mark.parametrize("points", [0, 1, 501, 2.5, True])
+def test_points_outside_2_to_500_are_refused_before_any_work(spec, points):
+    # a front has two ends; one point asked the grid to march along one end of its front
+    with pytest.raises(RequestError, match="from 2 to 500") as e:
+        pareto_front(spec, method="grid", points=points)
+    assert e.value.key == "points"
+
+
+@pytest.mark.parametrize("key, value, match", [
+    ("Ke_max", 1e300, r"Ke_max: must be in \[0, 1e\+09\] N/m"),
+    ("delay_max", 1e300, r"delay_max: must be in \[0, 1\] s"),
+    ("common_gain_margin", 1e300, r"common_gain_margin: must be in \[1, 100\]"),
+    ("min_damping", 1.0, r"min_damping: must be in \[0, 1\)"),
+    ("max_force_reflection", -1.0, r"max_force_reflection: must be in \[0, 1000\]"),
+])
+def test_constraints_outside_their_documented_range_are_refused(problem, key, value, match):
+    from teleop_design.errors import ProblemFileError
+
+    table = dict(problem.design)
+    table["constraints"] = {**problem.design["constraints"], key: value}
+    with pytest.raises(ProblemFileError, match=match):
+        parse_design(table, problem.system, problem.gains)
+
+
+def test_an_unmeetable_max_drag_is_named_binding_by_every_method(free):
+    """max_drag = 1e-3 N·s/m: no design of the box comes near it (the least drag of the box
+    sample is tens of N·s/m), so it binds, not the common gain margin that the designs a
+    method happened to try also miss."""
+    bad = replace(free, constraints=replace(free.constraints, max_drag=1e-3))
+    for method in ("grid", "nlp", "placement"):
+        f = pareto_front(bad, method=method, points=3)
+        assert f.status is FrontStatus.INFEASIBLE, (method, f.message)
+        assert f.extra["binding"] == "max_drag", (method, f.message)
+        assert "max_drag <= 0.001" in f.message
+
+
+def test_a_method_that_finds_nothing_feasible_says_the_method_failed(free):
+    bad = replace(free, constraints=replace(free.constraints, common_gain_margin=50.0))
+    f = pareto_front(bad, method="placement", points=2)
+    assert f.status is FrontStatus.FAILED
+    assert f.message.startswith("the placement method failed") and "no design meets" not in f.message
+
+
+def test_nlp_prints_nothing(free, capfd):
+    """CasADi and IPOPT write to the C streams: nothing may reach them (captured at the file
+    descriptors)."""
+    capfd.readouterr()
+    f = pareto_front(free, method="nlp", points=3)
+    out, err = capfd.readouterr()
+    assert f.status is FrontStatus.OK
+    assert out == "" and err == ""
+
+
+# --------------------------------------------------------------------------- force reflection
+
+
+def test_force_reflection_range_is_met_on_every_front_point(problem):
+    """A range on the static force reflection ratio (slave force on a rigid wall over the
+    operator's force), with master and slave gains untied and no delay: every point of the
+    grid and nlp fronts has a ratio, recomputed by ``static_contact`` (an independent
+    bordered solve), within [0.5, 2] (rounding: 1e-9)."""
+    from teleop_design.analysis.criteria import static_contact
+
+    system = replace(problem.system, to_slave=Channel(), to_master=Channel())
+    table = {
+        "objectives": ["intersystem_stiffness", "drag"],
+        "variables": {"master.Kp": {"low": 200.0, "high": 20000.0, "scale": "log"},
+                      "slave.Kp": {"low": 200.0, "high": 20000.0, "scale": "log"}},
+        "constraints": {"common_gain_margin": 1.5, "min_damping": 0.02,
+                        "min_force_reflection": 0.5, "max_force_reflection": 2.0},
+    }
+    fr_spec = parse_design(table, system, problem.gains)
+    for method in ("grid", "nlp"):
+        f = pareto_front(fr_spec, method=method, points=5)
+        assert f.status is FrontStatus.OK, f.message
+        ratios = [static_contact(system, p.gains).force_reflection_ratio for p in f.points]
+        assert all(0.5 - 1e-9 <= r <= 2.0 + 1e-9 for r in ratios), (method, ratios)
+        names = {c.name for p in f.points for c in p.constraints}
+        assert {"min_force_reflection", "max_force_reflection"} <= names
+    # without the range the stiffest designs reflect far more than 2 (slave.Kp >> master.Kp)
+    free_fr = parse_design({**table, "constraints": {"common_gain_margin": 1.5,
+                                                     "min_damping": 0.02}}, system, problem.gains)
+    f = pareto_front(free_fr, method="grid", points=5)
+    ratios = [static_contact(system, p.gains).force_reflection_ratio for p in f.points]
+    assert max(ratios) > 2.0 or min(ratios) < 0.5
