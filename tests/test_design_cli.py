@@ -240,7 +240,8 @@ BAD = [
     (["design", "{badvar}"], ["{badvar}", "design.variables.Kq"]),
     (["design", "{badcon}"], ["{badcon}", "design.constraints.min_dampin", "did you mean"]),
     (["pareto", "{badbounds}"], ["{badbounds}", "design.variables.Kp", "low < high"]),
-    (["pareto", "{small}", "--points", "0"], ["{small}", "--points", "from 1 to 500"]),
+    (["pareto", "{small}", "--points", "0"], ["{small}", "--points", "from 2 to 500"]),
+    (["design", "{small}", "--points", "1"], ["{small}", "--points", "from 2 to 500"]),
     (["pareto", "{small}", "--points", "three"], ["--points", "integer"]),
     (["pareto", "{small}", "--method", "simplex"], ["--method", "invalid choice"]),
     (["design", "{small}", "--max-drag", "-5"], ["{small}", "--max-drag", "positive"]),
@@ -279,3 +280,48 @@ def test_design_exits_1_when_the_recommendation_fails_verification(small, capsys
     rc, out, err = run(["design", small, "--json"], capsys)
     r = json.loads(out)
     assert rc == 1 and r["verified"] is False and r["issues"] == ["a check that failed"]
+
+
+def test_design_falls_back_to_the_nearest_front_point_that_passes(small, capsys, monkeypatch) -> None:
+    """The knee fails its verification (a stand-in failure at the knee's gains only): the
+    nearest front point that passes is recommended, with the knee's reason, and exit 0."""
+    from dataclasses import replace as dc_replace
+
+    import teleop_design.design.recommend as rec
+
+    rc, out, _ = run(["design", small, "--json"], capsys)
+    first = json.loads(out)
+    knee, knee_gains = first["recommendation"]["index"], first["gains"]
+    real = rec.verify
+
+    def failing_at_knee(spec, gains, **kw):
+        v = real(spec, gains, **kw)
+        return dc_replace(v, issues=("the knee's check failed",)) if dict(gains) == knee_gains else v
+
+    monkeypatch.setattr(rec, "verify", failing_at_knee)
+    rc, out, err = run(["design", small, "--json"], capsys)
+    r = json.loads(out)
+    assert rc == 0 and r["verified"] is True
+    assert r["recommendation"]["status"] == "nearest_verified"
+    assert r["recommendation"]["rejected"] == [{"index": knee, "issues": ["the knee's check failed"]}]
+    assert "the knee's check failed" in r["recommendation"]["message"]
+    i = r["recommendation"]["index"]
+    assert abs(i - knee) == 1  # the front's neighbours are the nearest in normalised objectives
+    assert r["front"]["points"][i]["gains"] == r["gains"]
+
+
+def test_a_method_that_failed_exits_4_and_says_so(small, tmp_path, capsys) -> None:
+    """A common gain margin of 30 leaves the designs with tied Kp <= 32805 / 60 = 547 V/m
+    (paper, section 4.1), a thin band of the box [500, 16000] V/m that the grid finds and
+    two pole placements miss: the method failed (exit 4), the problem is feasible."""
+    p = tmp_path / "hard.toml"
+    p.write_text(SMALL.replace("common_gain_margin = 1.5", "common_gain_margin = 30.0"))
+    rc, out, err = run(["pareto", p, "--method", "grid", "--json"], capsys)
+    assert rc == 0 and all(q["gains"]["master.Kp"] <= PAPER_SUM_LIMIT / 60 * (1 + 2e-4)
+                           for q in json.loads(out)["points"])
+    for cmd in ("pareto", "design"):
+        rc, out, err = run([cmd, p, "--method", "placement", "--points", "2", "--json"], capsys)
+        assert rc == cli.EXIT_METHOD_FAILED == 4
+        assert err.count("\n") == 1 and str(p) in err and "the placement method failed" in err
+        r = json.loads(out)
+        assert (r["front"] if cmd == "design" else r)["status"] == "failed"
