@@ -311,14 +311,14 @@ def test_design_falls_back_to_the_nearest_front_point_that_passes(small, capsys,
 
 
 def test_a_method_that_failed_exits_4_and_says_so(small, tmp_path, capsys) -> None:
-    """A common gain margin of 30 leaves the designs with tied Kp <= 32805 / 60 = 547 V/m
-    (paper, section 4.1), a thin band of the box [500, 16000] V/m that the grid finds and
-    two pole placements miss: the method failed (exit 4), the problem is feasible."""
+    """A common gain margin of 50 needs tied Kp <= 32805 / 100 = 328 V/m (paper, section
+    4.1), below the box [500, 16000] V/m. The grid covers the box: infeasible, exit 2. Two
+    pole placements cover nothing: the method failed, exit 4 (what it found says nothing
+    about the problem)."""
     p = tmp_path / "hard.toml"
-    p.write_text(SMALL.replace("common_gain_margin = 1.5", "common_gain_margin = 30.0"))
+    p.write_text(SMALL.replace("common_gain_margin = 1.5", "common_gain_margin = 50.0"))
     rc, out, err = run(["pareto", p, "--method", "grid", "--json"], capsys)
-    assert rc == 0 and all(q["gains"]["master.Kp"] <= PAPER_SUM_LIMIT / 60 * (1 + 2e-4)
-                           for q in json.loads(out)["points"])
+    assert rc == 2 and json.loads(out)["status"] == "infeasible" and "infeasible" in err
     for cmd in ("pareto", "design"):
         rc, out, err = run([cmd, p, "--method", "placement", "--points", "2", "--json"], capsys)
         assert rc == cli.EXIT_METHOD_FAILED == 4
