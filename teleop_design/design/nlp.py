@@ -40,6 +40,16 @@ Stability-type constraints
     reaches a branch point (a double root, where it is not smooth in the gains and IPOPT
     stalls) is dropped and the level solved again.
 
+Branches
+    A front of several variables can run along several local fronts (different active
+    sets: a force gain on one side or the other), and warm starts keep each level on its
+    neighbour's. After the sweep: for three or more variables, :data:`PROBE_STARTS` random
+    starts at each of :data:`PROBE_LEVELS`, whose verified points that beat the front there
+    become seeds; then a pass up the front and a pass down it re-solve each level warm from
+    its nearest neighbour (front point or seed) on the side the pass comes from, and a
+    solution better by :data:`IMPROVE_REL` that passes the check replaces the level's point.
+    A better local front so spreads, one level at a time, over the whole front in one pass.
+
 Verification (an active-set loop)
     Only tracked roots are constrained, and stability must hold on whole intervals (every
     gain scale in ``[1, γ)``, every delay in ``[0, T_max]``, every ``Ke`` in
@@ -115,6 +125,14 @@ otherwise asks for hundreds of nodes for roots far to the left (the check finds 
 the seeds miss, with the full rule)."""
 RELEVANT = 0.5
 """Roots tracked from the start: the rightmost, and those with ``Re s > −RELEVANT ω_r``."""
+PROBE_LEVELS = (0.25, 0.5, 0.75)
+"""Where the probes of a problem of three or more variables sit: the ε of the level at
+these fractions of the levels sorted by ε (the levels are spread evenly along the front)."""
+PROBE_STARTS = 4
+"""Random starts at each probe level."""
+IMPROVE_REL = 1e-6
+"""A re-solved level replaces its point when its first objective is better by more than this
+(relative) and it passes the check."""
 
 _MARGIN = 1e-6  # back-off on the scaled roots: Re z <= −1e-6 (|s| ≈ ω_r)
 _SMOOTH_BACKOFF = 1e-7  # relative back-off of max_drag, max_mass
@@ -382,11 +400,13 @@ def nlp_front(
                 else:
                     unverified += 1
         unverified += points - 2 - len(jobs)
+        found, improved, probes = _improve(form, found, rng, len(spec.variables) >= 3)
     else:
         unverified = points - 2
+        improved = probes = 0
     extra: dict[str, object] = {"starts": 2 * STARTS + 1, "levels": points - 2,
                                 "unverified": unverified, "second_optimum": b is not None,
-                                "rounds": form.rounds,
+                                "rounds": form.rounds, "improved": improved, "probes": probes,
                                 "cases": tuple(c.label for c in form.cases)}
     if progress is not None:
         progress(1.0)
@@ -1471,6 +1491,68 @@ def _levels(form: _Formulation, a: NlpPoint, b: NlpPoint, count: int,
         out.append(sol)
         pts.insert(i + 1, (sol.objectives[j0], sol.objectives[j1], sol.state))
     return out
+
+
+def _improve(form: _Formulation, found: list[NlpPoint], rng: np.random.Generator,
+             probe: bool) -> tuple[list[NlpPoint], int, int]:
+    """Move the levels to a better local front where there is one (module docstring,
+    *Branches*): probes, then a pass up and a pass down the front, each level re-solved warm
+    from its neighbour on the side the pass comes from. Returns the points (the two optima,
+    then the levels), how many levels improved, and how many probes passed the check."""
+    spec = form.spec
+    j0, j1 = spec.objectives
+    ends, levels = found[:2], [p for p in found[2:] if p.bound is not None]
+    if not levels:
+        return found, 0, 0
+
+    def first(p: NlpPoint) -> float:
+        x = p.objectives[j0]
+        return x if SENSE[j0] == "max" else -x
+
+    def better(x: float, y: float) -> bool:
+        return x > y + IMPROVE_REL * max(abs(x), abs(y))
+
+    seeds: list[NlpPoint] = []  # verified probes: seeds only, not front points
+    if probe:
+        by_eps = sorted(float(p.bound) for p in levels)  # type: ignore[arg-type]
+        for f in PROBE_LEVELS:
+            eps = by_eps[min(int(f * len(by_eps)), len(by_eps) - 1)]
+            # the best verified point of the front within the level, to beat
+            within = [first(p) for p in found
+                      if (p.objectives[j1] <= eps if SENSE[j1] == "min" else p.objectives[j1] >= eps)]
+            best = max(within) if within else -math.inf
+            for _ in range(PROBE_STARTS):
+                sol = form.solve(form.initial_state(rng.uniform(0.0, 1.0, form.m)), eps, 0)
+                x = sol.objectives[j0] if SENSE[j0] == "max" else -sol.objectives[j0]
+                if not (sol.converged and better(x, best)):
+                    continue
+                pt = form.check(sol, time.perf_counter(), form.evaluations)
+                if pt.verified:
+                    seeds.append(pt)
+                    best = max(best, first(pt))
+    improved = 0
+    for direction in (1, -1):
+        order = sorted(range(len(levels)), key=lambda i: levels[i].objectives[j1],
+                       reverse=direction < 0)
+        for i in order:
+            pt = levels[i]
+            eps = float(pt.bound)  # type: ignore[arg-type]
+            pool = ends + levels + seeds
+            # the neighbour on the side the pass comes from (by the second objective)
+            key = pt.objectives[j1]
+            side = [q for q in pool if q is not pt and (q.objectives[j1] - key) * direction < 0]
+            if not side:
+                continue
+            nb = min(side, key=lambda q: abs(q.objectives[j1] - key))
+            sol = form.solve(nb.warm.state, eps, 0)
+            x = sol.objectives[j0] if SENSE[j0] == "max" else -sol.objectives[j0]
+            if not (sol.converged and better(x, first(pt))):
+                continue
+            new = form.check(sol, time.perf_counter(), form.evaluations)
+            if new.verified and better(first(new), first(pt)):
+                levels[i] = new
+                improved += 1
+    return ends + levels, improved, len(seeds)
 
 
 def _toward_first(spec: DesignSpec, p: tuple[float, float, Any], q: tuple[float, float, Any]) -> bool:
