@@ -25,8 +25,9 @@ gains with nothing the optimizer computed:
 
   *wall*: the operator pushes the master with a constant force (``forces[0]``, then
   ``forces[1]``, each reached along a quintic rise) and the slave, free at first, strikes a
-  unilateral wall ``gap`` metres in front of it (at most half the slave's static travel
-  under ``forces[0]``, so that it presses on the wall at both levels): force on the slave
+  unilateral wall ``gap`` metres in front of it (brought in to half the slave's static
+  travel under ``forces[0]`` where ``forces[1]`` reaches it, so that it presses on the wall
+  at both levels): force on the slave
   ``F_e = −(Kw (x_e − x_wall) + Bw v_e)`` only while ``x_e > x_wall`` (a wall pushes, never
   pulls). The change of the steady wall force between the two levels over the change of the
   operator's force is the static force reflection ratio seen through a wall of stiffness
@@ -327,10 +328,12 @@ class WallSettings:
     Attributes
     ----------
     gap
-        Distance from the slave's rest position to the wall, m; brought in to half the
-        slave's static free-space travel under ``forces[0]`` where that is shorter, so that
-        the slave presses on the wall at both force levels (the result's ``settings`` hold
-        the gap used).
+        Distance from the slave's rest position to the wall, m. Where the slave's static
+        free-space travel under ``forces[1]`` exceeds it but the travel under ``forces[0]``
+        is less than twice it, the wall is brought in to half the travel under
+        ``forces[0]``, so that the slave presses on it at both force levels (the result's
+        ``settings`` hold the gap used); a wall ``forces[1]`` cannot reach stays (the slave
+        does not reach it, and the design is not verified).
     stiffness
         Wall stiffness ``Kw``, N/m (``None``: the problem's ``Ke_max``, else 1e5 N/m).
     damping
@@ -696,10 +699,13 @@ def _wall(
     kw = float(s.stiffness)  # type: ignore[arg-type]
     bw = s.damping
     # Both force levels must press on the wall, else the ratio of the changes is taken
-    # between free space and contact: the wall no farther than half the slave's static
-    # travel under the first force.
+    # between free space and contact: where the slave's static travel under the second force
+    # reaches the wall, the wall comes in to half its travel under the first force. A wall
+    # the second force cannot reach stays where it is (the slave does not reach it: a
+    # design the operator cannot push 'gap' metres is rejected).
     travel = _free_travel(system, gains, s.forces[0])
-    if math.isfinite(travel) and travel > 0 and s.gap > _GAP_SHARE * travel:
+    reach = travel * s.forces[1] / s.forces[0]
+    if math.isfinite(travel) and reach > s.gap > _GAP_SHARE * travel:
         s = replace(s, gap=_GAP_SHARE * travel)
     stiff = replace(system, slave=system.slave.replace(
         Ke=system.slave.Ke + kw, B6=system.slave.B6 + bw))
