@@ -15,6 +15,7 @@ two solves of one level agree to 1e-5 in the objectives, 1e-4 in the gains.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -305,3 +306,121 @@ def test_checks_in_worker_processes_give_the_same_front(default_spec, default_fr
         assert p.objectives == q.objectives
     with pytest.raises(RequestError, match="workers"):
         nlp_front(default_spec, 3, workers=0)
+
+
+# --------------------------------------------------------------------------- issue 7, deliverable 4
+
+DATA = Path(__file__).resolve().parent / "data"
+DOMINATED = 0.01  # an nlp point may trail an independently verified design by 1 % at most:
+# IPOPT's tolerance and the 1e-6 back-off of the root constraints move a bound by about
+# 1e-4 (module docstring), so 1 % is only exceeded by a point on another, worse local front.
+
+
+def _file_spec(name: str) -> DesignSpec:
+    prob = load_problem(DATA / name)
+    assert prob.design is not None
+    return parse_design(prob.design, prob.system, prob.gains)
+
+
+def _not_dominated(spec: DesignSpec, front, refs: list[tuple[float, float]]) -> None:
+    senses = [SENSE[o] for o in spec.objectives]
+    from teleop_design.design.pareto import dominated_by
+
+    for p in front.points:
+        v = np.array([p.objectives[o] for o in spec.objectives])
+        bad = [r for r in refs if dominated_by(v, np.array(r), senses, rtol=DOMINATED)]
+        assert not bad, (dict(p.gains), v, bad)
+
+
+def test_a_case_added_by_another_levels_check_is_seeded_before_tracking():
+    """The levels are solved before any is checked; a check may add a loop case (a gain
+    scale inside the failing interval), so a later level's state has no root list for it.
+    Tracking what that level's check finds must seed the case, not index past the list (the
+    IndexError of the light-master problem)."""
+    from teleop_design.design.result import ConstraintValue, Evaluation
+
+    spec = _file_spec("design_light_master_kd.toml")
+    form = nlp._Formulation(spec)
+    state = form.initial_state(np.full(len(spec.variables), 0.5))
+    phi = form.phi(state.t)
+    system = spec.scenarios[0].system
+    form._add_case("common_gain_margin", "nominal", 1.25, system, 1.25, phi)
+    assert len(state.roots) == len(form.cases) - 1
+    cv = ConstraintValue("common_gain_margin", 1.2, 1.5, ">=", False, False, "1")
+    ev = Evaluation(form.gains(state.t), {}, (cv,), False)
+    form._augment(state, ev)
+    assert len(state.roots) == len(form.cases)
+
+
+@pytest.mark.slow
+def test_light_stiff_master_with_kd_designed_is_not_beaten_by_the_grid():
+    """A 1 kg master, K4 = 1e6 N/m on both sides, 2 ms each way, Kd a third tied variable in
+    [0, 20] V·s/m: the nlp front (which once raised IndexError) against the grid method's
+    front at its default resolution (24 × 6 × 6, every point verified by evaluate)."""
+    from teleop_design.design.grid import grid_front
+
+    spec = _file_spec("design_light_master_kd.toml")
+    fr = nlp_front(spec, 9)
+    assert fr.status is FrontStatus.OK, fr.message
+    assert len(fr.points) >= 5
+    grid = grid_front(spec, 25)
+    assert grid.status is FrontStatus.OK
+    refs = [(q.objectives["intersystem_stiffness"], q.objectives["drag"]) for q in grid.points]
+    _not_dominated(spec, fr, refs)
+
+
+UNTIED_REFERENCES = [
+    # (gains, where they come from): designs of the 1 ms untied problem on the better of its
+    # two local fronts (master.Kf > 0, slave.Kf = 0), found by random IPOPT starts at
+    # eps = 308.5 and 188.3 N·s/m (12 and 8 starts). They are reference designs only: the
+    # test re-checks each with evaluate (feasibility and objectives), not with the NLP.
+    {"master.Kp": 6407.267028425273, "slave.Kp": 1619.3461692345263,
+     "master.Kf": 0.007390211303309381, "slave.Kf": 0.0},
+    {"master.Kp": 4440.776363525193, "slave.Kp": 2195.382593096596,
+     "master.Kf": 0.015190683457088362, "slave.Kf": 0.0},
+]
+
+
+@pytest.mark.slow
+def test_untied_front_finds_the_better_local_front():
+    """Master and slave Kp and Kf untied, 1 ms each way, delay_max 1.5 ms: half the front
+    used to lie on the worse local front (slave.Kf > 0), dominated by up to 28 % in both
+    objectives. Against the grid front (16 × 4 × 4 × 4) and the reference designs (each
+    verified here by evaluate): no nlp point is dominated by more than 1 %, and the
+    references add under 1 % to the front's hypervolume (shared reference of both)."""
+    from teleop_design.design.front import hypervolume_of
+    from teleop_design.design.grid import grid_front
+    from teleop_design.design.result import FrontPoint
+
+    spec = _file_spec("design_untied_1ms.toml")
+    fr = nlp_front(spec, 25)
+    assert fr.status is FrontStatus.OK, fr.message
+    refs = []
+    ref_points = []
+    for v in UNTIED_REFERENCES:
+        ev = evaluate(spec, v)
+        assert ev.feasible, ev.violated
+        refs.append((ev.objectives["intersystem_stiffness"], ev.objectives["drag"]))
+        ref_points.append(FrontPoint(dict(v), dict(ev.objectives), ev.constraints, ()))
+    grid = grid_front(spec, 25)
+    refs += [(q.objectives["intersystem_stiffness"], q.objectives["drag"]) for q in grid.points]
+    _not_dominated(spec, fr, refs)
+    from teleop_design.design.front import reference_point
+
+    union = replace(fr, points=fr.points + tuple(ref_points) + grid.points)
+    ref = reference_point(spec, union)
+    hv_nlp = hypervolume_of(fr.points, spec, ref)
+    hv_all = hypervolume_of(union.points, spec, ref)
+    assert hv_nlp >= (1 - DOMINATED) * hv_all, hv_nlp / hv_all
+
+
+@pytest.mark.slow
+def test_an_order_2_slave_under_an_exact_delay_is_designed():
+    """The design once refused this valid problem ("the solver produced no point to check"):
+    the exact crossings of the common gain scale and of Ke do not apply to a loop whose
+    algebraic part moves with them, so evaluate samples them; every point is feasible."""
+    spec = _file_spec("design_order2_delay.toml")
+    fr = nlp_front(spec, 3)
+    assert fr.status is FrontStatus.OK, fr.message
+    for p in fr.points:
+        assert evaluate(spec, p.gains).feasible

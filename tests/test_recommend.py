@@ -279,3 +279,59 @@ def test_constraint_value_type_is_shared() -> None:
     # the verification reports the shared ConstraintValue type of result.py
     cv = ConstraintValue("max_drag", 1.0, 2.0, "<=", True)
     assert cv.scenario == "nominal" and cv.active is False
+
+
+# --------------------------------------------------------------------------- issue 7: the wall
+
+
+def _data_spec(name: str):
+    from pathlib import Path
+
+    from teleop_design.problem_file import load_problem
+
+    prob = load_problem(Path(__file__).resolve().parent / "data" / name)
+    return parse_design(prob.design, prob.system, prob.gains)
+
+
+def _free_travel_per_newton(system, gains) -> float:
+    """Static slave displacement per newton of operator force in free space (m/N): a DC
+    solve written here, ``x = −(A + Σ A_τ)⁻¹ b_h``."""
+    loop = system.closed_loop(gains)
+    r = loop.realize()
+    a_dc = r.A + sum(M for _, M in r.delayed)
+    ih = [s.name for s in loop.inputs].index("F_h")
+    ie = [s.name for s in loop.outputs].index("x_e")
+    return float(abs(r.C[ie] @ np.linalg.solve(a_dc, -r.B[:, ih])))
+
+
+def test_the_wall_is_pressed_at_both_force_levels() -> None:
+    """A design whose slave travels 7 mm under the first force (10 N) and 14 mm under the
+    second (20 N), against a wall 10 mm away: the ratio of the changes was once taken
+    between free space and contact. The wall comes in to half the 10 N travel; both levels
+    press on it, and the ratio agrees with the rigid-environment ratio within 1 % (the
+    tolerance of test_wall_force_reflection)."""
+    spec = _data_spec("design_untied_1ms.toml")
+    system = spec.scenarios[0].system
+    g = spec.gains({"master.Kp": 6793.18407, "slave.Kp": 704.52627, "master.Kf": 0.0,
+                    "slave.Kf": 0.03492})
+    per_n = _free_travel_per_newton(system, g)
+    assert 10.0 * per_n < 0.01 < 20.0 * per_n  # the case the check once failed
+    v = verify(spec, g, with_margins=False)
+    assert v.wall.pressed == (True, True)
+    assert v.wall.settings.gap == pytest.approx(0.5 * 10.0 * per_n, rel=1e-9)
+    assert v.wall.incremental_ratio == pytest.approx(force_reflection_ratio(system, g), rel=1e-2)
+    assert not any("wall" in i for i in v.issues), v.issues
+
+
+def test_a_wall_the_operator_cannot_push_the_slave_to_is_still_rejected() -> None:
+    """The knee of the default problem with untied gains (a high master.Kp against a low
+    slave.Kp: force reflection 0.06, drag 1160 N·s/m): 20 N moves the slave less than the
+    10 mm to the wall, so the check rejects it (the slave does not reach the wall)."""
+    spec = _data_spec("design_untied_default.toml")
+    system = spec.scenarios[0].system
+    g = spec.gains({"master.Kp": 13656.09731, "slave.Kp": 847.48936, "master.Kf": 0.0,
+                    "slave.Kf": 0.01812})
+    assert 20.0 * _free_travel_per_newton(system, g) < 0.01
+    v = verify(spec, g, with_margins=False)
+    assert not v.verified
+    assert any("did not reach the wall 0.01 m away" in i for i in v.issues), v.issues
