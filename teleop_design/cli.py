@@ -1422,6 +1422,8 @@ def build_parser() -> argparse.ArgumentParser:
             "B N·s/m), and verify the recommendation independently of the "
             "optimizer: exact-delay roots, every constraint, margins, contact range, and two "
             "simulations (the operator slewing the master; the slave striking a stiff wall). "
+            "Where the recommendation fails that verification, the nearest front point that "
+            "passes is recommended instead, and the reason the first was rejected is given. "
             "Without PROBLEM.toml the paper's teleoperator under 2 ms of channel delay is "
             "designed, and its defaults are printed. --report DIR writes a Markdown report "
             "with figures; files in DIR that teleop-design did not write are never "
