@@ -334,4 +334,4 @@ def test_a_wall_the_operator_cannot_push_the_slave_to_is_still_rejected() -> Non
     assert 20.0 * _free_travel_per_newton(system, g) < 0.01
     v = verify(spec, g, with_margins=False)
     assert not v.verified
-    assert any("did not reach the wall 0.01 m away" in i for i in v.issues), v.issues
+    assert any("did not reach the wall 0.01 m away under 10 N or 20 N" in i for i in v.issues), v.issues

@@ -948,7 +948,7 @@ def _simulation_issues(slew: SlewResult, wall: WallResult) -> list[str]:
                    f"{100 * slew.drag_error:.3g} % (tolerance {100 * CONSISTENCY:g} %)")
     if not wall.contact:
         out.append(f"the slave did not reach the wall {wall.wall_position:g} m away under "
-                   f"{wall.settings.forces[0]:g} N")
+                   f"{wall.settings.forces[0]:g} N or {wall.settings.forces[1]:g} N")
     elif not wall.bounded:
         out.append("the wall-strike simulation grows without bound")
     elif not wall.settled:
