@@ -323,13 +323,17 @@ def _file_spec(name: str) -> DesignSpec:
 
 
 def _not_dominated(spec: DesignSpec, front, refs: list[tuple[float, float]]) -> None:
-    senses = [SENSE[o] for o in spec.objectives]
-    from teleop_design.design.pareto import dominated_by
+    """No reference is at least as good as a front point in both objectives and better by
+    more than :data:`DOMINATED` (relative) in one."""
+    from teleop_design.design.pareto import to_minimization
 
+    senses = [SENSE[o] for o in spec.objectives]
+    r = to_minimization(np.array(refs, float), senses)
     for p in front.points:
-        v = np.array([p.objectives[o] for o in spec.objectives])
-        bad = [r for r in refs if dominated_by(v, np.array(r), senses, rtol=DOMINATED)]
-        assert not bad, (dict(p.gains), v, bad)
+        v = to_minimization(np.array([[p.objectives[o] for o in spec.objectives]]), senses)[0]
+        slack = DOMINATED * np.abs(v)
+        bad = r[np.all(r <= v, axis=1) & np.any(r < v - slack, axis=1)]
+        assert not bad.size, (dict(p.gains), v, bad)
 
 
 def test_a_case_added_by_another_levels_check_is_seeded_before_tracking():
