@@ -977,8 +977,9 @@ def _design_options(dp: _DesignProblem, args: argparse.Namespace) -> tuple[str, 
     src = dp.problem.source
     method = dp.spec.method if args.method is None else args.method
     points = dp.spec.points if args.points is None else args.points
-    if not 1 <= points <= 500:
-        raise CommandLineError(src, "--points", f"must be from 1 to 500, got {points}")
+    if not 2 <= points <= 500:
+        raise CommandLineError(src, "--points", f"must be from 2 to 500 (a front has two ends), "
+                                                f"got {points}")
     return method, points
 
 
@@ -1165,11 +1166,24 @@ def _binding_key(spec: Any, front: Any) -> str:
     return "design"
 
 
-def _front_failure(dp: _DesignProblem, front: Any) -> CommandLineError:
-    status = front.status.value
-    what = "infeasible" if status == "infeasible" else "the method failed"
-    return CommandLineError(dp.problem.source, _binding_key(dp.spec, front),
-                            f"{what}: {front.message or status}")
+EXIT_METHOD_FAILED = 4
+"""Exit status of ``pareto`` and ``design`` when the design method failed (front status
+``failed``): the problem may have feasible designs that another method finds. 2 is kept for
+bad input and for requests that cannot be met (an infeasible problem)."""
+
+
+def _front_failure(dp: _DesignProblem, front: Any) -> int:
+    """Print the one error line of a front that is not OK and return its exit status: 2 for
+    an infeasible problem (the request cannot be met), :data:`EXIT_METHOD_FAILED` when the
+    method failed."""
+    if front.status.value == "infeasible":
+        raise CommandLineError(dp.problem.source, _binding_key(dp.spec, front),
+                               f"infeasible: {front.message or 'no design meets every constraint'}")
+    msg = front.message or f"the {front.method} method failed"
+    if "method failed" not in msg:
+        msg = f"the {front.method} method failed: {msg}"
+    print(f"{PROG}: error: {dp.problem.source}: {_one_line(msg)}", file=sys.stderr)
+    return EXIT_METHOD_FAILED
 
 
 def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
@@ -1206,7 +1220,7 @@ def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
     else:
         out.write(format_pareto(report) + "\n")
     if front.status.value != "ok":
-        raise _front_failure(dp, front)
+        return _front_failure(dp, front)
     return 0
 
 
@@ -1232,7 +1246,8 @@ def design_report(dp: _DesignProblem, result: Any) -> dict[str, Any]:
     ``drag`` (N·s/m), ``mass`` (kg), ``free_stiffness`` (N/m), ``force_reflection_ratio``,
     ``verified`` (true only when every constraint held in the independent check and both
     simulations stayed bounded and settled), ``issues``, ``recommendation`` (``status``,
-    ``message``, ``index``, ``max_drag``, ``smallest_drag``), ``constraints`` (as in
+    ``message``, ``index``, ``max_drag``, ``smallest_drag``, ``rejected``: the points that
+    failed verification before it, each ``{index, issues}``), ``constraints`` (as in
     :func:`pareto_report`), ``margins``, ``contact_range``, ``roots`` (``[real, imag]``,
     rad/s), ``simulations`` (``slew``, ``wall``), ``front`` (:func:`pareto_report`) and
     ``units``.
@@ -1258,6 +1273,7 @@ def design_report(dp: _DesignProblem, result: Any) -> dict[str, Any]:
         "recommendation": _json_ready({
             "status": rec.status.value, "message": rec.message, "index": rec.index,
             "max_drag": rec.max_drag, "smallest_drag": rec.smallest_drag,
+            "rejected": [{"index": i, "issues": list(why)} for i, why in rec.rejected],
         }),
     })
     if v is not None:
@@ -1322,7 +1338,7 @@ def _wall_json(w: Any) -> dict[str, Any] | None:
         "steady_wall_force": list(w.steady_wall_force), "steady_ratio": w.steady_ratio,
         "incremental_ratio": w.incremental_ratio, "predicted_ratio": w.predicted_ratio,
         "ratio_error": w.ratio_error, "in_contact_range": w.in_contact_range,
-        "bounded": w.bounded, "settled": w.settled,
+        "bounded": w.bounded, "settled": w.settled, "pressed": list(w.pressed),
     }
 
 
@@ -1350,7 +1366,7 @@ def _design_report_names(spec: Any) -> tuple[str, ...]:
 
 def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
     from .design.front import pareto_front
-    from .design.recommend import DesignResult, recommend, verify
+    from .design.recommend import DesignResult, nearest_verified, recommend, verify
     from .design.report import REPORT_NAME, format_design, write_design_report
 
     dp = _load_design(args.problem)
@@ -1371,7 +1387,13 @@ def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
     rec = recommend(front, dp.spec, max_drag=max_drag)
     if bar is not None and rec.point is not None:
         bar.stream.write("verifying the recommendation (exact roots, margins, simulations) ...\n")
-    ver = verify(dp.spec, rec.point.gains) if rec.point is not None else None
+    ver = None
+    if rec.point is not None:
+        ver = verify(dp.spec, rec.point.gains)
+        if not ver.verified and bar is not None:
+            bar.stream.write("the recommendation failed its verification; verifying the nearest "
+                             "front points ...\n")
+        rec, ver = nearest_verified(front, dp.spec, rec, ver)
     result = DesignResult(front, rec, ver)
     note = _default_note(dp)
     report = design_report(dp, result)
@@ -1391,7 +1413,7 @@ def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
             text += f"\nreport written: {report_dir / REPORT_NAME} ({len(report['report'])} files)"
         out.write(text + "\n")
     if front.status.value != "ok":
-        raise _front_failure(dp, front)
+        return _front_failure(dp, front)
     if rec.point is None:
         raise CommandLineError(src, "--max-drag", rec.message)
     return 0 if result.verified else 1
@@ -1407,7 +1429,7 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=METHODS,
                    help="design method (default: the file's design.method)")
     p.add_argument("--points", type=_int_arg, metavar="N",
-                   help="points on the front (default: the file's design.points)")
+                   help="points on the front, 2 to 500 (default: the file's design.points)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
@@ -1523,8 +1545,10 @@ def build_parser() -> argparse.ArgumentParser:
             "(N·s/m), each meeting every constraint of the problem in every scenario "
             "(re-evaluated exactly), with the constraint values and which are active, and the "
             "front's hypervolume. A progress bar is drawn on stderr when it is a terminal "
-            "(never under --json). An infeasible problem exits with status 2 and names the "
-            "binding constraint."
+            "(never under --json). Exit status: 0 a front was found; 2 bad input, or an "
+            "infeasible problem (the request cannot be met; the binding constraint is named); "
+            "3 an internal error; 4 the method failed (none of the designs it proposed is "
+            "feasible, which says nothing about the problem: try --method grid)."
         ),
         epilog="examples:\n"
         "  teleop-design pareto problems/design_default.toml\n"
@@ -1552,11 +1576,16 @@ def build_parser() -> argparse.ArgumentParser:
             "B N·s/m), and verify the recommendation independently of the "
             "optimizer: exact-delay roots, every constraint, margins, contact range, and two "
             "simulations (the operator slewing the master; the slave striking a stiff wall). "
+            "Where the recommendation fails that verification, the nearest front point that "
+            "passes is recommended instead, and the reason the first was rejected is given. "
             "Without PROBLEM.toml the paper's teleoperator under 2 ms of channel delay is "
             "designed, and its defaults are printed. --report DIR writes a Markdown report "
             "with figures; files in DIR that teleop-design did not write are never "
-            "overwritten. Exit status: 0 verified, 1 recommended but not verified, 2 bad input, "
-            "an infeasible problem, or a --max-drag no design meets."
+            "overwritten. Exit status: 0 verified; 1 recommended but not verified (the "
+            "issues are listed); 2 bad input, an infeasible problem (the request cannot be "
+            "met; the binding constraint is named) or a --max-drag no design on the front "
+            "meets; 3 an internal error; 4 the method failed (none of the designs it proposed "
+            "is feasible, which says nothing about the problem: try --method grid)."
         ),
         epilog="examples:\n"
         "  teleop-design design\n"

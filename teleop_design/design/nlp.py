@@ -40,6 +40,16 @@ Stability-type constraints
     reaches a branch point (a double root, where it is not smooth in the gains and IPOPT
     stalls) is dropped and the level solved again.
 
+Branches
+    A front of several variables can run along several local fronts (different active
+    sets: a force gain on one side or the other), and warm starts keep each level on its
+    neighbour's. After the sweep: for three or more variables, :data:`PROBE_STARTS` random
+    starts at each of :data:`PROBE_LEVELS`, whose verified points that beat the front there
+    become seeds; then a pass up the front and a pass down it re-solve each level warm from
+    its nearest neighbour (front point or seed) on the side the pass comes from, and a
+    solution better by :data:`IMPROVE_REL` that passes the check replaces the level's point.
+    A better local front so spreads, one level at a time, over the whole front in one pass.
+
 Verification (an active-set loop)
     Only tracked roots are constrained, and stability must hold on whole intervals (every
     gain scale in ``[1, γ)``, every delay in ``[0, T_max]``, every ``Ke`` in
@@ -56,6 +66,9 @@ Counting
     derivatives, the Lagrangian Hessian) counts one model evaluation per loop case and per
     port system in it; one :func:`evaluate` counts one per scenario (as the ``grid`` method
     counts it); one root computation of one loop counts one.
+
+``min_force_reflection`` and ``max_force_reflection`` are linear in the unknowns of the
+held port system (``f_env − r k_is >= 0``, ``f_env = −F_e``), scaled by ``k_is`` at the start.
 
 The ``llewellyn`` constraint is not smooth in this form (a condition over all frequencies):
 the NLP does not model it, the check enforces it (designs failing it are dropped). The
@@ -82,7 +95,13 @@ from ..models.channel import Channel
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import Effector, System, Teleoperator
 from .evaluate import evaluate
-from .front import Progress, assemble_front, binding_constraint, reference_point
+from .front import (
+    Progress,
+    assemble_front,
+    binding_constraint,
+    reference_point,
+    unmeetable_limit,
+)
 from .result import ConstraintValue, Evaluation, Front, FrontStatus
 from .spec import SENSE, DesignSpec
 
@@ -106,6 +125,14 @@ otherwise asks for hundreds of nodes for roots far to the left (the check finds 
 the seeds miss, with the full rule)."""
 RELEVANT = 0.5
 """Roots tracked from the start: the rightmost, and those with ``Re s > −RELEVANT ω_r``."""
+PROBE_LEVELS = (0.25, 0.5, 0.75)
+"""Where the probes of a problem of three or more variables sit: the ε of the level at
+these fractions of the levels sorted by ε (the levels are spread evenly along the front)."""
+PROBE_STARTS = 4
+"""Random starts at each probe level."""
+IMPROVE_REL = 1e-6
+"""A re-solved level replaces its point when its first objective is better by more than this
+(relative) and it passes the check."""
 
 _MARGIN = 1e-6  # back-off on the scaled roots: Re z <= −1e-6 (|s| ≈ ω_r)
 _SMOOTH_BACKOFF = 1e-7  # relative back-off of max_drag, max_mass
@@ -118,6 +145,7 @@ _IPOPT = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
     "print_time": False,
+    "show_eval_warnings": False,  # a NaN evaluation is IPOPT's Invalid_Number_Detected, reported
     "ipopt.tol": 1e-8,
     "ipopt.acceptable_tol": 1e-6,
     "ipopt.constr_viol_tol": 1e-9,
@@ -372,11 +400,13 @@ def nlp_front(
                 else:
                     unverified += 1
         unverified += points - 2 - len(jobs)
+        found, improved, probes = _improve(form, found, rng, len(spec.variables) >= 3)
     else:
         unverified = points - 2
+        improved = probes = 0
     extra: dict[str, object] = {"starts": 2 * STARTS + 1, "levels": points - 2,
                                 "unverified": unverified, "second_optimum": b is not None,
-                                "rounds": form.rounds,
+                                "rounds": form.rounds, "improved": improved, "probes": probes,
                                 "cases": tuple(c.label for c in form.cases)}
     if progress is not None:
         progress(1.0)
@@ -517,6 +547,8 @@ class _Port:
     stiffness_scale: float
     row_scale: Array  # 1 / the size of each row of K0, K1, K2 at the start
     stiffness_row_scale: Array | None
+    held_force_scale: float = 1.0  # F_e = held_force_scale · z_b[index + 1] (held system)
+    stiffness_ref: float = 1.0  # |k_is| at the start, N/m (scales the force-reflection rows)
 
 
 class _Formulation:
@@ -560,6 +592,8 @@ class _Formulation:
                 need.add("drag")
             if c.max_mass is not None:
                 need.add("mass")
+            if c.min_force_reflection is not None or c.max_force_reflection is not None:
+                need.add("intersystem_stiffness")
             if need:
                 self.ports[sc.name] = _port(sys_, spec, need, sc.name, phi0)
 
@@ -625,6 +659,12 @@ class _Formulation:
         keep = [s for s in roots if s.real / case.omega_r(complex(s)) > -RELEVANT]
         return [_Root(complex(s), case.null_vector(phi, complex(s))) for s in keep]
 
+    def _complete(self, state: _State, phi: Array) -> None:
+        """Seed the roots of the cases added since ``state`` was made (by the check of
+        another level): a state has one root list per case."""
+        while len(state.roots) < len(self.cases):
+            state.roots.append(self._seed_roots(self.cases[len(state.roots)], phi))
+
     def _far_roots(self, state: _State) -> set[tuple[int, int]]:
         """Tracked roots that have moved far from every bound (``Re s < −RELEVANT ω_r``)."""
         return {(ci, ri) for ci, (case, roots) in enumerate(zip(self.cases, state.roots))
@@ -659,8 +699,7 @@ class _Formulation:
         ``keep`` holds the first objective at least that good, for a lexicographic step)."""
         state = _State(state.t.copy(), [list(r) for r in state.roots])
         phi = self.phi(state.t)
-        while len(state.roots) < len(self.cases):  # a case added since has no roots yet
-            state.roots.append(self._seed_roots(self.cases[len(state.roots)], phi))
+        self._complete(state, phi)
         eps = bound if which == 0 else None
         iters = 0
         for _ in range(3):
@@ -699,7 +738,9 @@ class _Formulation:
                 self.evaluations += _evaluate_cost(spec)
             if not sol.converged:
                 kind = NlpStatus.INFEASIBLE if "Infeasible" in sol.status else NlpStatus.FAILED
-                msg = f"IPOPT: {sol.status}; {_violations(ev)}"
+                what = (" (the model evaluated to NaN or inf at a trial point)"
+                        if sol.status == "Invalid_Number_Detected" else "")
+                msg = f"IPOPT: {sol.status}{what}; {_violations(ev)}"
                 return self._point(kind, sol, ev, msg, ev0, (solves, iters), t0)
             if ev is not None and ev.feasible:
                 return self._point(NlpStatus.OPTIMAL, sol, ev, f"IPOPT: {sol.status}", ev0,
@@ -868,6 +909,19 @@ class _Formulation:
             if spec.constraints.max_mass is not None:
                 g.append(series["mass"] * smooth_scale[2 * pi + 1])
                 kinds.append(("smooth", pi, 1, "max_mass"))
+            cons = spec.constraints
+            if len(ys) > 3 and (cons.min_force_reflection is not None
+                                or cons.max_force_reflection is not None):
+                # ratio = f_env / k_is with f_env = −F_e: linear in the held system's unknowns
+                # (k_is > 0 on every design of interest), scaled by k_is at the start
+                k = port.stiffness_scale * ys[3][port.index]
+                f_env = -port.held_force_scale * ys[3][port.index + 1]
+                if cons.min_force_reflection is not None:
+                    g.append((f_env - cons.min_force_reflection * k) / port.stiffness_ref)
+                    kinds.append(("ratio", pi, 0, "min_force_reflection"))
+                if cons.max_force_reflection is not None:
+                    g.append((cons.max_force_reflection * k - f_env) / port.stiffness_ref)
+                    kinds.append(("ratio", pi, 1, "max_force_reflection"))
         x = ca.vertcat(*xs)
         nlp = {"x": x, "f": f, "g": ca.vertcat(*g), "p": ca.vertcat(*ps)}
         solver = ca.nlpsol("nlp", "ipopt", nlp, _IPOPT)
@@ -956,6 +1010,8 @@ class _Formulation:
                         lo = eps / r1
             elif kind == "smooth":
                 hi = 1.0 - _SMOOTH_BACKOFF
+            elif kind == "ratio":
+                lo = _SMOOTH_BACKOFF
             elif kind == "distinct":
                 lo = _APART**2
             lbg.append(lo)
@@ -979,6 +1035,8 @@ class _Formulation:
                 pull[(ci, ri)] = max(pull.get((ci, ri), 0.0), abs(float(mu)))
             if kind in ("stable", "abscissa", "damping", "smooth") and abs(mu) > 1e-8 \
                     and abs(val - hi) <= 1e-6 * max(1.0, abs(hi)):
+                active.add(what)
+            if kind == "ratio" and abs(mu) > 1e-8 and abs(val - lo) <= 1e-6:
                 active.add(what)
         # unpack
         t = np.clip(xs[: self.m], 0.0, 1.0)
@@ -1009,6 +1067,7 @@ class _Formulation:
         """Track what the check found violated; ``False`` if there is nothing to add."""
         changed = False
         phi = self.phi(state.t)
+        self._complete(state, phi)  # the levels are solved before any is checked
         for cv in ev.violated:
             if cv.name in ("stable", "spectral_abscissa", "min_damping"):
                 kinds = ("nominal",)
@@ -1258,8 +1317,11 @@ def _port(system: System, spec: DesignSpec, need: set[str], scenario: str, phi0:
     held_row = None
     if held_K0 is not None:
         held_row = 1.0 / np.maximum(np.max(np.abs(held_K0.num(phi0)), axis=1), 1e-300)
-    return _Port(scenario, K0b, K1b, K2b, rhs / d, n, float(d[n]), held_rhs, held_K0,
-                 float(held_d[n]), 1.0 / np.maximum(row, 1e-300), held_row)
+    port = _Port(scenario, K0b, K1b, K2b, rhs / d, n, float(d[n]), held_rhs, held_K0,
+                 float(held_d[n]), 1.0 / np.maximum(row, 1e-300), held_row,
+                 float(held_d[n + 1]) if held is not None else 1.0)
+    k0 = _port_values(port, _port_unknowns(port, phi0))["intersystem_stiffness"]
+    return replace(port, stiffness_ref=float(abs(k0)) if np.isfinite(k0) and k0 != 0 else 1.0)
 
 
 def _add(a: _Lifted, b: _Lifted) -> _Lifted:
@@ -1431,6 +1493,68 @@ def _levels(form: _Formulation, a: NlpPoint, b: NlpPoint, count: int,
     return out
 
 
+def _improve(form: _Formulation, found: list[NlpPoint], rng: np.random.Generator,
+             probe: bool) -> tuple[list[NlpPoint], int, int]:
+    """Move the levels to a better local front where there is one (module docstring,
+    *Branches*): probes, then a pass up and a pass down the front, each level re-solved warm
+    from its neighbour on the side the pass comes from. Returns the points (the two optima,
+    then the levels), how many levels improved, and how many probes passed the check."""
+    spec = form.spec
+    j0, j1 = spec.objectives
+    ends, levels = found[:2], [p for p in found[2:] if p.bound is not None]
+    if not levels:
+        return found, 0, 0
+
+    def first(p: NlpPoint) -> float:
+        x = p.objectives[j0]
+        return x if SENSE[j0] == "max" else -x
+
+    def better(x: float, y: float) -> bool:
+        return x > y + IMPROVE_REL * max(abs(x), abs(y))
+
+    seeds: list[NlpPoint] = []  # verified probes: seeds only, not front points
+    if probe:
+        by_eps = sorted(float(p.bound) for p in levels)  # type: ignore[arg-type]
+        for f in PROBE_LEVELS:
+            eps = by_eps[min(int(f * len(by_eps)), len(by_eps) - 1)]
+            # the best verified point of the front within the level, to beat
+            within = [first(p) for p in found
+                      if (p.objectives[j1] <= eps if SENSE[j1] == "min" else p.objectives[j1] >= eps)]
+            best = max(within) if within else -math.inf
+            for _ in range(PROBE_STARTS):
+                sol = form.solve(form.initial_state(rng.uniform(0.0, 1.0, form.m)), eps, 0)
+                x = sol.objectives[j0] if SENSE[j0] == "max" else -sol.objectives[j0]
+                if not (sol.converged and better(x, best)):
+                    continue
+                pt = form.check(sol, time.perf_counter(), form.evaluations)
+                if pt.verified:
+                    seeds.append(pt)
+                    best = max(best, first(pt))
+    improved = 0
+    for direction in (1, -1):
+        order = sorted(range(len(levels)), key=lambda i: levels[i].objectives[j1],
+                       reverse=direction < 0)
+        for i in order:
+            pt = levels[i]
+            eps = float(pt.bound)  # type: ignore[arg-type]
+            pool = ends + levels + seeds
+            # the neighbour on the side the pass comes from (by the second objective)
+            key = pt.objectives[j1]
+            side = [q for q in pool if q is not pt and (q.objectives[j1] - key) * direction < 0]
+            if not side:
+                continue
+            nb = min(side, key=lambda q: abs(q.objectives[j1] - key))
+            sol = form.solve(nb.warm.state, eps, 0)
+            x = sol.objectives[j0] if SENSE[j0] == "max" else -sol.objectives[j0]
+            if not (sol.converged and better(x, first(pt))):
+                continue
+            new = form.check(sol, time.perf_counter(), form.evaluations)
+            if new.verified and better(first(new), first(pt)):
+                levels[i] = new
+                improved += 1
+    return ends + levels, improved, len(seeds)
+
+
 def _toward_first(spec: DesignSpec, p: tuple[float, float, Any], q: tuple[float, float, Any]) -> bool:
     """Whether ``p`` is better than ``q`` in the first objective."""
     return p[0] > q[0] if SENSE[spec.objectives[0]] == "max" else p[0] < q[0]
@@ -1476,11 +1600,19 @@ def _no_front(spec: DesignSpec, form: _Formulation, tried: list[NlpPoint], t0: f
     extra: dict[str, object] = {"starts": len(tried),
                                 "solver": tuple(sorted({p.message for p in tried}))}
     seconds = time.perf_counter() - t0
+    alone = unmeetable_limit(spec)
+    if alone is not None:
+        # a smooth limit no design of the box meets: the request, not the method
+        name, msg = alone
+        extra["binding"] = name
+        return Front("nlp", spec.objectives, (), 0.0, reference_point(spec),
+                     FrontStatus.INFEASIBLE, msg, form.evaluations, seconds, extra)
+    name, msg = binding_constraint(evs)
     if not evs:
-        msg = "the solver produced no point to check: " + "; ".join(extra["solver"])  # type: ignore[arg-type]
+        msg = ("the nlp method failed: the solver produced no point to check: "
+               + "; ".join(extra["solver"]))  # type: ignore[arg-type]
         return Front("nlp", spec.objectives, (), 0.0, reference_point(spec), FrontStatus.FAILED,
                      msg, form.evaluations, seconds, extra)
-    name, msg = binding_constraint(evs)
     extra["binding"] = name
     if name == "llewellyn":
         return Front("nlp", spec.objectives, (), 0.0, reference_point(spec), FrontStatus.FAILED,
@@ -1492,6 +1624,10 @@ def _no_front(spec: DesignSpec, form: _Formulation, tried: list[NlpPoint], t0: f
     infeasible = any(p.status is NlpStatus.INFEASIBLE for p in tried)
     status = FrontStatus.INFEASIBLE if infeasible else FrontStatus.FAILED
     msg = f"{msg} (nlp, {len(tried)} starts)"
+    if status is FrontStatus.FAILED:
+        msg = (f"the nlp method failed: no start reached a verified design "
+               f"({msg.removeprefix('no design meets every constraint: ')}); the problem may "
+               f"still have feasible designs (try method 'grid')")
     return Front("nlp", spec.objectives, (), 0.0, reference_point(spec), status, msg,
                  form.evaluations, seconds, extra)
 
