@@ -1172,18 +1172,23 @@ EXIT_METHOD_FAILED = 4
 bad input and for requests that cannot be met (an infeasible problem)."""
 
 
-def _front_failure(dp: _DesignProblem, front: Any) -> int:
-    """Print the one error line of a front that is not OK and return its exit status: 2 for
-    an infeasible problem (the request cannot be met), :data:`EXIT_METHOD_FAILED` when the
-    method failed."""
+class MethodFailedError(CommandLineError):
+    """The design method failed (front status ``failed``): exit :data:`EXIT_METHOD_FAILED`."""
+
+    exit_status = EXIT_METHOD_FAILED
+
+
+def _front_failure(dp: _DesignProblem, front: Any) -> NoReturn:
+    """Raise the error of a front that is not OK: a :class:`CommandLineError` (exit 2) for an
+    infeasible problem (the request cannot be met), naming the binding constraint, or a
+    :class:`MethodFailedError` (exit :data:`EXIT_METHOD_FAILED`) when the method failed."""
     if front.status.value == "infeasible":
         raise CommandLineError(dp.problem.source, _binding_key(dp.spec, front),
                                f"infeasible: {front.message or 'no design meets every constraint'}")
     msg = front.message or f"the {front.method} method failed"
     if "method failed" not in msg:
         msg = f"the {front.method} method failed: {msg}"
-    print(f"{PROG}: error: {dp.problem.source}: {_one_line(msg)}", file=sys.stderr)
-    return EXIT_METHOD_FAILED
+    raise MethodFailedError(dp.problem.source, None, msg)
 
 
 def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
@@ -1220,7 +1225,7 @@ def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
     else:
         out.write(format_pareto(report) + "\n")
     if front.status.value != "ok":
-        return _front_failure(dp, front)
+        _front_failure(dp, front)
     return 0
 
 
@@ -1413,7 +1418,7 @@ def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
             text += f"\nreport written: {report_dir / REPORT_NAME} ({len(report['report'])} files)"
         out.write(text + "\n")
     if front.status.value != "ok":
-        return _front_failure(dp, front)
+        _front_failure(dp, front)
     if rec.point is None:
         raise CommandLineError(src, "--max-drag", rec.message)
     return 0 if result.verified else 1
@@ -1726,7 +1731,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             traceback.print_exc()
         print(_error_line(exc), file=sys.stderr)
-        return 2
+        return int(getattr(exc, "exit_status", 2))
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130

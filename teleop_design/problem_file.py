@@ -48,7 +48,7 @@ from .models.channel import CHANNEL_MODELS, Channel
 from .models.effector import ORDERS
 from .models.system import GAINS, Effector, System, Teleoperator
 from .params import PARAM_INFO, PRESETS, Params, preset, suggest
-from .ranges import CHANNEL_RANGES, DESIGN_RANGES, GAIN_RANGES, PARAM_RANGES, Range
+from .ranges import CHANNEL_RANGES, GAIN_RANGES, PARAM_RANGES, Range
 
 __all__ = [
     "MAX_FILE_BYTES", "Problem", "LocusRequest", "load_problem", "parse_problem", "vary_problem",
@@ -354,7 +354,6 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
         # validated here too, so that every command reports a bad [design] table alike
         from .design.spec import parse_design
 
-        _design_ranges(design, err)
         parse_design(design, system, gains, source)
     return Problem(source, title, system, gains, locus, design, keys)
 
@@ -391,31 +390,6 @@ def locus_end_problem(vary: str, x: float) -> str | None:
     if rng is None or not math.isfinite(x) or abs(x) <= max(abs(rng.low), abs(rng.high)):
         return None
     return f"{x:g} is outside the range of {base} ({rng.describe()}); use inf for an unbounded end"
-
-
-def _design_ranges(design: Mapping[str, Any], err: _Err) -> None:
-    """Range checks of the numbers of a ``[design]`` table (its types and structure are the
-    design parser's, :func:`teleop_design.design.spec.parse_design`)."""
-
-    def check(table: Any, key: str, prefix: str, rng: Range) -> None:
-        if isinstance(table, Mapping) and key in table:
-            v = table[key]
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                if isinstance(v, int) or math.isfinite(v):
-                    err.number(table, key, prefix, rng=rng)
-
-    check(design, "force_reflection", "design", DESIGN_RANGES["force_reflection"])
-    cons = design.get("constraints")
-    for name, rng in DESIGN_RANGES.items():
-        if name != "force_reflection":
-            check(cons, name, "design.constraints", rng)
-    variables = design.get("variables")
-    if isinstance(variables, Mapping):
-        for name, spec in variables.items():
-            rng = GAIN_RANGES.get(str(name).rpartition(".")[2])
-            if rng is not None:
-                for end in ("low", "high"):
-                    check(spec, end, f"design.variables.{name}", rng)
 
 
 class _Err:

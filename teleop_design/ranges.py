@@ -139,16 +139,25 @@ CHANNEL_RANGES: dict[str, Range] = {
 """Accepted channel time constant or delay (each direction) and Padé order."""
 
 DESIGN_RANGES: dict[str, Range] = {
-    "common_gain_margin": Range(1.0, 1e3, "1"),
+    "common_gain_margin": Range(1.0, 100.0, "1"),
     "min_damping": Range(0.0, 1.0, "1"),
-    "spectral_abscissa": Range(-1e7, 1e7, "rad/s"),
-    "delay_max": Range(0.0, 1e4, "s"),
-    "Ke_max": Range(0.0, 1e12, "N/m"),
+    "spectral_abscissa": Range(-1e6, 1e6, "rad/s"),
+    "delay_max": Range(0.0, 1.0, "s"),
+    "Ke_max": Range(0.0, 1e9, "N/m"),
     "max_drag": Range(0.0, 1e8, "N·s/m"),
     "max_mass": Range(0.0, 1e6, "kg"),
-    "force_reflection": Range(1e-4, 1e4, "1"),
+    "min_force_reflection": Range(0.0, 1e3, "1"),
+    "max_force_reflection": Range(0.0, 1e3, "1"),
+    "force_reflection": Range(1e-3, 1e3, "1"),
 }
-"""Accepted values of the ``[design]`` entries (constraints under ``design.constraints``)."""
+"""Accepted values of the ``[design]`` entries (constraints under ``design.constraints``).
+
+``Ke_max`` is at most 1e9 N/m, stiffer than any contact a teleoperator's slave meets (a steel
+wall through a small contact patch is of order 1e7 to 1e8 N/m): the contact range is searched
+up to twice ``Ke_max``, at a cost that grows without bound with the range (about 2 s to
+2e9 N/m, 20 s to 2e10 N/m on the default problem). ``delay_max`` is at most 1 s (the exact
+delay analyses state their own, tighter limit where a system needs it), ``common_gain_margin``
+at most 100 (a factor on every gain)."""
 
 _CHECKED: ContextVar[bool] = ContextVar("teleop_design_ranges_checked", default=True)
 

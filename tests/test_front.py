@@ -278,11 +278,11 @@ def test_points_outside_2_to_500_are_refused_before_any_work(spec, points):
 
 
 @pytest.mark.parametrize("key, value, match", [
-    ("Ke_max", 1e300, r"Ke_max: must be in \[0, 1e\+09\] N/m"),
-    ("delay_max", 1e300, r"delay_max: must be in \[0, 1\] s"),
-    ("common_gain_margin", 1e300, r"common_gain_margin: must be in \[1, 100\]"),
-    ("min_damping", 1.0, r"min_damping: must be in \[0, 1\)"),
-    ("max_force_reflection", -1.0, r"max_force_reflection: must be in \[0, 1000\]"),
+    ("Ke_max", 1e300, r"Ke_max: is outside its range \(0 to 1e9 N/m\)"),
+    ("delay_max", 1e300, r"delay_max: is outside its range \(0 to 1 s\)"),
+    ("common_gain_margin", 1e300, r"common_gain_margin: is outside its range \(1 to 100\)"),
+    ("min_damping", 1.5, r"min_damping: is outside its range \(0 to 1\)"),
+    ("max_force_reflection", -1.0, r"max_force_reflection: is outside its range \(0 to 1000\)"),
 ])
 def test_constraints_outside_their_documented_range_are_refused(problem, key, value, match):
     from teleop_design.errors import ProblemFileError

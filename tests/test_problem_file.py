@@ -273,6 +273,9 @@ def test_errors_are_value_errors() -> None:
 # --------------------------------------------------------------------------- ranges and files
 
 
+DESIGN_VARS = "[design.variables]\nKp = { low = 1.0, high = 1e4 }\n"
+
+
 @pytest.mark.parametrize("text, key, words", [
     (EFFECTOR + "[params]\nG = 1e-300\n", "params.G", "outside its range (0.1 to 1e7 rad/m)"),
     (EFFECTOR + "[params]\nKm = 51.9e3\n", "params.Km", "1e-5 to 1e4 N·m/A"),
@@ -286,10 +289,13 @@ def test_errors_are_value_errors() -> None:
     (TELEOP + '[channel]\nmodel = "pade"\nT = 1e-3\nT_to_master = 1e300\n', "channel.T_to_master",
      "1e4 s"),
     (EFFECTOR + '[locus]\nvary = "Kp"\nto = 1e300\n', "locus.to", "use inf"),
-    (TELEOP + '[design.constraints]\ncommon_gain_margin = 1e300\n', "design.constraints.common_gain_margin",
-     "1 to 1000"),
-    (TELEOP + '[design.constraints]\ndelay_max = 1e300\n', "design.constraints.delay_max", "1e4 s"),
-    (TELEOP + '[design.constraints]\nKe_max = 1e300\n', "design.constraints.Ke_max", "1e12 N/m"),
+    # (a [design] table needs its variables: given, so that the constraint is what is wrong)
+    (TELEOP + DESIGN_VARS + '[design.constraints]\ncommon_gain_margin = 1e300\n',
+     "design.constraints.common_gain_margin", "1 to 100"),
+    (TELEOP + DESIGN_VARS + '[design.constraints]\ndelay_max = 1e300\n',
+     "design.constraints.delay_max", "0 to 1 s"),
+    (TELEOP + DESIGN_VARS + '[design.constraints]\nKe_max = 1e300\n',
+     "design.constraints.Ke_max", "0 to 1e9 N/m"),
     (TELEOP + '[design.variables]\nKp = { low = 1.0, high = 1e300 }\n', "design.variables.Kp.high",
      "1e10 V/m"),
     (TELEOP + "[gains.master]\nKp = [[[1.0]]]\n", "gains.master.Kp", "must be a number"),

@@ -40,10 +40,11 @@ import numpy as np
 from ..errors import ProblemFileError, RequestError
 from ..models.system import GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, suggest
+from ..ranges import DESIGN_RANGES, GAIN_RANGES
 
 __all__ = [
     "Variable", "Constraints", "Scenario", "DesignSpec", "parse_design", "OBJECTIVES",
-    "METHODS", "SENSE", "CONSTRAINT_RANGES", "GAIN_BOUND", "FORCE_REFLECTION_RANGE",
+    "METHODS", "SENSE",
 ]
 
 Method = Literal["grid", "nlp", "placement", "lmi"]
@@ -65,29 +66,6 @@ OBJECTIVE_UNITS: dict[str, str] = {
     "force_bandwidth": "rad/s",
 }
 
-CONSTRAINT_RANGES: dict[str, tuple[float, float, bool, str]] = {
-    "common_gain_margin": (1.0, 100.0, True, ""),
-    "min_damping": (0.0, 1.0, False, ""),
-    "spectral_abscissa": (-1e6, 1e6, True, "rad/s"),
-    "delay_max": (0.0, 1.0, True, "s"),
-    "Ke_max": (0.0, 1e9, True, "N/m"),
-    "max_drag": (0.0, 1e9, True, "N·s/m"),
-    "max_mass": (0.0, 1e6, True, "kg"),
-    "min_force_reflection": (0.0, 1e3, True, ""),
-    "max_force_reflection": (0.0, 1e3, True, ""),
-}
-"""Accepted range of each numeric constraint: ``(low, high, high included, unit)``.
-
-``Ke_max`` is at most 1e9 N/m, stiffer than any contact a teleoperator's slave meets (a
-steel wall through a small contact patch is of order 1e7 to 1e8 N/m): the contact range is
-searched by exact crossings up to twice ``Ke_max``, whose cost grows without bound with the
-range (about 2 s to 2e9 N/m, 20 s to 2e10 N/m on the default problem). ``delay_max`` is at
-most 1 s, ``common_gain_margin`` at most 100 (a factor on every gain), ``spectral_abscissa``
-within ±1e6 rad/s."""
-GAIN_BOUND = 1e9
-"""Largest magnitude of a design variable's bounds (V/m, V/N, V·s/m)."""
-FORCE_REFLECTION_RANGE = (1e-3, 1e3)
-"""Accepted ``design.force_reflection`` and ``design.force_reflection_range`` values (1)."""
 
 _DESIGN_KEYS = ("method", "points", "objectives", "force_reflection", "variables",
                 "constraints", "scenarios")
@@ -267,9 +245,9 @@ def parse_design(
         if scale not in ("log", "linear"):
             raise err(f"{key}.scale", f"must be 'log' or 'linear', got {scale!r}")
         for which, x in (("low", low), ("high", high)):
-            if abs(x) > GAIN_BOUND:
-                raise err(f"{key}.{which}", f"must be within ±{GAIN_BOUND:g} (the gain's unit), "
-                                            f"got {x:g}")
+            if x not in GAIN_RANGES[base]:
+                raise err(f"{key}.{which}",
+                          f"is outside its range ({GAIN_RANGES[base].describe()}), got {x:g}")
         if not low < high:
             raise err(key, f"needs low < high, got low = {low}, high = {high}")
         if scale == "log" and low <= 0:
@@ -285,10 +263,9 @@ def parse_design(
         if not is_tele:
             raise err("design.force_reflection", "applies to a teleoperator")
         ratio = _num(table, "force_reflection", "design", err)
-        if not FORCE_REFLECTION_RANGE[0] <= ratio <= FORCE_REFLECTION_RANGE[1]:
-            raise err("design.force_reflection",
-                      f"must be in [{FORCE_REFLECTION_RANGE[0]:g}, {FORCE_REFLECTION_RANGE[1]:g}], "
-                      f"got {ratio:g}")
+        if ratio not in DESIGN_RANGES["force_reflection"]:
+            raise err("design.force_reflection", f"is outside its range "
+                      f"({DESIGN_RANGES['force_reflection'].describe()}), got {ratio:g}")
         if any("slave.Kp" in v.targets for v in variables):
             raise err("design.force_reflection",
                       "ties slave.Kp to master.Kp, so slave.Kp cannot also be a variable")
@@ -307,11 +284,9 @@ def parse_design(
             values[k] = ct[k]
             continue
         x = _num(ct, k, "design.constraints", err)
-        lo, hi, closed, unit = CONSTRAINT_RANGES[k]
-        if not (lo <= x <= hi if closed else lo <= x < hi):
-            top = f"{hi:g}]" if closed else f"{hi:g})"
+        if x not in DESIGN_RANGES[k]:
             raise err(f"design.constraints.{k}",
-                      f"must be in [{lo:g}, {top}{' ' + unit if unit else ''}, got {x:g}")
+                      f"is outside its range ({DESIGN_RANGES[k].describe()}), got {x:g}")
         values[k] = x
     fr_keys = ("min_force_reflection", "max_force_reflection")
     if any(k in values for k in fr_keys) and not is_tele:
