@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from ._threads import with_single_blas_thread
 from .analysis.criteria import static_contact
 from .analysis.crossings import Crossing, crossings, stability_limits
 from .analysis.locus import RootLocus, root_locus
@@ -900,6 +901,7 @@ def _fig5a_body(params: Params, kps: Sequence[float] = (1e3, 1e4, 1e5, 1e6)) -> 
 # --------------------------------------------------------------------------- everything
 
 
+@with_single_blas_thread
 def reproduce(problems: Mapping[str, Problem]) -> Reproduction:
     """Compute every figure, number and claim of the paper from its figure problems.
 

@@ -21,6 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._threads import with_single_blas_thread
 from ..analysis.criteria import (
     ContactRange,
     contact_range,
@@ -44,6 +45,7 @@ __all__ = ["evaluate", "objectives", "contact_range_of", "force_reflection"]
 _ACTIVE_RTOL = 1e-3  # a constraint within 0.1 % of its bound counts as active
 
 
+@with_single_blas_thread
 def objectives(system: System, gains: Mapping[str, float], names: tuple[str, ...]) -> dict[str, float]:
     """The named objectives at ``gains`` (SI: N/m, N·s/m, kg, rad/s)."""
     out: dict[str, float] = {}
@@ -60,6 +62,7 @@ def objectives(system: System, gains: Mapping[str, float], names: tuple[str, ...
     return out
 
 
+@with_single_blas_thread
 def evaluate(spec: DesignSpec, gains: Mapping[str, float]) -> Evaluation:
     """Objectives (nominal scenario) and every constraint (worst scenario) at ``gains``.
 

@@ -63,6 +63,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError, TeleopError
 from ..models.system import Teleoperator
 from .evaluate import evaluate
@@ -91,6 +92,7 @@ _NO_DESIGN = "no design meets every constraint: "
 # --------------------------------------------------------------------------- dispatch
 
 
+@with_single_blas_thread
 def pareto_front(
     spec: DesignSpec,
     *,
@@ -407,6 +409,7 @@ def _evaluate_all(
 # --------------------------------------------------------------------------- sweeps
 
 
+@with_single_blas_thread
 def placement_front(
     spec: DesignSpec,
     points: int,

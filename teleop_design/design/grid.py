@@ -57,6 +57,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..analysis.crossings import stability_limits
 from ..analysis.delay import delay_limits, delay_spectrum
 from ..analysis.margins import scale_path, scaled_loop
@@ -171,6 +172,7 @@ def _criteria(
     return out
 
 
+@with_single_blas_thread
 def grid_front(
     spec: DesignSpec,
     points: int,

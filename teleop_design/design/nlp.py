@@ -89,6 +89,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..analysis.delay import characteristic_roots
 from ..errors import RequestError, TeleopError
 from ..models.channel import Channel
@@ -232,6 +233,7 @@ class NlpPoint:
 # ============================================================================ public API
 
 
+@with_single_blas_thread
 def nlp_point(
     spec: DesignSpec,
     bound_on_second_objective: float | None,
@@ -276,6 +278,7 @@ def nlp_point(
     return replace(pt, seconds=time.perf_counter() - t0)
 
 
+@with_single_blas_thread
 def nlp_front(
     spec: DesignSpec,
     points: int,

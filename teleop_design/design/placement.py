@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
+from .._threads import with_single_blas_thread
 from ..analysis.delay import characteristic_roots
 from ..errors import RequestError
 from ..models.system import System
@@ -61,6 +62,7 @@ class Placement:
     spectral_abscissa: float
 
 
+@with_single_blas_thread
 def place_poles(
     system: System,
     base_gains: Mapping[str, float],

@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..analysis.criteria import (
     ContactRange,
     free_space_impedance,
@@ -195,6 +196,7 @@ def _stiffness_drag(front: Front, spec: DesignSpec) -> tuple[Array, Array]:
     return np.asarray(k, float), np.asarray(b, float)
 
 
+@with_single_blas_thread
 def recommend(front: Front, spec: DesignSpec, *, max_drag: float | None = None) -> Recommendation:
     """The knee of ``front``, or its stiffest point with a slew drag of at most ``max_drag``.
 
@@ -833,6 +835,7 @@ def _fmt(x: float, unit: str) -> str:
     return f"{x:.5g} {unit}".strip()
 
 
+@with_single_blas_thread
 def verify(
     spec: DesignSpec,
     gains: Mapping[str, float],
@@ -1048,6 +1051,7 @@ class DesignResult:
         return self.verification is not None and self.verification.verified
 
 
+@with_single_blas_thread
 def design(
     spec: DesignSpec,
     *,
