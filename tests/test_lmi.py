@@ -113,7 +113,7 @@ A_TRI = np.array([[-1.0, 10.0], [0.0, -2.0]])
 def test_decay_certificate_holds_and_fails_where_lyapunov_says():
     good = lmi.decay_rate_certificate(A_TRI, 0.9)
     assert good.status is CertStatus.CERTIFIED
-    assert good.solver == "CLARABEL" and good.check.passed
+    assert good.solver == lmi.LYAPUNOV and good.check.passed
     P = good.P
     assert np.linalg.eigvalsh(P).min() > 0
     assert np.linalg.eigvalsh(A_TRI.T @ P + P @ A_TRI + 1.8 * P).max() < 0
@@ -128,8 +128,25 @@ def test_max_decay_rate_small_case():
     r = lmi.max_decay_rate(A_TRI, rtol=1e-5)
     assert r.status is CertStatus.CERTIFIED
     assert r.alpha <= 1.0 + 1e-12  # a certified rate beyond −max Re λ = 1 would be false
-    assert 1.0 - r.alpha < 1e-4
+    assert 1.0 - r.alpha <= 1e-5  # rtol: at most rtol (relative) below the exact rate
     assert r.exact == pytest.approx(1.0, rel=1e-12)
+    P = r.certificate.P  # the certificate itself, checked here in float64
+    assert np.linalg.eigvalsh(P).min() > 0
+    assert np.linalg.eigvalsh(A_TRI.T @ P + P @ A_TRI + 2 * r.alpha * P).max() < 0
+
+
+def test_max_decay_rate_sdp_fallback(monkeypatch):
+    """Where the Lyapunov equation gives no certificate, the SDP bisection still certifies a
+    rate at most the exact one, within its bracket (rtol relative, or 10 × the solver's tol)."""
+    monkeypatch.setattr(lmi, "_lyapunov_decay", lambda Ah, a: None)
+    r = lmi.max_decay_rate(A_TRI, rtol=1e-4)
+    assert r.status is CertStatus.CERTIFIED and r.n_solves > 1
+    assert r.certificate.solver == "CLARABEL" and "bisection" in r.message
+    assert r.alpha <= 1.0 + 1e-12
+    assert r.alpha <= r.alpha_rejected
+    # The bracket's width is 1e-4/2 relative; a rejection near the optimum (an inaccurate
+    # solve) may only lower alpha, so the check is one-sided beyond it: within 1e-2.
+    assert r.alpha > 0.99
 
 
 @pytest.mark.parametrize("name", ["10-state", "12-state lag"])
@@ -217,14 +234,32 @@ def test_hinf_invariant_under_units(loops):
 
 
 def test_decay_rate_invariant_under_state_units(loops):
-    """A random diagonal change of state units leaves the certified decay rate unchanged."""
+    """A random diagonal change of state units leaves the certified decay rate unchanged.
+
+    Reference: minus the spectral abscissa by LAPACK on the balanced matrix (balancing undoes
+    the change of units). Its error is at most ``eps ‖A_bal‖ κ`` (first-order perturbation,
+    ``κ = 1/|yᴴx|`` the condition of the slowest eigenvalue, from its left and right
+    eigenvectors), times 10 for the QR iteration's constant. The certificate is at most
+    ``rtol`` below the exact rate, never above it; so both rates lie in
+    ``[exact (1 − rtol) − err, exact + err]``.
+    """
     A = loops["10-state"].realize().A
     rng = np.random.default_rng(3)
     S = 10.0 ** rng.uniform(-3, 3, A.shape[0])
     A2 = (A * S[None, :]) / S[:, None]
-    a1 = lmi.max_decay_rate(A).alpha
-    a2 = lmi.max_decay_rate(A2).alpha
-    assert a2 == pytest.approx(a1, rel=1e-4)
+    Ab, _ = sla.matrix_balance(A, permute=False)
+    w, vl, vr = sla.eig(Ab, left=True, right=True)
+    k = int(np.argmax(w.real))
+    kappa = 1.0 / abs(vl[:, k].conj() @ vr[:, k])  # LAPACK normalizes both to unit length
+    exact = -w[k].real
+    err = 10 * np.finfo(float).eps * np.linalg.norm(Ab, 2) * kappa
+    assert err < 1e-6 * exact  # well conditioned: the check below is a sharp one
+    rtol = 1e-4
+    for M in (A, A2):
+        r = lmi.max_decay_rate(M, rtol=rtol)
+        assert r.status is CertStatus.CERTIFIED
+        assert exact * (1 - rtol) - err <= r.alpha <= exact + err
+        assert r.exact == pytest.approx(exact, abs=err)
 
 
 # --------------------------------------------------------------------------- passivity
@@ -352,7 +387,8 @@ def test_unstable_hinf_is_an_outcome():
 
 
 def test_iteration_limit_is_an_outcome():
-    c = lmi.decay_rate_certificate(A_TRI, 0.5, options=lmi.SolverOptions(max_iter=1))
+    # alpha = 1.1 is beyond the exact rate 1, so no Lyapunov equation applies: the SDP decides.
+    c = lmi.decay_rate_certificate(A_TRI, 1.1, options=lmi.SolverOptions(max_iter=1))
     assert c.status is CertStatus.INACCURATE
     assert "user_limit" in c.message
 
@@ -362,8 +398,9 @@ def test_solver_exception_is_an_outcome(monkeypatch):
         raise cvxpy.error.SolverError("synthetic failure")
 
     monkeypatch.setattr(cvxpy.Problem, "solve", boom)
-    c = lmi.decay_rate_certificate(A_TRI, 0.5)
+    c = lmi.decay_rate_certificate(A_TRI, 1.1)  # beyond the exact rate: only the SDP decides
     assert c.status is CertStatus.FAILED and "synthetic failure" in c.message
+    assert "SCS" in c.message  # the second solver was tried too
     h = lmi.hinf_norm(A_TRI, [[1.0], [0.0]], [[1.0, 0.0]], [[0.0]])
     assert h.status is CertStatus.FAILED
 

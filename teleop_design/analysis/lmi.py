@@ -3,7 +3,9 @@
 Four certificates, each a semidefinite program whose solution is checked again in float64:
 
 - decay rate: ``P ≻ 0`` with ``AᵀP + PA + 2αP ≺ 0`` proves every pole has ``Re s < −α``
-  (Lyapunov); the largest such ``α`` (bisection) equals minus the spectral abscissa;
+  (Lyapunov); such a ``P`` exists exactly for ``α`` below minus the spectral abscissa, and
+  is then had from the Lyapunov equation (no SDP), so the largest certified ``α`` is taken a
+  relative ``1e-8 … rtol`` below the exact rate (an SDP bisection is the fallback);
 - H∞ norm: the bounded-real lemma ``[[AᵀP + PA, PB, Cᵀ], [BᵀP, −γI, Dᵀ], [C, D, −γI]] ≺ 0``
   with ``P ≻ 0`` proves ``‖G‖∞ < γ``; the smallest ``γ`` is the norm;
 - passivity: the positive-real (Kalman–Yakubovich–Popov) lemma
@@ -31,7 +33,8 @@ a relative ``1e-8 … 1e-4`` beyond it). A result is ``CERTIFIED`` only if the r
 satisfy the strict inequalities when evaluated again in float64 beyond a round-off bound;
 congruence with the exact scaling carries them to the original coordinates. Each solve builds
 a fresh Clarabel instance (``warm_start=False``): reusing one made results depend on the order
-of the solves.
+of the solves. Where Clarabel fails, the solve is retried with more regularization, then
+with SCS (``solve_lmi``); whichever solved it, the float64 check decides.
 
 Solver trouble is an outcome, not an exception: an inaccurate or failed solve gives
 ``CertStatus.INACCURATE`` or ``CertStatus.FAILED`` with the solver's message.
@@ -57,6 +60,7 @@ from .poles import eigvals_scaled
 
 __all__ = [
     "power_of_two",
+    "LYAPUNOV",
     "solve_lmi",
     "solver_outcome",
     "state_scaling",
@@ -198,11 +202,13 @@ class DecayCertificate:
 
 @dataclass(frozen=True)
 class DecayRate:
-    """The largest decay rate the Lyapunov LMI certifies (bisection).
+    """The largest decay rate the Lyapunov LMI certifies.
 
     ``alpha`` (1/s) is certified (its certificate is ``certificate``); ``alpha_rejected`` is
-    the smallest rate the bisection tried and could not certify. The Lyapunov condition is
-    exact, so both bracket ``exact = −spectral abscissa`` (reported beside it).
+    a rate known not certifiable: ``exact`` itself (at it ``A + alpha I`` has a pole on the
+    axis) or, after the SDP fallback, the smallest rate its bisection could not certify. The
+    Lyapunov condition is exact, so both bracket ``exact = −spectral abscissa`` (reported
+    beside it) up to the eigenvalues' error.
     """
 
     status: CertStatus
@@ -377,23 +383,42 @@ def _check(mats: Sequence[tuple[Array, float]], P: Array) -> Check:
     return Check(min_eig, tol, cond)
 
 
+_FALLBACKS = (
+    ("CLARABEL", {"static_regularization_constant": 1e-7}),
+    ("SCS", {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iters": 20000}),
+)
+"""Where Clarabel fails (an exception: its KKT factorization broke down), the same problem
+is tried again with ten times Clarabel's static regularization, then with SCS (a first-order
+method installed with cvxpy): the KKT systems of an ill-conditioned SDP are near singular,
+and which pivots break down depends on the last bits of the BLAS kernel."""
+
+
 def solve_lmi(prob, options: SolverOptions) -> tuple[str | None, float, str]:
-    """Solve with Clarabel; ``(cvxpy status or None on failure, solve time, message)``."""
+    """Solve with Clarabel, retried (module constant ``_FALLBACKS``) where Clarabel fails.
+
+    Returns ``(cvxpy status or None when every attempt failed, solve time, message)``; the
+    message names the fallback that solved it, or every failure.
+    """
     import cvxpy as cp
 
     t0 = time.perf_counter()
-    try:
-        with warnings.catch_warnings():
-            # The inaccuracy is reported as CertStatus.INACCURATE instead.
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
-            prob.solve(solver=cp.CLARABEL, warm_start=False, **options.as_kwargs())
-    except cp.error.SolverError as exc:
-        return None, time.perf_counter() - t0, f"solver error: {exc}"
-    stats = prob.solver_stats
-    t = float(stats.solve_time) if stats is not None and stats.solve_time is not None else (
-        time.perf_counter() - t0
-    )
-    return str(prob.status), t, ""
+    attempts = [("CLARABEL", options.as_kwargs())]
+    attempts += [(name, {**(options.as_kwargs() if name == "CLARABEL" else {}), **kw})
+                 for name, kw in _FALLBACKS]
+    errors = []
+    for name, kw in attempts:
+        try:
+            with warnings.catch_warnings():
+                # The inaccuracy is reported as CertStatus.INACCURATE instead.
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate",
+                                        category=UserWarning)
+                prob.solve(solver=name, warm_start=False, **kw)
+        except cp.error.SolverError as exc:
+            errors.append(f"{name}{' (regularized)' if errors else ''}: {exc}")
+            continue
+        msg = f"solved by {name} after {'; '.join(errors)}" if errors else ""
+        return str(prob.status), time.perf_counter() - t0, msg
+    return None, time.perf_counter() - t0, "solver error: " + "; ".join(errors)
 
 
 def solver_outcome(status: str | None, message: str) -> tuple[CertStatus | None, str]:
@@ -403,7 +428,7 @@ def solver_outcome(status: str | None, message: str) -> tuple[CertStatus | None,
     if status is None:
         return CertStatus.FAILED, message
     if status == cp.OPTIMAL:
-        return None, ""
+        return None, message
     if status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
         return (CertStatus.INFEASIBLE if status == cp.INFEASIBLE else CertStatus.INACCURATE), (
             f"solver status {status}"
@@ -458,6 +483,32 @@ class _DecayLMI:
         )
 
 
+LYAPUNOV = "lyapunov equation"
+"""``solver`` of a decay certificate from the Lyapunov equation (no SDP solver)."""
+
+
+def _lyapunov_decay(Ah: Array, alpha_hat: float) -> tuple[Array, Check] | None:
+    """``P`` from ``(Â + α̂I)ᵀP + P(Â + α̂I) = −I`` (Bartels–Stewart), checked in float64.
+
+    For ``α̂`` below minus the spectral abscissa, ``Â + α̂I`` is Hurwitz and the equation has
+    the unique solution ``P = ∫ e^((Â+α̂I)ᵀt) e^((Â+α̂I)t) dt ≻ 0``; then ``−(ÂᵀP + PÂ + 2α̂P)``
+    is ``I`` up to the solve's residual, a margin of 1 that round-off cannot flip unless ``P``
+    is so large (α̂ so near the abscissa) that ``‖P‖ ε`` approaches 1, which the check sees.
+    ``None`` where the solve fails or its ``P`` fails the check.
+    """
+    n = Ah.shape[0]
+    try:
+        P = _sym(sla.solve_continuous_lyapunov((Ah + alpha_hat * np.eye(n)).T, -np.eye(n)))
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(P)):
+        return None
+    L = Ah.T @ P + P @ Ah + 2 * alpha_hat * P
+    nP = float(np.linalg.norm(P, 2))
+    chk = _check([(-L, (2 * np.linalg.norm(Ah, 2) + 2 * abs(alpha_hat)) * nP), (P, nP)], P)
+    return (P, chk) if chk.passed else None
+
+
 def _decay_setup(A: object) -> tuple[Array, Array, float, Array]:
     A = _as_square(A, "A")
     T, w0 = state_scaling([A])
@@ -479,6 +530,10 @@ def decay_rate_certificate(
     options
         Solver settings.
 
+    Below minus the spectral abscissa the certificate is the Lyapunov equation's solution
+    (``solver`` is ``LYAPUNOV``), checked in float64; otherwise, or where that check fails,
+    the SDP decides.
+
     Returns
     -------
     DecayCertificate
@@ -489,6 +544,12 @@ def decay_rate_certificate(
     if isinstance(alpha, bool) or not isinstance(alpha, (int, float)) or not math.isfinite(alpha):
         raise RequestError(f"alpha must be a finite number (1/s), got {alpha!r}")
     A, T, w0, Ah = _decay_setup(A)
+    if -_spectral_abscissa(Ah) > alpha / w0:
+        t0 = time.perf_counter()
+        lyap = _lyapunov_decay(Ah, float(alpha) / w0)
+        if lyap is not None:
+            return DecayCertificate(CertStatus.CERTIFIED, float(alpha), _unscale(lyap[0], T),
+                                    lyap[1], _scaling(T, w0), LYAPUNOV, time.perf_counter() - t0)
     opts = options or SolverOptions()
     st, P, chk, t, msg = _DecayLMI(Ah, opts).solve(float(alpha) / w0)
     return DecayCertificate(
@@ -505,26 +566,52 @@ def _unscale(Ph: Array, T: Array, factor: float = 1.0) -> Array:
 def max_decay_rate(
     A: Array, *, rtol: float = 1e-4, options: SolverOptions | None = None
 ) -> DecayRate:
-    """The largest decay rate ``alpha`` (1/s) a Lyapunov LMI certifies, by bisection.
+    """The largest decay rate ``alpha`` (1/s) certified, within ``rtol`` below the exact one.
 
-    The bisection starts from ``±(‖Â‖₂ + 1)`` in scaled time, which bracket every real part,
-    and stops when the bracket is narrower than ``rtol`` relative (or the solver's
-    tolerance). Uncertified points, infeasible or inaccurate, count as rejections, so
-    ``alpha`` is always certified.
+    The Lyapunov condition is exact: a certificate exists for every ``alpha`` below
+    ``exact = −max Re λ(A)`` and for none above. So the exact rate is taken from the
+    eigenvalues (balanced, LAPACK), and ``alpha = exact − δ u`` (``u = max(|exact|, 1e-8 ω0)``)
+    is certified by the Lyapunov equation's solution (``_lyapunov_decay``), for the smallest
+    ``δ`` of ``1e-8, 1e-7, …, rtol`` whose ``P`` passes the float64 check. A bisection over the
+    SDP instead would reject the rates near ``exact``, where ``P`` is ill-conditioned and the
+    solver inaccurate, so its answer would move with the last bits of the solve. Only where
+    no ``δ`` passes (a defective or extremely non-normal slowest mode) does it bisect with the
+    SDP from ``±(‖Â‖₂ + 1)`` (scaled time) to ``rtol``, counting uncertified points as
+    rejections. Either way ``alpha`` is certified and ``alpha ≤ exact`` up to the
+    eigenvalues' error.
 
     Parameters
     ----------
     A
         State matrix, 1/s.
     rtol
-        Relative width of the final bracket.
+        Largest relative distance of ``alpha`` below ``exact``.
     options
-        Solver settings.
+        Solver settings (of the SDP fallback).
     """
     if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1:
         raise RequestError(f"rtol must be in (0, 1), got {rtol!r}")
     A, T, w0, Ah = _decay_setup(A)
-    opts = options or SolverOptions()
+    exact = -_spectral_abscissa(A)
+    sc = _scaling(T, w0)
+    t0 = time.perf_counter()
+    ex_hat = -_spectral_abscissa(Ah)
+    unit = max(abs(ex_hat), 1e-8)
+    for d in sorted({min(d, rtol) for d in (1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2)}):
+        a_hat = ex_hat - d * unit
+        lyap = _lyapunov_decay(Ah, a_hat)
+        if lyap is not None:
+            t = time.perf_counter() - t0
+            cert = DecayCertificate(CertStatus.CERTIFIED, a_hat * w0, _unscale(lyap[0], T),
+                                    lyap[1], sc, LYAPUNOV, t)
+            return DecayRate(CertStatus.CERTIFIED, a_hat * w0, exact, exact, cert, 0, t,
+                             f"certified {d:.0e} (relative) below the exact rate")
+    return _bisect_decay(Ah, T, w0, exact, rtol, options or SolverOptions())
+
+
+def _bisect_decay(Ah: Array, T: Array, w0: float, exact: float, rtol: float,
+                  opts: SolverOptions) -> DecayRate:
+    """The SDP bisection of :func:`max_decay_rate`'s fallback."""
     lmi = _DecayLMI(Ah, opts)
     bound = float(np.linalg.norm(Ah, 2)) + 1.0
     lo, hi = -bound, bound
@@ -548,7 +635,6 @@ def max_decay_rate(
             lo, best = mid, (mid, P, chk)  # type: ignore[assignment]
         else:
             hi, last_msg = mid, msg
-    exact = -_spectral_abscissa(A)
     sc = _scaling(T, w0)
     if best is None:
         return DecayRate(
@@ -558,7 +644,8 @@ def max_decay_rate(
         )
     a_hat, P, chk = best
     cert = DecayCertificate(CertStatus.CERTIFIED, a_hat * w0, _unscale(P, T), chk, sc, SOLVER, total)
-    return DecayRate(CertStatus.CERTIFIED, a_hat * w0, hi * w0, exact, cert, n_solves, total, "")
+    return DecayRate(CertStatus.CERTIFIED, a_hat * w0, hi * w0, exact, cert, n_solves, total,
+                     "the Lyapunov equation gave no certificate near the exact rate; SDP bisection")
 
 
 # --------------------------------------------------------------------------- I/O scaling
