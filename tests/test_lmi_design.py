@@ -50,6 +50,36 @@ def _ref_norm(ref, paper, gains, channel=("none",)) -> float:
     return float(control.norm(s, "inf", tol=1e-10))
 
 
+def _ref_sweep(ref, paper, gains, channel) -> float:
+    """H∞ norm of F_h -> x_h − x_e (m/N) of the reference model by a frequency sweep: the
+    largest ``|G(jω)|`` on 4000 log-spaced frequencies around the poles and at 0, each of the
+    four largest refined by bounded Brent in ``log ω`` (``xatol`` 1e-12). A lower bound on the
+    norm; near a smooth peak of width ``Δ`` (in log ω) its error is of order
+    ``(1e-12/Δ)²``, below 1e-12 relative here. Evaluated by a linear solve per frequency,
+    so it does not share python-control's Hamiltonian bisection, whose value on the Padé
+    loop moved by 7e-6 (relative) between OpenBLAS kernels (measured)."""
+    sys = ref.teleop_loop(paper, paper, gains=gains, to_slave=channel, to_master=channel)
+    i = sys.input_labels.index("F_h")
+    c = sys.C[sys.output_labels.index("m_x5")] - sys.C[sys.output_labels.index("s_x5")]
+    d = sys.D[sys.output_labels.index("m_x5"), i] - sys.D[sys.output_labels.index("s_x5"), i]
+    A, b = sys.A, sys.B[:, i]
+    n = A.shape[0]
+
+    def g(w: float) -> float:
+        return abs(c @ np.linalg.solve(1j * w * np.eye(n) - A, b) + d)
+
+    mags = np.abs(np.linalg.eigvals(A))
+    lw = np.linspace(np.log10(mags[mags > 0].min()) - 2, np.log10(mags.max()) + 2, 4000)
+    vals = np.array([g(10.0**x) for x in lw])
+    best = max(g(0.0), float(vals.max()))
+    for k in np.argsort(vals)[-4:]:
+        lo, hi = lw[max(k - 1, 0)], lw[min(k + 1, lw.size - 1)]
+        res = minimize_scalar(lambda x: -g(10.0**x), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12})
+        best = max(best, -float(res.fun))
+    return best
+
+
 def _jacobi_max_eig(X: np.ndarray) -> tuple[float, float]:
     """Largest eigenvalue of ``D X D`` with ``D = diag(|X_ii|^(−1/2))`` (same inertia as X),
     and the norm of ``D X D`` (for the round-off scale)."""
@@ -246,8 +276,12 @@ def test_impossible_decay_rate_is_infeasible_start(ref, paper) -> None:
 
 def test_pure_delay_is_designed_through_its_pade_model(ref, paper) -> None:
     """A 5 ms delay each way, replaced by its [3/3] Padé approximant (noted); Kp = 3000 V/m
-    is unstable with it, so the start is searched. The verified norm is compared with
-    python-control's own Padé model (control.pade) in the reference model."""
+    is unstable with it, so the start is searched. The verified norm is compared with a
+    frequency sweep of the reference model built on python-control's own Padé model
+    (control.pade): both are lower bounds on the norm, the design's (a Hamiltonian
+    bisection) within 2e-9 relative of it, the sweep's within 1e-12, so they agree within
+    1e-8 (room for the conditioning of the 16-state loop, whose resolvent is evaluated in
+    double precision; measured 1.4e-10 on three OpenBLAS kernels)."""
     system = Teleoperator(to_slave=Channel("delay", 0.005), to_master=Channel("delay", 0.005))
     base = {"master.Kp": 3e3, "slave.Kp": 3e3}
     r = lmi_design(system, base, [KP], alpha=ALPHA, state_feedback=False)
@@ -257,8 +291,8 @@ def test_pure_delay_is_designed_through_its_pade_model(ref, paper) -> None:
     assert r.start_decay_rate < 0 and r.decay_rate > ALPHA
     assert _monotone(r.gamma_history)
     _check_certificate(r)
-    assert r.hinf_norm == pytest.approx(_ref_norm(ref, paper, r.gains, ("pade", 0.005, 3)),
-                                        rel=1e-6)
+    sweep = _ref_sweep(ref, paper, r.gains, ("pade", 0.005, 3))
+    assert sweep * (1 - 1e-8) <= r.hinf_norm <= sweep * (1 + 1e-8)
 
 
 # --------------------------------------------------------------------------- errors

@@ -144,6 +144,9 @@ _EXTRAPOLATE = 30
 """Most doublings of a step tried along its direction (each one fixed-``θ`` LMI)."""
 _PROX = 1e-3
 """``ρ``, the proximal weight on ``‖ΔP‖_F²`` in recentred coordinates (``γ`` is about 1)."""
+_PROX_FIXED = 1e-6
+"""``ρ`` of the fixed-``θ`` searches: enough to keep ``P`` from drifting (see :func:`_step`),
+too little to hold it where ``γ`` would fall."""
 _P_MIN = 1e-6
 """``p_min``: ``P ⪰ p_min I`` (scaled, where ``γ`` is about 1 and ``P`` of order 1) keeps the
 certificate definite by a margin; it does not bind at the optima seen (1e-12 to 1e-4 give
@@ -373,6 +376,29 @@ def _exact_margin(pr: _Problem, P: Array, th: Array, g: float) -> float:
     return max(float(np.linalg.eigvalsh(_sym(M))[-1]), float(np.linalg.eigvalsh(_sym(L))[-1]))
 
 
+_RAISE = (0.0, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4)
+"""Relative raises of a solver's ``γ`` tried, in turn, until its point passes the check."""
+
+
+def _certified(pr: _Problem, P: Array | None, th: Array, g: float) -> float:
+    """The smallest ``γ(1 + δ)``, ``δ`` of ``_RAISE``, at which ``(P, θ)`` passes the float64
+    check (:func:`_exact_margin` below ``−ε/2``), or ``+inf``.
+
+    A solver's ``γ`` sits on its constraint, so the check at exactly that ``γ`` is decided
+    by the last bits of the solve (and of the BLAS kernel). Raising ``γ`` only deepens the
+    bounded-real LMI (its ``−γI`` blocks; by a Schur complement ``M`` is monotone in ``γ``)
+    and leaves the decay LMI unchanged, so the certified bound is the solver's plus at most
+    ``1e-4`` relative, and a decay constraint that truly fails still fails.
+    """
+    if P is None or not math.isfinite(g):
+        return math.inf
+    for d in _RAISE:
+        gc = g * (1.0 + d) if g > 0 else g + d
+        if _exact_margin(pr, P, th, gc) < -0.5 * pr.eps:
+            return gc
+    return math.inf
+
+
 # --------------------------------------------------------------------------- SDP steps
 
 
@@ -425,6 +451,7 @@ def _step(
     sigma: float,
     *,
     fixed: bool = False,
+    prox: bool = True,
 ) -> tuple[str, Array | None, Array | None, float, float, str, Array | None]:
     """One SDP around ``(P_k, θ_k)``: the step ``Y_k`` of the module docstring.
 
@@ -434,7 +461,11 @@ def _step(
     only the Young relaxation depends on the coordinates, and it is exact at the current
     point in any.
 
-    ``fixed`` keeps ``θ = θ_k`` (an LMI in ``P`` alone, no relaxation, no proximal term).
+    ``fixed`` keeps ``θ = θ_k`` (an LMI in ``P`` alone, no relaxation). ``prox`` adds the
+    proximal term ``ρ ‖ΔP̃‖²``: without it a fixed-``θ`` solve lets ``P`` drift along
+    directions that do not change ``γ`` (to eigenvalues of 1e12 on the paper's teleoperator
+    with Padé delays, condition 1e15), where no float64 check can tell a certificate from
+    round-off and the iteration stalls at a point that depends on the BLAS kernel.
     Returns ``(state, P, θ, value, solver time, message, gradient)`` with ``P`` in the scaled
     coordinates, ``state`` ``"ok"``, ``"infeasible"`` or ``"failed"``, and with ``fixed`` the
     gradient of the optimal ``γ`` in ``θ`` from the duals (else ``None``).
@@ -487,10 +518,10 @@ def _step(
     if not fixed:
         cons += [th >= 0, th <= 1]
     objective = val
-    if not fixed and _PROX > 0:
+    if prox and _PROX > 0:
         # Proximal term (keeps P̃ near I along directions that do not change the bound);
         # the current point has it zero, so the bound still cannot grow.
-        objective = val + _PROX * cp.sum_squares(dP)
+        objective = val + (_PROX_FIXED if fixed else _PROX) * cp.sum_squares(dP)
     prob = cp.Problem(cp.Minimize(objective), cons)
     status, t, msg = solve_lmi(prob, pr.options)
     out, msg = solver_outcome(status, msg)
@@ -550,7 +581,8 @@ def _start_certificate(pr: _Problem, th: Array) -> tuple[Array, float, str, str,
 
     The first solve is recentred at the Lyapunov solution of ``(Â + α̂I)ᵀP + P(Â + α̂I) = −I``
     (well scaled where the identity is not), the second at the first's ``P``; a failed solve
-    is retried from the identity.
+    is retried from the identity. ``γ`` is the lowest certified (:func:`_certified`) over
+    the solves: a later, inaccurate solve never replaces a certified one.
     """
     import scipy.linalg as sla
 
@@ -563,18 +595,25 @@ def _start_certificate(pr: _Problem, th: Array) -> tuple[Array, float, str, str,
             starts.insert(0, P0 / np.linalg.norm(P0, 2))
     except (np.linalg.LinAlgError, ValueError):
         pass
-    state, msg, P, g = "failed", "no start", np.eye(pr.n), math.inf
+    msg, best = "no start", None
     for P_init in starts:
-        P, g = P_init, math.inf
+        P = P_init
         for _ in range(2):
-            state_i, Pn, _, gn, ts, msg, _ = _step(pr, P, th, 1.0, fixed=True)
+            state_i, Pn, _, gn, ts, msg_i, _ = _step(pr, P, th, 1.0, fixed=True, prox=False)
             total += ts
             if state_i != "ok":
+                msg = msg_i
                 break
-            P, g, state = Pn, gn, "ok"
-        if state == "ok":
-            break
-    return P, g, state, msg, total
+            gc = _certified(pr, Pn, th, gn)
+            if not math.isfinite(gc):
+                msg = f"the solver's certificate fails the float64 check ({msg_i or 'optimal'})"
+                break
+            if best is None or gc < best[1]:
+                best = (Pn, gc)
+            P = Pn
+        if best is not None:
+            return best[0], best[1], "ok", "", total
+    return np.eye(pr.n), math.inf, "failed", msg, total
 
 
 def _gradient_search(
@@ -590,7 +629,8 @@ def _gradient_search(
     total = 0.0
     st, Pf, _, gf, ts, _, grad = _step(pr, P, th, sigma, fixed=True)
     total += ts
-    if st != "ok" or _exact_margin(pr, Pf, th, gf) >= -0.5 * pr.eps:
+    gf = _certified(pr, Pf, th, gf) if st == "ok" else math.inf
+    if not math.isfinite(gf):
         return P, th, g, t_prev, total
     if gf < g:
         P, g = Pf, gf
@@ -608,7 +648,8 @@ def _gradient_search(
         tht = np.clip(th + t * d, 0.0, 1.0)
         st, Pt, _, gt, ts, _, _ = _step(pr, P, tht, sigma, fixed=True)
         total += ts
-        if st != "ok" or not gt < g or _exact_margin(pr, Pt, tht, gt) >= -0.5 * pr.eps:
+        gt = _certified(pr, Pt, tht, gt) if st == "ok" else math.inf
+        if not gt < g:
             break
         P, th, g, best_t = Pt, tht, gt, t * top
         t *= 2.0
@@ -1157,9 +1198,8 @@ def lmi_design(
     # ---------------------------------------------------------------- phase 2: γ
     P, g, state, msg, ts = _start_certificate(pr, th)
     total_solve += ts
-    if state != "ok" or _exact_margin(pr, P, th, g) >= -0.5 * pr.eps:
-        why = msg if state != "ok" else "the start certificate fails the float64 check"
-        return finish(LmiStatus.SOLVER_FAILED, f"start certificate: {why}", th, None,
+    if state != "ok":
+        return finish(LmiStatus.SOLVER_FAILED, f"start certificate: {msg}", th, None,
                       math.inf, [], math.inf, 0, n_eval, [])
     g_start = g * c
     hist = [g * c]  # in SI
@@ -1181,7 +1221,8 @@ def lmi_design(
                 st_f, Pf, _, gf, ts, _, _ = _step(pr, P, th, sigma, fixed=True)
                 total_solve += ts
                 times[-1] += ts
-                if st_f != "ok" or gf > g or _exact_margin(pr, Pf, th, gf) >= -0.5 * pr.eps:
+                gf = _certified(pr, Pf, th, gf) if st_f == "ok" else math.inf
+                if not gf <= g:
                     break
                 if gf < g:  # a better certificate at the same gains: keep it (monotone)
                     P, g = Pf, gf
@@ -1194,7 +1235,8 @@ def lmi_design(
                 msg = msg_s
                 continue
             solved = True
-            if gn <= g and _exact_margin(pr, Pn, thn, gn) < -0.5 * pr.eps:
+            gn = _certified(pr, Pn, thn, gn)
+            if gn <= g:
                 P, sigma, accepted = P_try, s_try, True
                 break
         if not accepted:
@@ -1218,7 +1260,8 @@ def lmi_design(
             state_t, Pt, _, gt, ts, _, _ = _step(pr, Pn, tht, sigma, fixed=True)
             total_solve += ts
             times[-1] += ts
-            if state_t != "ok" or not gt < gn or _exact_margin(pr, Pt, tht, gt) >= -0.5 * pr.eps:
+            gt = _certified(pr, Pt, tht, gt) if state_t == "ok" else math.inf
+            if not gt < gn:
                 break
             Pn, thn, gn = Pt, tht, gt
             k += 1
@@ -1241,9 +1284,10 @@ def lmi_design(
             status, message = LmiStatus.CONVERGED, f"relative decrease below {rtol:g} ({iters} steps)"
             break
     # Polish: the best certificate at the final gains (θ fixed, no relaxation; monotone too).
-    state, Pp, _, gp, ts, _, _ = _step(pr, P, th, sigma, fixed=True)
+    state, Pp, _, gp, ts, _, _ = _step(pr, P, th, sigma, fixed=True, prox=False)
     total_solve += ts
-    if state == "ok" and gp <= g and _exact_margin(pr, Pp, th, gp) < -0.5 * pr.eps:
+    gp = _certified(pr, Pp, th, gp) if state == "ok" else math.inf
+    if gp <= g:
         P, g = Pp, gp
         hist.append(g * c)
     return finish(status, message, th, P, g, hist, g_start, iters, n_eval, times)
