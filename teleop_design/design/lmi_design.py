@@ -57,8 +57,10 @@ a fixed point is a stationary point of the BMI problem (Dinh et al., Theorem 3).
 holds for any ``σ_k > 0``, so ``σ`` is adapted (``‖UᵀΔN‖ / ‖UᵀΔP‖`` of the last step, which
 makes Young's bound tight for a step of that shape). In floating point a solver returns
 points a little off its constraints, so every new point is checked again in float64 (the
-exact ``M`` and ``Λ``, recentred at its ``P``, must have every eigenvalue below ``−ε/2``) and
-accepted only if it passes and ``γ`` did not grow: the recorded history is monotone by
+exact ``M`` and ``Λ``, recentred at its ``P``, must have every eigenvalue below ``−ε/2``) at
+the solver's ``γ`` raised by the least of ``0, 1e-8, …, 1e-4`` (relative) that passes (a
+raise deepens ``M`` only, so a failing decay condition still fails: :func:`_certified`), and
+accepted only if that certified ``γ`` did not grow: the recorded history is monotone by
 construction as well.
 
 Start. From the base gains (clipped into the bounds). If a pole is not left of ``−α``, the
