@@ -323,3 +323,35 @@ def test_unsupported_loops_raise() -> None:
         lmi_design(Teleoperator(), BASE, [Variable("x", ("master.Kq",), 0.0, 1.0)])
     with pytest.raises(RequestError, match="low < high"):
         lmi_design(Teleoperator(), BASE, [Variable("x", ("master.Kp",), 2.0, 1.0)])
+
+
+# --------------------------------------------------------------------------- the lmi front
+
+
+def test_lmi_front_says_what_it_is_for() -> None:
+    """The default problem without its delay, two points: the front's message names its
+    purpose and counts how many designs the decay rate shaped and how many are distinct,
+    and those counts agree with the per-design metadata. At α = 0 the decay constraint
+    cannot bind (every stable design has a positive decay rate)."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from teleop_design.design.front import pareto_front
+    from teleop_design.design.result import FrontStatus
+    from teleop_design.design.spec import parse_design
+    from teleop_design.problem_file import load_problem
+
+    problem = load_problem(Path(__file__).parents[1] / "problems" / "design_default.toml")
+    system = replace(problem.system, to_slave=Channel(), to_master=Channel())
+    table = dict(problem.design)
+    table["constraints"] = {"common_gain_margin": 1.5, "min_damping": 0.02, "Ke_max": 1e5}
+    spec = parse_design(table, system, problem.gains)
+    f = pareto_front(spec, method="lmi", points=2)
+    assert f.status is FrontStatus.OK, f.message
+    ex = f.extra
+    assert len(ex["alpha"]) == len(ex["hinf_bound"]) == len(ex["alpha_binds"]) == 2
+    assert ex["alpha"][0] == 0.0 and not ex["alpha_binds"][0]
+    assert 1 <= ex["distinct"] <= 2
+    assert "H∞-optimal" in f.message and "not a stiffness-drag trade-off" in f.message
+    assert f"shaped {sum(ex['alpha_binds'])} of the 2 designs" in f.message
+    assert f"{ex['distinct']} distinct gain sets" in f.message

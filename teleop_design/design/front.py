@@ -426,7 +426,16 @@ def _dominant_range(spec: DesignSpec) -> tuple[float, float]:
 def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None) -> Front:
     """The front of LMI designs swept over the decay rate (module docstring).
 
-    ``extra`` holds ``"alpha"`` (1/s, each value), ``"lmi_status"`` and ``"errors"``.
+    Each design minimises a certified bound on the H∞ norm from the operator's force to the
+    handle-tool mismatch ``x_h − x_e`` (m/N), with every pole left of ``−α``; neither
+    stiffness nor drag is its objective, and wherever ``α`` does not bind the design is the
+    same H∞-optimal one, so the front has few distinct points. What the method is for is
+    said in ``message``: certificate-backed H∞-optimal structured gains, not the trade-off.
+
+    ``extra`` holds ``"alpha"`` (1/s, each value), ``"lmi_status"``, ``"hinf_bound"`` (the
+    certified bound of each design, m/N; ``inf`` without one), ``"alpha_binds"`` (whether the
+    design's decay rate is within 1 % of ``α``: the constraint shaped it), ``"distinct"``
+    (distinct gain sets among the designs) and ``"errors"``.
 
     Raises
     ------
@@ -434,6 +443,8 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
         The LMI method cannot take this system (see
         :func:`~teleop_design.design.lmi_design.lmi_design`).
     """
+    from dataclasses import replace
+
     try:
         from .lmi_design import LmiStatus, lmi_design
     except ImportError:  # pragma: no cover - the module ships with the package
@@ -453,12 +464,14 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
                               diagnosis=_evaluate_all(spec, [dict(probe.gains)])[0],
                               exhaustive=False)
     alphas = np.linspace(0.0, _LMI_TOP * top, points)
-    gain_sets, statuses = [], []
+    gain_sets, statuses, bounds, binds = [], [], [], []
     count = 1
     for k, a in enumerate(alphas):
         d = lmi_design(system, spec.base_gains, spec.variables, alpha=float(a), **kw)
         count += 1 + d.iterations + d.start_iterations
         statuses.append(d.status.value)
+        bounds.append(float(d.gamma))
+        binds.append(bool(math.isfinite(d.gamma) and d.decay_rate <= 1.01 * a))
         if d.status is not LmiStatus.INFEASIBLE_START and math.isfinite(d.gamma):
             gain_sets.append(dict(d.gains))
         if progress is not None:
@@ -467,12 +480,24 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
     count += len(evals) * len(spec.scenarios)
     if progress is not None:
         progress(1.0)
+    distinct = len({tuple(round(g[n], 6) for n in sorted(g)) for g in gain_sets})
     extra = {"alpha": tuple(float(a) for a in alphas), "lmi_status": tuple(statuses),
+             "hinf_bound": tuple(bounds), "alpha_binds": tuple(binds), "distinct": distinct,
              "errors": errors}
     if not gain_sets:
         return Front("lmi", tuple(spec.objectives), (), 0.0, reference_point(spec),
                      FrontStatus.FAILED, "no LMI design was found for any decay rate", count,
                      time.perf_counter() - t0, extra)
-    return assemble_front(spec, "lmi", evals, points=points, count=count,
-                          seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
-
+    front = assemble_front(spec, "lmi", evals, points=points, count=count,
+                           seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
+    if front.status is not FrontStatus.OK:
+        return front
+    best = min(bounds)
+    purpose = (
+        f"lmi: certificate-backed H∞-optimal gains, not a stiffness-drag trade-off: each "
+        f"design minimises a certified bound on |x_h − x_e|/|F_h| (best {best:.4g} m/N) with "
+        f"every pole left of −α, α swept over [0, {alphas[-1]:.4g}] 1/s; α shaped "
+        f"{sum(binds)} of the {len(alphas)} designs, and they hold {distinct} distinct gain "
+        "sets (where α does not bind the design is the same), so use nlp or grid for the front"
+    )
+    return replace(front, message=purpose)
