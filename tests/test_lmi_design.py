@@ -354,4 +354,4 @@ def test_lmi_front_says_what_it_is_for() -> None:
     assert 1 <= ex["distinct"] <= 2
     assert "H∞-optimal" in f.message and "not a stiffness-drag trade-off" in f.message
     assert f"shaped {sum(ex['alpha_binds'])} of the 2 designs" in f.message
-    assert f"{ex['distinct']} distinct gain sets" in f.message
+    assert f"{ex['distinct']} gain sets distinct by more than 1 %" in f.message

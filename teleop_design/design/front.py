@@ -435,7 +435,7 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
     ``extra`` holds ``"alpha"`` (1/s, each value), ``"lmi_status"``, ``"hinf_bound"`` (the
     certified bound of each design, m/N; ``inf`` without one), ``"alpha_binds"`` (whether the
     design's decay rate is within 1 % of ``α``: the constraint shaped it), ``"distinct"``
-    (distinct gain sets among the designs) and ``"errors"``.
+    (gain sets among the designs that differ by more than 1 % in some gain) and ``"errors"``.
 
     Raises
     ------
@@ -480,7 +480,14 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
     count += len(evals) * len(spec.scenarios)
     if progress is not None:
         progress(1.0)
-    distinct = len({tuple(round(g[n], 6) for n in sorted(g)) for g in gain_sets})
+    # Designs whose gains all agree within 1 % are one design: the iteration stops where a
+    # step lowers the bound by less than 1e-4, and the optimum is flat in the gains.
+    reps: list[dict[str, float]] = []
+    for g in gain_sets:
+        if not any(all(abs(g[n] - r[n]) <= 0.01 * max(abs(g[n]), abs(r[n])) for n in g)
+                   for r in reps):
+            reps.append(g)
+    distinct = len(reps)
     extra = {"alpha": tuple(float(a) for a in alphas), "lmi_status": tuple(statuses),
              "hinf_bound": tuple(bounds), "alpha_binds": tuple(binds), "distinct": distinct,
              "errors": errors}
@@ -497,7 +504,8 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
         f"lmi: certificate-backed H∞-optimal gains, not a stiffness-drag trade-off: each "
         f"design minimises a certified bound on |x_h − x_e|/|F_h| (best {best:.4g} m/N) with "
         f"every pole left of −α, α swept over [0, {alphas[-1]:.4g}] 1/s; α shaped "
-        f"{sum(binds)} of the {len(alphas)} designs, and they hold {distinct} distinct gain "
-        "sets (where α does not bind the design is the same), so use nlp or grid for the front"
+        f"{sum(binds)} of the {len(alphas)} designs, and they hold {distinct} gain sets "
+        "distinct by more than 1 % (where α does not bind the design is the same), so use nlp "
+        "or grid for the front"
     )
     return replace(front, message=purpose)
