@@ -435,7 +435,8 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
     ``extra`` holds ``"alpha"`` (1/s, each value), ``"lmi_status"``, ``"hinf_bound"`` (the
     certified bound of each design, m/N; ``inf`` without one), ``"alpha_binds"`` (whether the
     design's decay rate is within 1 % of ``α``: the constraint shaped it), ``"distinct"``
-    (gain sets among the designs that differ by more than 1 % in some gain) and ``"errors"``.
+    (gain sets among the designs that differ by more than 1 % in some variable) and
+    ``"errors"``.
 
     Raises
     ------
@@ -480,12 +481,16 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
     count += len(evals) * len(spec.scenarios)
     if progress is not None:
         progress(1.0)
-    # Designs whose gains all agree within 1 % are one design: the iteration stops where a
-    # step lowers the bound by less than 1e-4, and the optimum is flat in the gains.
-    reps: list[dict[str, float]] = []
+    # Designs whose variables all agree within 1 % (or 1e-6 of the variable's range, for
+    # values near 0) are one design: the iteration stops where a step lowers the bound by
+    # less than 1e-4, and the optimum is flat in the gains.
+    def same(g: Mapping[str, float], r: Mapping[str, float]) -> bool:
+        return all(abs(g[t] - r[t]) <= 0.01 * max(abs(g[t]), abs(r[t])) + 1e-6 * (v.high - v.low)
+                   for v in spec.variables for t in v.targets[:1])
+
+    reps: list[Mapping[str, float]] = []
     for g in gain_sets:
-        if not any(all(abs(g[n] - r[n]) <= 0.01 * max(abs(g[n]), abs(r[n])) for n in g)
-                   for r in reps):
+        if not any(same(g, r) for r in reps):
             reps.append(g)
     distinct = len(reps)
     extra = {"alpha": tuple(float(a) for a in alphas), "lmi_status": tuple(statuses),
