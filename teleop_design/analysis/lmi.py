@@ -53,6 +53,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..params import suggest
@@ -516,6 +517,7 @@ def _decay_setup(A: object) -> tuple[Array, Array, float, Array]:
     return A, T, w0, Ah
 
 
+@with_single_blas_thread
 def decay_rate_certificate(
     A: Array, alpha: float, *, options: SolverOptions | None = None
 ) -> DecayCertificate:
@@ -563,6 +565,7 @@ def _unscale(Ph: Array, T: Array, factor: float = 1.0) -> Array:
     return factor * Ph / T[:, None] / T[None, :]
 
 
+@with_single_blas_thread
 def max_decay_rate(
     A: Array, *, rtol: float = 1e-4, options: SolverOptions | None = None
 ) -> DecayRate:
@@ -788,6 +791,7 @@ def _io_size(s: _ScaledIO, P: Array, level: float) -> float:
 # --------------------------------------------------------------------------- H∞ norm
 
 
+@with_single_blas_thread
 def hinf_norm(
     A: Array, B: Array, C: Array, D: Array, *, options: SolverOptions | None = None
 ) -> HinfNorm:
@@ -942,6 +946,7 @@ def _spr_lossless_feedthrough(s: _ScaledIO, opts: SolverOptions):
     return (nu, Pv, chk), t
 
 
+@with_single_blas_thread
 def positive_real(
     A: Array,
     B: Array,
@@ -1205,6 +1210,7 @@ def _delay_cert(
     )
 
 
+@with_single_blas_thread
 def delay_lk_certificate(
     A: Array,
     A_d: Array | Sequence[Array],
@@ -1239,6 +1245,7 @@ def delay_lk_certificate(
     return _delay_cert(st, sol, lmi, float(tau), T, w0, t, msg)
 
 
+@with_single_blas_thread
 def delay_lk_bound(
     A: Array,
     A_d: Array | Sequence[Array],
@@ -1388,6 +1395,7 @@ def _loop_A(loop: ClosedLoop, gains: Mapping[str, float] | None) -> Array:
     return loop.realize(gains).A
 
 
+@with_single_blas_thread
 def loop_decay_rate(
     loop: ClosedLoop,
     gains: Mapping[str, float] | None = None,
@@ -1399,6 +1407,7 @@ def loop_decay_rate(
     return max_decay_rate(_loop_A(loop, gains), rtol=rtol, options=options)
 
 
+@with_single_blas_thread
 def loop_hinf_norm(
     loop: ClosedLoop,
     inputs: Sequence[str],
@@ -1412,6 +1421,7 @@ def loop_hinf_norm(
     return hinf_norm(*loop_ports(loop, inputs, outputs, gains), options=options)
 
 
+@with_single_blas_thread
 def loop_passivity(
     loop: ClosedLoop,
     gains: Mapping[str, float] | None = None,
@@ -1427,6 +1437,7 @@ def loop_passivity(
     return positive_real(*loop_ports(loop, (input,), (output,), gains), rtol=rtol, options=options)
 
 
+@with_single_blas_thread
 def loop_delay_bound(
     loop: ClosedLoop,
     gains: Mapping[str, float] | None = None,

@@ -487,6 +487,7 @@ def _dominant_range(spec: DesignSpec) -> tuple[float, float]:
     return lo, hi
 
 
+@with_single_blas_thread
 def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None) -> Front:
     """The front of LMI designs swept over the decay rate (module docstring).
 

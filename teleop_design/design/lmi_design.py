@@ -102,6 +102,7 @@ from enum import Enum
 import numpy as np
 from numpy.typing import NDArray
 
+from .._threads import with_single_blas_thread
 from ..analysis.lmi import (
     CertStatus,
     OutputSpec,
@@ -925,6 +926,7 @@ def _affine_in_v(aff, gm: _GainMap, rows: Array | None, cols: list[int] | None):
 # --------------------------------------------------------------------------- main
 
 
+@with_single_blas_thread
 def lmi_design(
     system: Teleoperator | Effector | LoopPlant,
     base_gains: Mapping[str, float],
@@ -1399,6 +1401,7 @@ def _sf_lmi(Ah: Array, Buh: Array, Bwh: Array, Czh: Array, Dzuh: Array, Dzwh: Ar
     return out, _sym(Xv), Yv, Gv, float(g.value), t, msg
 
 
+@with_single_blas_thread
 def state_feedback_bound(
     plant: LoopPlant,
     alpha: float,
