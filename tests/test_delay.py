@@ -531,11 +531,20 @@ def test_long_exact_delays_stop_at_the_stated_limit(T):
 
 def test_gains_that_raise_the_rates_past_the_limit_are_refused():
     """slave Kp = 1e12 V/m (rates near 4e5 rad/s) or master Kf = −1e4 V/N with a 2 ms delay
-    used to run for minutes; the roots cannot be resolved within 200 nodes there."""
+    used to run for minutes; the roots cannot be resolved within 200 nodes there. 1e12 V/m is
+    beyond the physical range of Kp (teleop_design.ranges), which refuses it first where a user
+    gives it; the delay limit is what holds beyond the ranges (a sweep)."""
+    from teleop_design.ranges import beyond_ranges
+
     t = _delay_tele(0.002)
+    with pytest.raises(RequestError) as e:
+        t.closed_loop({"slave.Kp": 1e12})
+    assert e.value.key == "slave.Kp"
     for g in ({"slave.Kp": 1e12}, {"master.Kp": 2000.0, "master.Kf": -1e4}):
+        with beyond_ranges():
+            loop = t.closed_loop(g)
         with pytest.raises(RequestError) as e:
-            delay_spectrum(t.closed_loop(g))
+            delay_spectrum(loop)
         assert e.value.key == "channel.T"
 
 
