@@ -12,7 +12,7 @@ Two ways are timed, interleaved in this one process:
 - **unlimited** (the baseline, the behaviour before the limit): ``TELEOP_DESIGN_BLAS_THREADS=0``
   leaves the BLAS at its thread count.
 
-on an idle machine and beside ``--busy`` processes (default 2) that spin on the CPU, the case
+on the machine as found and beside ``--busy`` more processes (default 2) that spin on the CPU, the case
 where BLAS threads wait for cores. Run from the repository root::
 
     python benchmarks/bench_threads.py [--repeats 3] [--busy 2]
@@ -103,7 +103,7 @@ def main() -> None:
     user_script()  # warm-up: imports, first calls
     print("| machine | limited (1 thread), s | unlimited, s | ratio (median of paired) |")
     print("| --- | --- | --- | --- |")
-    for label, busy in (("idle", 0), (f"{args.busy} busy processes", args.busy)):
+    for label, busy in (("as found", 0), (f"+{args.busy} busy processes", args.busy)):
         t = measure(args.repeats, busy, args.budget)
         ratio = statistics.median(u / lim for u, lim in zip(t["unlimited"], t["limited"]))
         print(f"| {label} | {min(t['limited']):.2f}–{max(t['limited']):.2f} | "
