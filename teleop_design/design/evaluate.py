@@ -23,7 +23,6 @@ import numpy as np
 
 from .._threads import with_single_blas_thread
 from ..analysis.criteria import (
-    ContactRange,
     contact_range,
     force_bandwidth,
     free_space_impedance,
@@ -40,7 +39,7 @@ from ..models.system import System, Teleoperator
 from .result import ConstraintValue, Evaluation
 from .spec import OBJECTIVE_UNITS, DesignSpec
 
-__all__ = ["evaluate", "objectives", "contact_range_of", "force_reflection"]
+__all__ = ["evaluate", "objectives", "force_reflection"]
 
 _ACTIVE_RTOL = 1e-3  # a constraint within 0.1 % of its bound counts as active
 
@@ -235,45 +234,5 @@ def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float)
 
 def _contact(system: System, gains: Mapping[str, float], ke_max: float) -> float:
     """The smallest destabilizing Ke (N/m), searched to twice ``ke_max`` (``inf`` beyond)."""
-    cr = contact_range_of(system, gains, 2.0 * ke_max)
+    cr = contact_range(system, gains, Ke_max=2.0 * ke_max)
     return math.inf if cr.critical_Ke is None else float(cr.critical_Ke)
-
-
-_KE_SAMPLES = 48  # environment stiffnesses sampled where the exact crossings do not apply
-
-
-def contact_range_of(system: System, gains: Mapping[str, float], ke_top: float) -> ContactRange:
-    """:func:`~teleop_design.analysis.criteria.contact_range` over ``[0, ke_top]`` N/m, or,
-    where its exact crossings do not apply (an exact delay with a second-order slave, whose
-    force sensor makes ``Ke`` enter the loop's algebraic part), the rightmost root at
-    ``Ke = 0`` and :data:`_KE_SAMPLES` stiffnesses spaced geometrically over
-    ``[1e-4 ke_top, ke_top]``, the first unstable one refined by bisection to 1e-4
-    (relative): sampled, not exact (``crossings`` is empty; the stable interval found is
-    the first one only)."""
-    try:
-        return contact_range(system, gains, Ke_max=ke_top)
-    except RequestError:
-        if not system.closed_loop(gains).has_delay:
-            raise
-    vary = "slave.Ke" if isinstance(system, Teleoperator) else "Ke"
-
-    def stable(ke: float) -> bool:
-        if isinstance(system, Teleoperator):
-            s = replace(system, slave=system.slave.replace(Ke=ke))
-        else:
-            s = replace(system, params=system.params.replace(Ke=ke))
-        return bool(delay_spectrum(s.closed_loop(gains), count=1).spectral_abscissa < 0)
-
-    if not stable(0.0):
-        return ContactRange((), 0.0, (), vary, float(ke_top))
-    lo = 0.0
-    for ke in np.geomspace(1e-4 * ke_top, ke_top, _KE_SAMPLES):
-        if stable(float(ke)):
-            lo = float(ke)
-            continue
-        hi = float(ke)
-        while hi - lo > 1e-4 * hi:
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if stable(mid) else (lo, mid)
-        return ContactRange(((0.0, hi),), hi, (), vary, float(ke_top))
-    return ContactRange(((0.0, float(ke_top)),), None, (), vary, float(ke_top))

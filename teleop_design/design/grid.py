@@ -58,6 +58,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._threads import with_single_blas_thread
+from ..analysis.criteria import contact_range
 from ..analysis.crossings import stability_limits
 from ..analysis.delay import delay_limits, delay_spectrum
 from ..analysis.margins import scale_path, scaled_loop
@@ -68,7 +69,7 @@ from ..errors import RequestError, TeleopError
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import System, Teleoperator
 from .batch import BatchEvaluator
-from .evaluate import _delay_range, contact_range_of, evaluate, force_reflection, objectives
+from .evaluate import _delay_range, evaluate, force_reflection, objectives
 from .pareto import nondominated
 from .result import Evaluation, Front
 from .spec import SENSE, DesignSpec
@@ -433,7 +434,7 @@ def _check_point(spec: DesignSpec, gains: Mapping[str, float]) -> str | None:
                 return "common_gain_margin"
     if c.Ke_max is not None and c.Ke_max > 0:
         for system, _ in cases:
-            cr = contact_range_of(system, gains, c.Ke_max)
+            cr = contact_range(system, gains, Ke_max=c.Ke_max)
             if cr.critical_Ke is not None and cr.critical_Ke < c.Ke_max:
                 return "Ke_max"
             if not _stable_with(system, gains, Ke=c.Ke_max):

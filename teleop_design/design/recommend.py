@@ -58,6 +58,7 @@ from numpy.typing import NDArray
 from .._threads import with_single_blas_thread
 from ..analysis.criteria import (
     ContactRange,
+    contact_range,
     free_space_impedance,
     static_contact,
 )
@@ -68,7 +69,7 @@ from ..analysis.simulate import Simulation, simulate
 from ..errors import RequestError
 from ..models.channel import Channel
 from ..models.system import System, Teleoperator
-from .evaluate import contact_range_of, evaluate, objectives
+from .evaluate import evaluate, objectives
 from .pareto import knee, to_minimization
 from .result import Evaluation, Front, FrontPoint
 from .spec import SENSE, DesignSpec
@@ -916,7 +917,7 @@ def verify(
             # checked by evaluate() anyway
             marg = None
     ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))  # type: ignore[arg-type]
-    contact = contact_range_of(system, g, ke_top)
+    contact = contact_range(system, g, Ke_max=ke_top)
     fs = free_space_impedance(system, g)
     try:
         sc = static_contact(system, g)
