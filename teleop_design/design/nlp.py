@@ -1021,6 +1021,11 @@ class _Formulation:
             ubg.append(hi)
         sol = solver(x0=np.array(x0), p=np.array(p), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
         stats = solver.stats()
+        if stats.get("return_status") == "User_Requested_Stop":
+            # CasADi catches Ctrl-C inside IPOPT (its iteration callback returns false, and
+            # IPOPT stops "at the user's request"); no callback of ours asks to stop, so this
+            # is the interrupt, passed on instead of a solve cut short without notice.
+            raise KeyboardInterrupt
         calls = sum(int(stats.get(k, 0)) for k in
                     ("n_call_nlp_f", "n_call_nlp_g", "n_call_nlp_grad_f", "n_call_nlp_jac_g",
                      "n_call_nlp_hess_l"))
