@@ -28,10 +28,11 @@ channel T (each way)   0, or 1e-9 to 1e4                 s
 channel order          1 to 10 (an integer)              1
 =====================  ===============================  =========
 
-and for the ``[design]`` table: ``common_gain_margin`` 1 to 1000, ``min_damping`` 0 to 1,
-``spectral_abscissa`` -1e7 to 1e7 rad/s, ``delay_max`` 0 to 1e4 s, ``Ke_max`` 0 to 1e12 N/m,
-``max_drag`` 0 to 1e8 N·s/m, ``max_mass`` 0 to 1e6 kg, ``force_reflection`` 1e-4 to 1e4, and
-each variable's ``low`` and ``high`` within its gain's range.
+and for the ``[design]`` table :data:`DESIGN_RANGES`: ``common_gain_margin`` 1 to 100,
+``min_damping`` 0 to 1, ``spectral_abscissa`` -1e6 to 1e6 rad/s, ``delay_max`` 0 to 1 s,
+``Ke_max`` 0 to 1e9 N/m, ``max_drag`` 0 to 1e8 N·s/m, ``max_mass`` 0 to 1e6 kg,
+``min_force_reflection`` and ``max_force_reflection`` 0 to 1000, ``force_reflection`` 1e-3 to
+1e3, and each variable's ``low`` and ``high`` within its gain's range.
 
 Whether a zero (a massless drive, no inductance) leaves the equations proper is checked when
 a model is built, where the structure is known. Analyses that sweep a parameter beyond its
