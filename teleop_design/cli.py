@@ -44,6 +44,7 @@ from __future__ import annotations
 try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an interruption
     import argparse
     import contextlib
+    import errno
     import io
     import json
     import math
@@ -1178,7 +1179,7 @@ class MethodFailedError(CommandLineError):
     exit_status = EXIT_METHOD_FAILED
 
 
-def _front_failure(dp: _DesignProblem, front: Any) -> NoReturn:
+def _front_failure(dp: _DesignProblem, front: Any, args: argparse.Namespace) -> NoReturn:
     """Raise the error of a front that is not OK: a :class:`CommandLineError` (exit 2) for an
     infeasible problem (the request cannot be met), naming the binding constraint, or a
     :class:`MethodFailedError` (exit :data:`EXIT_METHOD_FAILED`) when the method failed."""
@@ -1188,7 +1189,8 @@ def _front_failure(dp: _DesignProblem, front: Any) -> NoReturn:
     msg = front.message or f"the {front.method} method failed"
     if "method failed" not in msg:
         msg = f"the {front.method} method failed: {msg}"
-    raise MethodFailedError(dp.problem.source, None, msg)
+    key = "--method" if getattr(args, "method", None) else "design.method"
+    raise MethodFailedError(dp.problem.source, key, msg)
 
 
 def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
@@ -1225,7 +1227,7 @@ def _cmd_pareto(args: argparse.Namespace, out: TextIO) -> int:
     else:
         out.write(format_pareto(report) + "\n")
     if front.status.value != "ok":
-        _front_failure(dp, front)
+        _front_failure(dp, front, args)
     return 0
 
 
@@ -1418,7 +1420,7 @@ def _cmd_design(args: argparse.Namespace, out: TextIO) -> int:
             text += f"\nreport written: {report_dir / REPORT_NAME} ({len(report['report'])} files)"
         out.write(text + "\n")
     if front.status.value != "ok":
-        _front_failure(dp, front)
+        _front_failure(dp, front, args)
     if rec.point is None:
         raise CommandLineError(src, "--max-drag", rec.message)
     return 0 if result.verified else 1
@@ -1701,6 +1703,17 @@ def _wants_debug(argv: Sequence[str]) -> bool:
     return "--debug" in args
 
 
+def _internal_error(exc: BaseException, debug: bool) -> int:
+    """Report a bug in one line (the traceback under ``--debug``); exit status 3."""
+    text = _one_line(str(exc))
+    text = text if len(text) <= 300 else text[:297] + "..."
+    if debug:
+        traceback.print_exception(exc)
+    hint = "" if debug else " (run with --debug for the traceback)"
+    print(f"{PROG}: internal error: {type(exc).__name__}: {text}{hint}", file=sys.stderr)
+    return 3
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``teleop-design`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
 
@@ -1723,7 +1736,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         # every value from the user is checked as it is loaded (_load); what the analyses
         # build from it (a locus along a parameter to infinity) may leave the ranges
         with _quiet(debug), beyond_ranges(), single_blas_thread():
-            return int(args.func(args, sys.stdout))
+            status = int(args.func(args, sys.stdout))
+            sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
+            return status
     except _UsageError as exc:
         print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
@@ -1739,14 +1754,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 141
+    except OSError as exc:
+        if exc.errno not in (errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EFBIG):
+            return _internal_error(exc, debug)
+        # the output could not be written (a full disk, a quota): the user's to mend; what is
+        # left in the buffer goes nowhere, so that the exit does not fail on it again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        print(f"{PROG}: error: cannot write the output: {exc.strerror}", file=sys.stderr)
+        return 2
     except Exception as exc:  # a bug: one line, never status 1 (that is "not verified")
-        text = _one_line(str(exc))
-        text = text if len(text) <= 300 else text[:297] + "..."
-        if debug:
-            traceback.print_exc()
-        hint = "" if debug else " (run with --debug for the traceback)"
-        print(f"{PROG}: internal error: {type(exc).__name__}: {text}{hint}", file=sys.stderr)
-        return 3
+        return _internal_error(exc, debug)
     finally:
         _LOADED.reset(token)
 

@@ -767,3 +767,15 @@ def test_max_drag_outside_its_range_is_refused_before_computing(monkeypatch, cap
     monkeypatch.setattr(front, "pareto_front", lambda *a, **k: pytest.fail("computed"))
     rc, out, err = run(["design", "--max-drag", "1e300"], capsys)
     assert rc == 2 and err.count("\n") == 1 and "--max-drag" in err and "0 to 1e8 N·s/m" in err
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (Linux)")
+def test_a_full_disk_is_one_line_and_status_2() -> None:
+    # /dev/full fails every write with ENOSPC: the user's disk, not a bug of ours (status 3).
+    with open("/dev/full", "w") as full:
+        r = subprocess.run(
+            [sys.executable, "-m", "teleop_design", "analyze", str(ROOT / "problems" / "fig4a.toml")],
+            stdout=full, stderr=subprocess.PIPE, text=True, timeout=300, cwd=ROOT,
+        )
+    assert r.returncode == 2, r.stderr
+    assert r.stderr == "teleop-design: error: cannot write the output: No space left on device\n"
