@@ -35,6 +35,7 @@ from __future__ import annotations
 import errno
 import math
 import os
+import re
 import stat
 import tomllib
 from collections.abc import Mapping
@@ -222,6 +223,25 @@ def _why(exc: BaseException) -> str:
     return str(exc)
 
 
+def _key_at(text: str, pattern: str) -> str | None:
+    """The dotted key of the first line matching ``pattern`` (for the errors tomllib reports
+    without a position): the table header above it and the key before its ``=``, or ``None``.
+    An inline table's inner keys are not resolved: the key named is the one holding it."""
+    table = ""
+    for line in text.splitlines():
+        head = re.match(r"\s*\[\[?\s*([^\[\]]+?)\s*\]\]?\s*(#.*)?$", line)
+        if head:
+            table = head.group(1).replace('"', "").replace(" ", "")
+            continue
+        if re.search(pattern, line):
+            m = re.match(r"\s*([A-Za-z0-9_.\"' -]+?)\s*=", line)
+            if not m:
+                return table or None
+            key = m.group(1).replace('"', "").replace("'", "").replace(" ", "")
+            return f"{table}.{key}" if table else key
+    return None
+
+
 def parse_problem(text: str, source: str = "<string>", default_title: str = "problem") -> Problem:
     """Parse problem-file text (see the module docstring for the format).
 
@@ -235,11 +255,15 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     try:
         data = tomllib.loads(text)
     except RecursionError:
-        raise ProblemFileError(source, None, "is not a problem file: arrays or tables nest too deeply") from None
+        raise ProblemFileError(
+            source, _key_at(text, r"[\[{]\s*[\[{]\s*[\[{]\s*[\[{]"),
+            "is not a problem file: arrays or tables nest too deeply",
+        ) from None
     except ValueError as exc:  # TOMLDecodeError, and an integer of more than 4300 digits
         if not isinstance(exc, tomllib.TOMLDecodeError) and "digits" in str(exc):
             raise ProblemFileError(
-                source, None, "has an integer of more than 4300 digits (outside every range)"
+                source, _key_at(text, r"\d{4300}"),
+                "has an integer of more than 4300 digits (outside every range)",
             ) from None
         raise ProblemFileError(source, None, f"is not valid TOML: {' '.join(str(exc).split())}") from None
     err = _Err(source)

@@ -298,6 +298,11 @@ DESIGN_VARS = "[design.variables]\nKp = { low = 1.0, high = 1e4 }\n"
      "design.constraints.Ke_max", "0 to 1e9 N/m"),
     (TELEOP + '[design.variables]\nKp = { low = 1.0, high = 1e300 }\n', "design.variables.Kp.high",
      "1e10 V/m"),
+    # integers too large for a float (an OverflowError, once an internal error)
+    (TELEOP + '[design.variables]\nKp = { low = ' + "9" * 400 + ', high = 1e4 }\n',
+     "design.variables.Kp.low", "400 digits"),
+    (TELEOP + DESIGN_VARS + '[design.constraints]\nKe_max = ' + "9" * 400 + "\n",
+     "design.constraints.Ke_max", "400 digits"),
     (TELEOP + "[gains.master]\nKp = [[[1.0]]]\n", "gains.master.Kp", "must be a number"),
     (TELEOP + "[design]\npoints = 1\n", "design.points", "2 to 500"),  # the design parser's
 ])
@@ -354,8 +359,13 @@ def test_load_problem_of_a_non_path_names_the_argument(bad) -> None:
     assert info.value.key == "path"
 
 
-def test_deep_nesting_and_huge_integers_are_file_errors() -> None:
-    for text, words in ((EFFECTOR + "[gains]\nKp = " + "[" * 3000 + "]" * 3000 + "\n", "nest"),
-                        (EFFECTOR + "[gains]\nKp = " + "9" * 5000 + "\n", "4300 digits")):
+def test_deep_nesting_and_huge_integers_are_file_errors_naming_the_key() -> None:
+    # tomllib reports neither with a position: the key is found from the text
+    for text, key, words in (
+        (EFFECTOR + "[gains]\nKp = " + "[" * 3000 + "]" * 3000 + "\n", "gains.Kp", "nest"),
+        (EFFECTOR + "[gains]\nKp = " + "9" * 5000 + "\n", "gains.Kp", "4300 digits"),
+        (TELEOP + '[params."slave"]\nM5 = ' + "9" * 5000 + "  # heavy\n", "params.slave.M5", "digits"),
+        ("gains = { master = { Kd = " + "9" * 5000 + " } }\n" + TELEOP, "gains", "digits"),
+    ):
         err = _error(text)
-        assert err.key is None and words in err.message
+        assert err.key == key and words in err.message, (err.key, err.message)

@@ -354,6 +354,8 @@ def _num(table: Mapping[str, Any], key: str, prefix: str, err: Any) -> float:
     if key not in table:
         raise err(f"{prefix}.{key}", "is missing")
     v = table[key]
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) > 10**300:
+        raise err(f"{prefix}.{key}", f"is outside its range: an integer of {len(str(abs(v)))} digits")
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise err(f"{prefix}.{key}", f"must be a finite number, got {v!r}")
     return float(v)
