@@ -337,8 +337,60 @@ def _call(name: str):
         "delay_spectrum(bogus)": (lambda: _delay_spectrum(_delay_loop(), {"bogus": 1.0}), "bogus"),
         "delay_spectrum(count=10**6)": (lambda: _delay_spectrum(_delay_loop(), count=10**6), "count"),
         "spec.gains(Kq)": (lambda: _spec().gains({"Kq": 1.0}), "Kq"),
+        **_more_calls(),
     }
     return calls[name]
+
+
+def _more_calls() -> dict:
+    """Calls found by an independent campaign: each once raised AttributeError, TypeError or
+    OverflowError, named no argument, or ran for minutes on a huge count."""
+    from teleop_design import Channel, Effector, Teleoperator
+    from teleop_design.analysis.criteria import criteria
+    from teleop_design.analysis.crossings import stability_limits
+    from teleop_design.analysis.delay import delay_margin, delay_spectrum
+    from teleop_design.analysis.locus import root_locus
+    from teleop_design.analysis.margins import margins
+    from teleop_design.analysis.path import path_along
+    from teleop_design.analysis.poles import spectrum
+    from teleop_design.design.evaluate import evaluate
+    from teleop_design.design.front import pareto_front
+    from teleop_design.design.recommend import design
+
+    def path():
+        return path_along(_teleop(), {"slave.Kp": 1e4}, "master.Kp")
+
+    return {
+        "Teleoperator(master_order=5.0)": (lambda: Teleoperator(master_order=5.0), "master_order"),
+        "Channel(T=1e300)": (lambda: Channel("delay", 1e300), "channel.T"),
+        "Channel(T=10**400)": (lambda: Channel("delay", 10**400), "channel.T"),
+        "path_along(None)": (lambda: path_along(None, {}, "Kp"), "system"),
+        "path_along(vary=None)": (lambda: path_along(_teleop(), {}, None), "vary"),
+        "stability_limits(None)": (lambda: stability_limits(None), "path"),
+        "stability_limits(high=None)": (lambda: stability_limits(path(), 0.0, None), "high"),
+        "stability_limits(low='x')": (lambda: stability_limits(path(), "x", 1.0), "low"),
+        "root_locus(None)": (lambda: root_locus(None), "path"),
+        "root_locus(max_points=10**9)": (lambda: root_locus(path(), max_points=10**9), "max_points"),
+        "root_locus(max_step=nan)": (lambda: root_locus(path(), max_step=math.nan), "max_step"),
+        "root_locus(10**7 gains)": (lambda: root_locus(path(), gains=[1.0] * 10**7), "gains"),
+        "criteria(None)": (lambda: criteria(None), "system"),
+        "margins(None)": (lambda: margins(None), "system"),
+        "margins(delay_search=nan)": (lambda: margins(_teleop(), {"master.Kp": 1e3},
+                                                      delay_search=math.nan), "delay_search"),
+        "delay_spectrum(max_nodes=10**7)": (lambda: delay_spectrum(_delay_loop(), max_nodes=10**7),
+                                            "max_nodes"),
+        "delay_margin(None)": (lambda: delay_margin(None, {}), "system"),
+        "delay_margin(Effector)": (lambda: delay_margin(Effector(), {}), "system"),
+        "spectrum(None)": (lambda: spectrum(None), "loop"),
+        "pareto_front(None)": (lambda: pareto_front(None), "spec"),
+        "pareto_front(rng=3)": (lambda: pareto_front(_spec(), rng=3), "rng"),
+        "pareto_front(progress=3)": (lambda: pareto_front(_spec(), progress=3), "progress"),
+        "design(None)": (lambda: design(None), "spec"),
+        "design(simulate_s=nan)": (lambda: design(_spec(), simulate_s=math.nan), "simulate_s"),
+        "design(simulate_s=1e300)": (lambda: design(_spec(), simulate_s=1e300), "simulate_s"),
+        "evaluate(None)": (lambda: evaluate(None, {}), "spec"),
+        "evaluate(gains=None)": (lambda: evaluate(_spec(), None), "gains"),
+    }
 
 
 def _delay_spectrum(*args, **kw):
@@ -352,6 +404,15 @@ LIBRARY_CALLS = [
     "Params(Sf=1e15)", "check_gains(nan)", "check_gains(bogus)", "Teleoperator(master=None)",
     "closed_loop(nan)", "closed_loop(1e300)", "realize(nan)", "spectrum(nan)",
     "delay_spectrum(bogus)", "delay_spectrum(count=10**6)", "spec.gains(Kq)",
+    "Teleoperator(master_order=5.0)", "Channel(T=1e300)", "Channel(T=10**400)",
+    "path_along(None)", "path_along(vary=None)", "stability_limits(None)",
+    "stability_limits(high=None)", "stability_limits(low='x')", "root_locus(None)",
+    "root_locus(max_points=10**9)", "root_locus(max_step=nan)", "root_locus(10**7 gains)",
+    "criteria(None)", "margins(None)", "margins(delay_search=nan)",
+    "delay_spectrum(max_nodes=10**7)", "delay_margin(None)", "delay_margin(Effector)",
+    "spectrum(None)", "pareto_front(None)", "pareto_front(rng=3)", "pareto_front(progress=3)",
+    "design(None)", "design(simulate_s=nan)", "design(simulate_s=1e300)", "evaluate(None)",
+    "evaluate(gains=None)",
 ]
 
 

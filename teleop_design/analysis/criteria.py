@@ -32,6 +32,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import brentq
 
+from .._args import check_instance, check_mapping
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
@@ -485,6 +486,8 @@ def criteria(system: System, gains: Mapping[str, float] | None = None) -> Criter
     RequestError
         Bad input (an unknown or non-finite gain, ``key`` naming it).
     """
+    check_instance(system, (Effector, Teleoperator), "system", "an Effector or a Teleoperator")
+    check_mapping(gains, "gains")
     as_loop(system, gains)  # bad gains are errors, not inapplicable criteria
     skipped: dict[str, str] = {}
 

@@ -25,6 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
+from .._args import check_instance, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from .path import Path
@@ -92,6 +93,7 @@ def crossings(path: Path, low: float = 0.0, high: float = np.inf) -> tuple[Cross
     RequestError
         ``low >= high`` or a bound is not a number.
     """
+    check_instance(path, Path, "path", "a Path (teleop_design.analysis.path.path_along)")
     _check_range(low, high)
     low = max(low, path.lower)
     if path.A0 is not None and path.A1 is not None:
@@ -137,6 +139,8 @@ def stability_limits(path: Path, low: float = 0.0, high: float = np.inf) -> Stab
 
 
 def _check_range(low: float, high: float) -> None:
+    check_real(low, "low", -np.inf, np.inf)
+    check_real(high, "high", -np.inf, np.inf)
     if not (np.isfinite(low) or low == -np.inf) or np.isnan(high) or not low < high:
         raise RequestError(f"the range must have low < high, got [{low}, {high}]")
 

@@ -57,6 +57,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
+from .._args import check_count
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
@@ -82,6 +83,8 @@ MarginMethod = Literal["kronecker", "sweep", "spectrum"]
 _NODE_FACTOR = 1.5  # nodes per unit of R(α) τ_max (resolves |s| τ_max ≤ 0.7 N, see above)
 _NODE_EXTRA = 8
 _MIN_NODES = 10
+MAX_NODES = 2000
+"""The most collocation nodes ``max_nodes`` may allow (an eigenvalue problem of n·N rows)."""
 _KRONECKER_MAX = 16  # states; the unit-circle problem has size 2n², beyond this the sweep is faster
 
 
@@ -168,9 +171,11 @@ def characteristic_roots(
     want = n if count is None else int(count)
     if want < 1:
         raise RequestError(f"count must be a positive integer, got {count!r}", key="count")
-    if not _MIN_NODES <= min_nodes <= max_nodes:
+    max_nodes = check_count(max_nodes, "max_nodes", _MIN_NODES, MAX_NODES)
+    if not _MIN_NODES <= check_count(min_nodes, "min_nodes", _MIN_NODES, MAX_NODES) <= max_nodes:
         raise RequestError(
-            f"need {_MIN_NODES} <= min_nodes <= max_nodes, got {min_nodes!r} and {max_nodes!r}"
+            f"need {_MIN_NODES} <= min_nodes <= max_nodes, got {min_nodes!r} and {max_nodes!r}",
+            key="min_nodes",
         )
     A0 = A + sum((M for t, M in terms if t == 0), np.zeros_like(A))
     terms = [(t, M) for t, M in terms if t > 0 and np.any(M)]
@@ -436,13 +441,16 @@ def delay_margin(
     if isinstance(system, Effector):
         raise RequestError(
             "an effector has no channel, so it has no delay margin; "
-            "use a Teleoperator (the margin is the extra delay between master and slave)"
+            "use a Teleoperator (the margin is the extra delay between master and slave)",
+            key="system",
         )
     if not isinstance(system, Teleoperator):
-        raise RequestError(f"delay_margin needs a Teleoperator, got {type(system).__name__}")
-    if directions not in DIRECTIONS:
+        raise RequestError(f"delay_margin needs a Teleoperator, got {type(system).__name__}",
+                           key="system")
+    if not isinstance(directions, str) or directions not in DIRECTIONS:
         raise RequestError(
-            f"directions must be one of {', '.join(DIRECTIONS)}, got {directions!r}"
+            f"directions must be one of {', '.join(DIRECTIONS)}, got {directions!r}",
+            key="directions",
         )
     chosen = ("to_slave", "to_master") if directions == "both" else (directions,)
     existing = max(system.to_slave.delay, system.to_master.delay)

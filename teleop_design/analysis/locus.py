@@ -10,6 +10,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
+from .._args import check_count, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from .crossings import StabilityLimits, _rank_one, stability_limits
@@ -20,6 +21,8 @@ __all__ = ["RootLocus", "root_locus", "locus_poles", "sort_branches", "locus_zer
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
+MAX_POINTS = 100_000
+"""The most gains a locus evaluates (explicit or adaptive): an eigenvalue problem each."""
 
 
 @dataclass(frozen=True)
@@ -144,12 +147,20 @@ def root_locus(
     RequestError
         An empty or non-numeric range, or bad explicit gains.
     """
+    max_points = check_count(max_points, "max_points", 2, MAX_POINTS)
+    max_step = check_real(max_step, "max_step", 0.0, 1.0, open_low=True)
     limits = stability_limits(path, low, high)
     low = limits.low
     if gains is not None:
-        ks = np.asarray(gains, dtype=float)
-        if ks.ndim != 1 or ks.size == 0 or not np.all(np.isfinite(ks)):
-            raise RequestError("explicit gains must be a non-empty 1-D array of finite numbers")
+        try:
+            ks = np.asarray(gains, dtype=float)
+        except (TypeError, ValueError):
+            ks = np.array([np.nan])
+        if ks.ndim != 1 or not 0 < ks.size <= MAX_POINTS or not np.all(np.isfinite(ks)):
+            raise RequestError(
+                f"explicit gains must be a 1-D array of 1 to {MAX_POINTS} finite numbers",
+                key="gains",
+            )
         ks = np.sort(ks)
         raw = locus_poles(path, ks)
     else:

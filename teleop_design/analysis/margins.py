@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .._args import check_mapping, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import Affine, ClosedLoop
@@ -350,7 +351,12 @@ def margins(
         An unknown gain.
     """
     if not isinstance(system, (Effector, Teleoperator)):
-        raise RequestError("margins needs an Effector or a Teleoperator")
+        raise RequestError(
+            f"margins needs an Effector or a Teleoperator, got {type(system).__name__}",
+            key="system",
+        )
+    check_mapping(gains, "gains")
+    delay_search = check_real(delay_search, "delay_search", 1.0, 1e3, open_low=True)
     g = dict(gains or {})
     loop = system.closed_loop(g)
     poles, sa = _poles(loop)

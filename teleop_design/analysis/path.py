@@ -16,6 +16,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
+from .._args import check_instance, check_mapping
 from ..errors import ParameterError, RequestError
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator
@@ -128,6 +129,9 @@ def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
     RequestError
         ``vary`` names nothing this system has.
     """
+    check_instance(system, (Effector, Teleoperator), "system", "an Effector or a Teleoperator")
+    check_mapping(gains, "gains")
+    check_instance(vary, str, "vary", "the name of a gain or a parameter")
     loop = system.closed_loop(gains)
     if loop.has_delay:
         raise RequestError(

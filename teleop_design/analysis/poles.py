@@ -12,6 +12,7 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 
+from .._args import check_instance
 from .._threads import with_single_blas_thread
 from ..models.closed_loop import ClosedLoop
 
@@ -132,6 +133,7 @@ def spectrum(loop: ClosedLoop, gains: Mapping[str, float] | None = None) -> Spec
     gains
         Gain values (default: the loop's nominal gains).
     """
+    check_instance(loop, ClosedLoop, "loop", "a ClosedLoop (system.closed_loop(gains))")
     r = loop.realize(gains)
     A = r.A + sum((M for _, M in r.delayed), np.zeros_like(r.A))
     Ab, _ = sla.matrix_balance(A, permute=False)

@@ -21,6 +21,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._args import check_instance, check_mapping
 from .._threads import with_single_blas_thread
 from ..analysis.criteria import (
     ContactRange,
@@ -73,6 +74,8 @@ def evaluate(spec: DesignSpec, gains: Mapping[str, float]) -> Evaluation:
     gains
         A full gain set (see :meth:`DesignSpec.gains`).
     """
+    check_instance(spec, DesignSpec, "spec", "a DesignSpec (design.spec.parse_design)")
+    check_mapping(gains, "gains", optional=False)
     c = spec.constraints
     worst: dict[str, ConstraintValue] = {}
     objs: dict[str, float] = {}

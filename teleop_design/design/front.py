@@ -63,6 +63,7 @@ from collections.abc import Callable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from .._args import check_instance
 from .._threads import with_single_blas_thread
 from ..errors import RequestError, TeleopError
 from ..models.system import Teleoperator
@@ -131,6 +132,12 @@ def pareto_front(
     RequestError
         An unknown method or a bad number of points.
     """
+    check_instance(spec, DesignSpec, "spec", "a DesignSpec (design.spec.parse_design)")
+    if rng is not None:
+        check_instance(rng, np.random.Generator, "rng", "a numpy Generator (np.random.default_rng)")
+    if progress is not None and not callable(progress):
+        raise RequestError(f"progress must be callable, got {type(progress).__name__}",
+                           key="progress")
     method = spec.method if method is None else method
     if method not in METHODS:
         raise RequestError(f"method must be one of {', '.join(METHODS)}, got {method!r}",

@@ -55,6 +55,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._args import check_instance, check_real
 from .._threads import with_single_blas_thread
 from ..analysis.criteria import (
     ContactRange,
@@ -274,13 +275,22 @@ def _compromise(v: Array) -> int:
     return int(near[np.argmin(v[near, 0])])
 
 
+MAX_SIMULATE_S = 10.0
+"""The longest ``simulate_s`` (s): 5e5 steps of the default 20 µs each way."""
+
+
+def _check_simulate_s(simulate_s: object) -> float:
+    return check_real(simulate_s, "simulate_s", 0.0, MAX_SIMULATE_S, open_low=True)
+
+
 def _check_drag(max_drag: float | None) -> float | None:
     if max_drag is None:
         return None
     if isinstance(max_drag, bool) or not isinstance(max_drag, (int, float)) or not (
         math.isfinite(max_drag) and max_drag > 0
     ):
-        raise RequestError(f"max_drag must be a positive drag in N·s/m, got {max_drag!r}")
+        raise RequestError(f"max_drag must be a positive drag in N·s/m, got {max_drag!r}",
+                           key="max_drag")
     return float(max_drag)
 
 
@@ -881,10 +891,7 @@ def verify(
     slew = SlewSettings() if slew is None else slew
     wall = WallSettings() if wall is None else wall
     if simulate_s is not None:
-        if isinstance(simulate_s, bool) or not isinstance(simulate_s, (int, float)) or not (
-            math.isfinite(simulate_s) and simulate_s > 0
-        ):
-            raise RequestError(f"simulate_s must be a positive time in s, got {simulate_s!r}")
+        simulate_s = _check_simulate_s(simulate_s)
         slew = replace(slew, cruise=float(simulate_s), hold=float(simulate_s))
         wall = replace(wall, hold=float(simulate_s))
     if wall.stiffness is None:
@@ -1097,7 +1104,10 @@ def design(
     """
     from .front import pareto_front  # the sweep and its methods are loaded on first use
 
+    check_instance(spec, DesignSpec, "spec", "a DesignSpec (design.spec.parse_design)")
     max_drag = _check_drag(max_drag)  # before the (slow) front
+    if simulate_s is not None:
+        _check_simulate_s(simulate_s)
     front = pareto_front(spec, method=method, points=points, progress=progress, rng=rng)
     rec = recommend(front, spec, max_drag=max_drag)
     ver = None

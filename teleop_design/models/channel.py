@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ModelError
+from ..ranges import CHANNEL_RANGES, ranges_checked
 
 __all__ = ["Channel", "CHANNEL_MODELS", "Realization"]
 
@@ -67,12 +68,22 @@ class Channel:
             )
         if isinstance(self.T, bool) or not isinstance(self.T, (int, float)):
             raise ModelError(f"channel T must be a number of seconds, got {self.T!r}", key="channel.T")
+        if isinstance(self.T, int) and abs(self.T) > 10**300:
+            raise ModelError(f"channel T must be at most {CHANNEL_RANGES['T'].high:g} s, got an "
+                             f"integer of {len(str(self.T))} digits", key="channel.T")
+        if ranges_checked() and self.T not in CHANNEL_RANGES["T"]:
+            raise ModelError(
+                f"channel T is outside its range ({CHANNEL_RANGES['T'].describe()}), got "
+                f"{self.T!r}", key="channel.T",
+            )
         if not math.isfinite(self.T) or self.T < 0:
             raise ModelError(
                 f"channel T must be finite and non-negative (s), got {self.T!r}", key="channel.T"
             )
         object.__setattr__(self, "T", float(self.T))
         d = self.extra_delay
+        if isinstance(d, int) and abs(d) > 10**300:
+            d = math.inf
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d) or d < 0:
             raise ModelError(
                 f"channel extra_delay must be finite and non-negative (s), got {d!r}",

@@ -82,7 +82,7 @@ def effector_plant(params: Params, order: int = 5) -> Block:
 
 
 def _build(params: Params, order: int) -> Block:
-    if isinstance(order, bool) or order not in ORDERS:
+    if isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS:
         raise ModelError(f"effector order must be one of 5, 3, 2, got {order!r}", key="order")
     p = params
     kt = p.force_constant
