@@ -515,25 +515,40 @@ def test_stated_limit_of_the_collocation_on_a_closed_form():
 def test_long_exact_delays_stop_at_the_stated_limit(T):
     """An exact delay of 10 s (and 1e6, 1e300 s: OverflowError before) on the paper's
     teleoperator: its rates reach R ≈ 5165 rad/s, so the limit is about 24.8 ms; every
-    analysis of the delay system refuses at once, naming the delay."""
-    t = _delay_tele(T)
-    g = {"master.Kp": 2000.0, "slave.Kp": 2000.0}
-    with pytest.raises(RequestError, match="at most 0.0248 s") as e:
-        delay_spectrum(t.closed_loop(g))
-    assert e.value.key == "channel.T"
-    with pytest.raises(RequestError) as e:
-        delay_margin(t, g)
-    assert e.value.key == "channel.T"
-    with pytest.raises(RequestError) as e:
-        delay_limits(t.closed_loop(g), "master.Kp", 0.0, 4000.0)
-    assert e.value.key == "channel.T"
+    analysis of the delay system refuses at once, naming the delay.
+    Beyond the channel range (1e4 s, ranges.py) the channel itself refuses; past it
+    (beyond_ranges), the analyses still do."""
+    from teleop_design.errors import ModelError
+    from teleop_design.ranges import CHANNEL_RANGES, beyond_ranges
+
+    if T not in CHANNEL_RANGES["T"]:
+        with pytest.raises(ModelError) as e:
+            _delay_tele(T)
+        assert e.value.key == "channel.T"
+    with beyond_ranges():
+        t = _delay_tele(T)
+        g = {"master.Kp": 2000.0, "slave.Kp": 2000.0}
+        with pytest.raises(RequestError, match="at most 0.0248 s") as e:
+            delay_spectrum(t.closed_loop(g))
+        assert e.value.key == "channel.T"
+        with pytest.raises(RequestError) as e:
+            delay_margin(t, g)
+        assert e.value.key == "channel.T"
+        with pytest.raises(RequestError) as e:
+            delay_limits(t.closed_loop(g), "master.Kp", 0.0, 4000.0)
+        assert e.value.key == "channel.T"
 
 
 def test_gains_that_raise_the_rates_past_the_limit_are_refused():
     """slave Kp = 1e12 V/m (rates near 4e5 rad/s) or master Kf = −1e4 V/N with a 2 ms delay
-    used to run for minutes; the roots cannot be resolved within 200 nodes there."""
+    used to run for minutes; the roots cannot be resolved within 200 nodes there. 1e12 V/m
+    is now outside the gain range (ranges.py): refused naming the gain; the range's end,
+    1e10 V/m, still raises the rates past the delay's limit."""
     t = _delay_tele(0.002)
-    for g in ({"slave.Kp": 1e12}, {"master.Kp": 2000.0, "master.Kf": -1e4}):
+    with pytest.raises(RequestError) as e:
+        delay_spectrum(t.closed_loop({"slave.Kp": 1e12}))
+    assert e.value.key == "slave.Kp"
+    for g in ({"slave.Kp": 1e10}, {"master.Kp": 2000.0, "master.Kf": -1e4}):
         with pytest.raises(RequestError) as e:
             delay_spectrum(t.closed_loop(g))
         assert e.value.key == "channel.T"

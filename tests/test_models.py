@@ -411,10 +411,16 @@ def test_huge_gains_are_refused_naming_the_gain():
 
 def test_channel_coefficients_out_of_range_name_the_channel_time():
     from teleop_design.errors import ModelError
+    from teleop_design.ranges import beyond_ranges
 
-    for ch in (Channel("pade", 1e300), Channel("lag", 1e-300)):
-        with pytest.raises(ModelError) as e:
-            Teleoperator(to_slave=ch)
+    for model, T in (("pade", 1e300), ("lag", 1e-300)):
+        with pytest.raises(ModelError) as e:  # outside the accepted range (ranges.py)
+            Channel(model, T)
+        assert e.value.key == "channel.T"
+        with beyond_ranges():  # the model's own coefficient check, past the range
+            ch = Channel(model, T)
+            with pytest.raises(ModelError) as e:
+                Teleoperator(to_slave=ch)
         assert e.value.key == "channel.T"
     with pytest.raises(ModelError) as e:
         Channel("delay", math.nan)

@@ -25,7 +25,7 @@ import numpy as np
 import scipy.linalg as sla
 from numpy.typing import NDArray
 
-from .._args import check_instance, check_real
+from .._args import check_instance
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from .path import Path
@@ -139,8 +139,12 @@ def stability_limits(path: Path, low: float = 0.0, high: float = np.inf) -> Stab
 
 
 def _check_range(low: float, high: float) -> None:
-    check_real(low, "low", -np.inf, np.inf)
-    check_real(high, "high", -np.inf, np.inf)
+    for name, x in (("low", low), ("high", high)):
+        if isinstance(x, bool) or not isinstance(x, (int, float, np.integer, np.floating)):
+            raise RequestError(f"the range's {name} must be a number, got {x!r}", key=name)
+        if isinstance(x, int) and abs(x) > 10**300:
+            raise RequestError(f"the range's {name} is too large (use inf), got an integer of "
+                               f"{len(str(abs(x)))} digits", key=name)
     if not (np.isfinite(low) or low == -np.inf) or np.isnan(high) or not low < high:
         raise RequestError(f"the range must have low < high, got [{low}, {high}]")
 
