@@ -245,33 +245,32 @@ FAST = ("fig4a", "fig5b", "fig7a", "fig8a", "fig9a", "fig9b")
 about one)."""
 
 
-@settings(max_examples=120, **SETTINGS)
-@given(case=mutations(FAST))
-def test_mutated_problem_files_analyze_cleanly(case, tmp_path_factory, capsys) -> None:
+def _run_mutated(command: str, case, tmp_path_factory, capsys) -> None:
+    """Write the mutated document and run ``command`` on it through the command's entry."""
     name, doc, kind, path, fail = case
     f = tmp_path_factory.mktemp("fuzz") / f"{name}.toml"
     f.write_text(dumps(doc), encoding="utf-8")
-    _check_run(["analyze", str(f)], f, path, fail, capsys)
+    if command == "locus" and (not isinstance(doc.get("locus"), dict) or "vary" not in doc["locus"]):
+        fail = fail and path[0] != "locus"  # then the missing vary is what is reported
+    _check_run([command, str(f)], f, path, fail, capsys)
+
+
+@settings(max_examples=120, **SETTINGS)
+@given(case=mutations(FAST))
+def test_mutated_problem_files_analyze_cleanly(case, tmp_path_factory, capsys) -> None:
+    _run_mutated("analyze", case, tmp_path_factory, capsys)
 
 
 @settings(max_examples=12, **SETTINGS)
 @given(case=mutations(("design_default",)))
 def test_mutated_design_problem_analyzes_cleanly(case, tmp_path_factory, capsys) -> None:
-    name, doc, kind, path, fail = case
-    f = tmp_path_factory.mktemp("fuzz") / f"{name}.toml"
-    f.write_text(dumps(doc), encoding="utf-8")
-    _check_run(["analyze", str(f)], f, path, fail, capsys)
+    _run_mutated("analyze", case, tmp_path_factory, capsys)
 
 
 @settings(max_examples=25, **SETTINGS)
 @given(case=mutations(("fig4a", "fig7a", "fig8a", "fig9a")))
 def test_mutated_problem_files_locus_cleanly(case, tmp_path_factory, capsys) -> None:
-    name, doc, kind, path, fail = case
-    f = tmp_path_factory.mktemp("fuzz") / f"{name}.toml"
-    f.write_text(dumps(doc), encoding="utf-8")
-    if not isinstance(doc.get("locus"), dict) or "vary" not in doc["locus"]:
-        fail = fail and path[0] != "locus"  # then the missing vary is what is reported
-    _check_run(["locus", str(f)], f, path, fail, capsys)
+    _run_mutated("locus", case, tmp_path_factory, capsys)
 
 
 def test_huge_integer_and_deep_nesting_name_the_file(tmp_path, capsys) -> None:
