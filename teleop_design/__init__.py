@@ -16,10 +16,11 @@ if "numpy" not in _sys.modules:
 try:
     from .errors import ModelError, ParameterError, ProblemFileError, RequestError, TeleopError
     from .params import PRESETS, Params, preset
-except KeyboardInterrupt:  # Ctrl-C as the command starts: one line, status 130
-    from .errors import interrupted_while_loading
+except (KeyboardInterrupt, ImportError) as _exc:  # Ctrl-C as the command starts: 130
+    from .errors import interrupted_while_loading, is_interrupt
 
-    interrupted_while_loading()
+    if is_interrupt(_exc):
+        interrupted_while_loading()
     raise
 
 _LAZY = ("Channel", "ClosedLoop", "Effector", "Teleoperator")

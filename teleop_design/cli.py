@@ -71,16 +71,17 @@ try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an inte
     from .analysis.path import Path as LocusPath
     from .analysis.path import path_along
     from .analysis.poles import damping, spectrum
-    from .errors import ProblemFileError, RequestError, TeleopError
+    from .errors import ProblemFileError, RequestError, TeleopError, is_interrupt
     from .models.channel import Channel
     from .models.system import GAIN_UNITS, Effector, System
     from .params import PARAM_INFO, PRESETS, Params
     from .problem_file import Problem, load_problem, locus_end_problem, vary_problem
     from .ranges import beyond_ranges, within_ranges
-except KeyboardInterrupt:
-    from .errors import interrupted_while_loading
+except (KeyboardInterrupt, ImportError) as _exc:  # ImportError: an interrupted module init
+    from .errors import interrupted_while_loading, is_interrupt
 
-    interrupted_while_loading()
+    if is_interrupt(_exc):
+        interrupted_while_loading()
     raise
 
 __all__ = [
@@ -1764,6 +1765,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{PROG}: error: cannot write the output: {exc.strerror}", file=sys.stderr)
         return 2
     except Exception as exc:  # a bug: one line, never status 1 (that is "not verified")
+        if is_interrupt(exc):  # a module loaded late (CasADi) whose initialisation Ctrl-C cut
+            print(f"{PROG}: interrupted", file=sys.stderr)
+            return 130
         return _internal_error(exc, debug)
     finally:
         _LOADED.reset(token)

@@ -65,6 +65,23 @@ class ProblemFileError(TeleopError, ValueError):
 
 
 
+def is_interrupt(exc: BaseException) -> bool:
+    """Whether ``exc`` is Ctrl-C, or was raised because of it.
+
+    An extension module whose initialisation is interrupted (scipy's pybind11 modules) raises
+    ``ImportError: initialization failed`` from the ``KeyboardInterrupt``: the user pressed
+    Ctrl-C all the same. Follows ``__cause__`` and ``__context__``.
+    """
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return True
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return False
+
+
 def interrupted_while_loading() -> None:
     """Ctrl-C while the modules load: end the ``teleop-design`` command with one line and
     status 130. In any other program (a library import) it returns, and the caller re-raises

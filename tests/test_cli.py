@@ -471,11 +471,40 @@ def test_keyboard_interrupt_exits_130_saying_so(monkeypatch, capsys) -> None:
     assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
 
 
+def test_interrupted_late_import_is_an_interruption_not_an_internal_error(monkeypatch,
+                                                                          capsys) -> None:
+    # a module imported inside a command (CasADi for design) whose initialisation Ctrl-C cuts:
+    # pybind11 raises ImportError from the KeyboardInterrupt
+    def late_import(path):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise ImportError("initialization failed") from exc
+
+    monkeypatch.setattr(cli, "load_problem", late_import)
+    rc, out, err = run(["analyze", E5], capsys)
+    assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
+
+    def unrelated(path):  # an ImportError of its own stays an internal error
+        raise ImportError("No module named 'casadi'")
+
+    monkeypatch.setattr(cli, "load_problem", unrelated)
+    rc, out, err = run(["analyze", E5], capsys)
+    assert rc == 3 and "ImportError" in err
+
+
 _PATCHED_IMPORT = """
 import builtins, runpy, sys
 real = builtins.__import__
 def fake(name, *args, **kw):
     if name == {name!r}:
+        if {as_import_error!r}:
+            # what pybind11 raises when Ctrl-C lands in an extension module's initialisation
+            # (scipy.optimize._highspy._core): seen on a CI machine
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as exc:
+                raise ImportError("initialization failed") from exc
         raise KeyboardInterrupt
     return real(name, *args, **kw)
 builtins.__import__ = fake
@@ -484,10 +513,11 @@ runpy.run_module("teleop_design", run_name="__main__")
 """
 
 
+@pytest.mark.parametrize("as_import_error", [False, True], ids=["KeyboardInterrupt", "ImportError"])
 @pytest.mark.parametrize("module", ["dataclasses", "numpy", "scipy.linalg", "scipy.optimize"])
-def test_interrupt_while_the_command_loads(module) -> None:
+def test_interrupt_while_the_command_loads(module, as_import_error) -> None:
     # Ctrl-C during the first second lands in the imports of numpy and scipy (cli.py's)
-    code = _PATCHED_IMPORT.format(name=module, problem=str(E5))
+    code = _PATCHED_IMPORT.format(name=module, problem=str(E5), as_import_error=as_import_error)
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)
     assert (res.returncode, res.stdout, res.stderr) == (130, "", "teleop-design: interrupted\n")
