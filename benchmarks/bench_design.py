@@ -20,7 +20,7 @@ stiffness (N/m) against slew drag (N·s/m).
   others are.
 
 Every hypervolume in the table is against one shared reference: the union rule of
-``teleop_design.design.front.reference_point`` over every front of the run. Times are wall
+``teleop_design.design.base.reference_point`` over every front of the run. Times are wall
 times in this process; nothing is asserted about them. Run from the repository root:
 
     /work/venv/bin/python benchmarks/bench_design.py
@@ -40,8 +40,9 @@ from pathlib import Path
 
 import numpy as np
 
+from teleop_design.design.base import assemble_front, hypervolume_of, reference_point
 from teleop_design.design.evaluate import evaluate
-from teleop_design.design.front import assemble_front, hypervolume_of, pareto_front, reference_point
+from teleop_design.design.front import pareto_front
 from teleop_design.design.grid import grid_front
 from teleop_design.design.result import Evaluation, Front
 from teleop_design.design.spec import SENSE, DesignSpec, parse_design

@@ -1003,7 +1003,7 @@ def _positive_number(text: str | None, source: str, key: str, unit: str) -> floa
 
 class _ProgressBar:
     """A one-line progress bar on a terminal stream, called as ``bar(fraction)`` (0 to 1),
-    the :data:`teleop_design.design.front.Progress` protocol of every design method."""
+    the :data:`teleop_design.design.base.Progress` protocol of every design method."""
 
     def __init__(self, stream: TextIO, label: str, width: int = 30) -> None:
         import time

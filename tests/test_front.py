@@ -15,14 +15,9 @@ import numpy as np
 import pytest
 
 from teleop_design.analysis.criteria import free_space_impedance, intersystem_stiffness
+from teleop_design.design.base import binding_constraint, hypervolume_of, reference_point, spread
 from teleop_design.design.evaluate import evaluate
-from teleop_design.design.front import (
-    binding_constraint,
-    hypervolume_of,
-    pareto_front,
-    reference_point,
-    spread,
-)
+from teleop_design.design.front import pareto_front
 from teleop_design.design.grid import grid_axes, grid_front
 from teleop_design.design.pareto import dominated_by, hypervolume, nondominated
 from teleop_design.design.result import (

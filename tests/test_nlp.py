@@ -392,7 +392,7 @@ def test_untied_front_finds_the_better_local_front():
     objectives. Against the grid front (16 × 4 × 4 × 4) and the reference designs (each
     verified here by evaluate): no nlp point is dominated by more than 1 %, and the
     references add under 1 % to the front's hypervolume (shared reference of both)."""
-    from teleop_design.design.front import hypervolume_of
+    from teleop_design.design.base import hypervolume_of
     from teleop_design.design.grid import grid_front
     from teleop_design.design.result import FrontPoint
 
@@ -409,7 +409,7 @@ def test_untied_front_finds_the_better_local_front():
     grid = grid_front(spec, 25)
     refs += [(q.objectives["intersystem_stiffness"], q.objectives["drag"]) for q in grid.points]
     _not_dominated(spec, fr, refs)
-    from teleop_design.design.front import reference_point
+    from teleop_design.design.base import reference_point
 
     union = replace(fr, points=fr.points + tuple(ref_points) + grid.points)
     ref = reference_point(spec, union)

@@ -34,7 +34,7 @@ Stages, cheapest first
        undid there is still caught.
     4. The front, lazily. Among the points not known to be infeasible the non-dominated set
        is found and ``points`` of it are picked, spread evenly in the second objective (both
-       ends included: :func:`~teleop_design.design.front.spread`). Picks not yet checked are
+       ends included: :func:`~teleop_design.design.base.spread`). Picks not yet checked are
        checked (stage 3); picks that passed are re-verified by
        :func:`~teleop_design.design.evaluate.evaluate`, the independent check. A point that
        fails either is removed and the picks are made again, until every pick is verified.
@@ -68,6 +68,7 @@ from ..analysis.twoport import llewellyn
 from ..errors import RequestError, TeleopError
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import System, Teleoperator
+from .base import assemble_front, spread
 from .batch import BatchEvaluator
 from .evaluate import _delay_range, evaluate, force_reflection, objectives
 from .pareto import nondominated
@@ -213,7 +214,6 @@ def grid_front(
     RequestError
         ``points`` below 1, or a bad resolution.
     """
-    from .front import assemble_front, spread
 
     if isinstance(points, bool) or not isinstance(points, (int, np.integer)) or points < 1:
         raise RequestError(f"points must be a positive integer, got {points!r}")

@@ -95,14 +95,14 @@ from ..errors import RequestError, TeleopError
 from ..models.channel import Channel
 from ..models.closed_loop import Affine, ClosedLoop
 from ..models.system import Effector, System, Teleoperator
-from .evaluate import evaluate
-from .front import (
+from .base import (
     Progress,
     assemble_front,
     binding_constraint,
     reference_point,
     unmeetable_limit,
 )
+from .evaluate import evaluate
 from .result import ConstraintValue, Evaluation, Front, FrontStatus
 from .spec import SENSE, DesignSpec
 
@@ -297,7 +297,7 @@ def nlp_front(
     front), warm started from the gap's end (its gains and tracked roots). Every point on
     the front passed :func:`evaluate`; the front keeps the non-dominated ones, sorted by the
     first objective, with the hypervolume against the problem's reference
-    (:func:`~teleop_design.design.front.reference_point`).
+    (:func:`~teleop_design.design.base.reference_point`).
 
     Parameters
     ----------

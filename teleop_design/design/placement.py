@@ -10,6 +10,7 @@ residual is reported, so an unreachable target is an outcome rather than a failu
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -20,11 +21,13 @@ from scipy.optimize import least_squares
 
 from .._threads import with_single_blas_thread
 from ..analysis.delay import characteristic_roots
-from ..errors import RequestError
+from ..errors import RequestError, TeleopError
 from ..models.system import System
-from .spec import Variable
+from .base import Progress, assemble_front, evaluate_all
+from .result import Front
+from .spec import DesignSpec, Variable
 
-__all__ = ["PlacementStatus", "Placement", "place_poles"]
+__all__ = ["PlacementStatus", "Placement", "place_poles", "placement_front"]
 
 
 class PlacementStatus(Enum):
@@ -144,3 +147,86 @@ def place_poles(
     res = abs(lam - target) / abs(target)
     status = PlacementStatus.EXACT if res <= tol else PlacementStatus.LEAST_SQUARES
     return Placement(gains_of(best.x), target, lam, float(res), status, sa)
+
+
+# --------------------------------------------------------------------------- the method
+
+_PLACEMENT_ZETA = 0.1
+_PLACEMENT_INSIDE = 1.02
+
+
+@with_single_blas_thread
+def placement_front(
+    spec: DesignSpec,
+    points: int,
+    *,
+    progress: Progress | None = None,
+    rng: np.random.Generator | None = None,
+) -> Front:
+    """The front of pole placements swept over the target natural frequency (module docstring).
+
+    ``extra`` holds ``"zeta"`` (1), ``"omega_n"`` (rad/s, each target), ``"residual"`` (each
+    relative miss) and ``"errors"`` (designs that could not be evaluated).
+    """
+
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(0) if rng is None else rng
+    system = spec.scenarios[0].system
+    c = spec.constraints
+    zeta = min(max(_PLACEMENT_ZETA, _PLACEMENT_INSIDE * (c.min_damping or 0.0)), 0.99)
+    lo, hi = _dominant_range(spec)
+    omegas = np.geomspace(lo, hi, points) if points > 1 else np.array([math.sqrt(lo * hi)])
+    gain_sets, residuals = [], []
+    count = 0
+    for k, w in enumerate(omegas):
+        try:
+            pl = place_poles(system, spec.base_gains, spec.variables, float(w), zeta, rng=rng,
+                             starts=2)
+        except TeleopError:
+            residuals.append(math.nan)
+            continue
+        count += 1
+        # the variables' values, through the problem's own tie rules (force reflection)
+        gain_sets.append(spec.gains({v.name: pl.gains[v.targets[0]] for v in spec.variables}))
+        residuals.append(pl.residual)
+        if progress is not None:
+            progress(0.9 * (k + 1) / len(omegas))
+    evals, errors = evaluate_all(spec, gain_sets)
+    count += len(evals) * len(spec.scenarios)
+    if progress is not None:
+        progress(1.0)
+    extra = {"zeta": zeta, "omega_n": tuple(float(w) for w in omegas),
+             "residual": tuple(residuals), "errors": errors}
+    return assemble_front(spec, "placement", evals, points=points, count=count,
+                          seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
+
+
+def _dominant_range(spec: DesignSpec) -> tuple[float, float]:
+    """Smallest and largest ``|s|`` (rad/s) of the rightmost complex root pair at the box's
+    corners and centre."""
+    from itertools import product
+
+    from ..analysis.delay import delay_spectrum
+
+    system = spec.scenarios[0].system
+    ends = [(v.low, v.high) for v in spec.variables]
+    mids = [math.sqrt(v.low * v.high) if v.scale == "log" else 0.5 * (v.low + v.high)
+            for v in spec.variables]
+    found, stable = [], []
+    for corner in [*product(*ends), tuple(mids)]:
+        loop = system.closed_loop(spec.gains(list(corner)))
+        roots = delay_spectrum(loop, count=loop.n_dynamic)
+        r = roots.roots
+        cplx = r[np.abs(r.imag) > 1e-9 * np.maximum(np.abs(r), 1.0)]
+        if cplx.size:
+            found.append(float(np.abs(cplx[0])))
+            if roots.spectral_abscissa < 0:
+                stable.append(found[-1])
+    if not found:
+        raise RequestError("the loop has no complex poles in the box: nothing to place")
+    if len(stable) >= 2:
+        found = stable
+    lo, hi = min(found), max(found)
+    if hi <= lo * 1.01:
+        lo, hi = lo / 2, hi * 2
+    return lo, hi

@@ -76,7 +76,7 @@ from .result import Evaluation, Front, FrontPoint
 from .spec import SENSE, DesignSpec
 
 if TYPE_CHECKING:  # front.py (and the methods behind it) is imported on first use
-    from .front import Progress
+    from .base import Progress
 
 __all__ = [
     "CONSISTENCY",
