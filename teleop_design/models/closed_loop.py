@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from ..errors import RequestError
 from ..params import suggest
 from ..ranges import GAIN_RANGES, check_number, ranges_checked
+from .affine import Affine
 from .lti import Signal
 
 __all__ = ["Affine", "LoopPlant", "ClosedLoop", "Realized", "close_loop", "check_gains"]
@@ -87,29 +88,6 @@ def check_gains(gains: Mapping[str, float], known: Sequence[str]) -> dict[str, f
             raise RequestError(f"gain {name} must be finite, got {value!r}", key=name)
         out[name] = v
     return out
-
-
-@dataclass(frozen=True)
-class Affine:
-    """A matrix ``M_0 + Σ g_i M_i`` affine in named gains."""
-
-    const: Array
-    terms: Mapping[str, Array] = field(default_factory=dict)
-
-    def at(self, gains: Mapping[str, float]) -> Array:
-        """The matrix at the given gain values (missing gains count as 0)."""
-        out = self.const.copy()
-        for name, mat in self.terms.items():
-            g = gains.get(name, 0.0)
-            if g:
-                out += g * mat
-        return out
-
-    def split(self, gains: Mapping[str, float], vary: str) -> tuple[Array, Array]:
-        """``(M at gains with vary = 0, dM/d vary)``."""
-        fixed = dict(gains)
-        fixed[vary] = 0.0
-        return self.at(fixed), self.terms.get(vary, np.zeros_like(self.const))
 
 
 @dataclass(frozen=True)
