@@ -349,3 +349,25 @@ def test_force_reflection_range_is_met_on_every_front_point(problem):
     f = pareto_front(free_fr, method="grid", points=5)
     ratios = [static_contact(system, p.gains).force_reflection_ratio for p in f.points]
     assert max(ratios) > 2.0 or min(ratios) < 0.5
+
+
+@pytest.mark.parametrize("bad", [0, -1, 257, 1.5, True, "2"])
+def test_workers_out_of_range_is_refused_naming_it(bad, spec) -> None:
+    with pytest.raises(RequestError, match="workers") as err:
+        pareto_front(spec, method="grid", workers=bad)
+    assert err.value.key == "workers"
+
+
+def test_workers_reach_the_nlp_method(monkeypatch, spec) -> None:
+    import teleop_design.design.nlp as nlp
+
+    seen = {}
+
+    def fake(spec, n, *, progress=None, rng=None, workers=1):
+        seen["workers"] = workers
+        raise RequestError("stop here")
+
+    monkeypatch.setattr(nlp, "nlp_front", fake)
+    with pytest.raises(RequestError, match="stop here"):
+        pareto_front(spec, method="nlp", points=3, workers=3)
+    assert seen == {"workers": 3}

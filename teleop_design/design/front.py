@@ -40,6 +40,7 @@ def pareto_front(
     points: int | None = None,
     progress: Progress | None = None,
     rng: np.random.Generator | None = None,
+    workers: int = 1,
 ) -> Front:
     """The Pareto front of ``spec`` by one of the design methods.
 
@@ -59,6 +60,11 @@ def pareto_front(
     rng
         Random generator for the methods that draw (multi-start); default
         ``np.random.default_rng(0)``.
+    workers
+        Processes that verify the points (an integer from 1 to 256): ``nlp`` checks its
+        candidates in that many forked workers where the platform forks (Linux; elsewhere in
+        this process). ``grid``, ``placement`` and ``lmi`` compute in this process. The front
+        does not depend on it.
 
     Returns
     -------
@@ -86,6 +92,10 @@ def pareto_front(
         raise RequestError(f"points must be an integer from 2 to 500 (a front has two ends), "
                            f"got {n!r}", key="points")
     n = int(n)
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) \
+            or not 1 <= workers <= 256:
+        raise RequestError(f"workers must be an integer from 1 to 256, got {workers!r}",
+                           key="workers")
     rng = np.random.default_rng(0) if rng is None else rng
     if method == "grid":
         from .grid import grid_front
@@ -94,7 +104,7 @@ def pareto_front(
     if method == "nlp":
         from .nlp import nlp_front
 
-        return nlp_front(spec, n, progress=progress, rng=rng)
+        return nlp_front(spec, n, progress=progress, rng=rng, workers=int(workers))
     if method == "placement":
         from .placement import placement_front
 

@@ -1070,6 +1070,7 @@ def design(
     rng: np.random.Generator | None = None,
     simulate_s: float | None = None,
     with_margins: bool = True,
+    workers: int = 1,
 ) -> DesignResult:
     """The Pareto front of ``spec``, the recommended design on it, and its verification.
 
@@ -1091,6 +1092,8 @@ def design(
         Random generator for methods that draw starting points.
     simulate_s, with_margins
         See :func:`verify`.
+    workers
+        Passed to :func:`~teleop_design.design.front.pareto_front` (1 to 256).
 
     Returns
     -------
@@ -1109,7 +1112,8 @@ def design(
     max_drag = _check_drag(max_drag)  # before the (slow) front
     if simulate_s is not None:
         _check_simulate_s(simulate_s)
-    front = pareto_front(spec, method=method, points=points, progress=progress, rng=rng)
+    front = pareto_front(spec, method=method, points=points, progress=progress, rng=rng,
+                         workers=workers)
     rec = recommend(front, spec, max_drag=max_drag)
     ver = None
     if rec.point is not None:
