@@ -19,21 +19,16 @@ import pytest
 from teleop_design import Channel, Effector, Teleoperator
 from teleop_design.analysis.criteria import static_contact
 from teleop_design.errors import ProblemFileError, RequestError
-from teleop_design.report import (
+from teleop_design.paper.lag import fit_lag
+from teleop_design.paper.report import (
     REPORT_NAME,
     default_problems_dir,
     load_figure_problems,
     reproduction_markdown,
     write_reproduction,
 )
-from teleop_design.reproduce import (
-    ACTUATOR_LOAD_BAND,
-    FIGURES,
-    JITTER_BAND,
-    Verdict,
-    fit_lag,
-    reproduce,
-)
+from teleop_design.paper.reproduce import reproduce
+from teleop_design.paper.results import ACTUATOR_LOAD_BAND, FIGURES, JITTER_BAND, Verdict
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 

@@ -1,7 +1,7 @@
 """The paper reproduced: figures (PNG) and a Markdown report set beside the paper's numbers.
 
 :func:`write_reproduction` reads the figure problems (``problems/fig4a.toml`` …), computes
-everything with :func:`teleop_design.reproduce.reproduce`, draws each figure part with
+everything with :func:`teleop_design.paper.reproduce.reproduce`, draws each figure part with
 :func:`teleop_design.plots.locus.save_locus_plot` and writes ``report.md``. It is the only
 function here that touches files; :func:`reproduction_markdown` builds the text from results.
 """
@@ -12,11 +12,12 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
-from . import __version__
-from .errors import RequestError
-from .models.system import GAIN_UNITS
-from .problem_file import Problem, load_problem
-from .reproduce import (
+from .. import __version__
+from ..errors import RequestError
+from ..models.system import GAIN_UNITS
+from ..problem_file import Problem, load_problem
+from .reproduce import reproduce
+from .results import (
     ACTUATOR_LOAD_BAND,
     FIGURES,
     JITTER_BAND,
@@ -26,7 +27,6 @@ from .reproduce import (
     Measure,
     Reproduction,
     TrueDelay,
-    reproduce,
 )
 
 __all__ = [
@@ -81,11 +81,11 @@ _CAPTIONS: dict[str, tuple[str, str]] = {
 def default_problems_dir() -> Path:
     """The figure problems shipped inside the package (``problems/`` at the top of a checkout
     is a link to the same folder)."""
-    return Path(__file__).resolve().parent / "problems"
+    return Path(__file__).resolve().parent.parent / "problems"
 
 
 def load_figure_problems(directory: Path | None = None) -> dict[str, Problem]:
-    """Read ``<directory>/<key>.toml`` for every key of :data:`~teleop_design.reproduce.FIGURES`.
+    """Read ``<directory>/<key>.toml`` for every key of :data:`~teleop_design.paper.results.FIGURES`.
 
     Raises
     ------
@@ -130,7 +130,7 @@ def write_reproduction(out_dir: Path, *, problems_dir: Path | None = None) -> li
     ProblemFileError
         A figure problem is missing or invalid.
     """
-    from .plots.locus import save_locus_plot
+    from ..plots.locus import save_locus_plot
 
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
@@ -195,7 +195,7 @@ def reproduction_markdown(rep: Reproduction, figure_files: Mapping[str, str] | N
     Parameters
     ----------
     rep
-        The results of :func:`teleop_design.reproduce.reproduce`.
+        The results of :func:`teleop_design.paper.reproduce.reproduce`.
     figure_files
         Figure key -> image file name (relative to the report), for the image links.
     """
