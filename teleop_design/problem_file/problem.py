@@ -1,33 +1,7 @@
-"""Problem files (TOML) to systems, gains and requests, with every error a user can make.
+"""A problem file's top level, ``[system]``, ``[params]``, ``[gains]``, ``[channel]`` and ``[locus]``.
 
-A problem file::
-
-    title = "Figure 7(A)"                     # optional
-    [system]
-    kind = "teleoperator"                     # or "effector"
-    master_order = 5                          # effector: order = 5 | 3 | 2
-    slave_order = 5
-    [params]
-    preset = "paper"                          # Table 1; any Table 1 name overrides it
-    [params.master]                           # per-side overrides (teleoperator)
-    M5 = 3.0
-    [gains.master]                            # effector: [gains] with Kp, Kf, Kd
-    Kp = 10000.0
-    [gains.slave]
-    Kp = 10000.0
-    [channel]                                 # teleoperator only; model is required
-    model = "lag"                             # none | lag | pade | delay
-    T = 0.001                                 # s; T_to_slave / T_to_master per direction
-    order = 3                                 # Padé order, 1 to 10 (used by "pade")
-    [locus]                                   # defaults for `teleop-design locus`
-    vary = "master.Kp"
-    from = 0.0
-    to = 1e5
-
-Missing gains are 0; a missing order is 5. ``[locus] vary`` is checked against the system
-(see :func:`~teleop_design.analysis.path.vary_names`). Errors are
-:class:`~teleop_design.errors.ProblemFileError` naming the file and the key, with the closest
-known key suggested for a misspelt one.
+The file's format and its errors are described in :mod:`teleop_design.problem_file`; the
+``[design]`` table is read by :mod:`~teleop_design.problem_file.design_table`.
 """
 
 from __future__ import annotations
@@ -43,13 +17,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .analysis.path import vary_names
-from .errors import ModelError, ParameterError, ProblemFileError
-from .models.channel import CHANNEL_MODELS, Channel
-from .models.effector import ORDERS
-from .models.system import GAINS, Effector, System, Teleoperator
-from .params import PARAM_INFO, PRESETS, Params, preset, suggest
-from .ranges import CHANNEL_RANGES, GAIN_RANGES, PARAM_RANGES, Range
+from ..analysis.path import vary_names
+from ..errors import ModelError, ParameterError, ProblemFileError
+from ..models.channel import CHANNEL_MODELS, Channel
+from ..models.effector import ORDERS
+from ..models.system import GAINS, Effector, System, Teleoperator
+from ..params import PARAM_INFO, PRESETS, Params, preset, suggest
+from ..ranges import CHANNEL_RANGES, GAIN_RANGES, PARAM_RANGES, Range
+from .design_table import parse_design
 
 __all__ = [
     "MAX_FILE_BYTES", "Problem", "LocusRequest", "load_problem", "parse_problem", "vary_problem",
@@ -94,7 +69,7 @@ class Problem:
         The default locus request, if the file has one.
     design
         The raw ``[design]`` table, for the design tools, or ``None``. It is validated on
-        loading (:func:`~teleop_design.design.spec.parse_design`).
+        loading (:func:`~teleop_design.problem_file.parse_design`).
     keys
         Where each value came from: the library's name (``"slave.Km"``, ``"master.Kp"``,
         ``"channel.T_to_slave"``) to the problem-file key that set it
@@ -376,8 +351,6 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
         raise err("design", "must be a table")
     if design is not None:
         # validated here too, so that every command reports a bad [design] table alike
-        from .design.spec import parse_design
-
         parse_design(design, system, gains, source)
     return Problem(source, title, system, gains, locus, design, keys)
 
