@@ -2,9 +2,13 @@
 
 One figure, five columns (``Z = F_h/x_h``, ``h11``, ``h12``, ``h21``, ``h22``), magnitude above
 and phase below, each hybrid parameter beside its ideal value (``[[0, 1], [−1, 0]]``; a zero
-ideal has no place on a log axis and is stated in the panel). matplotlib is imported inside
-the functions only and the figure is built without pyplot, so nothing here touches global
-plotting state; nothing is written to disk (the caller calls ``fig.savefig``).
+ideal has no place on a log axis and is stated in the panel). The phase is continuous with
+the channels' exact delays taken out before unwrapping
+(:func:`~teleop_design.analysis.phase.delay_phase`), and an ideal's phase is drawn where it is
+(h12 at 0°, h21 at 180°), the curve starting on the same turn. matplotlib is imported inside the
+functions only and the figure is built without pyplot, so nothing here touches global plotting
+state; nothing is written to disk (the caller calls ``fig.savefig``). Nothing here computes a
+response: :func:`~teleop_design.analysis.twoport.hybrid_response` does.
 """
 
 from __future__ import annotations
@@ -13,16 +17,14 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import ArrayLike
+
+from ..analysis.phase import delay_phase
+from ..analysis.twoport import HybridResponse
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.figure import Figure
 
-    from ..analysis.twoport import HybridResponse
-    from ..models.closed_loop import ClosedLoop
-    from ..models.system import System
-
-__all__ = ["plot_impedance", "impedance_figure"]
+__all__ = ["plot_impedance"]
 
 _PANELS = (
     ("Z", "Z = F_h / x_h", "N/m", None),
@@ -33,7 +35,8 @@ _PANELS = (
 )
 
 
-def plot_impedance(response: HybridResponse, fig: Figure | None = None) -> Figure:
+def plot_impedance(response: HybridResponse, fig: Figure | None = None, *,
+                   delays: Mapping[str, float] | None = None) -> Figure:
     """Draw the Bode plots of ``response`` on ``fig`` (a new figure if ``None``).
 
     Parameters
@@ -42,6 +45,11 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None) -> Figur
         From :func:`teleop_design.analysis.twoport.hybrid_response`.
     fig
         A matplotlib figure to draw on; its existing axes are cleared.
+    delays
+        The exact delay (s) in each panel (``"Z"``, ``"h11"``, ``"h12"``, ``"h21"``,
+        ``"h22"``), as :func:`teleop_design.analysis.phase.hybrid_delays` gives for the
+        system; a panel not named has none. Without them the phase of a delayed channel
+        aliases where the samples are further apart than ``π/T``.
 
     Returns
     -------
@@ -59,7 +67,10 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None) -> Figur
         h = np.asarray(getattr(response, attr))
         mag, ph = axes[0, j], axes[1, j]
         mag.loglog(w, np.abs(h), label="model")
-        phase = np.degrees(np.unwrap(np.angle(h)))
+        target = None if not ideal else (0.0 if ideal > 0 else 180.0)
+        delay = float((delays or {}).get(attr, 0.0))
+        phase = np.degrees(delay_phase(w, h, delay,
+                                       reference=None if target is None else np.radians(target)))
         ph.semilogx(w, phase)
         if ideal is None:
             mag.text(0.03, 0.04, "ideal: 0 (free motion)", transform=mag.transAxes, fontsize=8)
@@ -67,10 +78,7 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None) -> Figur
             mag.text(0.03, 0.04, "ideal: 0", transform=mag.transAxes, fontsize=8)
         else:
             mag.axhline(abs(ideal), color="k", ls="--", lw=0.8, label=f"ideal {ideal:+g}")
-            # the ideal phase, shifted by whole turns to sit by the unwrapped curve
-            target = 0.0 if ideal > 0 else 180.0
-            turns = np.round((np.median(phase) - target) / 360.0)
-            ph.axhline(target + 360.0 * turns, color="k", ls="--", lw=0.8)
+            ph.axhline(target, color="k", ls="--", lw=0.8, label=f"ideal {target:g}°")
             mag.legend(fontsize=8, loc="best")
         mag.set_title(title, fontsize=9)
         mag.set_ylabel(f"|{attr}| ({unit})")
@@ -79,30 +87,3 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None) -> Figur
         mag.grid(True, which="both", lw=0.3)
         ph.grid(True, which="both", lw=0.3)
     return fig
-
-
-def impedance_figure(
-    system: System | ClosedLoop,
-    gains: Mapping[str, float] | None = None,
-    omega: ArrayLike | None = None,
-) -> Figure:
-    """A figure of the free-space impedance and the hybrid parameters of a teleoperator.
-
-    Parameters
-    ----------
-    system
-        A :class:`~teleop_design.models.Teleoperator` (or its closed loop), used as given.
-    gains
-        Gain values.
-    omega
-        Frequencies in rad/s (default: the range of
-        :func:`~teleop_design.analysis.twoport.frequency_range`).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-        Not saved: call ``fig.savefig(path)``.
-    """
-    from ..analysis.twoport import hybrid_response
-
-    return plot_impedance(hybrid_response(system, gains, omega))

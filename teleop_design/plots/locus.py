@@ -15,12 +15,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..analysis.locus import RootLocus
 from ..errors import RequestError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
-
-    from ..analysis.locus import RootLocus
 
 __all__ = ["plot_locus", "save_locus_plot", "view_limits"]
 
@@ -112,7 +111,7 @@ def plot_locus(
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        fig = Figure(figsize=(7.0, 5.6), layout="constrained")
+        fig = Figure(figsize=(7.0, 6.4), layout="constrained")
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
     auto_x, auto_y = view_limits(locus)
@@ -132,16 +131,17 @@ def plot_locus(
     if locus.zeros is not None and locus.zeros.size:
         z = np.asarray(locus.zeros)
         ax.plot(z.real, z.imag, "o", mfc="none", mec="k", ms=7, mew=1.3, label="zeros", ls="none")
+    notes: list[tuple[str, str]] = []
     if mark_crossings:
-        _mark_crossings(ax, locus, ylim)
+        notes += [(line, "C3") for line in _mark_crossings(ax, locus, ylim)]
     if note_cropped:
-        _note_cropped(ax, start, locus.zeros, xlim, ylim)
+        notes += [(line, "0.3") for line in _cropped(start, locus.zeros, xlim, ylim)]
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
     ax.set_xlabel("Re s (rad/s)")
     ax.set_ylabel("Im s (rad/s)")
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.legend(loc="lower left", fontsize=8, framealpha=0.8)
+    _legend_below(ax, notes)
     if title is not None:
         import textwrap
 
@@ -169,10 +169,32 @@ def save_locus_plot(locus: RootLocus, path: str | Path, **kwargs: Any) -> Path:
     return p
 
 
-def _mark_crossings(ax: Axes, locus: RootLocus, ylim: tuple[float, float]) -> None:
-    """Numbered markers at the crossings, listed in a note at the top left."""
+def _legend_below(ax: Axes, notes: list[tuple[str, str]]) -> None:
+    """The legend, then the crossings and the cropped poles and zeros, in one box under the
+    axes, where it covers no branch (each note a handle-less entry in its colour)."""
+    from matplotlib.lines import Line2D
+
+    handles, labels = ax.get_legend_handles_labels()
+    blank = Line2D([], [], ls="none", marker="none")
+    leg = ax.legend(
+        [*handles, *([blank] * len(notes))], [*labels, *(t for t, _ in notes)],
+        loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=ax.transAxes,
+        borderaxespad=3.2, fontsize=7.5, ncol=1, frameon=False, handlelength=1.5,
+    )
+    for text, (_, colour) in zip(leg.get_texts()[len(labels):], notes):
+        text.set_color(colour)
+
+
+_LABEL_GAP = 0.05
+"""Crossing labels closer than this fraction of the window height share one label."""
+
+
+def _mark_crossings(ax: Axes, locus: RootLocus, ylim: tuple[float, float]) -> list[str]:
+    """Markers at the crossings, numbered (close ones share a label); returns the list of
+    crossings, one line each."""
     lines = []
     first = True
+    shown: list[tuple[float, int]] = []
     for k, c in enumerate(locus.limits.crossings, start=1):
         where = "∞" if not np.isfinite(c.omega) else f"{c.omega:.4g} rad/s"
         lines.append(f"{k}: {locus.vary} = {c.gain:.6g} {locus.unit}, ω = {where} ({c.direction})")
@@ -183,12 +205,25 @@ def _mark_crossings(ax: Axes, locus: RootLocus, ylim: tuple[float, float]) -> No
                 label="crossing (◆ to unstable, ■ to stable)" if first else None)
         first = False
         if ylim[0] <= c.omega <= ylim[1]:
-            ax.annotate(str(k), (0.0, c.omega), xytext=(5, 3), textcoords="offset points",
-                        fontsize=8, color="C3")
-    if lines:
-        ax.text(0.01, 0.99, "\n".join(lines), transform=ax.transAxes, ha="left", va="top",
-                fontsize=7, color="C3",
-                bbox={"boxstyle": "round", "fc": "white", "ec": "0.8", "alpha": 0.85})
+            shown.append((float(c.omega), k))
+    for omega, ks in _label_groups(shown, _LABEL_GAP * (ylim[1] - ylim[0])):
+        ax.annotate(", ".join(map(str, ks)), (0.0, omega), xytext=(5, 3),
+                    textcoords="offset points", fontsize=8, color="C3")
+    return lines
+
+
+def _label_groups(shown: list[tuple[float, int]], gap: float) -> list[tuple[float, list[int]]]:
+    """``(ω, number)`` pairs grouped where consecutive ω (sorted) lie closer than ``gap``: each
+    group labelled once, at its highest ω."""
+    groups: list[tuple[float, list[int]]] = []
+    last = -np.inf
+    for omega, k in sorted(shown):
+        if groups and omega - last < gap:
+            groups[-1] = (omega, sorted([*groups[-1][1], k]))
+        else:
+            groups.append((omega, [k]))
+        last = omega
+    return groups
 
 
 def _inside(s: complex, xlim: tuple[float, float], ylim: tuple[float, float]) -> bool:
@@ -219,8 +254,9 @@ def _arrow(ax: Axes, br: NDArray[np.complex128], xlim: tuple[float, float],
     )
 
 
-def _note_cropped(ax: Axes, start: NDArray[np.complex128], zeros: NDArray[np.complex128] | None,
-                  xlim: tuple[float, float], ylim: tuple[float, float]) -> None:
+def _cropped(start: NDArray[np.complex128], zeros: NDArray[np.complex128] | None,
+             xlim: tuple[float, float], ylim: tuple[float, float]) -> list[str]:
+    """One line each for the starting poles and the zeros outside the window."""
     lines = []
     for label, pts in (("poles", start), ("zeros", zeros)):
         if pts is None:
@@ -230,9 +266,7 @@ def _note_cropped(ax: Axes, start: NDArray[np.complex128], zeros: NDArray[np.com
             vals = ", ".join(_fmt(s) for s in sorted(out, key=lambda s: (s.real, s.imag))[:4])
             more = f" (+{len(out) - 4})" if len(out) > 4 else ""
             lines.append(f"not shown: {label} {vals}{more} rad/s")
-    if lines:
-        ax.text(0.99, 0.01, "\n".join(lines), transform=ax.transAxes, ha="right", va="bottom",
-                fontsize=7, color="0.3")
+    return lines
 
 
 def _fmt(s: complex) -> str:
