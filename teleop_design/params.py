@@ -2,7 +2,7 @@
 
 All values are SI: N, m, s, kg, A, V, Ω, H, rad. The paper's Table 1 misprints the motor
 torque constant as 51.9×10³ N·m/A; the value meant, and used here, is 51.9×10⁻³ N·m/A
-(``../shared/docs/model.md``, section 1).
+(``docs/model.md``, section 1).
 """
 
 from __future__ import annotations

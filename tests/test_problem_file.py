@@ -1,7 +1,7 @@
 """Problem files: every key, its defaults, and every error a user can make in one.
 
 The reference values are the problem files' own contents (what was written must be what is
-built) and Table 1 of the paper (``../shared/docs/model.md``, section 1) for the preset.
+built) and Table 1 of the paper (``docs/model.md``, section 1) for the preset.
 """
 
 from __future__ import annotations

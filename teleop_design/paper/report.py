@@ -205,7 +205,7 @@ def reproduction_markdown(rep: Reproduction, figure_files: Mapping[str, str] | N
         "# The paper, reproduced",
         "",
         f"{PAPER}, recomputed with teleop-design {__version__}. The model is "
-        "`../shared/docs/model.md`: Table 1 with Km = 51.9×10⁻³ N·m/A (the table's ×10³ is a "
+        "`teleop_design/docs/model.md`: Table 1 with Km = 51.9×10⁻³ N·m/A (the table's ×10³ is a "
         "typo), the drive rigid, the position sensor on the drive (x3) and the force sensor on "
         "the structure. Every figure part is a problem file in `problems/` (`fig4a.toml` … "
         "`fig9b.toml`) and everything below is computed from those files. Units are SI: Kp in "
