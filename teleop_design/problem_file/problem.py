@@ -225,22 +225,7 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     ProblemFileError
         Malformed TOML, an unknown key or a bad value.
     """
-    if not isinstance(text, str):
-        raise ProblemFileError(source, None, f"the text must be a str, got {type(text).__name__}")
-    try:
-        data = tomllib.loads(text)
-    except RecursionError:
-        raise ProblemFileError(
-            source, _key_at(text, r"[\[{]\s*[\[{]\s*[\[{]\s*[\[{]"),
-            "is not a problem file: arrays or tables nest too deeply",
-        ) from None
-    except ValueError as exc:  # TOMLDecodeError, and an integer of more than 4300 digits
-        if not isinstance(exc, tomllib.TOMLDecodeError) and "digits" in str(exc):
-            raise ProblemFileError(
-                source, _key_at(text, r"\d{4300}"),
-                "has an integer of more than 4300 digits (outside every range)",
-            ) from None
-        raise ProblemFileError(source, None, f"is not valid TOML: {' '.join(str(exc).split())}") from None
+    data = _toml(text, source)
     err = _Err(source)
     err.keys(data, _TOP, "")
     title = data.get("title", default_title)
@@ -266,86 +251,12 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     channel_t = err.table(data, "channel")
 
     base = _base_params(params_t, err, sided=kind == "teleoperator")
+    system: System
     if kind == "effector":
-        order = _order(system_t, "order", err)
-        if "channel" in data:
-            raise err("channel", "applies to a teleoperator; an effector has no channel")
-        for side in ("master", "slave"):
-            if side in gains_t:
-                raise err(
-                    f"gains.{side}",
-                    "an effector has one set of gains: put Kp, Kf, Kd in [gains]",
-                )
-        err.keys(gains_t, GAINS, "gains")
-        gains = {g: err.number(gains_t, g, "gains", rng=GAIN_RANGES[g]) for g in gains_t}
-        keys = {k: f"params.{k}" for k in params_t if k in PARAM_INFO}
-        keys.update({g: f"gains.{g}" for g in GAINS})
-        try:
-            system: System = Effector(base, order)
-        except (ParameterError, ModelError) as exc:
-            raise err(_map_key(keys, False, exc.key) or "params", str(exc)) from None
+        system, gains, keys = _effector(data, system_t, params_t, gains_t, base, err)
     else:
-        m_order = _order(system_t, "master_order", err)
-        s_order = _order(system_t, "slave_order", err)
-        sides = {}
-        for side in ("master", "slave"):
-            over = params_t.get(side, {})
-            if not isinstance(over, dict):
-                raise err(f"params.{side}", "must be a table of Table 1 parameters")
-            sides[side] = _override(base, over, f"params.{side}", err)
-        for g in GAINS:
-            if g in gains_t:
-                raise err(
-                    f"gains.{g}",
-                    f"a teleoperator's gains are per side: put {g} in [gains.master] "
-                    "and [gains.slave]",
-                )
-        err.keys(gains_t, ("master", "slave"), "gains")
-        gains = {}
-        for side in ("master", "slave"):
-            t = err.table(gains_t, side, prefix="gains")
-            err.keys(t, GAINS, f"gains.{side}")
-            for g in t:
-                gains[f"{side}.{g}"] = err.number(t, g, f"gains.{side}", rng=GAIN_RANGES[g])
-        to_slave, to_master = _channels(channel_t, err)
-        keys = {}
-        for side in ("master", "slave"):
-            over = params_t.get(side, {})
-            for k in PARAM_INFO:
-                if k in over:
-                    keys[f"{side}.{k}"] = f"params.{side}.{k}"
-                elif k in params_t:
-                    keys[f"{side}.{k}"] = f"params.{k}"
-            keys.update({f"{side}.{g}": f"gains.{side}.{g}" for g in GAINS})
-        for direction in ("to_slave", "to_master"):
-            ch = f"channel.T_{direction}" if f"T_{direction}" in channel_t else "channel.T"
-            keys[f"channel.T_{direction}"] = keys[f"{direction}.T"] = ch
-        try:
-            system = Teleoperator(
-                sides["master"], sides["slave"], m_order, s_order, to_slave, to_master
-            )
-        except (ParameterError, ModelError) as exc:
-            raise err(_map_key(keys, True, exc.key) or "params", str(exc)) from None
-
-    locus = None
-    if "locus" in data:
-        lt = err.table(data, "locus")
-        err.keys(lt, _LOCUS_KEYS, "locus")
-        vary = lt.get("vary")
-        if not isinstance(vary, str):
-            raise err("locus.vary", f"must name a gain or parameter, got {_short(vary)}")
-        bad = vary_problem(system, vary)
-        if bad:
-            raise err("locus.vary", bad)
-        low = err.number(lt, "from", "locus", allow_inf=True) if "from" in lt else 0.0
-        high = err.number(lt, "to", "locus", allow_inf=True) if "to" in lt else math.inf
-        for end, x in (("from", low), ("to", high)):
-            bad = locus_end_problem(vary, x)
-            if bad:
-                raise err(f"locus.{end}", bad)
-        if not low < high:
-            raise err("locus", f"needs from < to, got from = {low}, to = {high}")
-        locus = LocusRequest(vary, low, high)
+        system, gains, keys = _teleoperator(system_t, params_t, gains_t, channel_t, base, err)
+    locus = _locus(err.table(data, "locus"), system, err) if "locus" in data else None
     design = data.get("design")
     if design is not None and not isinstance(design, dict):
         raise err("design", "must be a table")
@@ -353,6 +264,119 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
         # validated here too, so that every command reports a bad [design] table alike
         parse_design(design, system, gains, source)
     return Problem(source, title, system, gains, locus, design, keys)
+
+
+def _toml(text: str, source: str) -> dict[str, Any]:
+    """The TOML document of ``text``, every failure of the reader a ProblemFileError."""
+    if not isinstance(text, str):
+        raise ProblemFileError(source, None, f"the text must be a str, got {type(text).__name__}")
+    try:
+        data = tomllib.loads(text)
+    except RecursionError:
+        raise ProblemFileError(
+            source, _key_at(text, r"[\[{]\s*[\[{]\s*[\[{]\s*[\[{]"),
+            "is not a problem file: arrays or tables nest too deeply",
+        ) from None
+    except ValueError as exc:  # TOMLDecodeError, and an integer of more than 4300 digits
+        if not isinstance(exc, tomllib.TOMLDecodeError) and "digits" in str(exc):
+            raise ProblemFileError(
+                source, _key_at(text, r"\d{4300}"),
+                "has an integer of more than 4300 digits (outside every range)",
+            ) from None
+        raise ProblemFileError(source, None, f"is not valid TOML: {' '.join(str(exc).split())}") from None
+    return data
+
+
+def _effector(data: Mapping[str, Any], system_t: Mapping[str, Any], params_t: Mapping[str, Any],
+              gains_t: Mapping[str, Any], base: Params,
+              err: _Err) -> tuple[System, dict[str, float], dict[str, str]]:
+    """An effector problem's system, its gains, and its error keys mapped to file keys."""
+    order = _order(system_t, "order", err)
+    if "channel" in data:
+        raise err("channel", "applies to a teleoperator; an effector has no channel")
+    for side in ("master", "slave"):
+        if side in gains_t:
+            raise err(
+                f"gains.{side}",
+                "an effector has one set of gains: put Kp, Kf, Kd in [gains]",
+            )
+    err.keys(gains_t, GAINS, "gains")
+    gains = {g: err.number(gains_t, g, "gains", rng=GAIN_RANGES[g]) for g in gains_t}
+    keys = {k: f"params.{k}" for k in params_t if k in PARAM_INFO}
+    keys.update({g: f"gains.{g}" for g in GAINS})
+    try:
+        system = Effector(base, order)
+    except (ParameterError, ModelError) as exc:
+        raise err(_map_key(keys, False, exc.key) or "params", str(exc)) from None
+    return system, gains, keys
+
+
+def _teleoperator(system_t: Mapping[str, Any], params_t: Mapping[str, Any],
+                  gains_t: Mapping[str, Any], channel_t: Mapping[str, Any], base: Params,
+                  err: _Err) -> tuple[System, dict[str, float], dict[str, str]]:
+    """A teleoperator problem's system, its gains, and its error keys mapped to file keys."""
+    m_order = _order(system_t, "master_order", err)
+    s_order = _order(system_t, "slave_order", err)
+    sides = {}
+    for side in ("master", "slave"):
+        over = params_t.get(side, {})
+        if not isinstance(over, dict):
+            raise err(f"params.{side}", "must be a table of Table 1 parameters")
+        sides[side] = _override(base, over, f"params.{side}", err)
+    for g in GAINS:
+        if g in gains_t:
+            raise err(
+                f"gains.{g}",
+                f"a teleoperator's gains are per side: put {g} in [gains.master] "
+                "and [gains.slave]",
+            )
+    err.keys(gains_t, ("master", "slave"), "gains")
+    gains = {}
+    for side in ("master", "slave"):
+        t = err.table(gains_t, side, prefix="gains")
+        err.keys(t, GAINS, f"gains.{side}")
+        for g in t:
+            gains[f"{side}.{g}"] = err.number(t, g, f"gains.{side}", rng=GAIN_RANGES[g])
+    to_slave, to_master = _channels(channel_t, err)
+    keys = {}
+    for side in ("master", "slave"):
+        over = params_t.get(side, {})
+        for k in PARAM_INFO:
+            if k in over:
+                keys[f"{side}.{k}"] = f"params.{side}.{k}"
+            elif k in params_t:
+                keys[f"{side}.{k}"] = f"params.{k}"
+        keys.update({f"{side}.{g}": f"gains.{side}.{g}" for g in GAINS})
+    for direction in ("to_slave", "to_master"):
+        ch = f"channel.T_{direction}" if f"T_{direction}" in channel_t else "channel.T"
+        keys[f"channel.T_{direction}"] = keys[f"{direction}.T"] = ch
+    try:
+        system = Teleoperator(
+            sides["master"], sides["slave"], m_order, s_order, to_slave, to_master
+        )
+    except (ParameterError, ModelError) as exc:
+        raise err(_map_key(keys, True, exc.key) or "params", str(exc)) from None
+    return system, gains, keys
+
+
+def _locus(lt: Mapping[str, Any], system: System, err: _Err) -> LocusRequest:
+    """The ``[locus]`` table: what to vary, checked against the system, and its range."""
+    err.keys(lt, _LOCUS_KEYS, "locus")
+    vary = lt.get("vary")
+    if not isinstance(vary, str):
+        raise err("locus.vary", f"must name a gain or parameter, got {_short(vary)}")
+    bad = vary_problem(system, vary)
+    if bad:
+        raise err("locus.vary", bad)
+    low = err.number(lt, "from", "locus", allow_inf=True) if "from" in lt else 0.0
+    high = err.number(lt, "to", "locus", allow_inf=True) if "to" in lt else math.inf
+    for end, x in (("from", low), ("to", high)):
+        bad = locus_end_problem(vary, x)
+        if bad:
+            raise err(f"locus.{end}", bad)
+    if not low < high:
+        raise err("locus", f"needs from < to, got from = {low}, to = {high}")
+    return LocusRequest(vary, low, high)
 
 
 def vary_problem(system: System, vary: str) -> str | None:
