@@ -68,8 +68,10 @@ from scipy.optimize import minimize_scalar
 
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
+from ..models.affine import Affine
 from ..models.closed_loop import ClosedLoop
 from ..models.system import System
+from .lowfreq import Bordered, bordered_matrices
 from .poles import finite_eigvals, spectrum
 
 __all__ = [
@@ -127,6 +129,12 @@ class PortProblem:
     """Rows reading each returned quantity from the solution ``[X; W_f]``."""
     read_const: Array
     """Constant part of each returned quantity per case (``D`` times the driven inputs)."""
+
+    def bordered(self) -> Bordered:
+        """``K(s)`` as the low-frequency builder's :class:`~teleop_design.analysis.lowfreq.Bordered`
+        (constant matrices: the loop at its gains)."""
+        return Bordered(Affine(self.K0), Affine(self.K1),
+                        tuple((tau, Affine(Ad)) for tau, Ad in self.delayed), self.n_states)
 
     @property
     def has_delay(self) -> bool:
@@ -233,16 +241,7 @@ class PortProblem:
         RequestError
             ``K(0)`` is singular.
         """
-        if terms < 1:
-            raise RequestError(f"terms must be at least 1, got {terms}")
-        Ks = [self.K0 - sum((Ad for _, Ad in self.delayed), np.zeros_like(self.K0))]
-        K1 = self.K1 + sum((tau * Ad for tau, Ad in self.delayed), np.zeros_like(self.K0))
-        Ks.append(K1)
-        for j in range(2, terms):
-            Ks.append(
-                -sum(((-tau) ** j / math.factorial(j) * Ad for tau, Ad in self.delayed),
-                     np.zeros_like(self.K0))
-            )
+        Ks = [K.const for K in self.bordered().series(terms)]
         Kb0, d0 = self._balanced(Ks[0])
         cond = _skeel(Kb0)
         if not np.isfinite(cond) or cond > _COND_MAX:
@@ -369,18 +368,12 @@ def port_problem(
     ci = [outputs.index(k) for k in prescribed]
     q = len(fi)
     N = n + q
-    K0 = np.zeros((N, N))
-    K0[:n, :n] = -r.A
-    K0[:n, n:] = -r.B[:, fi]
-    K0[n:, :n] = r.C[ci]
-    K0[n:, n:] = r.D[np.ix_(ci, fi)]
-    K1 = np.zeros((N, N))
-    K1[:n, :n] = np.eye(n)
-    delayed = []
-    for tau, Ad in r.delayed:
-        M = np.zeros((N, N))
-        M[:n, :n] = Ad
-        delayed.append((float(tau), M))
+    bl = bordered_matrices(
+        np.eye(n), Affine(r.A), Affine(r.B), Affine(r.C), Affine(r.D),
+        [(tau, Affine(Ad)) for tau, Ad in r.delayed], fi, ci,
+    )
+    K0, K1 = bl.K0.const, bl.K1.const
+    delayed = [(tau, M.const) for tau, M in bl.delayed]
     rhs = np.zeros((N, len(cases)))
     wd_all = np.zeros((len(inputs), len(cases)))
     for j, case in enumerate(cases):

@@ -13,7 +13,9 @@ spring ``k_fs``, the slew drag ``b_fs`` and the apparent mass ``m_fs``. Holding 
 load as well (a second border on ``x_e`` with the force ``F_e`` as multiplier) gives the
 intersystem stiffness and the force the slave applies to the rigid environment.
 
-Every gain set is one slice of a stacked array, solved in one LAPACK call.
+The bordered matrices come from :mod:`teleop_design.analysis.lowfreq` (the one builder the
+criteria and the nlp method use too), affine in the gains; every gain set is one slice of a
+stacked array, solved in one LAPACK call.
 """
 
 from __future__ import annotations
@@ -24,8 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..analysis.lowfreq import bordered
 from ..errors import RequestError
-from ..models.closed_loop import Affine, ClosedLoop
+from ..models.affine import Affine
+from ..models.closed_loop import ClosedLoop
 
 __all__ = ["LowFrequency", "BatchEvaluator"]
 
@@ -67,57 +71,25 @@ class BatchEvaluator:
             loop.check_gain(n)
         self.loop = loop
         self.names = tuple(names)
-        N = loop.E.shape[0]
-        ih, ie = inputs.index("F_h"), inputs.index("F_e")
         oh, oe = outputs.index("x_h"), outputs.index("x_e")
         if loop.C.terms and any(np.any(M[[oh, oe]]) for M in loop.C.terms.values()):
             raise RequestError("handle and slave positions must not depend on the gains")
         fixed = {k: v for k, v in loop.gains.items() if k not in self.names}
+        self._N = loop.E.shape[0]
+        # the bordered series at s = 0 (analysis.lowfreq), free and with the slave's load held
+        free = bordered(loop, ("F_h",), ("x_h",)).series(3)
+        held = bordered(loop, ("F_h", "F_e"), ("x_h", "x_e")).series(1)
+        self._free = [self._pieces(K, fixed) for K in free]
+        self._held = self._pieces(held[0], fixed)
 
-        def pieces(aff: Affine) -> tuple[Array, Array]:
-            const = aff.at(fixed)
-            terms = np.stack([aff.terms.get(n, np.zeros_like(const)) for n in self.names])
-            return const, terms
-
-        A0, Ak = pieces(loop.A)
-        B0, Bk = pieces(loop.B)
-        M0c, M0k = -A0, -Ak
-        M1c, M1k = loop.E.copy(), np.zeros_like(Ak)
-        M2c, M2k = np.zeros_like(A0), np.zeros_like(Ak)
-        for tau, aff in loop.delayed:
-            c, k = pieces(aff)
-            M0c, M0k = M0c - c, M0k - k
-            M1c, M1k = M1c + tau * c, M1k + tau * k
-            M2c, M2k = M2c - 0.5 * tau**2 * c, M2k - 0.5 * tau**2 * k
-        ch = loop.C.const[oh]
-        ce = loop.C.const[oe]
-        self._N = N
-        self._series = (M0c, M0k), (M1c, M1k), (M2c, M2k)
-        self._bh = (B0[:, ih], Bk[:, :, ih])
-        self._be = (B0[:, ie], Bk[:, :, ie])
-        self._ch, self._ce = ch, ce
+    def _pieces(self, aff: Affine, fixed: Mapping[str, float]) -> tuple[Array, Array]:
+        """``(constant at the fixed gains, stacked terms of the varied ones)``."""
+        const = aff.at(fixed)
+        terms = np.stack([aff.terms.get(n, np.zeros_like(const)) for n in self.names])
+        return const, terms
 
     def _stack(self, const: Array, terms: Array, G: Array) -> Array:
         return const[None] + np.einsum("pi,i...->p...", G, terms)
-
-    def _bordered(self, G: Array, hold_slave: bool) -> tuple[Array, Array, Array]:
-        P, N = G.shape[0], self._N
-        extra = 2 if hold_slave else 1
-        size = N + extra
-        out = []
-        bh = self._stack(*self._bh, G)
-        be = self._stack(*self._be, G)
-        for order, (c, k) in enumerate(self._series):
-            Mk = np.zeros((P, size, size))
-            Mk[:, :N, :N] = self._stack(c, k, G)
-            if order == 0:
-                Mk[:, :N, N] = -bh
-                Mk[:, N, :N] = self._ch
-                if hold_slave:
-                    Mk[:, :N, N + 1] = -be
-                    Mk[:, N + 1, :N] = self._ce
-            out.append(Mk)
-        return out[0], out[1], out[2]
 
     def evaluate(self, G: Array | Mapping[str, Array]) -> LowFrequency:
         """Criteria for each row of ``G`` (shape ``(P, len(names))``, or a dict of columns).
@@ -134,7 +106,7 @@ class BatchEvaluator:
             raise RequestError(f"gain array must have {len(self.names)} columns, got {G.shape[1]}")
         P, N = G.shape[0], self._N
         # free space: impose x_h = 1, read F_h's series
-        N0, N1, N2 = self._bordered(G, hold_slave=False)
+        N0, N1, N2 = (self._stack(c, k, G) for c, k in self._free)
         rhs = np.zeros((P, N + 1))
         rhs[:, N] = 1.0
         with np.errstate(all="ignore"):
@@ -143,7 +115,7 @@ class BatchEvaluator:
             y2 = -_solve(N0, _mv(N1, y1) + _mv(N2, y0))
             k_fs, b_fs, m_fs = y0[:, N], y1[:, N], y2[:, N]
             # slave load held: impose x_h = 1 and x_e = 0
-            H0, _, _ = self._bordered(G, hold_slave=True)
+            H0 = self._stack(*self._held, G)
             rhs2 = np.zeros((P, N + 2))
             rhs2[:, N] = 1.0
             z0 = _solve(H0, rhs2)
