@@ -23,9 +23,9 @@ import pytest
 
 from teleop_design.analysis.criteria import intersystem_stiffness
 from teleop_design.analysis.margins import common_gain_margin
-from teleop_design.design import nlp
 from teleop_design.design.evaluate import evaluate
-from teleop_design.design.nlp import NlpStatus, nlp_front, nlp_point
+from teleop_design.design.nlp import NlpSettings, NlpStatus, nlp_front, nlp_point
+from teleop_design.design.nlp.formulation import _Formulation
 from teleop_design.design.pareto import nondominated
 from teleop_design.design.result import FrontStatus
 from teleop_design.design.spec import SENSE, DesignSpec, parse_design
@@ -198,12 +198,11 @@ def test_infeasible_problem_is_reported_naming_the_constraint():
     assert "1.09" in fr.message  # the closest design's margin (16402.8 / 15000)
 
 
-def test_infeasible_damping_under_delay_is_reported(monkeypatch):
+def test_infeasible_damping_under_delay_is_reported():
     # min_damping 0.05 under 2 ms delay: the least damped complex roots of the box stay below
     # 0.041 (collocation spectrum on a 16 x 17 grid of the box, Kp = 200 V/m, Kf = 0 best).
-    monkeypatch.setattr(nlp, "STARTS", 2)
     spec = _spec(text_edits=(("min_damping = 0.02", "min_damping = 0.05"),))
-    fr = nlp_front(spec, 3)
+    fr = nlp_front(spec, 3, settings=NlpSettings(starts=2))
     assert fr.status is FrontStatus.INFEASIBLE
     assert fr.extra["binding"] == "min_damping"
     assert "min_damping" in fr.message
@@ -212,14 +211,12 @@ def test_infeasible_damping_under_delay_is_reported(monkeypatch):
 # --------------------------------------------------------------------------- the active set
 
 
-def test_verification_adds_untracked_roots_until_the_point_holds(default_spec, monkeypatch):
+def test_verification_adds_untracked_roots_until_the_point_holds(default_spec):
     """Tracking only the rightmost root of each case and only the longest delay, the first
     solve misses the constraints of other roots; the check finds them, they are tracked, and
     the level is solved again to the same optimum as with the full tracked set."""
     ref = nlp_point(default_spec, None)
-    monkeypatch.setattr(nlp, "TRACK", 1)
-    monkeypatch.setattr(nlp, "DELAY_FRACTIONS", (1.0,))
-    pt = nlp_point(default_spec, None)
+    pt = nlp_point(default_spec, None, settings=NlpSettings(track=1, delay_fractions=(1.0,)))
     assert pt.status is NlpStatus.OPTIMAL, pt.message
     assert pt.solves > 1
     assert evaluate(default_spec, pt.gains).feasible
@@ -344,7 +341,7 @@ def test_a_case_added_by_another_levels_check_is_seeded_before_tracking():
     from teleop_design.design.result import ConstraintValue, Evaluation
 
     spec = _file_spec("design_light_master_kd.toml")
-    form = nlp._Formulation(spec)
+    form = _Formulation(spec)
     state = form.initial_state(np.full(len(spec.variables), 0.5))
     phi = form.phi(state.t)
     system = spec.scenarios[0].system

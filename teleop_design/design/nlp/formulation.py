@@ -1,0 +1,346 @@
+"""The nlp method's formulation: its loop cases and port systems, the solves of one level
+with their tracked roots, and the active-set check (``docs/nlp.md``)."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...analysis.delay import characteristic_roots
+from ...errors import RequestError
+from ...models.system import System, Teleoperator
+from ..result import ConstraintValue, Evaluation
+from ..spec import DesignSpec
+from .cases import _Case, make_case
+from .checker import _evaluate_cost, _safe_evaluate, _violations
+from .point import NlpPoint, NlpStatus, _Root, _Solved, _State, _Warm
+from .ports import _Port, _port, _port_unknowns, _port_values
+from .program import build_solver, run
+from .settings import BRANCH, DEFAULT, MARGIN, OK_STATUS, PULL, NlpSettings
+from .variables import _phi_num, _start_vector, _with_delay, _with_ke
+
+Array = NDArray[np.float64]
+CArray = NDArray[np.complex128]
+
+
+class _Formulation:
+    """Loop cases, port systems and the IPOPT solvers (cached by the tracked-root layout)."""
+
+    def __init__(self, spec: DesignSpec, settings: NlpSettings = DEFAULT) -> None:
+        for name in spec.objectives:
+            if name == "force_bandwidth":
+                raise RequestError(
+                    "the nlp method cannot optimise 'force_bandwidth' (the first 3 dB crossing "
+                    "over frequency is not a smooth function of the gains); use method 'grid'"
+                )
+        self.spec = spec
+        self.settings = settings
+        self.m = len(spec.variables)
+        self.cases: list[_Case] = []
+        self._solvers: dict[tuple[int, ...], Any] = {}
+        self.evaluations = 0
+        self.rounds = 0
+        self.capacity: list[int] = []
+        phi0 = self.phi(_start_vector(spec, None))
+        c = spec.constraints
+        self.ports: dict[str, _Port] = {}
+        for sc in spec.scenarios:
+            sys_ = sc.system
+            self._add_case("nominal", sc.name, 1.0, sys_, 1.0, phi0)
+            if c.common_gain_margin is not None:
+                self._add_case("common_gain_margin", sc.name, c.common_gain_margin, sys_,
+                               c.common_gain_margin, phi0)
+            if c.delay_max is not None and c.delay_max > 0 and isinstance(sys_, Teleoperator):
+                for f in settings.delay_fractions:
+                    T = f * c.delay_max
+                    self._add_case("delay_max", sc.name, T, _with_delay(sys_, T), 1.0, phi0)
+            if c.Ke_max is not None and c.Ke_max > 0:
+                ke_sys = _with_ke(sys_, c.Ke_max)
+                if ke_sys is not None:
+                    self._add_case("Ke_max", sc.name, c.Ke_max, ke_sys, 1.0, phi0)
+            need = set()
+            if sc.name == spec.scenarios[0].name:
+                need |= set(spec.objectives)
+            if c.max_drag is not None:
+                need.add("drag")
+            if c.max_mass is not None:
+                need.add("mass")
+            if c.min_force_reflection is not None or c.max_force_reflection is not None:
+                need.add("intersystem_stiffness")
+            if need:
+                self.ports[sc.name] = _port(sys_, spec, need, sc.name, phi0)
+
+    # ------------------------------------------------------------------ variables
+
+    def phi(self, t: Array) -> Array:
+        out = np.empty(self.m)
+        for k, v in enumerate(self.spec.variables):
+            out[k] = _phi_num(v.scale, v.low, v.high, float(t[k]))
+        return out
+
+    def gains(self, t: Array) -> dict[str, float]:
+        return self.spec.gains([float(x) for x in self.phi(t)])
+
+    # ------------------------------------------------------------------ cases
+
+    def _add_case(self, kind: Any, scenario: str, value: float, system: System, gamma: float,
+                  phi0: Array) -> _Case:
+        case = make_case(self.spec, kind, scenario, value, system, gamma, phi0)
+        self.cases.append(case)
+        return case
+
+    def exact_roots(self, case: _Case, phi: Array, count: int, max_nodes: int = 200) -> CArray:
+        """Rightmost roots of a case (upper half-plane and real ones), rad/s."""
+        g = {k: case.gain_scale * v for k, v in self.spec.gains(list(phi)).items()}
+        r = case.loop.realize(g)
+        self.evaluations += 1
+        roots = characteristic_roots(r.A, r.delayed, count=count, max_nodes=max_nodes).roots
+        return roots[roots.imag >= 0]
+
+    def initial_state(self, t: Array) -> _State:
+        t = np.clip(np.asarray(t, float), 0.0, 1.0)
+        phi = self.phi(t)
+        roots = [self._seed_roots(case, phi) for case in self.cases]
+        return _State(t, roots)
+
+    def _seed_roots(self, case: _Case, phi: Array) -> list[_Root]:
+        """Those of the ``settings.track`` rightmost roots that could bind: real part above
+        ``−RELEVANT ω_r`` (damping below about ``RELEVANT``, or a real root within
+        ``RELEVANT`` of the floor frequency). Tracking roots far from every bound only adds
+        branch points (where two real roots meet) at which the NLP would stall; a root that
+        comes to matter is found by the check and tracked then."""
+        roots = self.exact_roots(case, phi, self.settings.track, self.settings.seed_nodes)
+        keep = [s for s in roots if s.real / case.omega_r(complex(s)) > -self.settings.relevant]
+        return [_Root(complex(s), case.null_vector(phi, complex(s))) for s in keep]
+
+    def _complete(self, state: _State, phi: Array) -> None:
+        """Seed the roots of the cases added since ``state`` was made (by the check of
+        another level): a state has one root list per case."""
+        while len(state.roots) < len(self.cases):
+            state.roots.append(self._seed_roots(self.cases[len(state.roots)], phi))
+
+    def _far_roots(self, state: _State) -> set[tuple[int, int]]:
+        """Tracked roots that have moved far from every bound (``Re s < −RELEVANT ω_r``)."""
+        return {(ci, ri) for ci, (case, roots) in enumerate(zip(self.cases, state.roots))
+                for ri, r in enumerate(roots) if r.s.real < -self.settings.relevant * case.omega_r(r.s)}
+
+    def _branch_points(self, state: _State) -> list[tuple[int, int]]:
+        """Tracked roots at a branch point (a double root: ``wᴴ M'(s) v ≈ 0``), where the root
+        is not a smooth function of the gains and IPOPT stalls."""
+        phi = self.phi(state.t)
+        out = []
+        for ci, (case, roots) in enumerate(zip(self.cases, state.roots)):
+            _, dl = case.matrices(phi)
+            for ri, r in enumerate(roots):
+                U, _, Vh = np.linalg.svd(case.char_matrix(phi, r.s))
+                w, v = U[:, -1], Vh[-1].conj()
+                dM = case.E + sum((tau * np.exp(-r.s * tau) * D for tau, D in dl),
+                                  np.zeros_like(case.E, dtype=complex))
+                if abs(w.conj() @ dM @ v) <= BRANCH * np.linalg.norm(dM, 2):
+                    out.append((ci, ri))
+        return out
+
+    # ------------------------------------------------------------------ one level
+
+    def level(self, state: _State, bound: float | None, which: int) -> NlpPoint:
+        """Solve one level and check it (with the active-set rounds)."""
+        t0, ev0 = time.perf_counter(), self.evaluations
+        return self.check(self.solve(state, bound, which), t0, ev0)
+
+    def solve(self, state: _State, bound: float | None, which: int,
+              keep: float | None = None) -> _Solved:
+        """One IPOPT run from ``state`` (the ε-constraint applies only with ``which == 0``;
+        ``keep`` holds the first objective at least that good, for a lexicographic step)."""
+        state = _State(state.t.copy(), [list(r) for r in state.roots])
+        phi = self.phi(state.t)
+        self._complete(state, phi)
+        eps = bound if which == 0 else None
+        iters = 0
+        for _ in range(3):
+            sol = run(self, state, eps, which, keep)
+            self.rounds += 1
+            iters += sol["iterations"]
+            state = sol["state"]
+            far = self._far_roots(state)
+            stuck = set(self._branch_points(state)) | far
+            for ci, ri in sorted(stuck, reverse=True):
+                del state.roots[ci][ri]
+            if any(k not in far or sol["pull"].get(k, 0.0) > PULL for k in stuck):
+                # a root at a branch point, or a root far from every bound whose equations
+                # held the solution (it met another root there): solve again without it
+                # (the check tracks it again if it comes to matter)
+                continue
+            if sol["status"] not in OK_STATUS and sol["violation"] <= 1e-9:
+                # IPOPT gave up at a feasible point (a restoration phase that ended there):
+                # solve again from it
+                continue
+            break
+        converged = sol["status"] in OK_STATUS
+        return _Solved(sol["state"], sol["status"], converged, sol["active"], iters,
+                       self.objective_values(sol["state"].t), bound, which, keep)
+
+    def check(self, sol: _Solved, t0: float, ev0: int, ev: Evaluation | None = None) -> NlpPoint:
+        """Verify a solved level by :func:`evaluate`; where it fails, track what failed and
+        solve again (up to ``settings.rounds`` solves in all). ``ev``: the check of ``sol`` if
+        already made."""
+        spec = self.spec
+        iters, solves = sol.iterations, 1
+        msg = ""
+        rounds = self.settings.rounds
+        for k in range(rounds):
+            if ev is None:
+                ev = _safe_evaluate(spec, self.gains(sol.state.t))
+                self.evaluations += _evaluate_cost(spec)
+            if not sol.converged:
+                kind = NlpStatus.INFEASIBLE if "Infeasible" in sol.status else NlpStatus.FAILED
+                what = (" (the model evaluated to NaN or inf at a trial point)"
+                        if sol.status == "Invalid_Number_Detected" else "")
+                msg = f"IPOPT: {sol.status}{what}; {_violations(ev)}"
+                return self._point(kind, sol, ev, msg, ev0, (solves, iters), t0)
+            if ev is not None and ev.feasible:
+                return self._point(NlpStatus.OPTIMAL, sol, ev, f"IPOPT: {sol.status}", ev0,
+                                   (solves, iters), t0)
+            if ev is None:
+                msg = "the independent check failed at the solver's point"
+                break
+            msg = f"not verified after {k + 1} solves: {_violations(ev)}"
+            if k + 1 == rounds or not self._augment(sol.state, ev):
+                break
+            sol = self.solve(sol.state, sol.bound, sol.which, sol.keep)
+            iters += sol.iterations
+            solves += 1
+            ev = None
+        return self._point(NlpStatus.FAILED, sol, ev, msg, ev0, (solves, iters), t0)
+
+    def _point(self, status: NlpStatus, sol: _Solved, ev: Evaluation | None, msg: str,
+               ev0: int, runs: tuple[int, int], t0: float) -> NlpPoint:
+        spec = self.spec
+        phi = self.phi(sol.state.t)
+        values = {v.name: float(x) for v, x in zip(spec.variables, phi)}
+        gains = spec.gains(values)
+        if ev is not None and all(math.isfinite(ev.objectives.get(n, math.nan))
+                                  for n in spec.objectives):
+            objs = dict(ev.objectives)
+        else:
+            objs = dict(sol.objectives)
+        names = set(sol.active)
+        order = []
+        if ev is not None:
+            names |= {cv.name for cv in ev.constraints if cv.active}
+            order = [cv.name for cv in ev.constraints]
+        on_bound = False
+        if sol.bound is not None and sol.which == 0:
+            j1 = objs[spec.objectives[1]]
+            on_bound = abs(j1 - sol.bound) <= 1e-6 * max(abs(sol.bound), 1e-300)
+        act = tuple(sorted(names, key=lambda n: (order.index(n) if n in order else len(order), n)))
+        return NlpPoint(status, values, gains, objs, ev, sol.bound if sol.which == 0 else None,
+                        on_bound, act, msg, self.evaluations - ev0, runs[0], runs[1],
+                        time.perf_counter() - t0, _Warm(self, sol.state))
+
+    # ------------------------------------------------------------------ numeric objectives
+
+    def solver(self, layout: tuple[int, ...]) -> Any:
+        """The IPOPT solver for ``layout`` root slots per case (built once per layout)."""
+        if layout not in self._solvers:
+            self._solvers[layout] = build_solver(self.spec, self.cases, self.ports, layout)
+        return self._solvers[layout]
+
+    def objective_values(self, t: Array) -> dict[str, float]:
+        port = self.ports[self.spec.scenarios[0].name]
+        vals = _port_values(port, _port_unknowns(port, self.phi(t)))
+        return {n: float(vals[n]) for n in self.spec.objectives}
+
+
+
+    # ------------------------------------------------------------------ active set
+
+    def _augment(self, state: _State, ev: Evaluation) -> bool:
+        """Track what the check found violated; ``False`` if there is nothing to add."""
+        changed = False
+        phi = self.phi(state.t)
+        self._complete(state, phi)  # the levels are solved before any is checked
+        for cv in ev.violated:
+            if cv.name in ("stable", "spectral_abscissa", "min_damping"):
+                kinds = ("nominal",)
+            elif cv.name in ("common_gain_margin", "delay_max", "Ke_max"):
+                kinds = (cv.name,)
+            else:
+                continue
+            idx = [i for i, c in enumerate(self.cases) if c.kind in kinds and c.scenario == cv.scenario]
+            added = False
+            for i in idx:
+                added |= self._add_roots(i, state, phi)
+            if not added and cv.name in ("common_gain_margin", "delay_max", "Ke_max"):
+                added = self._add_interval_case(cv, state, phi)
+            changed |= added
+        return changed
+
+    def _add_roots(self, i: int, state: _State, phi: Array) -> bool:
+        case = self.cases[i]
+        count = case.loop.n_dynamic if case.damping else self.settings.track
+        tracked = state.roots[i]
+        # drop duplicates (two tracked roots that converged to one)
+        uniq: list[_Root] = []
+        for r in tracked:
+            if not any(abs(r.s - u.s) <= 1e-6 * max(abs(u.s), 1.0) for u in uniq):
+                uniq.append(r)
+        changed = len(uniq) != len(tracked)
+        zeta = self.spec.constraints.min_damping
+        for s in self.exact_roots(case, phi, count):
+            if any(abs(s - u.s) <= 1e-6 * max(abs(u.s), 1.0) for u in uniq):
+                continue
+            om = case.omega_r(s)
+            bad = s.real / om > -10 * MARGIN
+            if case.abscissa is not None:
+                bad |= s.real > case.abscissa - 10 * MARGIN * om
+            if case.damping and zeta is not None and abs(s.imag) > 1e-9 * abs(s):
+                bad |= -s.real / abs(s) < zeta + 10 * MARGIN
+            if bad:
+                uniq.append(_Root(complex(s), case.null_vector(phi, complex(s))))
+                changed = True
+        state.roots[i] = uniq
+        return changed
+
+    def _add_interval_case(self, cv: ConstraintValue, state: _State, phi: Array) -> bool:
+        """A new case inside ``(value, limit)`` where the exact check found instability."""
+        sc = next(s for s in self.spec.scenarios if s.name == cv.scenario)
+        floor = 1.0 if cv.name == "common_gain_margin" else 0.0  # a scale below 1 is not asked
+        lo, hi = max(float(cv.value), floor), float(cv.limit)
+        if not lo < hi:
+            return False
+        cands = [lo + f * (hi - lo) for f in (0.05, 0.25, 0.5, 0.75)]
+        best: tuple[float, float] | None = None
+        for x in cands:
+            if any(c.kind == cv.name and c.scenario == cv.scenario
+                   and abs(c.value - x) <= 1e-9 * max(abs(x), 1e-300) for c in self.cases):
+                continue
+            system, gamma = self._interval_system(cv.name, sc.system, x)
+            if system is None:
+                continue
+            probe = self._probe(system, gamma, phi)
+            if best is None or probe > best[1]:
+                best = (x, probe)
+        if best is None or best[1] < 0:
+            return False
+        system, gamma = self._interval_system(cv.name, sc.system, best[0])
+        assert system is not None
+        self._add_case(cv.name, cv.scenario, best[0], system, gamma, phi)
+        return True
+
+    def _interval_system(self, kind: str, system: System, x: float) -> tuple[System | None, float]:
+        if kind == "common_gain_margin":
+            return system, x
+        if kind == "delay_max":
+            return (_with_delay(system, x) if isinstance(system, Teleoperator) else None), 1.0
+        return _with_ke(system, x), 1.0
+
+    def _probe(self, system: System, gamma: float, phi: Array) -> float:
+        g = {k: gamma * v for k, v in self.spec.gains(list(phi)).items()}
+        r = system.closed_loop(g).realize()
+        self.evaluations += 1
+        return float(characteristic_roots(r.A, r.delayed, count=1).spectral_abscissa)
+
