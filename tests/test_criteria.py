@@ -661,3 +661,25 @@ def test_analyze_report_fig9a_decides_stability_without_contradiction():
     assert rep["spectral_abscissa"] < 0
     assert rep["stable"] and rep["stability"] == "stable" and rep["stability_reason"] is None
     assert "stable:      yes" in format_analyze(rep)
+
+
+def test_analyses_take_a_system_at_gains_or_a_closed_loop_alike():
+    """The one input convention (``twoport.as_loop``): ``(system, gains)`` and the system's
+    closed loop at those gains are the same loop, so every port criterion agrees exactly
+    (the same matrices, the same solve); gains given with a loop are applied on top of its
+    own. A loop carries no Ke, so its contact range is reported not applicable."""
+    t = Teleoperator()
+    g = {"master.Kp": 1e4, "slave.Kp": 1e4, "master.Kf": 2.0}
+    loop = t.closed_loop(g)
+    a, b = criteria(t, g), criteria(loop)
+    assert b.intersystem_stiffness == a.intersystem_stiffness
+    assert b.free_space == a.free_space
+    assert b.force_reflection_ratio == a.force_reflection_ratio
+    assert b.force_bandwidth == a.force_bandwidth
+    assert set(b.not_applicable) == {"critical_Ke"}
+    assert "closed loop" in b.not_applicable["critical_Ke"]
+    on_top = t.closed_loop({"master.Kp": 1e4, "slave.Kp": 1e4})
+    assert static_contact(on_top, {"master.Kf": 2.0}) == static_contact(t, g)
+    assert port_problem(t, g, free=("F_h",), prescribed=("x_h",), cases=({"x_h": 1.0},)
+                        ).series(3).tolist() == port_problem(
+        loop, free=("F_h",), prescribed=("x_h",), cases=({"x_h": 1.0},)).series(3).tolist()

@@ -312,7 +312,7 @@ def force_bandwidth(
     prob = _hybrid_problem(loop)
     h0 = float(prob.series(1)[0, 0, 1])
     poles = prob.poles()
-    lo, hi = frequency_range(loop, poles if poles is not None else ())
+    lo, hi = frequency_range(loop, extra=poles if poles is not None else ())
     if h0 == 0 or not np.isfinite(h0):
         return ForceBandwidth(None, h0, None, hi)
     count = max(int(np.ceil(points_per_decade * np.log10(hi / lo))), 10)
@@ -375,7 +375,7 @@ class ContactRange:
 
 @with_single_blas_thread
 def contact_range(
-    system: System, gains: Mapping[str, float] | None = None, *, Ke_max: float = 1e9
+    system: System | ClosedLoop, gains: Mapping[str, float] | None = None, *, Ke_max: float = 1e9
 ) -> ContactRange:
     """Stable intervals of the slave's environment stiffness ``Ke`` (its ``B6``, ``M6`` kept).
 
@@ -389,8 +389,14 @@ def contact_range(
     Raises
     ------
     RequestError
-        Not an effector or teleoperator, or a bad ``Ke_max``.
+        Not an effector or teleoperator, or a bad ``Ke_max``; :class:`NotApplicable` for a
+        :class:`ClosedLoop` (the analyses' other input form: ``Ke`` enters the plant, so the
+        range needs the system).
     """
+    if isinstance(system, ClosedLoop):
+        raise NotApplicable(
+            "the contact range needs the system, not its closed loop: Ke enters the plant"
+        )
     if not isinstance(system, (Teleoperator, Effector)):
         raise RequestError("contact_range needs an Effector or a Teleoperator")
     vary = "slave.Ke" if isinstance(system, Teleoperator) else "Ke"
@@ -474,21 +480,26 @@ class Criteria:
 
 
 @with_single_blas_thread
-def criteria(system: System, gains: Mapping[str, float] | None = None) -> Criteria:
+def criteria(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> Criteria:
     """Every criterion of ``../shared/docs/model.md``, section 3, except the margins.
 
     A criterion that raises :class:`NotApplicable` (the structure does not define it, or its
     port problem is singular at these gains) is ``None`` with the reason in
     ``not_applicable``; the others are computed as usual.
 
+    ``system`` is a :class:`System` at ``gains`` or a :class:`ClosedLoop` (``gains`` on top
+    of its own; its contact range is not applicable: ``Ke`` enters the plant).
+
     Raises
     ------
     RequestError
         Bad input (an unknown or non-finite gain, ``key`` naming it).
     """
-    check_instance(system, (Effector, Teleoperator), "system", "an Effector or a Teleoperator")
+    check_instance(system, (Effector, Teleoperator, ClosedLoop), "system",
+                   "an Effector, a Teleoperator or a ClosedLoop")
     check_mapping(gains, "gains")
-    as_loop(system, gains)  # bad gains are errors, not inapplicable criteria
+    loop = as_loop(system, gains)  # bad gains are errors, not inapplicable criteria
+    teleop = _kind(loop) == "teleoperator"
     skipped: dict[str, str] = {}
 
     def attempt(names: tuple[str, ...], compute: Any) -> Any:
@@ -505,11 +516,11 @@ def criteria(system: System, gains: Mapping[str, float] | None = None) -> Criter
                  lambda: static_contact(system, gains))
     fs = attempt(("free_space",), lambda: free_space_impedance(system, gains))
     bw = None
-    if isinstance(system, Teleoperator):
+    if teleop:
         fb = attempt(("force_bandwidth",), lambda: force_bandwidth(system, gains))
         bw = fb.omega if fb is not None else None
     cr = attempt(("critical_Ke",), lambda: contact_range(system, gains))
-    if not isinstance(system, Teleoperator):
+    if not teleop:
         skipped.pop("force_reflection_ratio", None)  # an effector has none at all
     return Criteria(
         sc.stiffness if sc else None,

@@ -94,7 +94,10 @@ _COND_SINGULAR = 1e16  # K(s) at s ≠ 0: numerically singular (the bordered for
 
 
 def as_loop(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> ClosedLoop:
-    """The closed loop of ``system`` at ``gains`` (a loop is returned with ``gains`` applied).
+    """The closed loop of ``system`` at ``gains``: how every analysis takes its input.
+
+    ``system`` is a :class:`System` (then ``gains`` are its gains, missing ones 0) or a
+    :class:`ClosedLoop` (then ``gains``, if given, are applied on top of its own).
 
     Raises
     ------
@@ -315,7 +318,8 @@ def _solve_scaled(M: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
 
 @with_single_blas_thread
 def port_problem(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None = None,
     *,
     free: Sequence[str],
     prescribed: Sequence[str],
@@ -326,8 +330,11 @@ def port_problem(
 
     Parameters
     ----------
-    loop
-        The closed loop (its nominal gains are used).
+    system
+        A :class:`System` (then ``gains`` are its gains) or a :class:`ClosedLoop` (then
+        ``gains``, if given, are applied on top of its own); see :func:`as_loop`.
+    gains
+        Gain values (missing gains are 0).
     free
         Inputs left as unknowns (forces found from imposed motions).
     prescribed
@@ -347,6 +354,7 @@ def port_problem(
             f"a port problem needs as many free inputs as prescribed outputs, got {list(free)} "
             f"and {list(prescribed)}"
         )
+    loop = as_loop(system, gains)
     inputs = [s.name for s in loop.inputs]
     outputs = [s.name for s in loop.outputs]
     for name in free:
@@ -470,13 +478,19 @@ class HybridResponse:
         return plot_impedance(self, fig=fig)
 
 
-def frequency_range(loop: ClosedLoop, extra: Sequence[complex] = ()) -> tuple[float, float]:
-    """A frequency range (rad/s) covering the loop's dynamics.
+def frequency_range(
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None = None,
+    extra: Sequence[complex] = (),
+) -> tuple[float, float]:
+    """A frequency range (rad/s) covering the dynamics of the loop of ``system`` at ``gains``
+    (:func:`as_loop`).
 
     From a hundredth of the smallest nonzero pole magnitude to a hundred times the largest
     (the delay-free poles, with ``1/τ`` for each exact delay ``τ`` and the ``extra`` poles).
     A pole below 1e-8 of the largest magnitude counts as a pole at ``s = 0`` (a free drift).
     """
+    loop = as_loop(system, gains)
     mags = list(np.abs(spectrum(loop).poles)) + [abs(p) for p in extra]
     mags += [1.0 / tau for tau, _ in loop.delayed if tau > 0]
     mags = [m for m in mags if np.isfinite(m)]
@@ -515,7 +529,7 @@ def hybrid_response(
     loop = _teleop_loop(system, gains)
     prob = _hybrid_problem(loop)
     if omega is None:
-        lo, hi = frequency_range(loop, prob.poles() if prob.poles() is not None else ())
+        lo, hi = frequency_range(loop, extra=prob.poles() if prob.poles() is not None else ())
         w = np.geomspace(lo, hi, 400)
     else:
         w = np.atleast_1d(np.asarray(omega, dtype=float))
@@ -644,7 +658,7 @@ def llewellyn(
     prob = _hybrid_problem(loop)
     poles = prob.poles()
     if omega_range is None:
-        lo, hi = frequency_range(loop, poles if poles is not None else ())
+        lo, hi = frequency_range(loop, extra=poles if poles is not None else ())
     else:
         lo, hi = (float(v) for v in omega_range)
         if not (0 < lo < hi < np.inf):
