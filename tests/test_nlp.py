@@ -25,6 +25,7 @@ from teleop_design.analysis.criteria import intersystem_stiffness
 from teleop_design.analysis.margins import common_gain_margin
 from teleop_design.design.evaluate import evaluate
 from teleop_design.design.nlp import NlpSettings, NlpStatus, nlp_front, nlp_point
+from teleop_design.design.nlp.active import augment
 from teleop_design.design.nlp.formulation import _Formulation
 from teleop_design.design.pareto import nondominated
 from teleop_design.design.result import FrontStatus
@@ -349,7 +350,7 @@ def test_a_case_added_by_another_levels_check_is_seeded_before_tracking():
     assert len(state.roots) == len(form.cases) - 1
     cv = ConstraintValue("common_gain_margin", 1.2, 1.5, ">=", False, False, "1")
     ev = Evaluation(form.gains(state.t), {}, (cv,), False)
-    form._augment(state, ev)
+    augment(form, state, ev)
     assert len(state.roots) == len(form.cases)
 
 

@@ -13,14 +13,15 @@ from numpy.typing import NDArray
 from ...analysis.delay import characteristic_roots
 from ...errors import RequestError
 from ...models.system import System, Teleoperator
-from ..result import ConstraintValue, Evaluation
+from ..result import Evaluation
 from ..spec import DesignSpec
+from .active import augment
 from .cases import _Case, make_case
 from .checker import _evaluate_cost, _safe_evaluate, _violations
 from .point import NlpPoint, NlpStatus, _Root, _Solved, _State, _Warm
 from .ports import _Port, _port, _port_unknowns, _port_values
 from .program import build_solver, run
-from .settings import BRANCH, DEFAULT, MARGIN, OK_STATUS, PULL, NlpSettings
+from .settings import BRANCH, DEFAULT, OK_STATUS, PULL, NlpSettings
 from .variables import _phi_num, _start_vector, _with_delay, _with_ke
 
 Array = NDArray[np.float64]
@@ -208,7 +209,7 @@ class _Formulation:
                 msg = "the independent check failed at the solver's point"
                 break
             msg = f"not verified after {k + 1} solves: {_violations(ev)}"
-            if k + 1 == rounds or not self._augment(sol.state, ev):
+            if k + 1 == rounds or not augment(self, sol.state, ev):
                 break
             sol = self.solve(sol.state, sol.bound, sol.which, sol.keep)
             iters += sol.iterations
@@ -253,94 +254,3 @@ class _Formulation:
         port = self.ports[self.spec.scenarios[0].name]
         vals = _port_values(port, _port_unknowns(port, self.phi(t)))
         return {n: float(vals[n]) for n in self.spec.objectives}
-
-
-
-    # ------------------------------------------------------------------ active set
-
-    def _augment(self, state: _State, ev: Evaluation) -> bool:
-        """Track what the check found violated; ``False`` if there is nothing to add."""
-        changed = False
-        phi = self.phi(state.t)
-        self._complete(state, phi)  # the levels are solved before any is checked
-        for cv in ev.violated:
-            if cv.name in ("stable", "spectral_abscissa", "min_damping"):
-                kinds = ("nominal",)
-            elif cv.name in ("common_gain_margin", "delay_max", "Ke_max"):
-                kinds = (cv.name,)
-            else:
-                continue
-            idx = [i for i, c in enumerate(self.cases) if c.kind in kinds and c.scenario == cv.scenario]
-            added = False
-            for i in idx:
-                added |= self._add_roots(i, state, phi)
-            if not added and cv.name in ("common_gain_margin", "delay_max", "Ke_max"):
-                added = self._add_interval_case(cv, state, phi)
-            changed |= added
-        return changed
-
-    def _add_roots(self, i: int, state: _State, phi: Array) -> bool:
-        case = self.cases[i]
-        count = case.loop.n_dynamic if case.damping else self.settings.track
-        tracked = state.roots[i]
-        # drop duplicates (two tracked roots that converged to one)
-        uniq: list[_Root] = []
-        for r in tracked:
-            if not any(abs(r.s - u.s) <= 1e-6 * max(abs(u.s), 1.0) for u in uniq):
-                uniq.append(r)
-        changed = len(uniq) != len(tracked)
-        zeta = self.spec.constraints.min_damping
-        for s in self.exact_roots(case, phi, count):
-            if any(abs(s - u.s) <= 1e-6 * max(abs(u.s), 1.0) for u in uniq):
-                continue
-            om = case.omega_r(s)
-            bad = s.real / om > -10 * MARGIN
-            if case.abscissa is not None:
-                bad |= s.real > case.abscissa - 10 * MARGIN * om
-            if case.damping and zeta is not None and abs(s.imag) > 1e-9 * abs(s):
-                bad |= -s.real / abs(s) < zeta + 10 * MARGIN
-            if bad:
-                uniq.append(_Root(complex(s), case.null_vector(phi, complex(s))))
-                changed = True
-        state.roots[i] = uniq
-        return changed
-
-    def _add_interval_case(self, cv: ConstraintValue, state: _State, phi: Array) -> bool:
-        """A new case inside ``(value, limit)`` where the exact check found instability."""
-        sc = next(s for s in self.spec.scenarios if s.name == cv.scenario)
-        floor = 1.0 if cv.name == "common_gain_margin" else 0.0  # a scale below 1 is not asked
-        lo, hi = max(float(cv.value), floor), float(cv.limit)
-        if not lo < hi:
-            return False
-        cands = [lo + f * (hi - lo) for f in (0.05, 0.25, 0.5, 0.75)]
-        best: tuple[float, float] | None = None
-        for x in cands:
-            if any(c.kind == cv.name and c.scenario == cv.scenario
-                   and abs(c.value - x) <= 1e-9 * max(abs(x), 1e-300) for c in self.cases):
-                continue
-            system, gamma = self._interval_system(cv.name, sc.system, x)
-            if system is None:
-                continue
-            probe = self._probe(system, gamma, phi)
-            if best is None or probe > best[1]:
-                best = (x, probe)
-        if best is None or best[1] < 0:
-            return False
-        system, gamma = self._interval_system(cv.name, sc.system, best[0])
-        assert system is not None
-        self._add_case(cv.name, cv.scenario, best[0], system, gamma, phi)
-        return True
-
-    def _interval_system(self, kind: str, system: System, x: float) -> tuple[System | None, float]:
-        if kind == "common_gain_margin":
-            return system, x
-        if kind == "delay_max":
-            return (_with_delay(system, x) if isinstance(system, Teleoperator) else None), 1.0
-        return _with_ke(system, x), 1.0
-
-    def _probe(self, system: System, gamma: float, phi: Array) -> float:
-        g = {k: gamma * v for k, v in self.spec.gains(list(phi)).items()}
-        r = system.closed_loop(g).realize()
-        self.evaluations += 1
-        return float(characteristic_roots(r.A, r.delayed, count=1).spectral_abscissa)
-
