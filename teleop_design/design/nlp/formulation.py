@@ -46,34 +46,29 @@ class _Formulation:
         self.evaluations = 0
         self.rounds = 0
         self.capacity: list[int] = []
-        phi0 = self.phi(_start_vector(spec, None))
-        c = spec.constraints
         self.ports: dict[str, _Port] = {}
+        phi0 = self.phi(_start_vector(spec, None))
         for sc in spec.scenarios:
-            sys_ = sc.system
-            self._add_case("nominal", sc.name, 1.0, sys_, 1.0, phi0)
-            if c.common_gain_margin is not None:
-                self._add_case("common_gain_margin", sc.name, c.common_gain_margin, sys_,
-                               c.common_gain_margin, phi0)
-            if c.delay_max is not None and c.delay_max > 0 and isinstance(sys_, Teleoperator):
-                for f in settings.delay_fractions:
-                    T = f * c.delay_max
-                    self._add_case("delay_max", sc.name, T, _with_delay(sys_, T), 1.0, phi0)
-            if c.Ke_max is not None and c.Ke_max > 0:
-                ke_sys = _with_ke(sys_, c.Ke_max)
-                if ke_sys is not None:
-                    self._add_case("Ke_max", sc.name, c.Ke_max, ke_sys, 1.0, phi0)
-            need = set()
-            if sc.name == spec.scenarios[0].name:
-                need |= set(spec.objectives)
-            if c.max_drag is not None:
-                need.add("drag")
-            if c.max_mass is not None:
-                need.add("mass")
-            if c.min_force_reflection is not None or c.max_force_reflection is not None:
-                need.add("intersystem_stiffness")
+            self._scenario_cases(sc.name, sc.system, phi0)
+            need = _port_needs(spec, sc.name)
             if need:
-                self.ports[sc.name] = _port(sys_, spec, need, sc.name, phi0)
+                self.ports[sc.name] = _port(sc.system, spec, need, sc.name, phi0)
+
+    def _scenario_cases(self, name: str, system: System, phi0: Array) -> None:
+        """The loop cases of one scenario imposed from the start (``docs/nlp.md``)."""
+        c = self.spec.constraints
+        self._add_case("nominal", name, 1.0, system, 1.0, phi0)
+        if c.common_gain_margin is not None:
+            self._add_case("common_gain_margin", name, c.common_gain_margin, system,
+                           c.common_gain_margin, phi0)
+        if c.delay_max is not None and c.delay_max > 0 and isinstance(system, Teleoperator):
+            for f in self.settings.delay_fractions:
+                T = f * c.delay_max
+                self._add_case("delay_max", name, T, _with_delay(system, T), 1.0, phi0)
+        if c.Ke_max is not None and c.Ke_max > 0:
+            ke_sys = _with_ke(system, c.Ke_max)
+            if ke_sys is not None:
+                self._add_case("Ke_max", name, c.Ke_max, ke_sys, 1.0, phi0)
 
     # ------------------------------------------------------------------ variables
 
@@ -110,8 +105,8 @@ class _Formulation:
 
     def _seed_roots(self, case: _Case, phi: Array) -> list[_Root]:
         """Those of the ``settings.track`` rightmost roots that could bind: real part above
-        ``−RELEVANT ω_r`` (damping below about ``RELEVANT``, or a real root within
-        ``RELEVANT`` of the floor frequency). Tracking roots far from every bound only adds
+        ``−relevant ω_r`` (damping below about ``relevant``, or a real root within
+        ``relevant`` of the floor frequency; ``settings.relevant``). Tracking roots far from every bound only adds
         branch points (where two real roots meet) at which the NLP would stall; a root that
         comes to matter is found by the check and tracked then."""
         roots = self.exact_roots(case, phi, self.settings.track, self.settings.seed_nodes)
@@ -125,7 +120,7 @@ class _Formulation:
             state.roots.append(self._seed_roots(self.cases[len(state.roots)], phi))
 
     def _far_roots(self, state: _State) -> set[tuple[int, int]]:
-        """Tracked roots that have moved far from every bound (``Re s < −RELEVANT ω_r``)."""
+        """Tracked roots that have moved far from every bound (``Re s < −relevant ω_r``)."""
         return {(ci, ri) for ci, (case, roots) in enumerate(zip(self.cases, state.roots))
                 for ri, r in enumerate(roots) if r.s.real < -self.settings.relevant * case.omega_r(r.s)}
 
@@ -254,3 +249,18 @@ class _Formulation:
         port = self.ports[self.spec.scenarios[0].name]
         vals = _port_values(port, _port_unknowns(port, self.phi(t)))
         return {n: float(vals[n]) for n in self.spec.objectives}
+
+
+def _port_needs(spec: DesignSpec, scenario: str) -> set[str]:
+    """The port quantities a scenario's objectives and smooth limits need."""
+    c = spec.constraints
+    need = set()
+    if scenario == spec.scenarios[0].name:
+        need |= set(spec.objectives)
+    if c.max_drag is not None:
+        need.add("drag")
+    if c.max_mass is not None:
+        need.add("mass")
+    if c.min_force_reflection is not None or c.max_force_reflection is not None:
+        need.add("intersystem_stiffness")
+    return need
