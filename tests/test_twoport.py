@@ -273,3 +273,50 @@ def test_hybrid_poles_have_no_spurious_infinite_pole():
     p0, p1 = _hybrid_problem(loop).poles(), _hybrid_problem(other).poles()
     assert p0.size == p1.size and np.max(np.abs(p0)) < 1e4
     assert np.max(np.abs(p1)) == pytest.approx(np.max(np.abs(p0)), rel=1e-6)
+
+
+# --------------------------------------------------------------------------- the one builder
+
+
+def test_lowfreq_builder_at_the_gains_is_the_port_problems_matrix():
+    """``lowfreq.bordered`` (affine in the gains, the loop's own form) at the loop's gains is
+    the matrix ``port_problem`` solves (built from the realized loop) where the loop is in
+    standard form: the same blocks of the same sums, so equal to the last bit."""
+    from teleop_design.analysis.lowfreq import bordered
+    from teleop_design.analysis.twoport import port_problem
+
+    t = Teleoperator(to_slave=Channel("delay", 0.002), to_master=Channel("delay", 0.003))
+    g = {"master.Kp": 1.2e4, "slave.Kp": 0.9e4, "master.Kf": 0.02, "slave.Kd": 4.0}
+    loop = t.closed_loop(g)
+    prob = port_problem(loop, free=("F_h", "F_e"), prescribed=("x_h", "x_e"),
+                        cases=({"x_h": 1.0},))
+    want = [K.const for K in prob.bordered().series(4)]
+    got = [K.at(g) for K in bordered(loop, ("F_h", "F_e"), ("x_h", "x_e")).series(4)]
+    assert len(loop.delayed) == 2
+    for a, b in zip(got, want):
+        assert np.array_equal(a, b)
+
+
+def test_lowfreq_builder_on_a_descriptor_loop_gives_the_realized_series():
+    """An order-2 effector with force feedback keeps its control algebraic (``E``
+    singular): the bordered series in that form (what the batch evaluator and the nlp solve)
+    gives the free-space impedance series of the realized loop (the criteria's route, the
+    algebraic part eliminated first). Both are exact; Skeel's condition of the unbalanced
+    K(0) is 3e4 here, so ε·3e4 ≈ 7e-12 bounds each route's relative error: 1e-11 is used."""
+    import scipy.linalg as sla
+
+    from teleop_design.analysis.criteria import free_space_impedance
+    from teleop_design.analysis.lowfreq import bordered
+
+    g = {"Kp": 1e4, "Kf": 0.5, "Kd": 5.0}
+    loop = Effector(order=2).closed_loop(g)
+    assert loop.descriptor
+    K0, K1, K2 = (K.at(g) for K in bordered(loop, ("F_ext",), ("x5",)).series(3))
+    n = loop.E.shape[0]
+    r = np.zeros(n + 1)
+    r[n] = 1.0
+    y0 = sla.solve(K0, r)
+    y1 = -sla.solve(K0, K1 @ y0)
+    y2 = -sla.solve(K0, K1 @ y1 + K2 @ y0)
+    want = free_space_impedance(loop).coefficients[:3]
+    assert [y0[n], y1[n], y2[n]] == pytest.approx(list(want), rel=1e-11, abs=1e-11 * abs(want[0]))
