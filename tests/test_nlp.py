@@ -426,3 +426,19 @@ def test_an_order_2_slave_under_an_exact_delay_is_designed():
     assert fr.status is FrontStatus.OK, fr.message
     for p in fr.points:
         assert evaluate(spec, p.gains).feasible
+
+
+@pytest.mark.parametrize("kw", [{"rounds": 0}, {"starts": 1.5}, {"track": True},
+                                {"delay_fractions": (0.0,)}, {"probe_levels": (1.5,)},
+                                {"relevant": float("nan")}, {"improve_rel": -1e-6}])
+def test_bad_settings_are_refused_naming_the_field(kw):
+    (name,) = kw
+    with pytest.raises(RequestError, match=f"NlpSettings.{name}") as err:
+        NlpSettings(**kw)
+    assert err.value.key == name
+
+
+def test_settings_of_another_type_are_refused(default_spec):
+    with pytest.raises(RequestError, match="NlpSettings") as err:
+        nlp_front(default_spec, 3, settings={"starts": 2})  # type: ignore[arg-type]
+    assert err.value.key == "settings"

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+
+from ...errors import RequestError
 
 __all__ = ["NlpSettings"]
 
@@ -49,6 +52,29 @@ class NlpSettings:
     probe_levels: tuple[float, ...] = (0.25, 0.5, 0.75)
     probe_starts: int = 4
     improve_rel: float = 1e-6
+
+    def __post_init__(self) -> None:
+        def bad(name: str, what: str) -> RequestError:
+            return RequestError(f"NlpSettings.{name} must be {what}, got "
+                                f"{getattr(self, name)!r}", key=name)
+
+        for name, low in (("rounds", 1), ("starts", 1), ("track", 1), ("seed_nodes", 2),
+                          ("probe_starts", 0)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise bad(name, f"an integer of at least {low}")
+        for name, lo, hi, closed in (("delay_fractions", 0.0, 1.0, False),
+                                     ("probe_levels", 0.0, 1.0, True)):
+            v = getattr(self, name)
+            if not isinstance(v, tuple) or not all(
+                    isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+                    and (lo <= x if closed else lo < x) and x <= hi for x in v):
+                raise bad(name, f"a tuple of numbers in {'[' if closed else '('}{lo:g}, {hi:g}]")
+        for name in ("relevant", "improve_rel"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                    math.isfinite(v) and v >= 0):
+                raise bad(name, "a finite number >= 0")
 
 
 DEFAULT = NlpSettings()

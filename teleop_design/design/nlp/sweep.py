@@ -67,6 +67,7 @@ def nlp_point(
         An objective the NLP cannot express, a start of the wrong length or outside the
         bounds' scale, a bad bound.
     """
+    _check_settings(settings)
     if optimize not in (0, 1):
         raise RequestError(f"optimize must be 0 or 1, got {optimize!r}")
     if bound_on_second_objective is not None and not math.isfinite(bound_on_second_objective):
@@ -142,6 +143,7 @@ def nlp_front(
         raise RequestError(f"points must be an integer of at least 2, got {points!r}")
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise RequestError(f"workers must be a positive integer, got {workers!r}")
+    _check_settings(settings)
     points = int(points)
     t0 = time.perf_counter()
     rng = np.random.default_rng(0) if rng is None else rng
@@ -193,6 +195,12 @@ def nlp_front(
     if progress is not None:
         progress(1.0)
     return _make_front(spec, form, found, t0, extra)
+
+
+def _check_settings(settings: object) -> None:
+    if settings is not None and not isinstance(settings, NlpSettings):
+        raise RequestError(f"settings must be an NlpSettings, got {type(settings).__name__}",
+                           key="settings")
 
 
 def _optimum(form: _Formulation, sols: list[_Solved], tried: list[NlpPoint],
