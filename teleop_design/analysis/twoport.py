@@ -24,8 +24,8 @@ Taylor series for the moments at ``s = 0``::
 :mod:`teleop_design.analysis.lowfreq`), and the Taylor coefficients of the solution follow from
 ``K_0 ξ_0 = r``, ``K_0 ξ_k = −Σ_{j≥1} K_j ξ_{k−j}`` with one LU factorisation. Every solve is
 done on the diagonally balanced matrix ``D⁻¹ K D``, balanced afresh at each ``s`` (the states
-span amperes to micrometres and 1 to ~10⁶ s⁻¹), and its condition number is checked. At ``s =
-jω ≠ 0`` the bordered matrix's condition grows like ``ω³`` (its Schur complement is a
+span amperes to micrometres and 1 to ~10⁶ s⁻¹), and its condition number is checked. At
+``s = jω ≠ 0`` the bordered matrix's condition grows like ``ω³`` (its Schur complement is a
 compliance, ``~1/(M s²)``), so there the resolvent ``(s I − A(s))⁻¹`` is applied first and the
 small Schur complement solved after, each column solved a second time with its unknowns scaled
 by their magnitudes so that small components (a position seen through the other side's
