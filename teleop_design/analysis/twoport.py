@@ -20,16 +20,17 @@ Taylor series for the moments at ``s = 0``::
     K(s) = Σ_j s^j K_j,  K_0 = K(0),  K_1 = [[I + Σ τ A_τ, 0], [0, 0]],
     K_j = [[−Σ_τ (−τ)^j / j! A_τ, 0], [0, 0]]  (j ≥ 2)
 
-and the Taylor coefficients of the solution follow from ``K_0 ξ_0 = r``,
-``K_0 ξ_k = −Σ_{j≥1} K_j ξ_{k−j}`` with one LU factorisation. Every solve is done on the
-diagonally balanced matrix ``D⁻¹ K D``, balanced afresh at each ``s`` (the states span
-amperes to micrometres and 1 to ~10⁶ s⁻¹), and its condition number is checked. At
+(the matrices built once for every low-frequency consumer by
+:mod:`teleop_design.analysis.lowfreq`), and the Taylor coefficients of the solution follow from
+``K_0 ξ_0 = r``, ``K_0 ξ_k = −Σ_{j≥1} K_j ξ_{k−j}`` with one LU factorisation. Every solve is
+done on the diagonally balanced matrix ``D⁻¹ K D``, balanced afresh at each ``s`` (the states
+span amperes to micrometres and 1 to ~10⁶ s⁻¹), and its condition number is checked. At
 ``s = jω ≠ 0`` the bordered matrix's condition grows like ``ω³`` (its Schur complement is a
 compliance, ``~1/(M s²)``), so there the resolvent ``(s I − A(s))⁻¹`` is applied first and the
-small Schur complement solved after, each column solved a second time with its unknowns
-scaled by their magnitudes so that small components (a position seen through the other
-side's controller) keep their relative digits; measured against exact rational arithmetic,
-1e-16 relative where a single solve lost 1e-8.
+small Schur complement solved after, each column solved a second time with its unknowns scaled
+by their magnitudes so that small components (a position seen through the other side's
+controller) keep their relative digits; measured against exact rational arithmetic, 1e-16
+relative where a single solve lost 1e-8.
 
 The two-port (Hannaford)
 ------------------------
@@ -68,8 +69,10 @@ from scipy.optimize import minimize_scalar
 
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
+from ..models.affine import Affine
 from ..models.closed_loop import ClosedLoop
 from ..models.system import System
+from .lowfreq import Bordered, bordered_matrices
 from .poles import finite_eigvals, spectrum
 
 __all__ = [
@@ -92,7 +95,10 @@ _COND_SINGULAR = 1e16  # K(s) at s ≠ 0: numerically singular (the bordered for
 
 
 def as_loop(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> ClosedLoop:
-    """The closed loop of ``system`` at ``gains`` (a loop is returned with ``gains`` applied).
+    """The closed loop of ``system`` at ``gains``: how every analysis takes its input.
+
+    ``system`` is a :class:`System` (then ``gains`` are its gains, missing ones 0) or a
+    :class:`ClosedLoop` (then ``gains``, if given, are applied on top of its own).
 
     Raises
     ------
@@ -127,6 +133,12 @@ class PortProblem:
     """Rows reading each returned quantity from the solution ``[X; W_f]``."""
     read_const: Array
     """Constant part of each returned quantity per case (``D`` times the driven inputs)."""
+
+    def bordered(self) -> Bordered:
+        """``K(s)`` as the low-frequency builder's :class:`~teleop_design.analysis.lowfreq.Bordered`
+        (constant matrices: the loop at its gains)."""
+        return Bordered(Affine(self.K0), Affine(self.K1),
+                        tuple((tau, Affine(Ad)) for tau, Ad in self.delayed), self.n_states)
 
     @property
     def has_delay(self) -> bool:
@@ -233,16 +245,7 @@ class PortProblem:
         RequestError
             ``K(0)`` is singular.
         """
-        if terms < 1:
-            raise RequestError(f"terms must be at least 1, got {terms}")
-        Ks = [self.K0 - sum((Ad for _, Ad in self.delayed), np.zeros_like(self.K0))]
-        K1 = self.K1 + sum((tau * Ad for tau, Ad in self.delayed), np.zeros_like(self.K0))
-        Ks.append(K1)
-        for j in range(2, terms):
-            Ks.append(
-                -sum(((-tau) ** j / math.factorial(j) * Ad for tau, Ad in self.delayed),
-                     np.zeros_like(self.K0))
-            )
+        Ks = [K.const for K in self.bordered().series(terms)]
         Kb0, d0 = self._balanced(Ks[0])
         cond = _skeel(Kb0)
         if not np.isfinite(cond) or cond > _COND_MAX:
@@ -316,7 +319,8 @@ def _solve_scaled(M: NDArray[Any], B: NDArray[Any]) -> NDArray[Any]:
 
 @with_single_blas_thread
 def port_problem(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None = None,
     *,
     free: Sequence[str],
     prescribed: Sequence[str],
@@ -327,8 +331,11 @@ def port_problem(
 
     Parameters
     ----------
-    loop
-        The closed loop (its nominal gains are used).
+    system
+        A :class:`System` (then ``gains`` are its gains) or a :class:`ClosedLoop` (then
+        ``gains``, if given, are applied on top of its own); see :func:`as_loop`.
+    gains
+        Gain values (missing gains are 0).
     free
         Inputs left as unknowns (forces found from imposed motions).
     prescribed
@@ -348,6 +355,7 @@ def port_problem(
             f"a port problem needs as many free inputs as prescribed outputs, got {list(free)} "
             f"and {list(prescribed)}"
         )
+    loop = as_loop(system, gains)
     inputs = [s.name for s in loop.inputs]
     outputs = [s.name for s in loop.outputs]
     for name in free:
@@ -369,18 +377,12 @@ def port_problem(
     ci = [outputs.index(k) for k in prescribed]
     q = len(fi)
     N = n + q
-    K0 = np.zeros((N, N))
-    K0[:n, :n] = -r.A
-    K0[:n, n:] = -r.B[:, fi]
-    K0[n:, :n] = r.C[ci]
-    K0[n:, n:] = r.D[np.ix_(ci, fi)]
-    K1 = np.zeros((N, N))
-    K1[:n, :n] = np.eye(n)
-    delayed = []
-    for tau, Ad in r.delayed:
-        M = np.zeros((N, N))
-        M[:n, :n] = Ad
-        delayed.append((float(tau), M))
+    bl = bordered_matrices(
+        np.eye(n), Affine(r.A), Affine(r.B), Affine(r.C), Affine(r.D),
+        [(tau, Affine(Ad)) for tau, Ad in r.delayed], fi, ci,
+    )
+    K0, K1 = bl.K0.const, bl.K1.const
+    delayed = [(tau, M.const) for tau, M in bl.delayed]
     rhs = np.zeros((N, len(cases)))
     wd_all = np.zeros((len(inputs), len(cases)))
     for j, case in enumerate(cases):
@@ -477,13 +479,19 @@ class HybridResponse:
         return plot_impedance(self, fig=fig)
 
 
-def frequency_range(loop: ClosedLoop, extra: Sequence[complex] = ()) -> tuple[float, float]:
-    """A frequency range (rad/s) covering the loop's dynamics.
+def frequency_range(
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None = None,
+    extra: Sequence[complex] = (),
+) -> tuple[float, float]:
+    """A frequency range (rad/s) covering the dynamics of the loop of ``system`` at ``gains``
+    (:func:`as_loop`).
 
     From a hundredth of the smallest nonzero pole magnitude to a hundred times the largest
     (the delay-free poles, with ``1/τ`` for each exact delay ``τ`` and the ``extra`` poles).
     A pole below 1e-8 of the largest magnitude counts as a pole at ``s = 0`` (a free drift).
     """
+    loop = as_loop(system, gains)
     mags = list(np.abs(spectrum(loop).poles)) + [abs(p) for p in extra]
     mags += [1.0 / tau for tau, _ in loop.delayed if tau > 0]
     mags = [m for m in mags if np.isfinite(m)]
@@ -522,7 +530,7 @@ def hybrid_response(
     loop = _teleop_loop(system, gains)
     prob = _hybrid_problem(loop)
     if omega is None:
-        lo, hi = frequency_range(loop, prob.poles() if prob.poles() is not None else ())
+        lo, hi = frequency_range(loop, extra=prob.poles() if prob.poles() is not None else ())
         w = np.geomspace(lo, hi, 400)
     else:
         w = np.atleast_1d(np.asarray(omega, dtype=float))
@@ -651,7 +659,7 @@ def llewellyn(
     prob = _hybrid_problem(loop)
     poles = prob.poles()
     if omega_range is None:
-        lo, hi = frequency_range(loop, poles if poles is not None else ())
+        lo, hi = frequency_range(loop, extra=poles if poles is not None else ())
     else:
         lo, hi = (float(v) for v in omega_range)
         if not (0 < lo < hi < np.inf):
