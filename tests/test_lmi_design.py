@@ -21,7 +21,7 @@ from scipy.optimize import minimize_scalar
 
 from teleop_design.analysis.lmi import loop_ports
 from teleop_design.analysis.poles import spectrum
-from teleop_design.design.lmi_design import LmiDesign, LmiStatus, lmi_design
+from teleop_design.design.lmi import LmiDesign, LmiSettings, LmiStatus, lmi_design
 from teleop_design.design.spec import Variable
 from teleop_design.errors import RequestError
 from teleop_design.models import Channel, Teleoperator
@@ -32,6 +32,7 @@ from teleop_design.params import preset
 KP = Variable("Kp", ("master.Kp", "slave.Kp"), 1e3, 2e4)
 BASE = {"master.Kp": 1e4, "slave.Kp": 1e4}
 ALPHA = 1.0  # 1/s
+NO_SF = LmiSettings(state_feedback=False)
 
 
 def _ref_norm(ref, paper, gains, channel=("none",)) -> float:
@@ -128,7 +129,7 @@ def paper():
 def tied() -> LmiDesign:
     """The paper teleoperator (Table 1, two fifth-order effectors, no channel), Kf = 0, one
     tied position gain in [1e3, 2e4] V/m, from Kp = 1e4 V/m, alpha = 1/s."""
-    return lmi_design(Teleoperator(), BASE, [KP], alpha=ALPHA, state_feedback=False)
+    return lmi_design(Teleoperator(), BASE, [KP], alpha=ALPHA, settings=NO_SF)
 
 
 def test_tied_bound_is_monotone_certified_and_verified(tied: LmiDesign, ref, paper) -> None:
@@ -250,7 +251,7 @@ def test_unstable_base_gains_find_a_start(tied: LmiDesign, ref, paper) -> None:
     base = {"master.Kp": 2.5e4, "slave.Kp": 2.5e4}
     assert ref.rhp_count(ref.teleop_loop(paper, paper, gains=base).A) > 0
     r = lmi_design(Teleoperator(), base, [Variable("Kp", KP.targets, 1e3, 3e4)], alpha=ALPHA,
-                   state_feedback=False)
+                   settings=NO_SF)
     assert r.status in (LmiStatus.CONVERGED, LmiStatus.MAX_ITER), r.message
     assert r.start_decay_rate < 0 < r.start_evaluations
     assert r.decay_rate > ALPHA and _monotone(r.gamma_history)
@@ -284,7 +285,7 @@ def test_pure_delay_is_designed_through_its_pade_model(ref, paper) -> None:
     double precision; measured 1.4e-10 on three OpenBLAS kernels)."""
     system = Teleoperator(to_slave=Channel("delay", 0.005), to_master=Channel("delay", 0.005))
     base = {"master.Kp": 3e3, "slave.Kp": 3e3}
-    r = lmi_design(system, base, [KP], alpha=ALPHA, state_feedback=False)
+    r = lmi_design(system, base, [KP], alpha=ALPHA, settings=NO_SF)
     assert r.status in (LmiStatus.CONVERGED, LmiStatus.MAX_ITER), r.message
     assert len(r.notes) == 2 and all("[3/3] Padé" in n for n in r.notes)
     assert r.loop.n_dynamic == 10 + 2 * 3 and not r.loop.has_delay
@@ -303,7 +304,6 @@ def test_pure_delay_is_designed_through_its_pade_model(ref, paper) -> None:
     [
         ({"alpha": -1.0}, "alpha"),
         ({"alpha": math.inf}, "alpha"),
-        ({"max_iter": 0}, "max_iter"),
         ({"control_weight": -1.0}, "control_weight"),
         ({"outputs": [{"x_h": 1.0, "x_q": -1.0}]}, "x_q"),
     ],
@@ -311,6 +311,31 @@ def test_pure_delay_is_designed_through_its_pade_model(ref, paper) -> None:
 def test_bad_requests_raise(kwargs, match) -> None:
     with pytest.raises(RequestError, match=match):
         lmi_design(Teleoperator(), BASE, [KP], **kwargs)
+
+
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"max_iter": 0}, "max_iter"),
+        ({"start_points": 2.5}, "start_points"),
+        ({"pade_order": 11}, "pade_order"),
+        ({"pade_order": True}, "pade_order"),
+        ({"rtol": 0.0}, "rtol"),
+        ({"margin": 0.5}, "margin"),
+        ({"state_feedback": 1}, "state_feedback"),
+        ({"options": {"tol": 1e-9}}, "options"),
+    ],
+)
+def test_bad_settings_raise_naming_the_field(kwargs, key) -> None:
+    with pytest.raises(RequestError, match=key) as err:
+        LmiSettings(**kwargs)
+    assert err.value.key == key
+
+
+def test_settings_must_be_lmi_settings() -> None:
+    with pytest.raises(RequestError, match="settings") as err:
+        lmi_design(Teleoperator(), BASE, [KP], settings={"max_iter": 3})  # type: ignore[arg-type]
+    assert err.value.key == "settings"
 
 
 def test_unsupported_loops_raise() -> None:

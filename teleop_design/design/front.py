@@ -13,7 +13,7 @@ Sweeps (``placement`` and ``lmi``)
       ``[ω_lo, ω_hi]``: the smallest and largest natural frequency of the rightmost complex
       pair of roots at those corners and the centre of the variable box where the loop is
       stable (at all of them if fewer than two are).
-    - ``lmi``: :func:`~teleop_design.design.lmi_design.lmi_design` (H∞ from the operator's
+    - ``lmi``: :func:`~teleop_design.design.lmi.lmi_design` (H∞ from the operator's
       force to the position mismatch, decay rate ``α``) for ``α`` evenly spaced over
       ``[0, 0.95 α_top]``, ``α_top`` the best decay rate its start search finds in the box.
       About seconds per ``α``.
@@ -109,6 +109,6 @@ def pareto_front(
         from .placement import placement_front
 
         return placement_front(spec, n, progress=progress, rng=rng)
-    from .lmi_design import lmi_front
+    from .lmi import lmi_front
 
     return lmi_front(spec, n, progress=progress)
