@@ -15,7 +15,16 @@ import numpy as np
 import pytest
 
 from teleop_design.analysis.criteria import free_space_impedance, intersystem_stiffness
-from teleop_design.design.base import binding_constraint, hypervolume_of, reference_point, spread
+from teleop_design.design.base import (
+    account,
+    assemble_front,
+    binding_constraint,
+    fates,
+    hypervolume_of,
+    reference_point,
+    spread,
+    violations,
+)
 from teleop_design.design.evaluate import evaluate
 from teleop_design.design.front import pareto_front
 from teleop_design.design.grid import grid_axes, grid_front
@@ -151,6 +160,35 @@ def test_a_tie_goes_to_the_constraint_missed_by_the_least():
     assert binding_constraint(evs)[0] == "min_damping"
 
 
+def _design(k: float, b: float, *violated: str) -> Evaluation:
+    cons = tuple(ConstraintValue(n, 0.0, 1.0, ">=", False, False, "1") for n in violated)
+    return Evaluation({}, {"intersystem_stiffness": k, "drag": b}, cons, not violated)
+
+
+def test_fates_and_account_by_hand(spec):
+    """Designs (k N/m, b N·s/m), stiffness maximised and drag minimised: (3000, 1) and
+    (1000, 0.25) and (2000, 0.5) are non-dominated; (3000, 1) again is a duplicate;
+    (2000, 1.5) is dominated by (3000, 1); two violate constraints. With points = 2 the
+    spread keeps both ends of the drag range, (1000, .25) and (3000, 1), and leaves (2000, .5)."""
+    evs = [_design(3000, 1.0), _design(2000, 1.5), _design(3000, 1.0),
+           _design(500, 0.1, "min_damping", "stable"), _design(1000, 0.25), _design(2000, 0.5),
+           _design(4000, 0.1, "min_damping")]
+    got = fates(spec, evs, points=2)
+    assert got == ("front", "dominated", "duplicate", "infeasible", "front", "not picked",
+                   "infeasible")
+    assert fates(spec, evs)[5] == "front"
+    viol = violations(evs)
+    assert viol == {"min_damping": 2, "stable": 1}
+    text = account((*got, "not evaluated"), viol, 2)
+    assert text == ("of the 7 designs 2 infeasible (min_damping violated at 2, stable violated "
+                    "at 1), 1 dominated, 1 duplicate, 1 not picked by the spread: 2 on the "
+                    "front (1 more could not be evaluated)")
+    # assemble_front picks the same points
+    f = assemble_front(spec, "test", evs, points=2)
+    assert [(p.objectives["intersystem_stiffness"], p.objectives["drag"]) for p in f.points] \
+        == [(1000, 0.25), (3000, 1.0)]
+
+
 # --------------------------------------------------------------------------- dispatch, methods
 
 
@@ -185,17 +223,98 @@ def test_grid_by_dispatch_with_the_default_resolution(free):
     assert seen and seen[-1] == 1.0 and all(a <= b for a, b in zip(seen, seen[1:]))
 
 
-def test_placement_front_points_are_verified(free):
-    f = pareto_front(free, method="placement", points=4)
+def _recount(front, spec) -> tuple[int, dict[str, int], dict[str, int]]:
+    """What became of a sweep's designs, recounted here from ``extra["designs"]`` alone:
+    each evaluated again by :func:`evaluate`, dominance by pairwise comparison
+    (:func:`dominated_by`), not by the method's own accounting. Returns the number of
+    designs, the counts of infeasible / dominated / duplicate / on-front ones, and how many
+    infeasible designs violate each constraint; checks that the front's points are exactly
+    the feasible designs no other dominates, once each."""
+    designs = [g for g in front.extra["designs"] if g is not None]
+    evs = [evaluate(spec, g) for g in designs]
+    senses = [SENSE[o] for o in spec.objectives]
+    feas = [np.array([e.objectives[o] for o in spec.objectives]) for e in evs if e.feasible]
+    undominated = [a for a in feas if not any(dominated_by(a, b, senses) for b in feas)]
+    unique = {tuple(a) for a in undominated}
+    assert sorted(unique) == sorted(tuple(p.objectives[o] for o in spec.objectives)
+                                    for p in front.points)
+    viol: dict[str, int] = {}
+    for e in evs:
+        for name in {c.name for c in e.violated}:
+            viol[name] = viol.get(name, 0) + 1
+    counts = {"infeasible": len(evs) - len(feas), "dominated": len(feas) - len(undominated),
+              "duplicate": len(undominated) - len(unique), "front": len(unique)}
+    return len(designs), counts, viol
+
+
+def _check_account(front, spec) -> None:
+    """The message's counts are the independent recount's."""
+    n, counts, viol = _recount(front, spec)
+    assert len(front.points) == counts["front"]
+    dup = counts["duplicate"]
+    assert (f"of the {n} designs {counts['infeasible']} infeasible" in front.message), front.message
+    assert f"{counts['dominated']} dominated, {dup} duplicate{'' if dup == 1 else 's'}: " \
+           f"{counts['front']} on the front" in front.message, front.message
+    for name, k in viol.items():
+        assert f"{name} violated at {k}" in front.message, front.message
+
+
+@pytest.fixture(scope="module")
+def placement4(free):
+    return pareto_front(free, method="placement", points=4)
+
+
+@pytest.fixture(scope="module")
+def lmi3(free):
+    return pareto_front(free, method="lmi", points=3)
+
+
+def test_placement_front_points_are_verified(free, placement4):
+    f = placement4
     _check_front(f, free, "placement")
     assert f.extra["zeta"] == pytest.approx(0.1)  # max(0.1, 1.02 × 0.02)
     assert len(f.extra["omega_n"]) == 4
 
 
-def test_lmi_front_points_are_verified(free):
-    f = pareto_front(free, method="lmi", points=3)
+def test_placement_front_says_why_it_has_fewer_points_than_asked(free, placement4):
+    """Four targets give one front point here: the message accounts for every target
+    (placed exactly or by least squares, then infeasible, dominated, duplicate or on the
+    front), and its counts are recounted independently."""
+    f = placement4
+    assert len(f.points) < 4
+    placed = [r for r in f.extra["residual"] if np.isfinite(r)]
+    exact = sum(r <= 1e-6 for r in placed)  # place_poles' default tolerance
+    assert f"4 targets, ωn from {f.extra['omega_n'][0]:.4g} to " in f.message
+    assert f"; {len(placed)} placed ({exact} exactly" in f.message
+    assert len(placed) == sum(g is not None for g in f.extra["designs"])
+    _check_account(f, free)
+
+
+def test_lmi_front_points_are_verified(free, lmi3):
+    f = lmi3
     _check_front(f, free, "lmi")
     assert f.extra["alpha"][0] == 0.0 and len(f.extra["alpha"]) == 3
+
+
+def test_lmi_front_says_why_it_has_fewer_points_than_asked(free, lmi3):
+    """Three decay rates: the message accounts for every design (infeasible, dominated,
+    duplicate, on the front; recounted independently) and says how many distinct gain sets
+    the front holds: wherever α does not bind, the design is the same H∞-optimal one. The
+    distinct count is made here by clustering the front's variables at 1 % (relative)."""
+    f = lmi3
+    _check_account(f, free)
+    assert "wherever α does not bind, the design is the same H∞-optimal one" in f.message
+    values = sorted(tuple(p.gains[v.targets[0]] for v in free.variables) for p in f.points)
+    groups: list[tuple[float, ...]] = []
+    for x in values:
+        if not any(all(abs(a - b) <= 0.01 * max(abs(a), abs(b)) + 1e-6 * (v.high - v.low)
+                       for a, b, v in zip(x, g, free.variables)) for g in groups):
+            groups.append(x)
+    k = len(groups)
+    assert f"which hold {k} gain set{'' if k == 1 else 's'} distinct by more than 1 %" in f.message
+    # no α is lost silently: each gave a design or is counted as giving none
+    found = sum(g is not None for g in f.extra["designs"])
+    assert found == 3 or f"{3 - found} of the 3 values of α gave no design" in f.message
 
 
 def test_a_sweep_without_a_feasible_design_fails_naming_the_binding_constraint(free):

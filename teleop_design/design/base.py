@@ -51,13 +51,14 @@ from numpy.typing import NDArray
 
 from ..errors import TeleopError
 from .evaluate import evaluate
-from .pareto import hypervolume, nondominated
+from .pareto import hypervolume, nondominated, to_minimization
 from .result import ConstraintValue, Evaluation, Front, FrontPoint, FrontStatus
 from .spec import SENSE, DesignSpec
 
 __all__ = [
     "Progress", "reference_point", "hypervolume_of", "assemble_front", "binding_constraint",
-    "unmeetable_limit", "spread", "evaluate_all", "NO_DESIGN",
+    "unmeetable_limit", "spread", "evaluate_all", "evaluate_each", "NO_DESIGN", "FATES", "fates",
+    "violations", "account",
 ]
 
 Array = NDArray[np.float64]
@@ -216,12 +217,7 @@ def assemble_front(
                        f"still have feasible designs (try method 'grid' or 'nlp')")
         return Front(method, tuple(spec.objectives), (), 0.0, reference, status, message, count,
                      seconds, extra)
-    senses = [SENSE[o] for o in spec.objectives]
-    v = np.array([[e.objectives[o] for o in spec.objectives] for e in feas], dtype=float)
-    keep = np.flatnonzero(nondominated(v, senses))
-    if points is not None and keep.size > points:
-        keep = keep[spread(v[keep, 1], points)]
-    keep = keep[np.argsort(v[keep, 0], kind="stable")]
+    keep = _picks(spec, feas, points)
     fps = tuple(
         FrontPoint(dict(feas[i].gains), dict(feas[i].objectives), feas[i].constraints,
                    tuple(c.name for c in feas[i].constraints if c.active))
@@ -230,6 +226,88 @@ def assemble_front(
     hv = hypervolume_of(fps, spec, reference)
     return Front(method, tuple(spec.objectives), fps, hv, reference, FrontStatus.OK, "", count,
                  seconds, extra)
+
+
+def _picks(spec: DesignSpec, feas: Sequence[Evaluation], points: int | None) -> NDArray[np.intp]:
+    """Indices into the feasible ``feas`` of the front's points, sorted by the first
+    objective: the non-dominated set (exact ties kept once), spread along the second
+    objective to ``points`` where it has more."""
+    senses = [SENSE[o] for o in spec.objectives]
+    v = np.array([[e.objectives[o] for o in spec.objectives] for e in feas], dtype=float)
+    keep = np.flatnonzero(nondominated(v, senses))
+    if points is not None and keep.size > points:
+        keep = keep[spread(v[keep, 1], points)]
+    return keep[np.argsort(v[keep, 0], kind="stable")]
+
+
+FATES = ("front", "infeasible", "dominated", "duplicate", "not picked")
+"""What :func:`assemble_front` makes of a design (:func:`fates`)."""
+
+
+def fates(spec: DesignSpec, evaluations: Sequence[Evaluation], points: int | None = None
+          ) -> tuple[str, ...]:
+    """What :func:`assemble_front` (with the same ``points``) makes of each design, one of
+    :data:`FATES`: ``"front"``, a point of the front; ``"infeasible"``, a constraint violated
+    (or an objective not finite); ``"dominated"``, another feasible design is at least as
+    good in both objectives and better in one; ``"duplicate"``, the same objectives as an
+    earlier feasible design, kept once; ``"not picked"``, non-dominated but left out by the
+    spread to ``points``."""
+    out = ["infeasible"] * len(evaluations)
+    idx = [i for i, e in enumerate(evaluations) if e.feasible]
+    if not idx:
+        return tuple(out)
+    feas = [evaluations[i] for i in idx]
+    senses = [SENSE[o] for o in spec.objectives]
+    v = to_minimization(np.array([[e.objectives[o] for o in spec.objectives] for e in feas],
+                                 dtype=float), senses)
+    picked = set(int(k) for k in _picks(spec, feas, points))
+    nd = nondominated(v, ["min"] * v.shape[1])
+    for k, i in enumerate(idx):
+        if k in picked:
+            out[i] = "front"
+        elif nd[k]:
+            out[i] = "not picked"
+        elif np.any(np.all(v <= v[k], axis=1) & np.any(v < v[k], axis=1)):
+            out[i] = "dominated"
+        else:
+            out[i] = "duplicate"
+    return tuple(out)
+
+
+def violations(evaluations: Sequence[Evaluation]) -> dict[str, int]:
+    """How many of the infeasible designs violate each constraint (a design may violate
+    several; ``"objectives"``: infeasible with every constraint met, an objective not
+    finite), in the order first met."""
+    out: dict[str, int] = {}
+    for e in evaluations:
+        if e.feasible:
+            continue
+        names = [cv.name for cv in e.violated] or ["objectives"]
+        for n in dict.fromkeys(names):
+            out[n] = out.get(n, 0) + 1
+    return out
+
+
+def account(outcome: Sequence[str], violated: Mapping[str, int], on_front: int) -> str:
+    """The clause of a sweep's message that accounts for its designs: of those that could be
+    evaluated (``outcome`` one of :data:`FATES`), how many are infeasible (and which
+    constraints they violate, :func:`violations`), dominated, duplicates or not picked; how
+    many could not be evaluated (``"not evaluated"``); and how many are on the front."""
+    n = {o: sum(1 for x in outcome if x == o) for o in (*FATES, "not evaluated")}
+    designs = sum(n[o] for o in FATES)
+    if n["infeasible"]:
+        why = ", ".join(f"{k} violated at {v}" for k, v in violated.items())
+        parts = [f"{n['infeasible']} infeasible ({why})"]
+    else:
+        parts = ["0 infeasible"]
+    parts += [f"{n['dominated']} dominated", f"{n['duplicate']} duplicate"
+              f"{'' if n['duplicate'] == 1 else 's'}"]
+    if n["not picked"]:
+        parts.append(f"{n['not picked']} not picked by the spread")
+    text = f"of the {designs} designs {', '.join(parts)}: {on_front} on the front"
+    if n["not evaluated"]:
+        text += f" ({n['not evaluated']} more could not be evaluated)"
+    return text
 
 
 def binding_constraint(evaluations: Sequence[Evaluation]) -> tuple[str, str]:
@@ -308,14 +386,22 @@ def _relative_violation(cv: ConstraintValue) -> float:
     return max(miss, 0.0) / scale
 
 
-def evaluate_all(
+def evaluate_each(
     spec: DesignSpec, gain_sets: Sequence[Mapping[str, float]]
-) -> tuple[list[Evaluation], int]:
-    out = []
-    errors = 0
+) -> list[Evaluation | None]:
+    """:func:`evaluate` of each gain set, ``None`` where an analysis cannot be made."""
+    out: list[Evaluation | None] = []
     for g in gain_sets:
         try:
             out.append(evaluate(spec, g))
         except TeleopError:
-            errors += 1
-    return out, errors
+            out.append(None)
+    return out
+
+
+def evaluate_all(
+    spec: DesignSpec, gain_sets: Sequence[Mapping[str, float]]
+) -> tuple[list[Evaluation], int]:
+    """The evaluations of the gain sets that could be evaluated, and how many could not."""
+    each = evaluate_each(spec, gain_sets)
+    return [e for e in each if e is not None], sum(e is None for e in each)

@@ -12,8 +12,9 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,8 +24,8 @@ from .._threads import with_single_blas_thread
 from ..analysis.delay import characteristic_roots
 from ..errors import RequestError, TeleopError
 from ..models.system import System
-from .base import Progress, assemble_front, evaluate_all
-from .result import Front
+from .base import Progress, account, assemble_front, evaluate_each, fates, violations
+from .result import Front, FrontStatus
 from .spec import DesignSpec, Variable
 
 __all__ = ["PlacementStatus", "Placement", "place_poles", "placement_front"]
@@ -166,7 +167,13 @@ def placement_front(
     """The front of pole placements swept over the target natural frequency (module docstring).
 
     ``extra`` holds ``"zeta"`` (1), ``"omega_n"`` (rad/s, each target), ``"residual"`` (each
-    relative miss) and ``"errors"`` (designs that could not be evaluated).
+    relative miss; ``nan`` where the target could not be placed), ``"exact"`` (whether each
+    was placed exactly), ``"designs"`` (each target's gain set, ``None`` where it could not be
+    placed), ``"outcome"`` (what became of each: ``"not placed"``, ``"not evaluated"`` or one
+    of :data:`~teleop_design.design.base.FATES`), ``"violated"`` (how many infeasible designs
+    violate each constraint) and ``"errors"`` (designs that could not be evaluated). An OK
+    front's ``message`` accounts for every target, so it says why the front has fewer
+    points than asked.
     """
 
     t0 = time.perf_counter()
@@ -176,29 +183,59 @@ def placement_front(
     zeta = min(max(_PLACEMENT_ZETA, _PLACEMENT_INSIDE * (c.min_damping or 0.0)), 0.99)
     lo, hi = _dominant_range(spec)
     omegas = np.geomspace(lo, hi, points) if points > 1 else np.array([math.sqrt(lo * hi)])
-    gain_sets, residuals = [], []
+    designs: list[dict[str, float] | None] = []
+    residuals, exact = [], []
     count = 0
     for k, w in enumerate(omegas):
         try:
             pl = place_poles(system, spec.base_gains, spec.variables, float(w), zeta, rng=rng,
                              starts=2)
         except TeleopError:
+            designs.append(None)
             residuals.append(math.nan)
+            exact.append(False)
             continue
         count += 1
         # the variables' values, through the problem's own tie rules (force reflection)
-        gain_sets.append(spec.gains({v.name: pl.gains[v.targets[0]] for v in spec.variables}))
+        designs.append(spec.gains({v.name: pl.gains[v.targets[0]] for v in spec.variables}))
         residuals.append(pl.residual)
+        exact.append(pl.status is PlacementStatus.EXACT)
         if progress is not None:
             progress(0.9 * (k + 1) / len(omegas))
-    evals, errors = evaluate_all(spec, gain_sets)
+    each = evaluate_each(spec, [g for g in designs if g is not None])
+    evals = [e for e in each if e is not None]
     count += len(evals) * len(spec.scenarios)
     if progress is not None:
         progress(1.0)
+    fate = iter(fates(spec, evals, points))
+    done = iter(each)
+    outcome = tuple("not placed" if g is None else
+                    "not evaluated" if next(done) is None else next(fate) for g in designs)
     extra = {"zeta": zeta, "omega_n": tuple(float(w) for w in omegas),
-             "residual": tuple(residuals), "errors": errors}
-    return assemble_front(spec, "placement", evals, points=points, count=count,
-                          seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
+             "residual": tuple(residuals), "exact": tuple(exact), "designs": tuple(designs),
+             "outcome": outcome, "violated": violations(evals),
+             "errors": sum(e is None for e in each)}
+    front = assemble_front(spec, "placement", evals, points=points, count=count,
+                           seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
+    if front.status is not FrontStatus.OK:
+        return front
+    return replace(front, message=_placement_message(extra, len(front.points)))
+
+
+def _placement_message(extra: Mapping[str, Any], on_front: int) -> str:
+    """What became of every target (the counts of ``extra``): why the front has the points
+    it has."""
+    omegas, outcome = extra["omega_n"], extra["outcome"]
+    n = len(omegas)
+    placed = [r for r in extra["residual"] if math.isfinite(r)]
+    n_exact = sum(extra["exact"])
+    text = (f"placement: {n} targets, ωn from {omegas[0]:.4g} to {omegas[-1]:.4g} rad/s at "
+            f"ζ = {extra['zeta']:.3g}; {len(placed)} placed ({n_exact} exactly")
+    if len(placed) > n_exact:
+        text += (f", {len(placed) - n_exact} by least squares, the nearest pole up to "
+                 f"{100 * max(placed):.2g} % of |s*| off its target")
+    text += ")"
+    return text + "; " + account(outcome, extra["violated"], on_front)
 
 
 def _dominant_range(spec: DesignSpec) -> tuple[float, float]:
