@@ -52,7 +52,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -219,8 +219,68 @@ def grid_front(
         raise RequestError(f"points must be a positive integer, got {points!r}")
     t0 = time.perf_counter()
     report = _Monotone(progress)
+    g = _screen(spec, grid_axes(spec, resolution))
+    report(0.02)
+    t1 = time.perf_counter()
+    lines = _stage_lines(spec, g, report)
+    t2 = time.perf_counter()
+    chosen, evaluations, tally = _lazy_front(spec, g, points, report)
+    t3 = time.perf_counter()
+
+    extra: dict[str, object] = {
+        "resolution": tuple(a.size for a in g.axes),
+        "grid_points": g.P,
+        "grid_values": g.values,
+        "grid_objectives": g.obj,
+        "grid_state": g.state,
+        "grid_failure": g.level,
+        "first_failure": {s: int(np.sum(g.level == k)) for k, s in enumerate(STAGES)},
+        "line_searches": lines,
+        "point_checks": tally["checked"],
+        "verified": tally["verified"],
+        "disagreements": tally["disagreements"],
+        "seconds_batch": t1 - t0,
+        "seconds_lines": t2 - t1,
+        "seconds_checks": tally["t_check"],
+        "seconds_verify": tally["t_verify"],
+    }
+    if chosen.size:
+        front_evals = [evaluations[int(i)] for i in chosen]
+        report(1.0)
+        return assemble_front(spec, "grid", front_evals, count=g.count,
+                              seconds=time.perf_counter() - t0, extra=extra)
+    return _infeasible(spec, g, extra, t0, t3, report)
+
+
+@dataclass
+class _Grid:
+    """The grid and what is known of each point: ``state`` (:data:`_UNKNOWN`, ...), ``level``
+    (the index in :data:`STAGES` of the first check failed, −1 if none), and the model
+    evaluations so far."""
+
+    axes: tuple[Array, ...]
+    values: Array
+    gains: list[dict[str, float]]
+    obj: Array
+    state: NDArray[np.int8]
+    level: NDArray[np.int16]
+    count: int
+
+    @property
+    def P(self) -> int:
+        return self.values.shape[0]
+
+    def fail(self, idx: NDArray[np.intp], stage: str) -> None:
+        """Points ``idx`` fail at ``stage`` (the first failure is kept)."""
+        new = idx[self.state[idx] != _INFEASIBLE]
+        self.level[new] = _LEVEL[stage]
+        self.state[new] = _INFEASIBLE
+
+
+def _screen(spec: DesignSpec, axes: tuple[Array, ...]) -> _Grid:
+    """Stage 1: the objectives and the limits of every point from one batch, and the
+    force-reflection range from the static contact problem."""
     c = spec.constraints
-    axes = grid_axes(spec, resolution)
     mesh = np.meshgrid(*axes, indexing="ij")
     values = np.column_stack([m.ravel() for m in mesh])  # the first variable varies slowest
     P = values.shape[0]
@@ -231,49 +291,48 @@ def grid_front(
     )
     crit = _criteria(spec, gains, want)
     obj = np.column_stack([crit[o] for o in spec.objectives])
-    count = P
-    state = np.full(P, _UNKNOWN, dtype=np.int8)
-    level = np.full(P, -1, dtype=np.int16)  # stage of the first failure
-
-    def fail(idx: NDArray[np.intp], stage: str) -> None:
-        new = idx[state[idx] != _INFEASIBLE]
-        level[new] = _LEVEL[stage]
-        state[new] = _INFEASIBLE
-
-    fail(np.flatnonzero(~np.all(np.isfinite(obj), axis=1)), "objectives")
+    g = _Grid(axes, values, gains, obj, np.full(P, _UNKNOWN, dtype=np.int8),
+              np.full(P, -1, dtype=np.int16), P)
+    g.fail(np.flatnonzero(~np.all(np.isfinite(obj), axis=1)), "objectives")
     for stage, key, lim in (("max_drag", "drag", c.max_drag), ("max_mass", "mass", c.max_mass)):
         if lim is not None:
-            fail(np.flatnonzero(~(crit[key] <= lim)), stage)
+            g.fail(np.flatnonzero(~(crit[key] <= lim)), stage)
     if c.min_force_reflection is not None or c.max_force_reflection is not None:
         lo = -math.inf if c.min_force_reflection is None else c.min_force_reflection
         hi = math.inf if c.max_force_reflection is None else c.max_force_reflection
         for s_ in spec.scenarios:
-            idx = np.flatnonzero(state != _INFEASIBLE)
+            idx = np.flatnonzero(g.state != _INFEASIBLE)
             ratio = np.array([force_reflection(s_.system, gains[i]) for i in idx])
-            count += idx.size
-            fail(idx[~((ratio >= lo) & (ratio <= hi))], "force_reflection")
-    report(0.02)
-    t1 = time.perf_counter()
+            g.count += idx.size
+            g.fail(idx[~((ratio >= lo) & (ratio <= hi))], "force_reflection")
+    return g
 
-    # stage 2: stability along the lines of the first variable
-    n0 = axes[0].size
-    n_lines = P // n0
+
+def _stage_lines(spec: DesignSpec, g: _Grid, report: _Monotone) -> int:
+    """Stage 2: stability along the lines of the first variable; the line searches made."""
+    n0 = g.axes[0].size
+    n_lines = g.P // n0
     lines = 0
     total_lines = n_lines * len(spec.scenarios)
     for s, sc in enumerate(spec.scenarios):
         for j in range(n_lines):
             idx = np.arange(n0) * n_lines + j
-            if np.all(state[idx] == _INFEASIBLE):
+            if np.all(g.state[idx] == _INFEASIBLE):
                 continue
-            ok, used = _line_stable(spec, sc.system, values[idx[0]], axes[0])
+            ok, used = _line_stable(spec, sc.system, g.values[idx[0]], g.axes[0])
             lines += 1
-            count += used
-            fail(idx[~ok], "stable (line)")
+            g.count += used
+            g.fail(idx[~ok], "stable (line)")
             report(0.02 + 0.18 * (s * n_lines + j + 1) / total_lines)
-    t2 = time.perf_counter()
+    return lines
 
-    # stages 3 and 4: the front, lazily
+
+def _lazy_front(spec: DesignSpec, g: _Grid, points: int, report: _Monotone
+                ) -> tuple[NDArray[np.intp], dict[int, Evaluation], dict[str, float]]:
+    """Stages 3 and 4: the picks, each checked and verified, until every pick is verified.
+    Returns the picks (empty if no point is left), their evaluations and the tallies."""
     senses = tuple(SENSE[o] for o in spec.objectives)
+    state, obj = g.state, g.obj
     evaluations: dict[int, Evaluation] = {}
     checked = verified = disagreements = 0
     t_check = t_verify = 0.0
@@ -289,13 +348,13 @@ def grid_front(
         if todo.size:
             ts = time.perf_counter()
             for i in todo:
-                stage = _check_point(spec, gains[i])
+                stage = _check_point(spec, g.gains[i])
                 checked += 1
-                count += len(spec.scenarios)
+                g.count += len(spec.scenarios)
                 if stage is None:
                     state[i] = _SCREENED
                 else:
-                    fail(np.array([i]), stage)
+                    g.fail(np.array([i]), stage)
             t_check += time.perf_counter() - ts
             continue
         pending = chosen[state[chosen] == _SCREENED]
@@ -303,57 +362,41 @@ def grid_front(
             break
         ts = time.perf_counter()
         for i in pending:
-            ev = _verify(spec, gains[i])
-            count += len(spec.scenarios)
+            ev = _verify(spec, g.gains[i])
+            g.count += len(spec.scenarios)
             verified += 1
             if ev is not None and ev.feasible:
                 evaluations[int(i)] = ev
                 state[i] = _VERIFIED
             else:
                 disagreements += 1
-                fail(np.array([i]), "evaluate")
+                g.fail(np.array([i]), "evaluate")
         t_verify += time.perf_counter() - ts
         report(0.2 + 0.8 * float(np.mean(state[chosen] == _VERIFIED)))
-    t3 = time.perf_counter()
+    tally = {"checked": checked, "verified": verified, "disagreements": disagreements,
+             "t_check": t_check, "t_verify": t_verify}
+    return chosen, evaluations, tally
 
-    extra: dict[str, object] = {
-        "resolution": tuple(a.size for a in axes),
-        "grid_points": P,
-        "grid_values": values,
-        "grid_objectives": obj,
-        "grid_state": state,
-        "grid_failure": level,
-        "first_failure": {s: int(np.sum(level == k)) for k, s in enumerate(STAGES)},
-        "line_searches": lines,
-        "point_checks": checked,
-        "verified": verified,
-        "disagreements": disagreements,
-        "seconds_batch": t1 - t0,
-        "seconds_lines": t2 - t1,
-        "seconds_checks": t_check,
-        "seconds_verify": t_verify,
-    }
-    if chosen.size:
-        front_evals = [evaluations[int(i)] for i in chosen]
-        report(1.0)
-        return assemble_front(spec, "grid", front_evals, count=count,
-                              seconds=time.perf_counter() - t0, extra=extra)
-    # Infeasible: evaluate in full a few of the points that came closest (failed latest).
-    top = int(np.max(level))
-    near = np.flatnonzero(level == top)
+
+def _infeasible(spec: DesignSpec, g: _Grid, extra: dict[str, object], t0: float, t3: float,
+                report: _Monotone) -> Front:
+    """No point left: evaluate in full a few of the points that came closest (failed
+    latest), and name the binding constraint."""
+    top = int(np.max(g.level))
+    near = np.flatnonzero(g.level == top)
     sample = near[np.unique(np.linspace(0, near.size - 1, min(_DIAGNOSIS, near.size)).round().astype(int))]
-    diagnosis = [ev for ev in (_verify(spec, gains[i]) for i in sample) if ev is not None]
-    count += len(sample) * len(spec.scenarios)
+    diagnosis = [ev for ev in (_verify(spec, g.gains[i]) for i in sample) if ev is not None]
+    g.count += len(sample) * len(spec.scenarios)
     extra["seconds_diagnosis"] = time.perf_counter() - t3
     extra["closest_stage"] = STAGES[top]
     report(1.0)
     # evaluate() is the arbiter: a diagnosed design it finds feasible makes the front.
-    front = assemble_front(spec, "grid", diagnosis, count=count,
+    front = assemble_front(spec, "grid", diagnosis, count=g.count,
                            seconds=time.perf_counter() - t0, extra=extra)
     if front.points:
         return front
     tally = ", ".join(f"{n} for {k}" for n, k in extra["first_failure"].items() if k)  # type: ignore[union-attr]
-    grid = " × ".join(str(a.size) for a in axes)
+    grid = " × ".join(str(a.size) for a in g.axes)
     return replace(front, message=f"{front.message}; the first check failed by each point of "
                                   f"the {grid} grid: {tally}")
 
