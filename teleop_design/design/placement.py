@@ -135,6 +135,17 @@ def place_poles(
         d = (lam - target) / abs(target)
         return np.array([d.real, d.imag])
 
+    best = _least_squares(residual, lo, hi, starts, tol, rng)
+    lam, sa = nearest(best.x)
+    res = abs(lam - target) / abs(target)
+    status = PlacementStatus.EXACT if res <= tol else PlacementStatus.LEAST_SQUARES
+    return Placement(gains_of(best.x), target, lam, float(res), status, sa)
+
+
+def _least_squares(residual, lo: NDArray[np.float64], hi: NDArray[np.float64], starts: int,
+                   tol: float, rng: np.random.Generator):
+    """The best of up to ``starts`` bounded least-squares solves (the first from the middle
+    of the box, then from random points in it), stopping at one within ``tol``."""
     best = None
     for k in range(max(1, starts)):
         u0 = 0.5 * (lo + hi) if k == 0 else lo + (hi - lo) * rng.random(lo.size)
@@ -144,10 +155,7 @@ def place_poles(
         if math.sqrt(2 * best.cost) <= tol:
             break
     assert best is not None  # at least one start ran
-    lam, sa = nearest(best.x)
-    res = abs(lam - target) / abs(target)
-    status = PlacementStatus.EXACT if res <= tol else PlacementStatus.LEAST_SQUARES
-    return Placement(gains_of(best.x), target, lam, float(res), status, sa)
+    return best
 
 
 # --------------------------------------------------------------------------- the method

@@ -163,7 +163,7 @@ def _message(extra: Mapping[str, Any], on_front: int) -> str:
     if found < n:
         why = Counter(s for s, g in zip(extra["lmi_status"], designs) if g is None)
         text += (f"; {n - found} of the {n} values of α gave no design ("
-                 + ", ".join(f"{k} at {v}" for k, v in why.items()) + ")")
+                 + ", ".join(f"{k}: {v}" for k, v in why.items()) + ")")
     text += "; " + account(outcome, extra["violated"], on_front)
     k = extra["front_distinct"]
     text += (f", which hold {k} gain set{'' if k == 1 else 's'} distinct by more than 1 %; use "
