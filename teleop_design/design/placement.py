@@ -172,7 +172,8 @@ def placement_front(
     progress: Progress | None = None,
     rng: np.random.Generator | None = None,
 ) -> Front:
-    """The front of pole placements swept over the target natural frequency (module docstring).
+    """The front of pole placements swept over the target natural frequency (the sweep is
+    described in :mod:`~teleop_design.design.front`).
 
     ``extra`` holds ``"zeta"`` (1), ``"omega_n"`` (rad/s, each target), ``"residual"`` (each
     relative miss; ``nan`` where the target could not be placed), ``"exact"`` (whether each

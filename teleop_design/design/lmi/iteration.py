@@ -80,7 +80,7 @@ def _step(
     fixed: bool = False,
     prox: bool = True,
 ) -> tuple[str, Array | None, Array | None, float, float, str, Array | None]:
-    """One SDP around ``(P_k, θ_k)``: the step ``Y_k`` of the module docstring.
+    """One SDP around ``(P_k, θ_k)``: the step ``Y_k`` of ``docs/lmi_design.md``.
 
     Posed in recentred coordinates ``x = S x̃`` with ``S = P_k^(−1/2)``, where the current
     Lyapunov matrix is ``P̃_k = I`` (``P̃ = Sᵀ P S``): congruence by ``diag(S, I, I)`` maps
