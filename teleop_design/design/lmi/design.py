@@ -178,7 +178,7 @@ def lmi_design(
     # ---------------------------------------------------------------- phase 1: decay rate
     th, n_eval, found = decay_start(pr, data.th0, s.start_points)
     if not found:
-        return _finish(ctx, pr, scaling.output, LmiStatus.INFEASIBLE_START,
+        return _finish(ctx, LmiStatus.INFEASIBLE_START,
                        f"no gains in the bounds found with every pole left of −{alpha:g} 1/s; "
                        f"the best decay rate found is {_decay(pr, th, scaling.omega0):.6g} 1/s "
                        f"({n_eval} eigenvalue evaluations on a grid and a local search: not a "
@@ -190,11 +190,11 @@ def lmi_design(
     total_solve += ts
     c = scaling.output
     if state != "ok":
-        return _finish(ctx, pr, c, LmiStatus.SOLVER_FAILED, f"start certificate: {msg}",
+        return _finish(ctx, LmiStatus.SOLVER_FAILED, f"start certificate: {msg}",
                        Run(pr, c, None, th, math.inf, solve=total_solve), math.inf, n_eval)
     run = Run(pr, c, P, th, g, hist=[g * c], solve=total_solve)
     status, message = iterate(run, s.max_iter, s.rtol)
-    return _finish(ctx, run.pr, run.c, status, message, run, g * c, n_eval)
+    return _finish(ctx, status, message, run, g * c, n_eval)
 
 
 @dataclass(frozen=True)
@@ -216,12 +216,12 @@ def _decay(pr: Problem, th: Array, w0: float) -> float:
     return -float(np.max(eigvals_scaled(pr.A.at(theta(th))).real)) * w0
 
 
-def _finish(ctx: _Context, pr: Problem, c: float, status: LmiStatus, msg: str, run: Run,
-            g_start: float, n_eval: int) -> LmiDesign:
-    """The :class:`LmiDesign` at ``run``'s point (``run.P is None``: no certificate), with
-    the final problem ``pr`` and output scale ``c``."""
+def _finish(ctx: _Context, status: LmiStatus, msg: str, run: Run, g_start: float,
+            n_eval: int) -> LmiDesign:
+    """The :class:`LmiDesign` at ``run``'s point (``run.P is None``: no certificate), in its
+    final problem and output scale."""
     sc, data, gm = ctx.scaling, ctx.data, ctx.req.gm
-    th, P, g, w0 = run.th, run.P, run.g, sc.omega0
+    pr, c, th, P, g, w0 = run.pr, run.c, run.th, run.P, run.g, sc.omega0
     Ah, Bh, Ch, Dh = pr.matrices(th)
     nrm, wp = hinf(Ah, Bh, Ch, Dh)
     gains = gm.gains(data.v_of(th))
