@@ -17,8 +17,9 @@ from numpy.typing import NDArray
 
 from ...analysis.lmi import OutputSpec
 from ...errors import RequestError
+from ...models.affine import Affine
 from ...models.channel import Channel
-from ...models.closed_loop import Affine, ClosedLoop, LoopPlant, close_loop
+from ...models.closed_loop import ClosedLoop, LoopPlant, close_loop
 from ...models.system import Effector, Teleoperator
 from ...params import suggest
 from ..spec import Variable
