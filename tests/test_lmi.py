@@ -138,7 +138,7 @@ def test_max_decay_rate_small_case():
 def test_max_decay_rate_sdp_fallback(monkeypatch):
     """Where the Lyapunov equation gives no certificate, the SDP bisection still certifies a
     rate at most the exact one, within its bracket (rtol relative, or 10 × the solver's tol)."""
-    monkeypatch.setattr(lmi, "_lyapunov_decay", lambda Ah, a: None)
+    monkeypatch.setattr(lmi.decay, "_lyapunov_decay", lambda Ah, a: None)
     r = lmi.max_decay_rate(A_TRI, rtol=1e-4)
     assert r.status is CertStatus.CERTIFIED and r.n_solves > 1
     assert r.certificate.solver == "CLARABEL" and "bisection" in r.message

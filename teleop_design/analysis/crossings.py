@@ -272,20 +272,6 @@ def _exact_rank_one(E: Array, A0: Array, b: Array, c: Array, n_dyn: int) -> list
     return out
 
 
-def _direction(E: Array, A: Array, A1: Array, s: complex) -> Direction | None:
-    """Sign of ``Re dλ/dk`` for the pole of ``(A(k), E)`` at ``s``."""
-    U, sv, Vh = np.linalg.svd(s * E - A)
-    if sv[-1] > 1e-6 * sv[0]:
-        return None  # not a root after all
-    v = Vh[-1].conj()
-    w = U[:, -1]
-    den = w.conj() @ E @ v
-    if den == 0:
-        return None
-    dl = (w.conj() @ A1 @ v) / den
-    return "unstable" if dl.real > 0 else "stable"
-
-
 def _kronecker(A0: Array, A1: Array) -> list[Crossing]:
     n = A0.shape[0]
     d = np.abs(A0) + np.abs(A1)

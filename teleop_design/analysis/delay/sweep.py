@@ -1,0 +1,172 @@
+"""Zeros of a key of the eigenvalues of a frequency-dependent loop, bracketed on an adaptive
+frequency grid and refined by Brent's method along continuous branches (the delay margin's
+and the gain crossings' sweeps; ``docs/delay.md``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from scipy.optimize import brentq
+
+from ..locus import sort_branches
+from .roots import Array, CArray, Terms
+
+
+def _low_rank(mats: Sequence[Array]) -> tuple[Array, list[Array]]:
+    """``U`` (``n × r``) and ``C_i`` (``r × n``) with ``mats[i] = U C_i``."""
+    S = np.hstack(list(mats))
+    Uf, sv, Vt = np.linalg.svd(S, full_matrices=False)
+    r = int(np.sum(sv > 1e-12 * sv[0])) if sv.size and sv[0] > 0 else 0
+    U = Uf[:, :r] * sv[:r]
+    n = mats[0].shape[1]
+    return U, [Vt[:r, i * n : (i + 1) * n] for i in range(len(mats))]
+
+
+def _loop_eigs(
+    A: Array, fixed: Terms, U: Array, Cs: Sequence[tuple[float, Array]], omegas: Array
+) -> CArray:
+    """Eigenvalues of ``C(jω) (jωI − A − Σ B_j e^(−jωσ_j))⁻¹ U`` at each ω, shape ``(K, r)``.
+
+    Rows where the matrix is singular (a root of the remaining system on the axis) are NaN.
+    """
+    n = A.shape[0]
+    s = 1j * np.asarray(omegas, dtype=float)
+    M = s[:, None, None] * np.eye(n)[None] - A[None]
+    for t, B in fixed:
+        M = M - np.exp(-s * t)[:, None, None] * B[None]
+    rhs = np.broadcast_to(U.astype(complex), (s.size,) + U.shape)
+    try:
+        X = np.linalg.solve(M, rhs)
+    except np.linalg.LinAlgError:
+        X = np.full((s.size,) + U.shape, np.nan, complex)
+        for i in range(s.size):
+            try:
+                X[i] = np.linalg.solve(M[i], rhs[i])
+            except np.linalg.LinAlgError:
+                pass
+    r = U.shape[1]
+    C = np.zeros((s.size, r, n), complex)
+    for t, Ci in Cs:
+        C += np.exp(-s * t)[:, None, None] * Ci[None]
+    H = C @ X
+    if r == 1:
+        return H[:, :, 0]
+    out = np.full((s.size, r), np.nan, complex)
+    ok = np.all(np.isfinite(H), axis=(1, 2))
+    if np.any(ok):
+        out[ok] = np.linalg.eigvals(H[ok])
+    return out
+
+
+def _zeros(
+    eigs: Callable[[Array], CArray],
+    key: Callable[[CArray], Array],
+    grid: Array,
+    max_points: int = 60000,
+) -> list[float]:
+    """Frequencies where ``key`` of a branch of ``eigs(ω)`` (shape ``(K, r)``) is zero.
+
+    ``key`` maps eigenvalues to [−1, 1]. The grid is halved where linear interpolation of the
+    sorted keys misses the midpoint by more than 0.05, or a midpoint's sign differs from both
+    ends (two zeros inside), up to 16 times; points where ``eigs`` is not finite are dropped.
+    The eigenvalues are then joined into continuous branches (nearest-neighbour matching),
+    each sign change of a branch's key is a bracket, and Brent's method refines it on the
+    eigenvalue that continues the branch.
+    """
+    def sk(w: Array) -> tuple[CArray, Array]:
+        mu = eigs(w)
+        return mu, np.sort(key(mu), axis=1)
+
+    xs = np.unique(grid)
+    mus, ys = sk(xs)
+    good = np.all(np.isfinite(ys), axis=1)
+    xs, mus, ys = xs[good], mus[good], ys[good]
+    lo, hi, ylo, yhi = xs[:-1], xs[1:], ys[:-1], ys[1:]
+    for _ in range(16):
+        if lo.size == 0 or xs.size + lo.size > max_points:
+            break
+        mid = 0.5 * (lo + hi)
+        mm, ym = sk(mid)
+        fin = np.all(np.isfinite(ym), axis=1)
+        miss = np.abs(ym - 0.5 * (ylo + yhi)) > 0.05
+        twice = (np.sign(ym) != np.sign(ylo)) & (np.sign(ym) != np.sign(yhi))
+        bad = fin & np.any(miss | twice, axis=1)
+        bad &= (hi - lo) > 1e-12 * np.maximum(hi, 1.0)
+        xs, mus, ys = np.r_[xs, mid[fin]], np.r_[mus, mm[fin]], np.r_[ys, ym[fin]]
+        lo, hi, ylo, yhi, mid, ym = lo[bad], hi[bad], ylo[bad], yhi[bad], mid[bad], ym[bad]
+        lo, hi = np.r_[lo, mid], np.r_[mid, hi]
+        ylo, yhi = np.r_[ylo, ym], np.r_[ym, yhi]
+    o = np.argsort(xs)
+    xs, mus = xs[o], sort_branches(mus[o])
+    keys = key(mus)
+    out: list[float] = []
+    for i in range(keys.shape[1]):
+        y = keys[:, i]
+        out += [float(x) for x in xs[y == 0]]
+        for j in np.flatnonzero(y[:-1] * y[1:] < 0):
+            root = _refine_zero(eigs, key, float(xs[j]), float(xs[j + 1]), mus[j], i)
+            if root is not None:
+                out.append(root)
+    return out
+
+
+def _refine_zero(
+    eigs: Callable[[Array], CArray],
+    key: Callable[[CArray], Array],
+    a: float,
+    b: float,
+    start: CArray,
+    branch: int,
+    depth: int = 0,
+) -> float | None:
+    """The zero of ``key`` on branch ``branch`` between ``a`` and ``b``, by Brent's method.
+
+    Brent's method follows the branch by nearest eigenvalue to its value at ``a``; across a
+    wide bracket that can jump to a neighbouring branch (then ``key`` has the same sign at both
+    ends and the zero would be lost). The bracket is therefore first cut into 32 pieces along
+    which the branches are matched step by step, and only the piece where the branch's key
+    changes sign is handed to Brent's method, with the branch's value there as reference;
+    if that still fails, the piece is cut again (up to 4 times).
+    """
+    xs = np.linspace(a, b, 33)
+    mus = eigs(xs)
+    if not np.all(np.isfinite(mus)):
+        return None
+    mus = sort_branches(np.vstack([start[None, :], mus]))[1:]
+    y = key(mus)[:, branch]
+    hits = np.flatnonzero(y[:-1] * y[1:] <= 0)
+    if hits.size == 0:
+        return None
+    k = int(hits[0])
+    lo, hi, ref = float(xs[k]), float(xs[k + 1]), mus[k, branch]
+    if y[k] == 0:
+        return lo
+
+    def g(x: float) -> float:
+        m = eigs(np.array([x]))[0]
+        return float(key(m[np.argmin(np.abs(m - ref))][None, None])[0, 0])
+
+    ga, gb = g(lo), g(hi)
+    if ga == 0 or gb == 0:
+        return lo if ga == 0 else hi
+    if ga * gb < 0:
+        return float(brentq(g, lo, hi, xtol=1e-14 * hi, rtol=1e-15))
+    if depth >= 4 or hi - lo <= 1e-12 * max(hi, 1.0):
+        return None
+    return _refine_zero(eigs, key, lo, hi, mus[k], branch, depth + 1)
+
+
+def _grid(omega_max: float, tau_max: float, features: CArray) -> Array:
+    pts = [np.array([0.0]), np.geomspace(max(omega_max, 1e-300) * 1e-7, omega_max, 600)]
+    if tau_max > 0:
+        k = min(int(math.ceil(omega_max * tau_max * 16 / np.pi)) + 2, 20000)
+        pts.append(np.linspace(0.0, omega_max, k))
+    for r in features:
+        if 0 < r.imag <= omega_max:
+            width = max(abs(r.real), 1e-9 * abs(r))
+            pts.append(r.imag + width * np.array([-10, -3, -1, -0.3, -0.1, 0, 0.1, 0.3, 1, 3, 10]))
+    g = np.concatenate(pts)
+    return np.unique(g[(g >= 0) & (g <= omega_max)])
