@@ -28,7 +28,7 @@ import numpy as np
 from .._args import check_mapping, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
-from ..models.closed_loop import Affine, ClosedLoop
+from ..models.closed_loop import ClosedLoop, as_loop
 from ..models.system import GAIN_UNITS, Effector, System, Teleoperator
 from .crossings import StabilityLimits, stability_limits
 from .path import Path, path_along
@@ -67,7 +67,7 @@ def _poles(loop: ClosedLoop) -> tuple[np.ndarray, float]:
 def spectral_abscissa(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> float:
     """Largest real part of the closed-loop poles, rad/s (the exact delay system's roots
     where a channel is a pure delay)."""
-    return _poles(_loop(system, gains))[1]
+    return _poles(as_loop(system, gains))[1]
 
 
 @with_single_blas_thread
@@ -77,18 +77,12 @@ def min_damping(system: System | ClosedLoop, gains: Mapping[str, float] | None =
     A pole counts as complex when ``|Im s| > 1e-9 |s|``. With exact delays, the rightmost
     ``n`` characteristic roots (``n`` the model order) are the ones considered.
     """
-    return _min_damping(_poles(_loop(system, gains))[0])
+    return _min_damping(_poles(as_loop(system, gains))[0])
 
 
 def _min_damping(poles: np.ndarray) -> float | None:
     cplx = poles[np.abs(poles.imag) > 1e-9 * np.abs(poles)]
     return float(np.min(damping(cplx))) if cplx.size else None
-
-
-def _loop(system: System | ClosedLoop, gains: Mapping[str, float] | None) -> ClosedLoop:
-    if isinstance(system, ClosedLoop):
-        return system.with_gains(gains) if gains else system
-    return system.closed_loop(gains)
 
 
 # --------------------------------------------------------------------------- one gain
@@ -209,22 +203,10 @@ def _check_search(delay_search: float) -> None:
 def scaled_loop(loop: ClosedLoop) -> ClosedLoop:
     """The loop with one gain ``"scale"`` (nominal 1) multiplying all its gains at once.
 
-    Every matrix ``M_0 + Σ g_i M_i`` becomes ``M_0 + α (Σ g_i M_i)``: affine in ``α``.
+    Every matrix ``M_0 + Σ g_i M_i`` becomes ``M_0 + α (Σ g_i M_i)``: affine in ``α``
+    (the loop along its gains from zero, :meth:`~teleop_design.models.ClosedLoop.along`).
     """
-
-    def scale(aff: Affine) -> Affine:
-        term = np.zeros_like(aff.const)
-        for name, mat in aff.terms.items():
-            g = loop.gains.get(name, 0.0)
-            if g:
-                term = term + g * mat
-        return Affine(aff.const, {"scale": term})
-
-    return ClosedLoop(
-        loop.E, scale(loop.A), scale(loop.B), scale(loop.C), scale(loop.D),
-        tuple((tau, scale(M)) for tau, M in loop.delayed), {"scale": 1.0},
-        loop.states, loop.inputs, loop.outputs, loop.n_dynamic,
-    )
+    return loop.along(loop.gains, origin={}, name="scale", nominal=1.0)
 
 
 def scale_path(loop: ClosedLoop) -> Path:
@@ -259,7 +241,7 @@ def common_gain_margin(
     RequestError
         Every gain is zero (nothing to scale).
     """
-    loop = _loop(system, gains)
+    loop = as_loop(system, gains)
     if not any(loop.gains.values()):
         raise RequestError("every gain is zero: there is no common gain margin")
     if loop.has_delay:

@@ -266,8 +266,8 @@ def parameter_loop(system: System, gains: Mapping[str, float], vary: str) -> Clo
         raise RequestError(f"cannot vary {vary!r}: {exc}") from None
     if la.E.shape != lb.E.shape or not np.array_equal(la.E, lb.E):
         raise RequestError(f"{vary!r} changes the loop's structure; it cannot be an affine term")
-    mats = [(x.A, y.A) for x, y in ((la, lb),)] + [
-        (da, db) for (_, da), (_, db) in zip(la.delayed, lb.delayed)
+    mats = [(la.A, lb.A)] + [
+        (da.matrix, db.matrix) for da, db in zip(la.delayed, lb.delayed)
     ] + [(la.B, lb.B), (la.C, lb.C), (la.D, lb.D)]
     if any(not np.allclose(a.terms[name], b.terms[name], rtol=1e-12, atol=0)
            for a, b in mats for name in a.terms):
@@ -290,28 +290,20 @@ def parameter_loop(system: System, gains: Mapping[str, float], vary: str) -> Clo
     if len(la.delayed) != len(lb.delayed):
         raise RequestError(f"{vary!r} changes the loop's delays")
     delayed = tuple(
-        (tau, extend(da, db, dc, "delayed terms"))
-        for (tau, da), (_, db), (_, dc) in zip(la.delayed, lb.delayed, lc.delayed)
+        replace(da, matrix=extend(da.matrix, db.matrix, dc.matrix, "delayed terms"))
+        for da, db, dc in zip(la.delayed, lb.delayed, lc.delayed)
     )
-    return ClosedLoop(
-        la.E,
-        extend(la.A, lb.A, lc.A, "state matrix"),
-        extend(la.B, lb.B, lc.B, "input matrix"),
-        extend(la.C, lb.C, lc.C, "output matrix"),
-        extend(la.D, lb.D, lc.D, "feedthrough"),
-        delayed,
-        {**la.gains, vary: float(nominal)},
-        la.states, la.inputs, la.outputs, la.n_dynamic,
+    return replace(
+        la,
+        A=extend(la.A, lb.A, lc.A, "state matrix"),
+        B=extend(la.B, lb.B, lc.B, "input matrix"),
+        C=extend(la.C, lb.C, lc.C, "output matrix"),
+        D=extend(la.D, lb.D, lc.D, "feedthrough"),
+        delayed=delayed,
+        gains={**la.gains, vary: float(nominal)},
     )
 
 
 def _frozen(loop: ClosedLoop) -> ClosedLoop:
     """``loop`` with every gain term folded into the constant at its nominal gains."""
-    def f(a: Affine) -> Affine:
-        return Affine(a.at(loop.gains), {})
-
-    return ClosedLoop(
-        loop.E, f(loop.A), f(loop.B), f(loop.C), f(loop.D),
-        tuple((tau, f(M)) for tau, M in loop.delayed),
-        {}, loop.states, loop.inputs, loop.outputs, loop.n_dynamic,
-    )
+    return loop.mapped(lambda a: Affine(a.at(loop.gains), {}), {})

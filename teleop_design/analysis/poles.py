@@ -12,9 +12,9 @@ import scipy.linalg as sla
 from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 
-from .._args import check_instance
 from .._threads import with_single_blas_thread
-from ..models.closed_loop import ClosedLoop
+from ..models.closed_loop import ClosedLoop, as_loop
+from ..models.system import System
 
 __all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping", "finite_eigvals", "distance_to_axis"]
 
@@ -122,19 +122,20 @@ def eigvals_scaled(A: NDArray[np.float64]) -> NDArray[np.complex128]:
 
 
 @with_single_blas_thread
-def spectrum(loop: ClosedLoop, gains: Mapping[str, float] | None = None) -> Spectrum:
+def spectrum(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> Spectrum:
     """Poles, spectral abscissa and stability of the loop without delay.
 
     Parameters
     ----------
-    loop
-        The closed loop. Its exact delays, if any, are set to zero here; see
-        :mod:`teleop_design.analysis.delay` for the delay system.
+    system
+        An :class:`Effector` or :class:`Teleoperator` (closed with ``gains``), or a
+        :class:`ClosedLoop` (``gains`` change its nominal gains); see
+        :func:`~teleop_design.models.as_loop`. Exact delays, if any, are set to zero here;
+        see :mod:`teleop_design.analysis.delay` for the delay system.
     gains
-        Gain values (default: the loop's nominal gains).
+        Gain values.
     """
-    check_instance(loop, ClosedLoop, "loop", "a ClosedLoop (system.closed_loop(gains))")
-    r = loop.realize(gains)
+    r = as_loop(system, gains).realize()
     A = r.A + sum((M for _, M in r.delayed), np.zeros_like(r.A))
     Ab, _ = sla.matrix_balance(A, permute=False)
     w, vl, vr = sla.eig(Ab, left=True, right=True)

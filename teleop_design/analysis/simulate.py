@@ -23,7 +23,8 @@ from numpy.typing import NDArray
 
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
-from ..models.closed_loop import ClosedLoop
+from ..models.closed_loop import ClosedLoop, as_loop
+from ..models.system import System
 
 __all__ = ["Simulation", "simulate"]
 
@@ -70,7 +71,7 @@ class Simulation:
 
 @with_single_blas_thread
 def simulate(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
     inputs: InputLaw,
     duration: float,
     *,
@@ -82,8 +83,9 @@ def simulate(
 
     Parameters
     ----------
-    loop
-        The closed loop (delays exact).
+    system
+        An :class:`Effector` or :class:`Teleoperator` (closed with ``gains``), or a
+        :class:`ClosedLoop` (delays exact); see :func:`~teleop_design.models.as_loop`.
     inputs
         ``inputs(t, z) -> w``: the exogenous inputs at time ``t`` given the outputs ``z``.
     duration
@@ -91,7 +93,7 @@ def simulate(
     step
         Integration step, s. The default resolves the 1 kHz structural mode with margin.
     gains
-        Gains (default: the loop's nominal gains).
+        Gain values (a system's missing gains are 0, a loop's keep their nominal values).
     x0
         Initial state (default: zero; the history before ``t = 0`` equals ``x0``).
 
@@ -104,7 +106,8 @@ def simulate(
         raise RequestError(f"duration must be positive (s), got {duration!r}")
     if not (np.isfinite(step) and step > 0):
         raise RequestError(f"step must be positive (s), got {step!r}")
-    r = loop.realize(gains)
+    loop = as_loop(system, gains)
+    r = loop.realize()
     n, m = r.A.shape[0], r.B.shape[1]
     taus = [tau for tau, _ in r.delayed]
     if taus and step > min(taus):

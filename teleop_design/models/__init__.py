@@ -1,13 +1,13 @@
 """Linear models: effectors, channels, the teleoperator and its closed loop."""
 
 from .channel import CHANNEL_MODELS, Channel
-from .closed_loop import Affine, ClosedLoop, LoopPlant, Realized, close_loop
+from .closed_loop import Affine, ClosedLoop, DelayedTerm, LoopPlant, Realized, as_loop, close_loop
 from .effector import ORDERS, effector_plant
 from .lti import Block, Signal
-from .system import GAIN_UNITS, GAINS, Effector, System, Teleoperator
+from .system import CHANNELS, GAIN_UNITS, GAINS, Effector, System, Teleoperator
 
 __all__ = [
-    "Affine", "Block", "CHANNEL_MODELS", "Channel", "ClosedLoop", "Effector", "GAINS",
-    "GAIN_UNITS", "LoopPlant", "ORDERS", "Realized", "Signal", "System", "Teleoperator",
-    "close_loop", "effector_plant",
+    "Affine", "Block", "CHANNELS", "CHANNEL_MODELS", "Channel", "ClosedLoop", "DelayedTerm",
+    "Effector", "GAINS", "GAIN_UNITS", "LoopPlant", "ORDERS", "Realized", "Signal", "System",
+    "Teleoperator", "as_loop", "close_loop", "effector_plant",
 ]

@@ -16,8 +16,9 @@ affine; otherwise ``ξ = x`` and ``E = I``.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +29,10 @@ from ..ranges import GAIN_RANGES, check_number, ranges_checked
 from .affine import Affine
 from .lti import Signal
 
-__all__ = ["Affine", "LoopPlant", "ClosedLoop", "Realized", "close_loop", "check_gains"]
+__all__ = [
+    "Affine", "DelayedTerm", "LoopPlant", "ClosedLoop", "Realized", "as_loop", "close_loop",
+    "check_gains",
+]
 
 Array = NDArray[np.float64]
 
@@ -91,6 +95,47 @@ def check_gains(gains: Mapping[str, float], known: Sequence[str]) -> dict[str, f
 
 
 @dataclass(frozen=True)
+class DelayedTerm:
+    """One delayed term ``A_τ x(t − τ)`` of a loop, with the channels it comes from.
+
+    It unpacks and indexes as the pair ``(tau, matrix)``: ``for tau, M in loop.delayed``.
+
+    Attributes
+    ----------
+    tau
+        The delay, s.
+    matrix
+        ``A_τ``: an :class:`Affine` in a :class:`ClosedLoop`, an array in a
+        :class:`Realized` loop (and the delayed measurement rows ``Cy_τ`` in a
+        :class:`LoopPlant`).
+    channels
+        The channels whose signals it delays (``"to_slave"``, ``"to_master"``; both where
+        the two have the same delay and share one term); empty where the term was built
+        without this record.
+    """
+
+    tau: float
+    matrix: Any
+    channels: tuple[str, ...] = ()
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter((self.tau, self.matrix))
+
+    def __getitem__(self, index: int) -> Any:
+        return (self.tau, self.matrix)[index]
+
+    def __len__(self) -> int:
+        return 2
+
+
+def _terms(delayed: Sequence[Any]) -> tuple[DelayedTerm, ...]:
+    """``delayed`` as :class:`DelayedTerm` (a plain ``(tau, matrix)`` pair has no channels)."""
+    return tuple(
+        d if isinstance(d, DelayedTerm) else DelayedTerm(float(d[0]), d[1]) for d in delayed
+    )
+
+
+@dataclass(frozen=True)
 class LoopPlant:
     """An open-loop plant ready to be closed by ``u = K y``.
 
@@ -107,13 +152,16 @@ class LoopPlant:
     Cz: Array
     Dzu: Array
     Dzw: Array
-    Cy_delayed: tuple[tuple[float, Array], ...]
+    Cy_delayed: tuple[DelayedTerm, ...]
     structure: Mapping[str, Array]
     """Gain name -> ``K_i`` (controls × measurements)."""
     states: tuple[Signal, ...]
     controls: tuple[Signal, ...]
     inputs: tuple[Signal, ...]
     outputs: tuple[Signal, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "Cy_delayed", _terms(self.Cy_delayed))
 
 
 @dataclass(frozen=True)
@@ -127,7 +175,10 @@ class Realized:
     B: Array
     C: Array
     D: Array
-    delayed: tuple[tuple[float, Array], ...]
+    delayed: tuple[DelayedTerm, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "delayed", _terms(self.delayed))
 
 
 @dataclass(frozen=True)
@@ -139,7 +190,8 @@ class ClosedLoop:
     B: Affine
     C: Affine
     D: Affine
-    delayed: tuple[tuple[float, Affine], ...]
+    delayed: tuple[DelayedTerm, ...]
+    """The delayed terms, each with its delay and the channels it comes from."""
     gains: Mapping[str, float]
     """Nominal gain values, keyed like ``"master.Kp"`` (or ``"Kp"`` for an effector)."""
     states: tuple[Signal, ...]
@@ -147,6 +199,9 @@ class ClosedLoop:
     outputs: tuple[Signal, ...]
     n_dynamic: int
     """Number of differential states (the model order)."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "delayed", _terms(self.delayed))
 
     @property
     def gain_names(self) -> tuple[str, ...]:
@@ -171,10 +226,61 @@ class ClosedLoop:
         """The same loop with some gains changed."""
         new = dict(self.gains)
         new.update(check_gains({**(gains or {}), **kw}, tuple(self.A.terms)))
-        return ClosedLoop(
-            self.E, self.A, self.B, self.C, self.D, self.delayed, new,
-            self.states, self.inputs, self.outputs, self.n_dynamic,
+        return replace(self, gains=new)
+
+    def mapped(self, f: Callable[[Affine], Affine], gains: Mapping[str, float]) -> ClosedLoop:
+        """The loop with ``f`` applied to every affine matrix (``A``, ``B``, ``C``, ``D`` and
+        each delayed term's, which keeps its delay and channels), and nominal ``gains`` (the
+        parameters of ``f``'s matrices)."""
+        return replace(
+            self, A=f(self.A), B=f(self.B), C=f(self.C), D=f(self.D),
+            delayed=tuple(replace(d, matrix=f(d.matrix)) for d in self.delayed),
+            gains=dict(gains),
         )
+
+    def along(
+        self,
+        direction: Mapping[str, float],
+        *,
+        origin: Mapping[str, float] | None = None,
+        name: str = "along",
+        nominal: float = 0.0,
+    ) -> ClosedLoop:
+        """The loop on the line of gains ``origin + k · direction``, as a loop whose one gain
+        is ``k`` (called ``name``, nominal value ``nominal``).
+
+        Every matrix becomes ``M(origin) + k Σ_i direction_i M_i``: affine in ``k``, so every
+        gain analysis (exact crossings, delay limits) applies to the line.
+
+        Parameters
+        ----------
+        direction
+            Gain name -> coefficient (names of this loop; missing gains do not move).
+        origin
+            The gains at ``k = 0`` (default: the loop's nominal gains; ``{}`` for all zero,
+            then ``along(loop.gains, origin={}, nominal=1.0)`` scales every gain at once).
+        name, nominal
+            The new gain's name and nominal value.
+
+        Raises
+        ------
+        RequestError
+            A name that is not a gain of this loop, or a coefficient that is not a finite
+            number (``key`` names it).
+        """
+        known = tuple(self.A.terms)
+        base = self.gains if origin is None else _checked_line(origin, known)
+        dirn = _checked_line(direction, known)
+
+        def line(aff: Affine) -> Affine:
+            const = aff.at(base)
+            term = np.zeros_like(const)
+            for gain, coef in dirn.items():
+                if coef and gain in aff.terms:
+                    term = term + coef * aff.terms[gain]
+            return Affine(const, {name: term})
+
+        return self.mapped(line, {name: float(nominal)})
 
     def realize(self, gains: Mapping[str, float] | None = None) -> Realized:
         """Numerical matrices at the given gains (default: nominal), in standard form.
@@ -192,7 +298,7 @@ class ClosedLoop:
             B = self.B.at(g)
             C = self.C.at(g)
             D = self.D.at(g)
-            dl = [(tau, M.at(g)) for tau, M in self.delayed]
+            dl = [DelayedTerm(d.tau, d.matrix.at(g), d.channels) for d in self.delayed]
         n = self.n_dynamic
         self._check_range(g, [A, B, C, D] + [M for _, M in dl])
         if n == A.shape[0]:
@@ -215,7 +321,8 @@ class ClosedLoop:
             B[:n] - A12 @ Sw,
             C[:, :n] - C[:, n:] @ Sx,
             D - C[:, n:] @ Sw,
-            tuple((tau, M[:n, :n] - A12 @ Sdk) for (tau, M), Sdk in zip(dl, Sd)),
+            tuple(DelayedTerm(d.tau, d.matrix[:n, :n] - A12 @ Sdk, d.channels)
+                  for d, Sdk in zip(dl, Sd)),
         )
         self._check_range(g, [out.A, out.B, out.C, out.D] + [M for _, M in out.delayed])
         return out
@@ -287,8 +394,10 @@ def close_loop(plant: LoopPlant, gains: Mapping[str, float]) -> ClosedLoop:
         C = Affine(plant.Cz, {k: plant.Dzu @ K @ plant.Cy for k, K in Ks.items()})
         D = Affine(plant.Dzw, {k: plant.Dzu @ K @ plant.Dyw for k, K in Ks.items()})
         delayed = tuple(
-            (tau, Affine(np.zeros((n, n)), {k: plant.Bu @ K @ Cd for k, K in plant.structure.items()}))
-            for tau, Cd in plant.Cy_delayed
+            DelayedTerm(d.tau, Affine(np.zeros((n, n)),
+                                      {k: plant.Bu @ K @ d.matrix for k, K in Ks.items()}),
+                        d.channels)
+            for d in plant.Cy_delayed
         )
         E = np.eye(n)
         states = plant.states
@@ -313,18 +422,68 @@ def close_loop(plant: LoopPlant, gains: Mapping[str, float]) -> ClosedLoop:
         C = Affine(np.hstack([plant.Cz, plant.Dzu]), {})
         D = Affine(plant.Dzw, {})
         delayed = tuple(
-            (
-                tau,
+            DelayedTerm(
+                d.tau,
                 Affine(
                     np.zeros((N, N)),
                     {
-                        k: np.block([[np.zeros((n, N))], [K @ Cd, np.zeros((m, m))]])
+                        k: np.block([[np.zeros((n, N))], [K @ d.matrix, np.zeros((m, m))]])
                         for k, K in plant.structure.items()
                     },
                 ),
+                d.channels,
             )
-            for tau, Cd in plant.Cy_delayed
+            for d in plant.Cy_delayed
         )
         states = plant.states + plant.controls
     full = {k: float(gains.get(k, 0.0)) for k in plant.structure}
     return ClosedLoop(E, A, B, C, D, delayed, full, states, plant.inputs, plant.outputs, n)
+
+
+def _checked_line(values: Mapping[str, float], known: Sequence[str]) -> dict[str, float]:
+    """Gain names of the loop with finite coefficients (a line's origin or direction: not
+    gains themselves, so not held to the gains' ranges)."""
+    if not isinstance(values, Mapping):
+        raise RequestError(
+            f"a line of gains must be a mapping of gain names to numbers, got "
+            f"{type(values).__name__}", key="direction",
+        )
+    out: dict[str, float] = {}
+    for name, value in values.items():
+        check_gains({name: 0.0}, known)  # the name, with the closest one suggested
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise RequestError(f"coefficient of {name} must be a number, got {value!r}", key=name)
+        v = float(value)
+        if not math.isfinite(v):
+            raise RequestError(f"coefficient of {name} must be finite, got {value!r}", key=name)
+        out[name] = v
+    return out
+
+
+def as_loop(system: Any, gains: Mapping[str, float] | None = None) -> ClosedLoop:
+    """The one way an analysis takes its input: ``system`` an
+    :class:`~teleop_design.models.Effector` or :class:`~teleop_design.models.Teleoperator`
+    closed with ``gains`` (missing gains are 0), or a :class:`ClosedLoop` with ``gains``
+    changed (the others keep their nominal values).
+
+    Raises
+    ------
+    RequestError
+        ``system`` is neither (``key="system"``), or an unknown or bad gain (``key`` names it).
+    """
+    if isinstance(system, ClosedLoop):
+        return system.with_gains(gains) if gains else system
+    from .system import Effector, Teleoperator  # system.py builds on this module
+
+    if not isinstance(system, (Effector, Teleoperator)):
+        raise RequestError(
+            f"system must be an Effector, a Teleoperator or a ClosedLoop, got "
+            f"{type(system).__name__}",
+            key="system",
+        )
+    if gains is not None and not isinstance(gains, Mapping):
+        raise RequestError(
+            f"gains must be a mapping of gain names to values, got {type(gains).__name__}",
+            key="gains",
+        )
+    return system.closed_loop(gains)

@@ -15,26 +15,34 @@ through the channel, and ``v_d`` its time derivative (symmetric position–posit
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import ModelError, ParameterError
+from ..errors import ModelError, ParameterError, RequestError
 from ..params import Params
 from .channel import Channel
-from .closed_loop import ClosedLoop, LoopPlant, close_loop
+from .closed_loop import ClosedLoop, DelayedTerm, LoopPlant, close_loop
 from .effector import effector_plant
 from .lti import Block, Signal
 
-__all__ = ["Effector", "Teleoperator", "System", "GAINS"]
+__all__ = ["Effector", "Teleoperator", "System", "GAINS", "CHANNELS"]
 
 GAINS: tuple[str, ...] = ("Kp", "Kf", "Kd")
 """The gains of one side: position (V/m), force (V/N), velocity (V·s/m)."""
 GAIN_UNITS: dict[str, str] = {"Kp": "V/m", "Kf": "V/N", "Kd": "V·s/m"}
 """Unit of each gain."""
 
+CHANNELS: tuple[str, ...] = ("to_slave", "to_master")
+"""The teleoperator's two channels: master -> slave and slave -> master."""
+
 _ROW = {"x3": 0, "v3": 1, "F": 2, "x5": 3, "v5": 4}
+
+
+def _contact(params: Params, Ke: float, B6: float | None) -> Params:
+    """``params`` with the environment's stiffness ``Ke`` (and damping ``B6``) replaced."""
+    return params.replace({"Ke": Ke} if B6 is None else {"Ke": Ke, "B6": B6})
 
 
 @dataclass(frozen=True)
@@ -103,6 +111,17 @@ class Effector:
     def closed_loop(self, gains: Mapping[str, float] | None = None) -> ClosedLoop:
         """Close the loop with the given gains (missing ones are 0)."""
         return close_loop(self.loop_plant(), gains or {})
+
+    def in_contact(self, Ke: float, B6: float | None = None) -> Effector:
+        """The effector with its load in contact with an environment of stiffness ``Ke``
+        (N/m) and, if given, damping ``B6`` (N·s/m); every other parameter as it is.
+
+        Raises
+        ------
+        ParameterError
+            A value outside its range (``key`` names it).
+        """
+        return replace(self, params=_contact(self.params, Ke, B6))
 
 
 @dataclass(frozen=True)
@@ -173,8 +192,79 @@ class Teleoperator:
             raise ModelError(f"side must be 'master' or 'slave', got {side!r}")
         return self.master if side == "master" else self.slave
 
-    def loop_plant(self) -> LoopPlant:
-        """The open loop (both effectors and both channels) with its controller structure."""
+    def with_channels(
+        self,
+        channel: Channel | None = None,
+        *,
+        to_slave: Channel | None = None,
+        to_master: Channel | None = None,
+    ) -> Teleoperator:
+        """The teleoperator with ``channel`` both ways, or with the channel of one direction
+        (``to_slave``, ``to_master``) replaced; the effectors as they are.
+
+        Raises
+        ------
+        ModelError
+            A channel that is not a :class:`Channel`, or both ``channel`` and a direction.
+        """
+        if channel is not None and (to_slave is not None or to_master is not None):
+            raise ModelError("give one channel for both directions, or one per direction",
+                             key="channel")
+        if channel is not None:
+            to_slave = to_master = channel
+        return replace(self, to_slave=to_slave or self.to_slave,
+                       to_master=to_master or self.to_master)
+
+    def with_delay(self, T: float) -> Teleoperator:
+        """Both channels at delay (or time constant) ``T``, s: a ``none`` or ``delay`` channel
+        becomes the pure delay ``Channel("delay", T)``; a ``lag`` or ``pade`` channel keeps its
+        model and order with ``T`` as its time constant. Any ``extra_delay`` is dropped.
+
+        Raises
+        ------
+        ModelError
+            A ``T`` that is not a non-negative number of seconds (``key="channel.T"``).
+        """
+        def at(ch: Channel) -> Channel:
+            if ch.model in ("none", "delay"):
+                return Channel("delay", float(T))
+            return replace(ch, T=float(T), extra_delay=0.0)
+
+        return replace(self, to_slave=at(self.to_slave), to_master=at(self.to_master))
+
+    def in_contact(self, Ke: float, B6: float | None = None) -> Teleoperator:
+        """The teleoperator with the slave in contact with an environment of stiffness ``Ke``
+        (N/m) and, if given, damping ``B6`` (N·s/m); every other parameter as it is.
+
+        Raises
+        ------
+        ParameterError
+            A value outside its range (``key`` names it).
+        """
+        return replace(self, slave=_contact(self.slave, Ke, B6))
+
+    def loop_plant(self, *, delay_terms: Sequence[str] = ()) -> LoopPlant:
+        """The open loop (both effectors and both channels) with its controller structure.
+
+        Parameters
+        ----------
+        delay_terms
+            Channels (of :data:`CHANNELS`) whose output enters as a delayed term of its own at
+            the channel's delay, zero included, sharing a term only with each other (after
+            the other terms): how :func:`~teleop_design.analysis.delay.delay_margin` adds an
+            extra delay to them. By default a channel with a delay enters as a delayed
+            term, one term per distinct delay.
+
+        Raises
+        ------
+        RequestError
+            ``delay_terms`` names something other than a channel.
+        """
+        if isinstance(delay_terms, str) or any(c not in CHANNELS for c in delay_terms):
+            raise RequestError(
+                f"delay_terms must be channel names ({', '.join(CHANNELS)}), got {delay_terms!r}",
+                key="delay_terms",
+            )
         Pm = effector_plant(self.master, self.master_order)
         Ps = effector_plant(self.slave, self.slave_order)
         cm = self.to_slave.realization()  # master -> slave
@@ -207,12 +297,14 @@ class Teleoperator:
         Cy = np.zeros((10, n))
         Dyu = np.zeros((10, 2))
         Dyw = np.zeros((10, 2))
-        delayed: dict[float, np.ndarray] = {}
+        delayed: dict[tuple[bool, float], tuple[np.ndarray, list[str]]] = {}
         sides = (
-            (0, Pm, sl_m, Ps, sl_s, cs, sl_cs, self.to_master, self.slave.Sp),
-            (1, Ps, sl_s, Pm, sl_m, cm, sl_cm, self.to_slave, self.master.Sp),
+            (0, Pm, sl_m, Ps, sl_s, cs, sl_cs, "to_master", self.slave.Sp),
+            (1, Ps, sl_s, Pm, sl_m, cm, sl_cm, "to_slave", self.master.Sp),
         )
-        for k, P, sl, Po, slo, ch, slc, chan, Sp_o in sides:
+        for k, P, sl, Po, slo, ch, slc, direction, Sp_o in sides:
+            chan = getattr(self, direction)
+            own = direction in delay_terms
             r = 5 * k
             xo, _ = row(Po, slo, "x3")
             vo, dvo = row(Po, slo, "v3")
@@ -231,14 +323,15 @@ class Teleoperator:
             vd += ch.D * Sp_o * vo
             dvd_u = ch.D * Sp_o * dvo[0]
             dvd_w = ch.D * Sp_o * dvo[1]
-            if chan.delay > 0:
+            if chan.delay > 0 or own:
                 if dvd_u or dvd_w:
                     raise ModelError(
                         "an exact delay needs the drive velocity to be a state "
                         "(a positive drive mass Jm·G² + M3)"
                     )
-                Md = delayed.setdefault(chan.delay, np.zeros((10, n)))
+                Md, names = delayed.setdefault((own, chan.delay), (np.zeros((10, n)), []))
                 Md[r], Md[r + 1] = xd, vd
+                names.append(direction)
             else:
                 Cy[r], Cy[r + 1] = xd, vd
                 Dyu[r + 1, 1 - k] = dvd_u
@@ -278,7 +371,10 @@ class Teleoperator:
         )
         return LoopPlant(
             A=A, Bu=Bu, Bw=Bw, Cy=Cy, Dyu=Dyu, Dyw=Dyw, Cz=Cz, Dzu=Dzu, Dzw=Dzw,
-            Cy_delayed=tuple(sorted(delayed.items())),
+            Cy_delayed=tuple(
+                DelayedTerm(tau, Md, tuple(c for c in CHANNELS if c in names))
+                for (_, tau), (Md, names) in sorted(delayed.items(), key=lambda kv: kv[0])
+            ),
             structure=structure,
             states=states,
             controls=(Signal("master.u", "V"), Signal("slave.u", "V")),
@@ -291,9 +387,12 @@ class Teleoperator:
             ),
         )
 
-    def closed_loop(self, gains: Mapping[str, float] | None = None) -> ClosedLoop:
-        """Close the loop with the given gains (missing ones are 0)."""
-        return close_loop(self.loop_plant(), gains or {})
+    def closed_loop(
+        self, gains: Mapping[str, float] | None = None, *, delay_terms: Sequence[str] = ()
+    ) -> ClosedLoop:
+        """Close the loop with the given gains (missing ones are 0); ``delay_terms`` as
+        :meth:`loop_plant`."""
+        return close_loop(self.loop_plant(delay_terms=delay_terms), gains or {})
 
 
 System = Effector | Teleoperator

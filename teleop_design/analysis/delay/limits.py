@@ -8,15 +8,15 @@ up to a bound beyond which no crossing lies (``docs/delay.md``).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
-from ...models.closed_loop import ClosedLoop
-from ...models.system import GAIN_UNITS
+from ...models.closed_loop import ClosedLoop, as_loop
+from ...models.system import GAIN_UNITS, System
 from ...params import PARAM_INFO
 from ..crossings import Crossing, StabilityLimits
 from ..locus import sort_branches
@@ -63,19 +63,28 @@ class DelayLocus:
 
 @with_single_blas_thread
 def delay_limits(
-    loop: ClosedLoop, vary: str | Sequence[str], low: float, high: float
+    system: System | ClosedLoop,
+    vary: str | Sequence[str],
+    low: float,
+    high: float,
+    *,
+    gains: Mapping[str, float] | None = None,
 ) -> StabilityLimits:
     """Exact crossings of the delay system along a gain in ``[low, high]``, and the stable
     intervals between them.
 
     Parameters
     ----------
-    loop
-        The closed loop with its exact delays (and nominal values of the other gains).
+    system
+        A system closed with ``gains``, or a closed loop with its exact delays (its nominal
+        gains, changed by ``gains``, the values of the other gains): see
+        :func:`~teleop_design.models.as_loop`.
     vary
         A gain of the loop (``"master.Kp"``), or several tied to one value.
     low, high
         A finite range of the gain.
+    gains
+        Gain values.
 
     Raises
     ------
@@ -83,6 +92,7 @@ def delay_limits(
         An unknown gain, an empty or unbounded range, or a gain that changes the loop's
         algebraic part (the second-order effector's force gain).
     """
+    loop = as_loop(system, gains)
     names = _names(loop, vary)
     if not (np.isfinite(low) and np.isfinite(high) and low < high):
         raise RequestError(
@@ -143,12 +153,13 @@ def resolvable_top(loop: ClosedLoop, vary: str | Sequence[str], low: float, high
 
 @with_single_blas_thread
 def delay_locus(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
     vary: str | Sequence[str],
     low: float,
     high: float,
     *,
     gains: Array | None = None,
+    at: Mapping[str, float] | None = None,
     points: int = 60,
     count: int = 6,
 ) -> DelayLocus:
@@ -156,16 +167,19 @@ def delay_locus(
 
     Parameters
     ----------
-    loop, vary, low, high
+    system, vary, low, high
         As :func:`delay_limits`.
     gains
-        Explicit gain values (default: ``points`` values spread over the range, with the
-        crossings added).
+        Explicit values of the varied gain (default: ``points`` values spread over the
+        range, with the crossings added).
+    at
+        The values of the other gains (``gains`` of :func:`delay_limits`).
     points
         Number of default values.
     count
         Rightmost roots kept at each value.
     """
+    loop = as_loop(system, at)
     limits = delay_limits(loop, vary, low, high)
     names = _names(loop, vary)
     A0, A1, terms0, terms1 = _standard_affine(loop, names)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -19,7 +19,7 @@ import scipy.linalg as sla
 
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
-from ...models.system import Effector, System, Teleoperator
+from ...models.system import CHANNELS, Effector, System, Teleoperator
 from .roots import (
     _M,
     Array,
@@ -195,21 +195,23 @@ def matrix_delay_margin(
 @with_single_blas_thread
 def delay_margin(
     system: System,
-    gains: Mapping[str, float],
+    gains: Mapping[str, float] | None = None,
     *,
     directions: Directions = "both",
     method: Literal["auto", "kronecker", "sweep"] = "auto",
 ) -> DelayMargin:
     """Smallest extra pure delay, in series with the channels, that destabilizes.
 
-    The extra delay enters through :attr:`Channel.extra_delay` of the chosen channels
-    (both, or the one to the slave or to the master), on top of whatever each channel
-    already is (none, lag, Padé, or a pure delay).
+    The extra delay is added to the chosen channels (both, or the one to the slave or to
+    the master), on top of whatever each channel already is (none, lag, Padé, or a pure
+    delay): the loop is built with their signals as delayed terms of their own
+    (``Teleoperator.closed_loop(gains, delay_terms=...)``), and the terms whose channels are
+    the chosen ones are the shifted ones (``docs/delay.md``).
 
     Parameters
     ----------
     system
-        A :class:`Teleoperator`.
+        A :class:`Teleoperator` (a closed loop does not know its delay-free channels).
     gains
         Gain values (missing gains are 0).
     directions
@@ -220,7 +222,7 @@ def delay_margin(
     Raises
     ------
     RequestError
-        An effector (it has no channel), or an unknown direction.
+        An effector (it has no channel), a closed loop, or an unknown direction.
     """
     if isinstance(system, Effector):
         raise RequestError(
@@ -229,30 +231,22 @@ def delay_margin(
             key="system",
         )
     if not isinstance(system, Teleoperator):
-        raise RequestError(f"delay_margin needs a Teleoperator, got {type(system).__name__}",
-                           key="system")
+        raise RequestError(
+            f"delay_margin needs a Teleoperator (its channels), got {type(system).__name__}",
+            key="system",
+        )
     if not isinstance(directions, str) or directions not in DIRECTIONS:
         raise RequestError(
             f"directions must be one of {', '.join(DIRECTIONS)}, got {directions!r}",
             key="directions",
         )
-    chosen = ("to_slave", "to_master") if directions == "both" else (directions,)
-    existing = max(system.to_slave.delay, system.to_master.delay)
-    probe = 1.0 + 2.0 * existing  # any value above every present delay separates the terms
-    changes = {
-        name: replace(getattr(system, name), extra_delay=getattr(system, name).extra_delay + probe)
-        for name in chosen
-    }
-    r = replace(system, **changes).closed_loop(gains).realize()
-    bases = [getattr(system, name).delay for name in chosen]
+    chosen = CHANNELS if directions == "both" else (directions,)
+    r = system.closed_loop(gains, delay_terms=chosen).realize()
     shifted: list[tuple[float, Array]] = []
     fixed: list[tuple[float, Array]] = []
-    for tau, M in r.delayed:
-        if tau >= probe:
-            base = min(bases, key=lambda b: abs(tau - probe - b))
-            shifted.append((base, M))
-        else:
-            fixed.append((tau, M))
+    for term in r.delayed:
+        on = set(term.channels) <= set(chosen)  # a term of its own: all chosen, or none
+        (shifted if on else fixed).append((term.tau, term.matrix))
     return matrix_delay_margin(r.A, shifted, fixed, method=method)
 
 

@@ -21,7 +21,8 @@ from numpy.typing import NDArray
 from ..._args import check_count
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
-from ...models.closed_loop import ClosedLoop
+from ...models.closed_loop import ClosedLoop, as_loop
+from ...models.system import System
 
 __all__ = ["DelayRoots", "characteristic_roots", "delay_spectrum", "MAX_NODES", "MAX_COUNT_PER_STATE"]
 
@@ -163,7 +164,7 @@ def characteristic_roots(
 
 @with_single_blas_thread
 def delay_spectrum(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
     *,
     count: int | None = None,
@@ -173,27 +174,23 @@ def delay_spectrum(
 
     Parameters
     ----------
-    loop
-        The closed loop (``Teleoperator(...).closed_loop(gains)``).
+    system
+        An :class:`Effector` or :class:`Teleoperator` (closed with ``gains``), or a
+        :class:`ClosedLoop` (``gains`` change its nominal gains); see
+        :func:`~teleop_design.models.as_loop`.
     gains
-        Gain values (default: the loop's nominal gains).
+        Gain values.
     count, max_nodes
         See :func:`characteristic_roots`; ``count`` defaults to the model order.
 
     Raises
     ------
     RequestError
-        A bad ``count`` (``key="count"``), or a delay too long for the loop's rates to
-        resolve with ``max_nodes`` nodes (``key="channel.T"``; see
-        :func:`characteristic_roots`, ``strict``).
+        Not a system or a loop (``key="system"``), a bad ``count`` (``key="count"``), or a
+        delay too long for the loop's rates to resolve with ``max_nodes`` nodes
+        (``key="channel.T"``; see :func:`characteristic_roots`, ``strict``).
     """
-    if not isinstance(loop, ClosedLoop):
-        raise RequestError(
-            f"delay_spectrum needs a ClosedLoop (system.closed_loop(gains)), got "
-            f"{type(loop).__name__}",
-            key="loop",
-        )
-    r = loop.realize(gains)
+    r = as_loop(system, gains).realize()
     return characteristic_roots(r.A, r.delayed, count=count, max_nodes=max_nodes, strict=True)
 
 

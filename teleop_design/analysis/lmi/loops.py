@@ -10,7 +10,8 @@ import numpy as np
 
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
-from ...models.closed_loop import ClosedLoop
+from ...models.closed_loop import ClosedLoop, as_loop
+from ...models.system import System
 from ...params import suggest
 from .decay import DecayRate, max_decay_rate
 from .delay import DelayBound, delay_lk_bound
@@ -34,7 +35,7 @@ def _index(names: list[str], name: str, what: str) -> int:
 
 
 def loop_ports(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
     inputs: Sequence[str],
     outputs: Sequence[OutputSpec],
     gains: Mapping[str, float] | None = None,
@@ -43,21 +44,24 @@ def loop_ports(
 
     Parameters
     ----------
-    loop
-        The closed loop (``loop.inputs``, ``loop.outputs`` name the signals).
+    system
+        A system (closed with ``gains``) or a closed loop (``gains`` change its nominal
+        gains; see :func:`~teleop_design.models.as_loop`); ``loop.inputs``, ``loop.outputs``
+        name the signals.
     inputs
         Input names, e.g. ``("F_h",)``.
     outputs
         Output names, or ``{name: weight}`` combinations, e.g.
         ``[{"master.x3": 1.0, "slave.x3": -1.0}]`` for the position error (m).
     gains
-        Gain values (default: the loop's nominal gains).
+        Gain values.
 
     Raises
     ------
     RequestError
         An unknown name, an empty selection, or a loop with an exact delay.
     """
+    loop = as_loop(system, gains)
     if loop.has_delay:
         raise RequestError(
             "the loop has an exact delay; this LMI is for delay-free loops "
@@ -65,7 +69,7 @@ def loop_ports(
         )
     if not inputs or not outputs:
         raise RequestError("select at least one input and one output")
-    r = loop.realize(gains)
+    r = loop.realize()
     in_names = [s.name for s in loop.inputs]
     out_names = [s.name for s in loop.outputs]
     cols = [_index(in_names, name, "input") for name in inputs]
@@ -79,30 +83,32 @@ def loop_ports(
     return r.A, r.B[:, cols], W @ r.C, (W @ r.D)[:, cols]
 
 
-def _loop_A(loop: ClosedLoop, gains: Mapping[str, float] | None) -> Array:
+def _loop_A(system: System | ClosedLoop, gains: Mapping[str, float] | None) -> Array:
+    loop = as_loop(system, gains)
     if loop.has_delay:
         raise RequestError(
             "the loop has an exact delay; the decay-rate LMI is for delay-free loops "
             "(use loop_delay_bound)"
         )
-    return loop.realize(gains).A
+    return loop.realize().A
 
 
 @with_single_blas_thread
 def loop_decay_rate(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
     *,
     rtol: float = 1e-4,
     options: SolverOptions | None = None,
 ) -> DecayRate:
-    """:func:`max_decay_rate` of a delay-free closed loop at the given gains."""
-    return max_decay_rate(_loop_A(loop, gains), rtol=rtol, options=options)
+    """:func:`max_decay_rate` of a delay-free closed loop (a system closed with ``gains``, or
+    a loop with ``gains`` changed: :func:`~teleop_design.models.as_loop`)."""
+    return max_decay_rate(_loop_A(system, gains), rtol=rtol, options=options)
 
 
 @with_single_blas_thread
 def loop_hinf_norm(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
     inputs: Sequence[str],
     outputs: Sequence[OutputSpec],
     gains: Mapping[str, float] | None = None,
@@ -111,12 +117,12 @@ def loop_hinf_norm(
 ) -> HinfNorm:
     """:func:`hinf_norm` of a loop's transfer from ``inputs`` to ``outputs`` (see
     :func:`loop_ports`), in output units per input unit."""
-    return hinf_norm(*loop_ports(loop, inputs, outputs, gains), options=options)
+    return hinf_norm(*loop_ports(system, inputs, outputs, gains), options=options)
 
 
 @with_single_blas_thread
 def loop_passivity(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
     *,
     input: str = "F_h",
@@ -127,12 +133,12 @@ def loop_passivity(
     """:func:`positive_real` of a one-port of the loop, by default the operator port's
     admittance ``v_h / F_h`` (m/(N·s)) with the slave as the loop has it (free space unless
     the slave's ``Ke``, ``B6``, ``M6`` say otherwise)."""
-    return positive_real(*loop_ports(loop, (input,), (output,), gains), rtol=rtol, options=options)
+    return positive_real(*loop_ports(system, (input,), (output,), gains), rtol=rtol, options=options)
 
 
 @with_single_blas_thread
 def loop_delay_bound(
-    loop: ClosedLoop,
+    system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
     *,
     rtol: float = 1e-3,
@@ -148,11 +154,12 @@ def loop_delay_bound(
     RequestError
         The loop has no exact delay.
     """
+    loop = as_loop(system, gains)
     if not loop.has_delay:
         raise RequestError(
             "the loop has no exact delay; give a channel model 'delay' or an extra_delay"
         )
-    r = loop.realize(gains)
+    r = loop.realize()
     taus = [tau for tau, _ in r.delayed]
     top = max(taus)
     return delay_lk_bound(
