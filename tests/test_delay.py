@@ -19,7 +19,6 @@ Units: s (delays), rad/s (frequencies, roots), V/m (Kp).
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import control
 import numpy as np
@@ -62,9 +61,7 @@ def _pade_abscissa(system: Teleoperator, gains: dict, order: int = 10) -> float:
             return Channel("pade", d, order)
         raise AssertionError("only none/delay channels here")
 
-    from dataclasses import replace
-
-    s = replace(system, to_slave=pade(system.to_slave), to_master=pade(system.to_master))
+    s = system.with_channels(to_slave=pade(system.to_slave), to_master=pade(system.to_master))
     A = s.closed_loop(gains).realize().A
     return float(np.max(np.linalg.eigvals(A).real))
 
@@ -255,6 +252,33 @@ def test_round_trip_structure() -> None:
     assert mm.method == "sweep"
     assert mm.margin == pytest.approx((one.margin - 3 * T) / 2, rel=1e-9)
     assert mm.total_delay == pytest.approx(2 * T + mm.margin, rel=1e-12)
+
+
+def test_margin_shifts_the_terms_of_the_chosen_channel() -> None:
+    # Built independently: the term each channel contributes, from a loop in which only that
+    # channel is delayed, and the undelayed part as the delay-free loop minus both terms.
+    # The margin of "to_slave" alone with both channels at T is then that of
+    # dx/dt = A x + M_m x(t − T) + M_s x(t − T − Δ). The matrices agree to round-off (the
+    # same products summed in other groupings), and the crossing is a simple root refined by
+    # Newton's method, so the margins agree to 1e-9 relative.
+    T = 1e-4
+    p = preset("paper")
+    only = {name: Teleoperator(p, p, **{name: Channel("delay", T)})
+            for name in ("to_slave", "to_master")}
+    M = {name: t.closed_loop(GAINS).realize().delayed[0].matrix for name, t in only.items()}
+    A = _tele("none", 0.0).closed_loop(GAINS).realize().A - M["to_slave"] - M["to_master"]
+    for name, other in (("to_slave", "to_master"), ("to_master", "to_slave")):
+        want = matrix_delay_margin(A, [(T, M[name])], [(T, M[other])])
+        got = delay_margin(_tele("delay", T), GAINS, directions=name)
+        assert got.margin == pytest.approx(want.margin, rel=1e-9)
+        assert got.omega == pytest.approx(want.omega, rel=1e-9)
+    # both: every term shifted, as one
+    want = matrix_delay_margin(A, [(T, M["to_slave"] + M["to_master"])])
+    assert delay_margin(_tele("delay", T), GAINS).margin == pytest.approx(want.margin, rel=1e-9)
+    # a closed loop does not know its delay-free channels: the Teleoperator is needed
+    with pytest.raises(RequestError) as e:
+        delay_margin(_tele("delay", T).closed_loop(GAINS))
+    assert e.value.key == "system"
 
 
 def test_kronecker_and_sweep_agree_on_the_teleoperator() -> None:
@@ -566,6 +590,6 @@ def test_order_two_slave_with_an_exact_delay_has_a_contact_range():
     cr = contact_range(t, g, Ke_max=1e8)
     assert cr.searched_to == 1e8
     for ke in (0.0, 1e2, 1e4, 1e6, 3e7, 1e8 * (1 - 1e-9)):
-        sa = delay_spectrum(replace(t, slave=t.slave.replace(Ke=ke)).closed_loop(g)).spectral_abscissa
+        sa = delay_spectrum(t.in_contact(ke), g).spectral_abscissa
         inside = any(a <= ke < b for a, b in cr.stable_intervals)
         assert inside == (sa < 0), (ke, sa, cr.stable_intervals)

@@ -425,3 +425,158 @@ def test_channel_coefficients_out_of_range_name_the_channel_time():
     with pytest.raises(ModelError) as e:
         Channel("delay", math.nan)
     assert e.value.key == "channel.T"
+
+
+# --------------------------------------------------------------------------- the model's verbs
+
+GAINS_T = {"master.Kp": 2e3, "slave.Kp": 2e3, "master.Kd": 5.0, "slave.Kd": 5.0,
+           "slave.Kf": 1e-3}
+
+
+def _same_loop(a, b) -> None:
+    """Two closed loops with the same matrices, term by term (exactly: the same numbers go
+    through the same operations), and the same delays."""
+    for x, y in ((a.A, b.A), (a.B, b.B), (a.C, b.C), (a.D, b.D)):
+        np.testing.assert_array_equal(x.const, y.const)
+        assert list(x.terms) == list(y.terms)
+        for k in x.terms:
+            np.testing.assert_array_equal(x.terms[k], y.terms[k])
+    assert [d.tau for d in a.delayed] == [d.tau for d in b.delayed]
+    for (_, x), (_, y) in zip(a.delayed, b.delayed):
+        for k in x.terms:
+            np.testing.assert_array_equal(x.terms[k], y.terms[k])
+    assert a.gains == b.gains
+
+
+def test_with_delay_is_both_channels_at_T():
+    T = 0.004
+    built = Teleoperator(P, P, to_slave=Channel("delay", T), to_master=Channel("delay", T))
+    for start in (Teleoperator(P, P), Teleoperator(P, P, to_slave=Channel("delay", 0.01),
+                                                    to_master=Channel("delay", 0.02,
+                                                                      extra_delay=0.001))):
+        t = start.with_delay(T)
+        assert t == built
+        _same_loop(t.closed_loop(GAINS_T), built.closed_loop(GAINS_T))
+    # a lag or Padé channel keeps its model and order, T its time constant
+    lag = Teleoperator(P, P, to_slave=Channel("pade", 0.01, 4), to_master=Channel("lag", 0.01))
+    assert lag.with_delay(T) == Teleoperator(P, P, to_slave=Channel("pade", T, 4),
+                                             to_master=Channel("lag", T))
+    assert Teleoperator(P, P).with_delay(0.0).closed_loop(GAINS_T).delayed == ()
+
+
+def test_with_channels_replaces_both_or_one():
+    ch = Channel("lag", T_LAG)
+    t = Teleoperator(P, P)
+    assert t.with_channels(ch) == Teleoperator(P, P, to_slave=ch, to_master=ch)
+    assert t.with_channels(to_master=ch) == Teleoperator(P, P, to_master=ch)
+    assert t.with_channels(to_slave=ch).to_master == Channel()
+    from teleop_design.errors import ModelError
+
+    with pytest.raises(ModelError):
+        t.with_channels(ch, to_slave=ch)
+    with pytest.raises(ModelError) as e:
+        t.with_channels(to_slave="lag")
+    assert e.value.key == "to_slave"
+
+
+def test_in_contact_replaces_the_environment_only():
+    t = Teleoperator(P, P)
+    assert t.in_contact(5e3) == Teleoperator(P, P.replace(Ke=5e3))
+    assert t.in_contact(5e3, B6=20.0) == Teleoperator(P, P.replace(Ke=5e3, B6=20.0))
+    assert Effector(P, 3).in_contact(1e3) == Effector(P.replace(Ke=1e3), 3)
+    _same_loop(t.in_contact(5e3).closed_loop(GAINS_T),
+               Teleoperator(P, P.replace(Ke=5e3)).closed_loop(GAINS_T))
+    from teleop_design.errors import ParameterError
+
+    with pytest.raises(ParameterError) as e:
+        t.in_contact(-1.0)
+    assert e.value.key == "Ke"
+
+
+def _rows(M: np.ndarray) -> set[int]:
+    return set(np.flatnonzero(np.any(M != 0, axis=1)).tolist())
+
+
+def test_delayed_terms_carry_their_channel():
+    n = 5  # each order-5 effector's states come first: master 0-4, slave 5-9
+    master, slave = set(range(n)), set(range(n, 2 * n))
+    T = 0.004
+    one = {
+        "to_slave": Teleoperator(P, P, to_slave=Channel("delay", T)),
+        "to_master": Teleoperator(P, P, to_master=Channel("delay", T)),
+    }
+    for name, t in one.items():
+        (term,) = t.closed_loop(GAINS_T).realize().delayed
+        assert term.channels == (name,)
+        # what the slave receives acts on the slave's states, and the other way round
+        assert _rows(term.matrix) <= (slave if name == "to_slave" else master)
+        assert _rows(term.matrix)
+        tau, M = term  # unpacks as (tau, matrix), indexes likewise
+        assert tau == term[0] == T and M is term[1]
+    both = Teleoperator(P, P, to_slave=Channel("delay", T), to_master=Channel("delay", T))
+    (term,) = both.closed_loop(GAINS_T).delayed  # equal delays share one term
+    assert term.channels == ("to_slave", "to_master")
+    apart = Teleoperator(P, P, to_slave=Channel("delay", T), to_master=Channel("delay", 2 * T))
+    terms = apart.closed_loop(GAINS_T).realize().delayed
+    assert [(d.tau, d.channels) for d in terms] == [(T, ("to_slave",)), (2 * T, ("to_master",))]
+    # delay_terms: the chosen channels as terms of their own, even at zero delay
+    own = Teleoperator(P, P).closed_loop(GAINS_T, delay_terms=("to_master",)).realize()
+    assert [(d.tau, d.channels) for d in own.delayed] == [(0.0, ("to_master",))]
+    plain = Teleoperator(P, P).closed_loop(GAINS_T).realize()
+    # the same products summed in two parts: round-off of the largest entry
+    scale = float(np.max(np.abs(plain.A)))
+    np.testing.assert_allclose(own.A + own.delayed[0].matrix, plain.A, rtol=0,
+                               atol=1e-14 * scale)
+    with pytest.raises(RequestError):
+        Teleoperator(P, P).closed_loop(GAINS_T, delay_terms=("sideways",))
+
+
+def test_along_a_direction_is_the_line_of_gains():
+    loop = Teleoperator(P, P, to_slave=Channel("delay", 0.004),
+                        to_master=Channel("delay", 0.004)).closed_loop(GAINS_T)
+    d = {"master.Kp": 1.0, "slave.Kp": 0.5, "master.Kd": -0.01}
+    line = loop.along(d, name="k")
+    assert line.gain_names == ("k",) and line.gains == {"k": 0.0}
+    for k in (0.0, 300.0, -150.0):
+        g = {n: v + k * d.get(n, 0.0) for n, v in GAINS_T.items()}
+        want = loop.with_gains(g).realize()
+        got = line.realize({"k": k})
+        # the same sums in another order: round-off of the largest entry
+        scale = float(np.max(np.abs(want.A)))
+        np.testing.assert_allclose(got.A, want.A, rtol=0, atol=1e-13 * scale)
+        for (_, x), (_, y) in zip(got.delayed, want.delayed):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-13 * scale)
+        assert [t.channels for t in got.delayed] == [t.channels for t in want.delayed]
+    scaled = loop.along(loop.gains, origin={}, name="scale", nominal=1.0)
+    for a in (1.0, 2.5):
+        want = loop.with_gains({n: a * v for n, v in loop.gains.items()}).realize()
+        got = scaled.realize({"scale": a})
+        np.testing.assert_allclose(got.A, want.A, rtol=0, atol=1e-13 * np.max(np.abs(want.A)))
+    with pytest.raises(RequestError) as e:
+        loop.along({"master.Kq": 1.0})
+    assert e.value.key == "master.Kq"
+    with pytest.raises(RequestError) as e:
+        loop.along({"master.Kp": math.inf})
+    assert e.value.key == "master.Kp"
+
+
+def test_as_loop_is_the_one_normaliser():
+    from teleop_design.models import ClosedLoop, as_loop
+
+    t = Teleoperator(P, P)
+    _same_loop(as_loop(t, GAINS_T), t.closed_loop(GAINS_T))
+    loop = t.closed_loop(GAINS_T)
+    assert as_loop(loop) is loop
+    assert as_loop(loop, {"master.Kp": 1.0}).gains == {**loop.gains, "master.Kp": 1.0}
+    for bad in (None, "teleoperator", P):
+        with pytest.raises(RequestError) as e:
+            as_loop(bad)
+        assert e.value.key == "system"
+    with pytest.raises(RequestError) as e:
+        as_loop(loop, {"bogus": 1.0})
+    assert e.value.key == "bogus"
+    # a loop built with plain (tau, matrix) pairs gets terms without channels
+    plain = ClosedLoop(loop.E, loop.A, loop.B, loop.C, loop.D,
+                       tuple((d.tau, d.matrix) for d in loop.delayed), loop.gains,
+                       loop.states, loop.inputs, loop.outputs, loop.n_dynamic)
+    assert all(d.channels == () for d in plain.delayed)
