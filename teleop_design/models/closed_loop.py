@@ -477,7 +477,8 @@ def as_loop(system: Any, gains: Mapping[str, float] | None = None) -> ClosedLoop
 
     if not isinstance(system, (Effector, Teleoperator)):
         raise RequestError(
-            f"system must be an Effector, a Teleoperator or a ClosedLoop, got "
+            f"system must be an Effector, a Teleoperator or a closed loop "
+            f"(system.closed_loop(gains)), got "
             f"{type(system).__name__}",
             key="system",
         )

@@ -260,11 +260,7 @@ class Teleoperator:
         RequestError
             ``delay_terms`` names something other than a channel.
         """
-        if isinstance(delay_terms, str) or any(c not in CHANNELS for c in delay_terms):
-            raise RequestError(
-                f"delay_terms must be channel names ({', '.join(CHANNELS)}), got {delay_terms!r}",
-                key="delay_terms",
-            )
+        _check_delay_terms(delay_terms)
         Pm = effector_plant(self.master, self.master_order)
         Ps = effector_plant(self.slave, self.slave_order)
         cm = self.to_slave.realization()  # master -> slave
@@ -275,9 +271,7 @@ class Teleoperator:
         sl_cm, sl_cs = slice(nm + ns, nm + ns + ncm), slice(nm + ns + ncm, n)
 
         def row(P: Block, sl: slice, name: str) -> tuple[np.ndarray, np.ndarray]:
-            c = np.zeros(n)
-            c[sl] = P.C[_ROW[name]]
-            return c, P.D[_ROW[name]]  # D columns: (u, F_ext)
+            return _row(P, sl, name, n)
 
         A = np.zeros((n, n))
         A[sl_m, sl_m], A[sl_s, sl_s] = Pm.A, Ps.A
@@ -292,63 +286,11 @@ class Teleoperator:
         Bw = np.zeros((n, 2))
         Bu[sl_m, 0], Bw[sl_m, 0] = Pm.B[:, 0], Pm.B[:, 1]
         Bu[sl_s, 1], Bw[sl_s, 1] = Ps.B[:, 0], Ps.B[:, 1]
-
-        # Measurements: per side [xd, vd, x3, v3, F]; D columns (u_m, u_s) and (F_h, F_e).
-        Cy = np.zeros((10, n))
-        Dyu = np.zeros((10, 2))
-        Dyw = np.zeros((10, 2))
-        delayed: dict[tuple[bool, float], tuple[np.ndarray, list[str]]] = {}
         sides = (
             (0, Pm, sl_m, Ps, sl_s, cs, sl_cs, "to_master", self.slave.Sp),
             (1, Ps, sl_s, Pm, sl_m, cm, sl_cm, "to_slave", self.master.Sp),
         )
-        for k, P, sl, Po, slo, ch, slc, direction, Sp_o in sides:
-            chan = getattr(self, direction)
-            own = direction in delay_terms
-            r = 5 * k
-            xo, _ = row(Po, slo, "x3")
-            vo, dvo = row(Po, slo, "v3")
-            for j, name in enumerate(("x3", "v3", "F")):
-                c, dd = row(P, sl, name)
-                Cy[r + 2 + j] = c
-                Dyu[r + 2 + j, k] = dd[0]
-                Dyw[r + 2 + j, k] = dd[1]
-            # desired position and velocity from the other side through the channel
-            xd = np.zeros(n)
-            vd = np.zeros(n)
-            xd[slc] = ch.C[0]
-            vd[slc] = (ch.C @ ch.A)[0]
-            xd += ch.D * Sp_o * xo
-            vd += (ch.C @ ch.B)[0, 0] * Sp_o * xo if ch.A.size else 0.0
-            vd += ch.D * Sp_o * vo
-            dvd_u = ch.D * Sp_o * dvo[0]
-            dvd_w = ch.D * Sp_o * dvo[1]
-            if chan.delay > 0 or own:
-                if dvd_u or dvd_w:
-                    raise ModelError(
-                        "an exact delay needs the drive velocity to be a state "
-                        "(a positive drive mass Jm·G² + M3)"
-                    )
-                Md, names = delayed.setdefault((own, chan.delay), (np.zeros((10, n)), []))
-                Md[r], Md[r + 1] = xd, vd
-                names.append(direction)
-            else:
-                Cy[r], Cy[r + 1] = xd, vd
-                Dyu[r + 1, 1 - k] = dvd_u
-                Dyw[r + 1, 1 - k] = dvd_w
-
-        structure: dict[str, np.ndarray] = {}
-        for k, side, p in ((0, "master", self.master), (1, "slave", self.slave)):
-            r = 5 * k
-            for gain, cols in (
-                ("Kp", {r: 1.0, r + 2: -p.Sp}),
-                ("Kf", {r + 4: -p.Sf}),
-                ("Kd", {r + 1: 1.0, r + 3: -p.Sp}),
-            ):
-                K = np.zeros((2, 10))
-                for col, v in cols.items():
-                    K[k, col] = v
-                structure[f"{side}.{gain}"] = K
+        Cy, Dyu, Dyw, Cy_delayed = self._measurements(sides, n, delay_terms)
 
         z_rows = [
             row(Pm, sl_m, "x5"), row(Pm, sl_m, "v5"),
@@ -371,21 +313,62 @@ class Teleoperator:
         )
         return LoopPlant(
             A=A, Bu=Bu, Bw=Bw, Cy=Cy, Dyu=Dyu, Dyw=Dyw, Cz=Cz, Dzu=Dzu, Dzw=Dzw,
-            Cy_delayed=tuple(
-                DelayedTerm(tau, Md, tuple(c for c in CHANNELS if c in names))
-                for (_, tau), (Md, names) in sorted(delayed.items(), key=lambda kv: kv[0])
-            ),
-            structure=structure,
+            Cy_delayed=Cy_delayed,
+            structure=_structure(self.master, self.slave),
             states=states,
             controls=(Signal("master.u", "V"), Signal("slave.u", "V")),
             inputs=(Signal("F_h", "N"), Signal("F_e", "N")),
-            outputs=(
-                Signal("x_h", "m"), Signal("v_h", "m/s"),
-                Signal("x_e", "m"), Signal("v_e", "m/s"),
-                Signal("master.x3", "m"), Signal("slave.x3", "m"),
-                Signal("master.F", "N"), Signal("slave.F", "N"),
-            ),
+            outputs=_TELEOP_OUTPUTS,
         )
+
+    def _measurements(
+        self, sides: tuple, n: int, delay_terms: Sequence[str]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[DelayedTerm, ...]]:
+        """``Cy``, ``Dyu``, ``Dyw`` and the delayed ``Cy_τ``: per side ``[xd, vd, x3, v3, F]``
+        (D columns ``(u_m, u_s)`` and ``(F_h, F_e)``), the desired position and velocity from
+        the other side through the channel, delayed where the channel is."""
+        Cy = np.zeros((10, n))
+        Dyu = np.zeros((10, 2))
+        Dyw = np.zeros((10, 2))
+        delayed: dict[tuple[bool, float], tuple[np.ndarray, list[str]]] = {}
+        for k, P, sl, Po, slo, ch, slc, direction, Sp_o in sides:
+            chan = getattr(self, direction)
+            own = direction in delay_terms
+            r = 5 * k
+            xo, _ = _row(Po, slo, "x3", n)
+            vo, dvo = _row(Po, slo, "v3", n)
+            for j, name in enumerate(("x3", "v3", "F")):
+                c, dd = _row(P, sl, name, n)
+                Cy[r + 2 + j] = c
+                Dyu[r + 2 + j, k] = dd[0]
+                Dyw[r + 2 + j, k] = dd[1]
+            xd = np.zeros(n)
+            vd = np.zeros(n)
+            xd[slc] = ch.C[0]
+            vd[slc] = (ch.C @ ch.A)[0]
+            xd += ch.D * Sp_o * xo
+            vd += (ch.C @ ch.B)[0, 0] * Sp_o * xo if ch.A.size else 0.0
+            vd += ch.D * Sp_o * vo
+            dvd_u = ch.D * Sp_o * dvo[0]
+            dvd_w = ch.D * Sp_o * dvo[1]
+            if chan.delay > 0 or own:
+                if dvd_u or dvd_w:
+                    raise ModelError(
+                        "an exact delay needs the drive velocity to be a state "
+                        "(a positive drive mass Jm·G² + M3)"
+                    )
+                Md, names = delayed.setdefault((own, chan.delay), (np.zeros((10, n)), []))
+                Md[r], Md[r + 1] = xd, vd
+                names.append(direction)
+            else:
+                Cy[r], Cy[r + 1] = xd, vd
+                Dyu[r + 1, 1 - k] = dvd_u
+                Dyw[r + 1, 1 - k] = dvd_w
+        terms = tuple(
+            DelayedTerm(tau, Md, tuple(c for c in CHANNELS if c in names))
+            for (_, tau), (Md, names) in sorted(delayed.items(), key=lambda kv: kv[0])
+        )
+        return Cy, Dyu, Dyw, terms
 
     def closed_loop(
         self, gains: Mapping[str, float] | None = None, *, delay_terms: Sequence[str] = ()
@@ -397,3 +380,43 @@ class Teleoperator:
 
 System = Effector | Teleoperator
 """Either system."""
+
+_TELEOP_OUTPUTS = (
+    Signal("x_h", "m"), Signal("v_h", "m/s"),
+    Signal("x_e", "m"), Signal("v_e", "m/s"),
+    Signal("master.x3", "m"), Signal("slave.x3", "m"),
+    Signal("master.F", "N"), Signal("slave.F", "N"),
+)
+
+
+def _row(P: Block, sl: slice, name: str, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Output ``name`` of the effector block ``P`` placed at ``sl`` of ``n`` states, and its
+    D row (columns ``u``, ``F_ext``)."""
+    c = np.zeros(n)
+    c[sl] = P.C[_ROW[name]]
+    return c, P.D[_ROW[name]]
+
+
+def _check_delay_terms(delay_terms: Sequence[str]) -> None:
+    if isinstance(delay_terms, str) or any(c not in CHANNELS for c in delay_terms):
+        raise RequestError(
+            f"delay_terms must be channel names ({', '.join(CHANNELS)}), got {delay_terms!r}",
+            key="delay_terms",
+        )
+
+
+def _structure(master: Params, slave: Params) -> dict[str, np.ndarray]:
+    """Gain name -> ``K_i`` (2 controls × 10 measurements) of the teleoperator's control law."""
+    structure: dict[str, np.ndarray] = {}
+    for k, side, p in ((0, "master", master), (1, "slave", slave)):
+        r = 5 * k
+        for gain, cols in (
+            ("Kp", {r: 1.0, r + 2: -p.Sp}),
+            ("Kf", {r + 4: -p.Sf}),
+            ("Kd", {r + 1: 1.0, r + 3: -p.Sp}),
+        ):
+            K = np.zeros((2, 10))
+            for col, v in cols.items():
+                K[k, col] = v
+            structure[f"{side}.{gain}"] = K
+    return structure

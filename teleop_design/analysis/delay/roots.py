@@ -104,25 +104,7 @@ def characteristic_roots(
     """
     A, terms = _check_terms(A, delayed)
     n = A.shape[0]
-    top = MAX_COUNT_PER_STATE * max(n, 1)
-    if count is not None and (
-        isinstance(count, bool) or not isinstance(count, (int, np.integer))
-        or not 1 <= count <= top
-    ):
-        raise RequestError(
-            f"count must be an integer from 1 to {top} ({MAX_COUNT_PER_STATE} per state of the "
-            f"loop), got {count!r}",
-            key="count",
-        )
-    want = n if count is None else int(count)
-    if want < 1:
-        raise RequestError(f"count must be a positive integer, got {count!r}", key="count")
-    max_nodes = check_count(max_nodes, "max_nodes", _MIN_NODES, MAX_NODES)
-    if not _MIN_NODES <= check_count(min_nodes, "min_nodes", _MIN_NODES, MAX_NODES) <= max_nodes:
-        raise RequestError(
-            f"need {_MIN_NODES} <= min_nodes <= max_nodes, got {min_nodes!r} and {max_nodes!r}",
-            key="min_nodes",
-        )
+    want, max_nodes = _check_counts(n, count, max_nodes, min_nodes)
     A0 = A + sum((M for t, M in terms if t == 0), np.zeros_like(A))
     terms = [(t, M) for t, M in terms if t > 0 and np.any(M)]
     if n == 0:
@@ -192,6 +174,30 @@ def delay_spectrum(
     """
     r = as_loop(system, gains).realize()
     return characteristic_roots(r.A, r.delayed, count=count, max_nodes=max_nodes, strict=True)
+
+
+def _check_counts(n: int, count: Any, max_nodes: Any, min_nodes: Any) -> tuple[int, int]:
+    """``(roots wanted, max_nodes)`` of :func:`characteristic_roots`, checked."""
+    top = MAX_COUNT_PER_STATE * max(n, 1)
+    if count is not None and (
+        isinstance(count, bool) or not isinstance(count, (int, np.integer))
+        or not 1 <= count <= top
+    ):
+        raise RequestError(
+            f"count must be an integer from 1 to {top} ({MAX_COUNT_PER_STATE} per state of the "
+            f"loop), got {count!r}",
+            key="count",
+        )
+    want = n if count is None else int(count)
+    if want < 1:
+        raise RequestError(f"count must be a positive integer, got {count!r}", key="count")
+    max_nodes = check_count(max_nodes, "max_nodes", _MIN_NODES, MAX_NODES)
+    if not _MIN_NODES <= check_count(min_nodes, "min_nodes", _MIN_NODES, MAX_NODES) <= max_nodes:
+        raise RequestError(
+            f"need {_MIN_NODES} <= min_nodes <= max_nodes, got {min_nodes!r} and {max_nodes!r}",
+            key="min_nodes",
+        )
+    return want, max_nodes
 
 
 def _check_terms(A: Any, delayed: Any) -> tuple[Array, list[tuple[float, Array]]]:

@@ -382,6 +382,28 @@ def _spr_lossless_feedthrough(s: _ScaledIO, opts: SolverOptions):
     return (nu, Pv, chk), t
 
 
+def _kyp_lmi(s: _ScaledIO, opts: SolverOptions) -> _LevelLMI:
+    """The positive-real LMI of the scaled system, its level ``ν`` to maximize."""
+    import cvxpy as cp
+
+    n, m = s.B.shape
+
+    def expr(P, nu):
+        return cp.bmat([
+            [s.A.T @ P + P @ s.A, P @ s.B - s.C.T],
+            [s.B.T @ P - s.C, -(s.D + s.D.T) + 2 * nu * np.eye(m)],
+        ])
+
+    def num(P: Array, nu: float) -> tuple[Array, float]:
+        M = np.block([
+            [s.A.T @ P + P @ s.A, P @ s.B - s.C.T],
+            [s.B.T @ P - s.C, -(s.D + s.D.T) + 2 * nu * np.eye(m)],
+        ])
+        return M, _io_size(s, P, nu)
+
+    return _LevelLMI(n, n + m, expr, num, "max", opts)
+
+
 @with_single_blas_thread
 def positive_real(
     A: Array,
@@ -396,16 +418,10 @@ def positive_real(
 
     With ``A`` Hurwitz, ``G`` is passive when ``ν* = min_ω λ_min((G + Gᴴ)/2) ≥ 0``, and
     ``ν*`` is the largest ``ν`` with ``[[AᵀP + PA, PB − Cᵀ], [BᵀP − C, −(D + Dᵀ) + 2νI]] ⪯ 0``,
-    ``P ⪰ 0``. Steps, on the scaled system:
-
-    1. where ``D + Dᵀ = 0`` (a strictly proper port), the strictly-positive-real form
-       ``P ≻ 0``, ``AᵀP + PA ≺ 0``, ``PB = Cᵀ``; success certifies an index within round-off
-       of zero;
-    2. otherwise, or if that fails, the optimal ``ν`` and then ``ν − δ`` (``δ`` from
-       ``1e-8`` up to ``rtol/2``, relative to the transfer's scale) with a strictly
-       feasible ``P`` that passes the float64 check: a certified lower bound ``index``;
-    3. ``index ≥ −tol`` is passive; otherwise a witness frequency, where ``(G + Gᴴ)/2``
-       evaluated directly has a negative eigenvalue, shows it is not.
+    ``P ⪰ 0``. On the scaled system: the strictly-positive-real form first where
+    ``D + Dᵀ = 0``; otherwise the optimal ``ν``, then ``ν − δ`` (``δ`` from ``1e-8`` up to
+    ``rtol/2``) certified in float64, a lower bound ``index``; ``index ≥ −tol`` is passive,
+    otherwise a witness frequency shows it is not (``docs/lmi.md``).
 
     Parameters
     ----------
@@ -426,7 +442,6 @@ def positive_real(
         ``INACCURATE`` or ``FAILED``. A pole on the imaginary axis is outside the strict
         lemma: ``FAILED`` with a message.
     """
-    import cvxpy as cp
 
     if isinstance(rtol, bool) or not isinstance(rtol, (int, float)) or not 0 < rtol < 1:
         raise RequestError(f"rtol must be in (0, 1), got {rtol!r}")
@@ -459,22 +474,7 @@ def positive_real(
             nu, P, chk = spr
             return result(CertStatus.CERTIFIED, nu * s.gain, P, chk, total,
                           "strictly positive real (PB = Cᵀ to round-off)")
-    n, m = B.shape
-
-    def expr(P, nu):
-        return cp.bmat([
-            [s.A.T @ P + P @ s.A, P @ s.B - s.C.T],
-            [s.B.T @ P - s.C, -(s.D + s.D.T) + 2 * nu * np.eye(m)],
-        ])
-
-    def num(P: Array, nu: float) -> tuple[Array, float]:
-        M = np.block([
-            [s.A.T @ P + P @ s.A, P @ s.B - s.C.T],
-            [s.B.T @ P - s.C, -(s.D + s.D.T) + 2 * nu * np.eye(m)],
-        ])
-        return M, _io_size(s, P, nu)
-
-    lmi = _LevelLMI(n, n + m, expr, num, "max", opts)
+    lmi = _kyp_lmi(s, opts)
     nu0, t, out, msg = lmi.estimate()
     total += t
     if nu0 is None:
