@@ -43,7 +43,7 @@ def cases():
         ("effector 5, Kp", path_along(Effector(), {}, "Kp")),
         ("teleop 5+5, master.Kp", path_along(Teleoperator(), {"slave.Kp": 1e4}, "master.Kp")),
         ("teleop 5+5 lag, master.Kp",
-         path_along(Teleoperator(to_slave=lag, to_master=lag), {"slave.Kp": 1e4}, "master.Kp")),
+         path_along(Teleoperator().with_channels(lag), {"slave.Kp": 1e4}, "master.Kp")),
     ]
 
 

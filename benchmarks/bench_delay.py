@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import replace
 
 import numpy as np
 
@@ -44,7 +43,7 @@ def best_time(f: Callable[[], object], repeats: int = 7) -> float:
 
 def tele(channel: Channel) -> Teleoperator:
     p = preset("paper")
-    return Teleoperator(p, p, to_slave=channel, to_master=channel)
+    return Teleoperator(p, p).with_channels(channel)
 
 
 def _realized(loop) -> tuple[np.ndarray, tuple]:
@@ -92,7 +91,7 @@ def margin_row(direction: str) -> list[str]:
 
     def bisect(order: int) -> float:
         def pade_abscissa(d: float) -> float:
-            s = replace(system, **{c: Channel("pade", d, order) for c in chans})
+            s = system.with_channels(**{c: Channel("pade", d, order) for c in chans})
             return float(np.max(np.linalg.eigvals(s.closed_loop(GAINS).realize().A).real))
 
         lo, hi = 0.0, 1e-4

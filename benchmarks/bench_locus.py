@@ -39,7 +39,7 @@ REPEATS = 11
 
 
 def model() -> tuple[Teleoperator, object]:
-    system = Teleoperator(to_slave=Channel("lag", T_LAG), to_master=Channel("lag", T_LAG))
+    system = Teleoperator().with_channels(Channel("lag", T_LAG))
     return system, path_along(system, GAINS, "master.Kp")
 
 
