@@ -232,3 +232,51 @@ def test_a_double_pole_does_not_blur_the_decision():
     assert sp.condition > 1e9
     assert sp.stability == "stable"
     assert sp.distance > 1e3 * 2 * sp.tol
+
+
+# --------------------------------------------------------------------------- one input form
+
+
+def test_analyses_take_a_system_with_gains_or_a_loop():
+    # A system closed with gains and the loop itself go through the same numbers: every
+    # result is the same to the last bit.
+    from teleop_design.analysis.delay import delay_limits, delay_spectrum
+    from teleop_design.analysis.margins import margins, min_damping
+    from teleop_design.analysis.path import path_along
+    from teleop_design.analysis.simulate import simulate
+
+    g = {"master.Kp": 2e3, "slave.Kp": 2e3, "master.Kd": 5.0, "slave.Kd": 5.0}
+    t = Teleoperator()
+    loop = t.closed_loop(g)
+    a, b = margins(t, g), margins(loop)
+    assert a.gain_margins == b.gain_margins and a.common == b.common
+    assert a.spectral_abscissa == b.spectral_abscissa
+    assert a.delay_applicable and not b.delay_applicable and b.delay_margin is None
+    np.testing.assert_array_equal(spectrum(t, g).poles, spectrum(loop).poles)
+    assert min_damping(t, g) == min_damping(loop)
+    p, q = path_along(t, g, "Kp"), path_along(loop, None, "Kp")
+    np.testing.assert_array_equal(p.A0, q.A0)
+    np.testing.assert_array_equal(p.A1, q.A1)
+    with pytest.raises(RequestError) as e:
+        path_along(loop, None, "slave.Ke")  # a parameter needs the system
+    assert e.value.key == "vary"
+    # a loop's gains change its nominal ones; a system's missing gains are 0
+    half = {"master.Kp": 1e3}
+    np.testing.assert_array_equal(spectrum(loop, half).poles,
+                                  spectrum(t, {**g, **half}).poles)
+    delayed = Teleoperator().with_delay(2e-3)
+    dl = delayed.closed_loop(g)
+    assert delay_spectrum(delayed, g).roots.tolist() == delay_spectrum(dl).roots.tolist()
+    assert delay_limits(delayed, "master.Kp", 1.0, 4e3, gains=g) == delay_limits(
+        dl, "master.Kp", 1.0, 4e3)
+
+    def push(t: float, z: np.ndarray) -> np.ndarray:
+        return np.array([1.0, 0.0])
+
+    s1 = simulate(t, push, 0.01, step=1e-4, gains=g)
+    s2 = simulate(loop, push, 0.01, step=1e-4)
+    np.testing.assert_array_equal(s1.z, s2.z)
+    for bad in (None, "Teleoperator"):
+        with pytest.raises(RequestError) as e:
+            margins(bad)
+        assert e.value.key == "system"

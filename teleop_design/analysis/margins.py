@@ -29,7 +29,7 @@ from .._args import check_mapping, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop, as_loop
-from ..models.system import GAIN_UNITS, Effector, System, Teleoperator
+from ..models.system import GAIN_UNITS, System, Teleoperator
 from .crossings import StabilityLimits, stability_limits
 from .path import Path, path_along
 from .poles import damping, spectrum
@@ -145,23 +145,28 @@ def _margin_from(
 
 @with_single_blas_thread
 def gain_margin(
-    system: System, gains: Mapping[str, float], name: str, *, delay_search: float = DELAY_SEARCH
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None,
+    name: str,
+    *,
+    delay_search: float = DELAY_SEARCH,
 ) -> GainMargin:
     """The gain margin of one gain: the stable interval around its nominal value.
 
-    Delay-free, the crossings are the exact ones along ``path_along(system, gains, name)`` over
-    the whole real line; with exact delays, those of the delay system over
-    ``[0, delay_search · nominal]``.
+    ``system`` and ``gains`` as :func:`~teleop_design.models.as_loop`. Delay-free, the
+    crossings are the exact ones along ``path_along(system, gains, name)`` over the whole
+    real line; with exact delays, those of the delay system over ``[0, delay_search ·
+    nominal]``.
 
     Raises
     ------
     RequestError
         An unknown gain.
     """
-    loop = system.closed_loop(gains)
+    loop = as_loop(system, gains)
     loop.check_gain(name)
     nominal = float(loop.gains[name])
-    unit = GAIN_UNITS[name.rpartition(".")[2]]
+    unit = GAIN_UNITS.get(name.rpartition(".")[2], "")
     if loop.has_delay:
         from .delay import delay_limits, resolvable_top
 
@@ -182,10 +187,13 @@ def gain_margin(
 
 @with_single_blas_thread
 def gain_margins(
-    system: System, gains: Mapping[str, float], *, delay_search: float = DELAY_SEARCH
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None = None,
+    *,
+    delay_search: float = DELAY_SEARCH,
 ) -> dict[str, GainMargin]:
     """:func:`gain_margin` of every nonzero gain, keyed like ``"master.Kp"``."""
-    loop = system.closed_loop(gains)
+    loop = as_loop(system, gains)
     return {
         n: gain_margin(system, gains, n, delay_search=delay_search)
         for n, v in loop.gains.items() if v != 0
@@ -282,7 +290,7 @@ class Margins:
     delay_omega
         Crossing frequency at the delay margin, rad/s (or ``None``).
     delay_applicable
-        ``False`` for an effector.
+        ``False`` for an effector (no channel) and for a closed loop given as such.
     """
 
     stable: bool
@@ -316,31 +324,29 @@ class Margins:
 
 @with_single_blas_thread
 def margins(
-    system: System,
+    system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
     *,
     delay_search: float = DELAY_SEARCH,
 ) -> Margins:
     """Every margin of ``../shared/docs/model.md``, section 3, for ``system`` at ``gains``.
 
-    Gain margins are computed only for a stable loop (no stable interval contains unstable
-    nominal gains). With exact delays they are searched up to ``delay_search`` times the
-    nominal values, which takes seconds per gain.
+    ``system`` and ``gains`` as :func:`~teleop_design.models.as_loop`. Gain margins are
+    computed only for a stable loop (no stable interval contains unstable nominal gains).
+    With exact delays they are searched up to ``delay_search`` times the nominal values,
+    which takes seconds per gain. The delay margin needs a :class:`Teleoperator` (a closed
+    loop does not know its delay-free channels): for a loop, as for an effector, it is
+    ``None`` with ``delay_applicable`` false.
 
     Raises
     ------
     RequestError
-        An unknown gain.
+        Not a system or a loop (``key="system"``), or an unknown gain.
     """
-    if not isinstance(system, (Effector, Teleoperator)):
-        raise RequestError(
-            f"margins needs an Effector or a Teleoperator, got {type(system).__name__}",
-            key="system",
-        )
     check_mapping(gains, "gains")
+    loop = as_loop(system, gains)
     delay_search = check_real(delay_search, "delay_search", 1.0, 1e3, open_low=True)
     g = dict(gains or {})
-    loop = system.closed_loop(g)
     poles, sa = _poles(loop)
     # delay-free: the decision of spectrum(), which refuses a pole within its error bound
     stable = bool(sa < 0) if loop.has_delay else spectrum(loop).stable
@@ -352,7 +358,7 @@ def margins(
         )
     else:  # no stable interval contains the nominal gains
         gm = {
-            n: GainMargin(n, GAIN_UNITS[n.rpartition(".")[2]], float(v), None, None, None,
+            n: GainMargin(n, GAIN_UNITS.get(n.rpartition(".")[2], ""), float(v), None, None, None,
                           delay_search if loop.has_delay else None)
             for n, v in loop.gains.items() if v != 0
         }

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from .._args import check_instance, check_mapping
 from ..errors import ParameterError, RequestError
-from ..models.closed_loop import Affine, ClosedLoop
+from ..models.closed_loop import Affine, ClosedLoop, as_loop
 from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, POSITIVE, suggest
 from ..ranges import beyond_ranges
@@ -110,15 +110,17 @@ def vary_names(system: System) -> tuple[str, ...]:
     return sided + GAINS + params
 
 
-def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
+def path_along(system: System | ClosedLoop, gains: Mapping[str, float] | None, vary: str) -> Path:
     """The path along ``vary`` with every other gain and parameter as given.
 
     Parameters
     ----------
     system
-        An :class:`Effector` or :class:`Teleoperator`.
+        An :class:`Effector` or :class:`Teleoperator`, or a closed loop (then ``vary`` is one
+        of its gains, or ``Kp`` for the tied ``master.Kp`` and ``slave.Kp``: a parameter
+        needs the system); see :func:`~teleop_design.models.as_loop`.
     gains
-        Gain values (missing gains are 0).
+        Gain values (a system's missing gains are 0, a loop's keep their nominal values).
     vary
         A gain (``Kp`` for an effector, ``master.Kp`` for a teleoperator; ``Kp`` for a
         teleoperator ties master and slave), or a Table 1 parameter (``K4``; ``slave.Ke``,
@@ -129,15 +131,14 @@ def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
     RequestError
         ``vary`` names nothing this system has.
     """
-    check_instance(system, (Effector, Teleoperator), "system", "an Effector or a Teleoperator")
     check_mapping(gains, "gains")
     check_instance(vary, str, "vary", "the name of a gain or a parameter")
+    if isinstance(system, ClosedLoop):
+        return _loop_path(as_loop(system, gains), vary)
+    check_instance(system, (Effector, Teleoperator), "system",
+                   "an Effector, a Teleoperator or a closed loop")
     loop = system.closed_loop(gains)
-    if loop.has_delay:
-        raise RequestError(
-            "this loop has an exact delay: its roots are not those of a matrix pencil; use "
-            "teleop_design.analysis.delay for loci and limits under the delay"
-        )
+    _check_no_delay(loop)
     side, _, base = vary.rpartition(".")
     is_tele = isinstance(system, Teleoperator)
     valid_side = side in (("master", "slave") if is_tele else ()) or side == ""
@@ -150,16 +151,7 @@ def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
         )
     if base in GAINS:
         names = [vary] if (side or not is_tele) else [f"master.{base}", f"slave.{base}"]
-        A1 = sum((loop.A.terms[n] for n in names), np.zeros_like(loop.A.const))
-        fixed = dict(loop.gains)
-        nominal = fixed[names[0]]
-        for n in names:
-            fixed[n] = 0.0
-        A0 = loop.A.at(fixed)
-        return Path(
-            vary, GAIN_UNITS[base], nominal, loop.E, A0, A1,
-            lambda k: A0 + k * A1, loop.n_dynamic, -np.inf,
-        )
+        return _gain_path(loop, vary, names, GAIN_UNITS[base])
 
     sides = [side] if side else (["master", "slave"] if is_tele else [""])
 
@@ -195,6 +187,47 @@ def path_along(system: System, gains: Mapping[str, float], vary: str) -> Path:
         if not keeps_order:
             lower = 1e-6 * (nominal if nominal > 0 else 1.0)
     return Path(vary, PARAM_INFO[base][0], nominal, np.eye(n), A0, A1, build, n, lower)
+
+
+def _check_no_delay(loop: ClosedLoop) -> None:
+    if loop.has_delay:
+        raise RequestError(
+            "this loop has an exact delay: its roots are not those of a matrix pencil; use "
+            "teleop_design.analysis.delay for loci and limits under the delay"
+        )
+
+
+def _gain_path(loop: ClosedLoop, vary: str, names: list[str], unit: str) -> Path:
+    """The path along the gains ``names`` tied to one value (the others at their nominal)."""
+    A1 = sum((loop.A.terms[n] for n in names), np.zeros_like(loop.A.const))
+    fixed = dict(loop.gains)
+    nominal = fixed[names[0]]
+    for n in names:
+        fixed[n] = 0.0
+    A0 = loop.A.at(fixed)
+    return Path(
+        vary, unit, nominal, loop.E, A0, A1,
+        lambda k: A0 + k * A1, loop.n_dynamic, -np.inf,
+    )
+
+
+def _loop_path(loop: ClosedLoop, vary: str) -> Path:
+    """:func:`path_along` a gain of a closed loop (or ``Kp`` etc. for both sides tied)."""
+    _check_no_delay(loop)
+    known = loop.gain_names
+    tied = [f"master.{vary}", f"slave.{vary}"]
+    if vary in known:
+        names = [vary]
+    elif all(n in known for n in tied):
+        names = tied
+    else:
+        raise RequestError(
+            f"cannot vary {vary!r}{suggest(vary, known)} on a closed loop: name one of its "
+            f"gains ({', '.join(known)}); a parameter is varied on the system",
+            key="vary",
+        )
+    base = vary.rpartition(".")[2]
+    return _gain_path(loop, vary, names, GAIN_UNITS.get(base, ""))
 
 
 def _affine_fit(build: Callable[[float], Array], nominal: float) -> tuple[Array | None, Array | None]:
