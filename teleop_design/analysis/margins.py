@@ -28,8 +28,8 @@ import numpy as np
 from .._args import check_mapping, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
-from ..models.closed_loop import Affine, ClosedLoop
-from ..models.system import GAIN_UNITS, Effector, System, Teleoperator
+from ..models.closed_loop import ClosedLoop, as_loop
+from ..models.system import GAIN_UNITS, System, Teleoperator
 from .crossings import StabilityLimits, stability_limits
 from .path import Path, path_along
 from .poles import damping, spectrum
@@ -67,7 +67,7 @@ def _poles(loop: ClosedLoop) -> tuple[np.ndarray, float]:
 def spectral_abscissa(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> float:
     """Largest real part of the closed-loop poles, rad/s (the exact delay system's roots
     where a channel is a pure delay)."""
-    return _poles(_loop(system, gains))[1]
+    return _poles(as_loop(system, gains))[1]
 
 
 @with_single_blas_thread
@@ -77,18 +77,12 @@ def min_damping(system: System | ClosedLoop, gains: Mapping[str, float] | None =
     A pole counts as complex when ``|Im s| > 1e-9 |s|``. With exact delays, the rightmost
     ``n`` characteristic roots (``n`` the model order) are the ones considered.
     """
-    return _min_damping(_poles(_loop(system, gains))[0])
+    return _min_damping(_poles(as_loop(system, gains))[0])
 
 
 def _min_damping(poles: np.ndarray) -> float | None:
     cplx = poles[np.abs(poles.imag) > 1e-9 * np.abs(poles)]
     return float(np.min(damping(cplx))) if cplx.size else None
-
-
-def _loop(system: System | ClosedLoop, gains: Mapping[str, float] | None) -> ClosedLoop:
-    if isinstance(system, ClosedLoop):
-        return system.with_gains(gains) if gains else system
-    return system.closed_loop(gains)
 
 
 # --------------------------------------------------------------------------- one gain
@@ -151,23 +145,28 @@ def _margin_from(
 
 @with_single_blas_thread
 def gain_margin(
-    system: System, gains: Mapping[str, float], name: str, *, delay_search: float = DELAY_SEARCH
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None,
+    name: str,
+    *,
+    delay_search: float = DELAY_SEARCH,
 ) -> GainMargin:
     """The gain margin of one gain: the stable interval around its nominal value.
 
-    Delay-free, the crossings are the exact ones along ``path_along(system, gains, name)`` over
-    the whole real line; with exact delays, those of the delay system over
-    ``[0, delay_search · nominal]``.
+    ``system`` and ``gains`` as :func:`~teleop_design.models.as_loop`. Delay-free, the
+    crossings are the exact ones along ``path_along(system, gains, name)`` over the whole
+    real line; with exact delays, those of the delay system over ``[0, delay_search ·
+    nominal]``.
 
     Raises
     ------
     RequestError
         An unknown gain.
     """
-    loop = system.closed_loop(gains)
+    loop = as_loop(system, gains)
     loop.check_gain(name)
     nominal = float(loop.gains[name])
-    unit = GAIN_UNITS[name.rpartition(".")[2]]
+    unit = GAIN_UNITS.get(name.rpartition(".")[2], "")
     if loop.has_delay:
         from .delay import delay_limits, resolvable_top
 
@@ -188,10 +187,13 @@ def gain_margin(
 
 @with_single_blas_thread
 def gain_margins(
-    system: System, gains: Mapping[str, float], *, delay_search: float = DELAY_SEARCH
+    system: System | ClosedLoop,
+    gains: Mapping[str, float] | None = None,
+    *,
+    delay_search: float = DELAY_SEARCH,
 ) -> dict[str, GainMargin]:
     """:func:`gain_margin` of every nonzero gain, keyed like ``"master.Kp"``."""
-    loop = system.closed_loop(gains)
+    loop = as_loop(system, gains)
     return {
         n: gain_margin(system, gains, n, delay_search=delay_search)
         for n, v in loop.gains.items() if v != 0
@@ -209,22 +211,10 @@ def _check_search(delay_search: float) -> None:
 def scaled_loop(loop: ClosedLoop) -> ClosedLoop:
     """The loop with one gain ``"scale"`` (nominal 1) multiplying all its gains at once.
 
-    Every matrix ``M_0 + Σ g_i M_i`` becomes ``M_0 + α (Σ g_i M_i)``: affine in ``α``.
+    Every matrix ``M_0 + Σ g_i M_i`` becomes ``M_0 + α (Σ g_i M_i)``: affine in ``α``
+    (the loop along its gains from zero, :meth:`~teleop_design.models.ClosedLoop.along`).
     """
-
-    def scale(aff: Affine) -> Affine:
-        term = np.zeros_like(aff.const)
-        for name, mat in aff.terms.items():
-            g = loop.gains.get(name, 0.0)
-            if g:
-                term = term + g * mat
-        return Affine(aff.const, {"scale": term})
-
-    return ClosedLoop(
-        loop.E, scale(loop.A), scale(loop.B), scale(loop.C), scale(loop.D),
-        tuple((tau, scale(M)) for tau, M in loop.delayed), {"scale": 1.0},
-        loop.states, loop.inputs, loop.outputs, loop.n_dynamic,
-    )
+    return loop.along(loop.gains, origin={}, name="scale", nominal=1.0)
 
 
 def scale_path(loop: ClosedLoop) -> Path:
@@ -259,7 +249,7 @@ def common_gain_margin(
     RequestError
         Every gain is zero (nothing to scale).
     """
-    loop = _loop(system, gains)
+    loop = as_loop(system, gains)
     if not any(loop.gains.values()):
         raise RequestError("every gain is zero: there is no common gain margin")
     if loop.has_delay:
@@ -300,7 +290,7 @@ class Margins:
     delay_omega
         Crossing frequency at the delay margin, rad/s (or ``None``).
     delay_applicable
-        ``False`` for an effector.
+        ``False`` for an effector (no channel) and for a closed loop given as such.
     """
 
     stable: bool
@@ -334,31 +324,29 @@ class Margins:
 
 @with_single_blas_thread
 def margins(
-    system: System,
+    system: System | ClosedLoop,
     gains: Mapping[str, float] | None = None,
     *,
     delay_search: float = DELAY_SEARCH,
 ) -> Margins:
     """Every margin of ``../shared/docs/model.md``, section 3, for ``system`` at ``gains``.
 
-    Gain margins are computed only for a stable loop (no stable interval contains unstable
-    nominal gains). With exact delays they are searched up to ``delay_search`` times the
-    nominal values, which takes seconds per gain.
+    ``system`` and ``gains`` as :func:`~teleop_design.models.as_loop`. Gain margins are
+    computed only for a stable loop (no stable interval contains unstable nominal gains).
+    With exact delays they are searched up to ``delay_search`` times the nominal values,
+    which takes seconds per gain. The delay margin needs a :class:`Teleoperator` (a closed
+    loop does not know its delay-free channels): for a loop, as for an effector, it is
+    ``None`` with ``delay_applicable`` false.
 
     Raises
     ------
     RequestError
-        An unknown gain.
+        Not a system or a loop (``key="system"``), or an unknown gain.
     """
-    if not isinstance(system, (Effector, Teleoperator)):
-        raise RequestError(
-            f"margins needs an Effector or a Teleoperator, got {type(system).__name__}",
-            key="system",
-        )
     check_mapping(gains, "gains")
+    loop = as_loop(system, gains)
     delay_search = check_real(delay_search, "delay_search", 1.0, 1e3, open_low=True)
     g = dict(gains or {})
-    loop = system.closed_loop(g)
     poles, sa = _poles(loop)
     # delay-free: the decision of spectrum(), which refuses a pole within its error bound
     stable = bool(sa < 0) if loop.has_delay else spectrum(loop).stable
@@ -370,7 +358,7 @@ def margins(
         )
     else:  # no stable interval contains the nominal gains
         gm = {
-            n: GainMargin(n, GAIN_UNITS[n.rpartition(".")[2]], float(v), None, None, None,
+            n: GainMargin(n, GAIN_UNITS.get(n.rpartition(".")[2], ""), float(v), None, None, None,
                           delay_search if loop.has_delay else None)
             for n, v in loop.gains.items() if v != 0
         }
