@@ -45,8 +45,8 @@ from teleop_design.design.evaluate import evaluate
 from teleop_design.design.front import pareto_front
 from teleop_design.design.grid import grid_front
 from teleop_design.design.result import Evaluation, Front
-from teleop_design.design.spec import SENSE, DesignSpec, parse_design
-from teleop_design.problem_file import load_problem
+from teleop_design.design.spec import SENSE, DesignSpec
+from teleop_design.problem_file import load_problem, parse_design
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "teleop_design" / "problems" / "design_default.toml"

@@ -36,10 +36,10 @@ from teleop_design.design.result import (
     FrontPoint,
     FrontStatus,
 )
-from teleop_design.design.spec import SENSE, parse_design
+from teleop_design.design.spec import SENSE
 from teleop_design.errors import RequestError
 from teleop_design.models.channel import Channel
-from teleop_design.problem_file import load_problem
+from teleop_design.problem_file import load_problem, parse_design
 
 DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"
 

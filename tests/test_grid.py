@@ -22,9 +22,9 @@ from teleop_design.design.evaluate import evaluate
 from teleop_design.design.grid import STAGES, grid_axes, grid_front, grid_objectives
 from teleop_design.design.pareto import dominated_by, nondominated
 from teleop_design.design.result import FrontStatus
-from teleop_design.design.spec import SENSE, Constraints, parse_design
+from teleop_design.design.spec import SENSE, Constraints
 from teleop_design.errors import RequestError
-from teleop_design.problem_file import load_problem
+from teleop_design.problem_file import load_problem, parse_design
 
 DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"
 RESOLUTION = (12, 5)  # 60 points: coarse, so the file stays well under a minute

@@ -363,8 +363,7 @@ def test_lmi_front_says_what_it_is_for() -> None:
 
     from teleop_design.design.front import pareto_front
     from teleop_design.design.result import FrontStatus
-    from teleop_design.design.spec import parse_design
-    from teleop_design.problem_file import load_problem
+    from teleop_design.problem_file import load_problem, parse_design
 
     problem = load_problem(Path(__file__).parents[1] / "problems" / "design_default.toml")
     system = replace(problem.system, to_slave=Channel(), to_master=Channel())

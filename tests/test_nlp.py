@@ -29,10 +29,10 @@ from teleop_design.design.nlp.active import augment
 from teleop_design.design.nlp.formulation import _Formulation
 from teleop_design.design.pareto import nondominated
 from teleop_design.design.result import FrontStatus
-from teleop_design.design.spec import SENSE, DesignSpec, parse_design
+from teleop_design.design.spec import SENSE, DesignSpec
 from teleop_design.errors import RequestError
 from teleop_design.models import Effector, Teleoperator
-from teleop_design.problem_file import load_problem, parse_problem
+from teleop_design.problem_file import load_problem, parse_design, parse_problem
 
 DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"
 

@@ -209,9 +209,9 @@ def test_errors():
 
 
 def test_impedance_figure(tmp_path):
-    from teleop_design.plots.bode import impedance_figure
+    from teleop_design.plots.bode import plot_impedance
 
-    fig = impedance_figure(Teleoperator(), {"master.Kp": 1e4, "slave.Kp": 1e4})
+    fig = plot_impedance(hybrid_response(Teleoperator(), {"master.Kp": 1e4, "slave.Kp": 1e4}))
     assert len(fig.axes) == 10
     # h12 and h21 carry their ideal magnitude 1 as a dashed line
     for ax in (fig.axes[2], fig.axes[3]):

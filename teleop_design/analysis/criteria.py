@@ -35,11 +35,11 @@ from scipy.optimize import brentq
 from .._args import check_instance, check_mapping
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
-from ..models.closed_loop import ClosedLoop
+from ..models.closed_loop import ClosedLoop, as_loop
 from ..models.system import Effector, System, Teleoperator
 from .crossings import Crossing, stability_limits
 from .path import parameter_loop, path_along
-from .twoport import _hybrid_problem, as_loop, frequency_range, port_problem
+from .twoport import _hybrid_problem, frequency_range, port_problem
 
 __all__ = [
     "NotApplicable",

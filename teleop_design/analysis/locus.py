@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import scipy.linalg as sla
@@ -53,12 +52,6 @@ class RootLocus:
     start: CArray
     zeros: CArray | None
     limits: StabilityLimits
-
-    def plot(self, ax: Any = None, **kwargs: Any) -> Any:
-        """Draw the locus on a matplotlib axes (see :func:`teleop_design.plots.locus.plot_locus`)."""
-        from ..plots.locus import plot_locus
-
-        return plot_locus(self, ax=ax, **kwargs)
 
 
 @with_single_blas_thread

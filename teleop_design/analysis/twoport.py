@@ -70,7 +70,7 @@ from scipy.optimize import minimize_scalar
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.affine import Affine
-from ..models.closed_loop import ClosedLoop
+from ..models.closed_loop import ClosedLoop, as_loop
 from ..models.system import System
 from .lowfreq import Bordered, bordered_matrices
 from .poles import finite_eigvals, spectrum
@@ -78,7 +78,6 @@ from .poles import finite_eigvals, spectrum
 __all__ = [
     "PortProblem",
     "port_problem",
-    "as_loop",
     "HybridResponse",
     "hybrid_response",
     "Llewellyn",
@@ -92,22 +91,6 @@ CArray = NDArray[np.complex128]
 
 _COND_MAX = 1e13  # largest condition number of the balanced K(0) for the moments
 _COND_SINGULAR = 1e16  # K(s) at s ≠ 0: numerically singular (the bordered form grows as |s|³)
-
-
-def as_loop(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> ClosedLoop:
-    """The closed loop of ``system`` at ``gains``: how every analysis takes its input.
-
-    ``system`` is a :class:`System` (then ``gains`` are its gains, missing ones 0) or a
-    :class:`ClosedLoop` (then ``gains``, if given, are applied on top of its own).
-
-    Raises
-    ------
-    RequestError
-        An unknown gain name.
-    """
-    if isinstance(system, ClosedLoop):
-        return system.with_gains(gains) if gains else system
-    return system.closed_loop(gains)
 
 
 @dataclass(frozen=True)
@@ -472,11 +455,6 @@ class HybridResponse:
             [np.stack([self.h11, self.h12], -1), np.stack([self.h21, self.h22], -1)], -2
         )
 
-    def plot(self, fig: Any = None) -> Any:
-        """Bode plots of ``Z`` and the four hybrid parameters (see :mod:`teleop_design.plots.bode`)."""
-        from ..plots.bode import plot_impedance
-
-        return plot_impedance(self, fig=fig)
 
 
 def frequency_range(

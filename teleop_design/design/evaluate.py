@@ -73,7 +73,7 @@ def evaluate(spec: DesignSpec, gains: Mapping[str, float]) -> Evaluation:
     gains
         A full gain set (see :meth:`DesignSpec.gains`).
     """
-    check_instance(spec, DesignSpec, "spec", "a DesignSpec (design.spec.parse_design)")
+    check_instance(spec, DesignSpec, "spec", "a DesignSpec (problem_file.parse_design)")
     check_mapping(gains, "gains", optional=False)
     c = spec.constraints
     worst: dict[str, ConstraintValue] = {}
@@ -219,16 +219,12 @@ def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float)
     (sampled, not exact: the result is the largest sample before the first unstable one).
     """
     if system.to_slave.model in ("delay", "none") and system.to_master.model in ("delay", "none"):
-        bare = replace(system, to_slave=Channel(), to_master=Channel())
+        bare = system.with_channels(Channel())
         dm = delay_margin(bare, gains)
         return math.inf if dm.margin is None else float(dm.margin)
     last = 0.0
     for T in np.unique(np.r_[np.geomspace(t_max * 1e-3, 2 * t_max, 40), t_max]):
-        sys_t = replace(
-            system,
-            to_slave=replace(system.to_slave, T=float(T)),
-            to_master=replace(system.to_master, T=float(T)),
-        )
+        sys_t = system.with_delay(float(T))
         if delay_spectrum(sys_t.closed_loop(gains), count=1).spectral_abscissa >= 0:
             return last
         last = float(T)

@@ -77,7 +77,7 @@ def pareto_front(
     RequestError
         An unknown method or a bad number of points.
     """
-    check_instance(spec, DesignSpec, "spec", "a DesignSpec (design.spec.parse_design)")
+    check_instance(spec, DesignSpec, "spec", "a DesignSpec (problem_file.parse_design)")
     if rng is not None:
         check_instance(rng, np.random.Generator, "rng", "a numpy Generator (np.random.default_rng)")
     if progress is not None and not callable(progress):

@@ -66,7 +66,7 @@ from ..analysis.path import Path
 from ..analysis.poles import damping
 from ..analysis.twoport import llewellyn
 from ..errors import RequestError, TeleopError
-from ..models.closed_loop import Affine, ClosedLoop
+from ..models.closed_loop import ClosedLoop
 from ..models.system import System, Teleoperator
 from .base import assemble_front, spread
 from .batch import BatchEvaluator
@@ -404,24 +404,6 @@ def _infeasible(spec: DesignSpec, g: _Grid, extra: dict[str, object], t0: float,
 # --------------------------------------------------------------------------- stage 2
 
 
-def _line_loop(loop: ClosedLoop, direction: Mapping[str, float]) -> ClosedLoop:
-    """The loop along ``g₀ + k d`` as one affine gain ``"line"`` (``g₀`` = ``loop.gains``)."""
-
-    def line(aff: Affine) -> Affine:
-        const = aff.at(loop.gains)
-        term = np.zeros_like(const)
-        for name, coef in direction.items():
-            if coef and name in aff.terms:
-                term = term + coef * aff.terms[name]
-        return Affine(const, {"line": term})
-
-    return ClosedLoop(
-        loop.E, line(loop.A), line(loop.B), line(loop.C), line(loop.D),
-        tuple((tau, line(M)) for tau, M in loop.delayed), {"line": 0.0},
-        loop.states, loop.inputs, loop.outputs, loop.n_dynamic,
-    )
-
-
 def _line_stable(
     spec: DesignSpec, system: System, row: Array, axis: Array
 ) -> tuple[NDArray[np.bool_], int]:
@@ -432,7 +414,7 @@ def _line_stable(
     g0 = spec.gains({**vals, first: 0.0})
     g1 = spec.gains({**vals, first: 1.0})
     direction = {n: g1[n] - g0[n] for n in g1 if g1[n] != g0[n]}
-    line = _line_loop(system.closed_loop(g0), direction)
+    line = system.closed_loop(g0).along(direction, name="line")
     lo, hi = float(axis[0]), float(axis[-1])
     try:
         if line.has_delay:
@@ -525,10 +507,7 @@ def _stable_with(
     (an effector's load) in contact with ``Ke`` (N/m): the guard at the far end of a
     crossing search."""
     if Ke is not None:
-        if isinstance(system, Teleoperator):
-            system = replace(system, slave=system.slave.replace(Ke=Ke))
-        else:
-            system = replace(system, params=system.params.replace(Ke=Ke))
+        system = system.in_contact(Ke)
     loop = system.closed_loop({n: scale * g for n, g in gains.items()})
     return bool(delay_spectrum(loop, count=1).spectral_abscissa < 0)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -31,8 +30,7 @@ from .results import (
 __all__ = ["fit_lag", "true_delay"]
 
 def _with_lag(system: Teleoperator, T: float) -> Teleoperator:
-    ch = Channel("lag", T) if T > 0 else Channel()
-    return dataclasses.replace(system, to_slave=ch, to_master=ch)
+    return system.with_channels(Channel("lag", T) if T > 0 else Channel())
 
 
 def _lag_point(problem: Problem, T: float) -> LagPoint | None:
@@ -166,9 +164,7 @@ def true_delay(
     rows = []
     for T in Ts:
         lagged = _with_lag(base, T)
-        delayed = dataclasses.replace(
-            base, to_slave=Channel("delay", T), to_master=Channel("delay", T)
-        )
+        delayed = base.with_channels(Channel("delay", T))
         lim_lag = stability_limits(path_along(lagged, gains, "master.Kp"), 0.0, search_top)
         lim_del = delay_limits(delayed.closed_loop(gains), "master.Kp", 1.0, search_top)
         cl, cd = _first_unstable(lim_lag.crossings), _first_unstable(lim_del.crossings)
@@ -187,11 +183,9 @@ def true_delay(
             _band_damping(roots_lag, JITTER_BAND), _band_damping(roots_del, JITTER_BAND),
             _band_damping(roots_lag, ACTUATOR_LOAD_BAND), _band_damping(roots_del, ACTUATOR_LOAD_BAND),
         ))
-    bare = dataclasses.replace(base, to_slave=Channel(), to_master=Channel())
+    bare = base.with_channels(Channel())
     dm = delay_margin(bare, at)
-    probe = dataclasses.replace(
-        base, to_slave=Channel("delay", 1e-3), to_master=Channel("delay", 1e-3)
-    )
+    probe = base.with_channels(Channel("delay", 1e-3))
     lk = loop_delay_bound(probe.closed_loop(at))
     certified = lk.status.name == "CERTIFIED"
     return TrueDelay(

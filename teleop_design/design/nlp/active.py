@@ -13,7 +13,7 @@ from ...models.system import System, Teleoperator
 from ..result import ConstraintValue, Evaluation
 from .point import _Root, _State
 from .settings import MARGIN
-from .variables import _with_delay, _with_ke
+from .variables import _with_ke
 
 Array = NDArray[np.float64]
 
@@ -98,7 +98,7 @@ def _interval_system(kind: str, system: System, x: float) -> tuple[System | None
     if kind == "common_gain_margin":
         return system, x
     if kind == "delay_max":
-        return (_with_delay(system, x) if isinstance(system, Teleoperator) else None), 1.0
+        return (system.with_delay(x) if isinstance(system, Teleoperator) else None), 1.0
     return _with_ke(system, x), 1.0
 
 

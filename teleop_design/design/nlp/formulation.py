@@ -22,7 +22,7 @@ from .point import NlpPoint, NlpStatus, _Root, _Solved, _State, _Warm
 from .ports import _Port, _port, _port_unknowns, _port_values
 from .program import build_solver, run
 from .settings import BRANCH, DEFAULT, OK_STATUS, PULL, NlpSettings
-from .variables import _phi_num, _start_vector, _with_delay, _with_ke
+from .variables import _phi_num, _start_vector, _with_ke
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
@@ -64,7 +64,7 @@ class _Formulation:
         if c.delay_max is not None and c.delay_max > 0 and isinstance(system, Teleoperator):
             for f in self.settings.delay_fractions:
                 T = f * c.delay_max
-                self._add_case("delay_max", name, T, _with_delay(system, T), 1.0, phi0)
+                self._add_case("delay_max", name, T, system.with_delay(T), 1.0, phi0)
         if c.Ke_max is not None and c.Ke_max > 0:
             ke_sys = _with_ke(system, c.Ke_max)
             if ke_sys is not None:

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Hashable, Mapping
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -15,9 +14,8 @@ from numpy.typing import NDArray
 
 from ...errors import RequestError
 from ...models.affine import Affine
-from ...models.channel import Channel
 from ...models.closed_loop import ClosedLoop
-from ...models.system import Effector, System, Teleoperator
+from ...models.system import Effector, System
 from ..spec import DesignSpec
 from .point import NlpPoint
 
@@ -117,23 +115,8 @@ def _balance_vector(S: Array) -> Array:
     return np.asarray(scale, float)
 
 
-def _with_delay(system: Teleoperator, T: float) -> Teleoperator:
-    """Both channels with delay (or time constant) ``T`` in place of theirs (as ``evaluate``)."""
-    def ch(c: Channel) -> Channel:
-        if c.model in ("delay", "none"):
-            return Channel("delay", float(T))
-        return replace(c, T=float(T), extra_delay=0.0)
-
-    return replace(system, to_slave=ch(system.to_slave), to_master=ch(system.to_master))
-
-
 def _with_ke(system: System, ke: float) -> System | None:
     """The system in contact with stiffness ``ke`` (N/m), ``None`` where ``Ke`` does not enter."""
-    if isinstance(system, Effector):
-        out: System = replace(system, params=system.params.replace(Ke=float(ke)))
-        order = system.order
-    else:
-        out = replace(system, slave=system.slave.replace(Ke=float(ke)))
-        order = system.slave_order
-    return None if order == 3 else out
+    order = system.order if isinstance(system, Effector) else system.slave_order
+    return None if order == 3 else system.in_contact(float(ke))
 
