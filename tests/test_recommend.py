@@ -28,19 +28,14 @@ import pytest
 
 from teleop_design import Channel, RequestError, Teleoperator
 from teleop_design.analysis.criteria import force_reflection_ratio
+from teleop_design.design.api import DesignResult, design
 from teleop_design.design.batch import BatchEvaluator
 from teleop_design.design.evaluate import evaluate
-from teleop_design.design.recommend import (
-    DesignResult,
-    RecommendationStatus,
-    SlewSettings,
-    WallSettings,
-    design,
-    recommend,
-    verify,
-)
+from teleop_design.design.recommend import RecommendationStatus, recommend
 from teleop_design.design.result import ConstraintValue, Front, FrontPoint, FrontStatus
 from teleop_design.design.spec import parse_design
+from teleop_design.design.trials import SlewSettings, WallSettings
+from teleop_design.design.verification import verify
 
 PAPER_SUM_LIMIT = 32805.0  # V/m, paper section 4.1: Kp,master + Kp,slave at the crossing
 OBJ = ("intersystem_stiffness", "drag")

@@ -25,9 +25,10 @@ from ..analysis.locus import RootLocus
 from ..errors import RequestError
 from ..models.system import GAIN_UNITS, System, Teleoperator
 from ..params import PARAM_INFO, PRESETS
-from .recommend import DesignResult, Verification
+from .api import DesignResult
 from .result import ConstraintValue, Front
 from .spec import OBJECTIVE_UNITS, SENSE, DesignSpec, Variable
+from .verification import Verification
 
 __all__ = [
     "REPORT_NAME", "LOCUS_POINTS", "describe_problem", "format_design", "design_markdown",
@@ -302,7 +303,7 @@ def format_design(
     Parameters
     ----------
     result
-        From :func:`~teleop_design.design.recommend.design`.
+        From :func:`~teleop_design.design.api.design`.
     spec
         Its problem.
     title, source
