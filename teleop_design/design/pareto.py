@@ -12,7 +12,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["to_minimization", "nondominated", "hypervolume", "knee", "dominated_by"]
+__all__ = ["to_minimization", "nondominated", "hypervolume", "chord_distance",
+           "knee_prominence", "knee",
+           "dominated_by"]
 
 Array = NDArray[np.float64]
 Sense = Literal["max", "min"]
@@ -78,12 +80,15 @@ def hypervolume(values: Array, senses: Sequence[Sense], reference: Array) -> flo
     return float(area)
 
 
-def knee(values: Array, senses: Sequence[Sense]) -> int | None:
-    """Index of the knee: the point farthest from the line through the front's two ends, on
-    the side of the ideal point; ``None`` when no point lies there (a straight or concave
-    front, or at most two points), where a front has no knee.
+def chord_distance(values: Array, senses: Sequence[Sense]) -> Array | None:
+    """Signed distance of each point from the chord of the front, over the chord's length.
 
-    The objectives are first normalised to [0, 1] over the front, so units do not matter.
+    The objectives are first normalised to [0, 1] over the front (so units do not matter);
+    the chord is the line through the front's two ends (the best point in each objective).
+    The distance is positive on the side of the ideal point (best in both) and divided by the
+    chord's length, so an L-shaped front has a largest value of 0.5, a quarter circle
+    ``(√2 − 1)/2 ≈ 0.207``, a straight front 0 (and a front bent away from the ideal point
+    negative values). ``None`` for at most two points or ends that coincide.
     """
     v = to_minimization(np.atleast_2d(values), senses)
     if v.shape[0] <= 2:
@@ -100,7 +105,32 @@ def knee(values: Array, senses: Sequence[Sense]) -> int | None:
     def side(p0: Array, p1: Array) -> Array:
         return d[0] * (p1 - a[1]) - d[1] * (p0 - a[0])
 
-    s = side(u[:, 0], u[:, 1])
     toward_ideal = np.sign(side(np.zeros(1), np.zeros(1)))[0]
-    dist = np.where(s * toward_ideal > 0, np.abs(s) / norm, 0.0)
-    return int(np.argmax(dist)) if np.any(dist > 0) else None
+    return np.asarray(side(u[:, 0], u[:, 1]) * toward_ideal / norm**2, float)
+
+
+def knee_prominence(values: Array, senses: Sequence[Sense]) -> float | None:
+    """How pronounced the knee is: the largest :func:`chord_distance` of a point other than
+    the front's two ends (0.5 for an L-shaped front, 0.207 for a quarter circle, 0 for a
+    straight one, negative for a front bent away from the ideal point); ``None`` for at most
+    two points."""
+    dist = chord_distance(values, senses)
+    if dist is None:
+        return None
+    v = to_minimization(np.atleast_2d(values), senses)
+    inner = np.ones(dist.size, bool)
+    inner[[int(np.argmin(v[:, 0])), int(np.argmin(v[:, 1]))]] = False
+    return float(np.max(dist[inner])) if np.any(inner) else None
+
+
+def knee(values: Array, senses: Sequence[Sense]) -> int | None:
+    """Index of the knee: the point farthest from the line through the front's two ends, on
+    the side of the ideal point (:func:`chord_distance`); ``None`` when no point lies there
+    (a straight or concave front, or at most two points), where a front has no knee.
+
+    The objectives are first normalised to [0, 1] over the front, so units do not matter.
+    """
+    dist = chord_distance(values, senses)
+    if dist is None or not np.any(dist > 0):
+        return None
+    return int(np.argmax(dist))

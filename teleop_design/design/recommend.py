@@ -1,115 +1,85 @@
-"""The recommended design on a Pareto front, and its verification independent of the optimizer.
+"""The recommended design on a Pareto front: the knee, or the stiffest design within a drag.
 
 :func:`recommend` picks a point of a :class:`~teleop_design.design.result.Front`: the knee
 (:func:`~teleop_design.design.pareto.knee`) by default, or the stiffest design whose slew drag
 does not exceed ``max_drag`` (N·s/m). A front that bends away from the ideal corner (or is
 straight) has no knee: the point nearest the ideal corner, the objectives normalised over the
-front, is recommended instead and the status says so. :func:`verify` then checks the chosen
-gains with nothing the optimizer computed:
+front, is recommended instead and the status says so. How pronounced the knee is, is part of
+the recommendation (:func:`knee_strength`).
 
-- the rightmost characteristic roots of the exact-delay system
-  (:func:`~teleop_design.analysis.delay.delay_spectrum`);
-- every constraint of the problem in every scenario
-  (:func:`~teleop_design.design.evaluate.evaluate`);
-- the contact range (:func:`~teleop_design.analysis.criteria.contact_range`) and the margins
-  (:func:`~teleop_design.analysis.margins.margins`);
-- two time-domain simulations of the nominal system
-  (:func:`~teleop_design.analysis.simulate.simulate`, exact delays):
-
-  *slew*: the operator's hand, a spring–damper (``hand_stiffness`` N/m, ``hand_damping``
-  N·s/m), pulls the handle along a smooth reference: the speed rises to ``speed`` along a
-  minimum-jerk (quintic) profile in ``ramp`` seconds, cruises, falls back to rest, then holds.
-  At constant speed ``v`` the steady response of ``Z(s) = k_fs + b_fs s + m_fs s² + …`` is
-  ``F_h = k_fs x_h + b_fs v`` exactly, so ``(F_h − k_fs x_h) / v_h`` measured in the cruise is
-  an independent value of the slew drag ``b_fs`` (time domain against Taylor series).
-
-  *wall*: the operator pushes the master with a constant force (``forces[0]``, then
-  ``forces[1]``, each reached along a quintic rise) and the slave, free at first, strikes a
-  unilateral wall ``gap`` metres in front of it (brought in to half the slave's static
-  travel under ``forces[0]`` where ``forces[1]`` reaches it, so that it presses on the wall
-  at both levels): force on the slave
-  ``F_e = −(Kw (x_e − x_wall) + Bw v_e)`` only while ``x_e > x_wall`` (a wall pushes, never
-  pulls). The change of the steady wall force between the two levels over the change of the
-  operator's force is the static force reflection ratio seen through a wall of stiffness
-  ``Kw`` (the springs to ground ``K5`` take part of the absolute forces, not of the change).
-
-How long each run lasts follows from the design: the holds last six time constants of the
-slowest mode of the linear loop coupled to the hand (free space) or to the wall (contact),
-within ``[0.3, 3]`` s (``hold`` overrides it).
-
-``verified`` is true only when every constraint held in the independent check, the roots
-converged and are stable, both simulations stayed bounded and settled (a growing or sustained
-oscillation fails), the slave reached the wall, and the time-domain drag and force reflection
-agree with the Taylor-series values within :data:`CONSISTENCY` (5 %). Each failure is named in
-``Verification.issues``.
+A front is a handful of samples of a curve, and the knee of a nearly straight front is flat:
+picked among the samples alone, it falls wherever the sampling puts a point.
+:func:`refine_front` therefore adds points where the knee is (or at ``max_drag``) until it
+stops moving (``docs/knee.md``); :func:`~teleop_design.design.api.design` calls it between the
+front and the recommendation.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, replace
 from enum import Enum
-from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._args import check_instance, check_real
 from .._threads import with_single_blas_thread
-from ..analysis.criteria import (
-    ContactRange,
-    contact_range,
-    free_space_impedance,
-    static_contact,
-)
-from ..analysis.delay import delay_spectrum
-from ..analysis.margins import Margins, margins
-from ..analysis.poles import spectrum
-from ..analysis.simulate import Simulation, simulate
 from ..errors import RequestError
-from ..models.channel import Channel
-from ..models.system import System, Teleoperator
-from .evaluate import evaluate, objectives
-from .pareto import knee, to_minimization
-from .result import Evaluation, Front, FrontPoint
+from .evaluate import objectives
+from .pareto import (
+    chord_distance,
+    hypervolume,
+    knee,
+    knee_prominence,
+    nondominated,
+    to_minimization,
+)
+from .result import Front, FrontPoint, FrontStatus
 from .spec import SENSE, DesignSpec
 
-if TYPE_CHECKING:  # front.py (and the methods behind it) is imported on first use
-    from .base import Progress
-
 __all__ = [
-    "CONSISTENCY",
     "RecommendationStatus",
     "Recommendation",
     "recommend",
-    "SlewSettings",
-    "WallSettings",
-    "SlewResult",
-    "WallResult",
-    "Verification",
-    "verify",
-    "DesignResult",
-    "design",
-    "nearest_verified",
-    "FALLBACK_TRIES",
+    "knee_strength",
+    "PRONOUNCED",
+    "WEAK",
+    "KNEE_TOLERANCE",
+    "MAX_LEVELS",
+    "REFINED_METHODS",
+    "refine_front",
+    "stiffness_drag",
+    "check_drag",
 ]
 
 Array = NDArray[np.float64]
-CArray = NDArray[np.complex128]
 
-CONSISTENCY = 0.05
-"""Relative tolerance between a time-domain measurement (drag, force reflection) and the
-Taylor-series value it checks. At the default step (2e-5 s) the zero-order hold adds about
-``step/2`` of delay, which moves the drag by well under 1 %; the rest is the decay of the
-transient within the measuring window."""
-_SETTLED = 0.02  # a run is settled when its last window varies by < 2 % of its force scale
-_HOLD_LIMITS = (0.3, 3.0)  # s: automatic holds, six time constants clipped to this range
-_TIME_CONSTANTS = 6.0
-_DEFAULT_KW = 1e5  # N/m: wall stiffness when the problem sets no Ke_max
+PRONOUNCED = 0.05
+"""Knee prominence (:attr:`Recommendation.knee_prominence`) from which a knee is pronounced:
+the front bends visibly, its knee 5 % of the chord's length off the chord."""
+WEAK = 0.01
+"""Knee prominence below which a front is nearly straight (the knee 1 % of the chord's length
+off it: a bend no plot shows)."""
 
 
-# =========================================================================== recommendation
+def knee_strength(prominence: float | None) -> str:
+    """A word for a knee prominence (:attr:`Recommendation.knee_prominence`).
+
+    ``"pronounced"`` from :data:`PRONOUNCED`, ``"weak"`` from :data:`WEAK`, ``"none: the front
+    is nearly straight"`` within ``±WEAK`` of 0, ``"none: the front bends away from the ideal
+    corner"`` below, and ``"none: the front has at most two points"`` for ``None``.
+    """
+    if prominence is None:
+        return "none: the front has at most two points"
+    if prominence >= PRONOUNCED:
+        return "pronounced"
+    if prominence >= WEAK:
+        return "weak"
+    if prominence > -WEAK:
+        return "none: the front is nearly straight"
+    return "none: the front bends away from the ideal corner"
 
 
 class RecommendationStatus(Enum):
@@ -131,7 +101,8 @@ class RecommendationStatus(Enum):
     """The front has no point: the problem is infeasible or the method failed."""
     NEAREST_VERIFIED = "nearest_verified"
     """The first choice (knee, compromise or max-drag point) failed its verification: the
-    nearest front point that passes is recommended instead (:func:`nearest_verified`);
+    nearest front point that passes is recommended instead
+    (:func:`~teleop_design.design.verification.nearest_verified`);
     ``rejected`` names the points that failed and why."""
 
 
@@ -159,7 +130,18 @@ class Recommendation:
         One sentence saying what was chosen, or why nothing was.
     rejected
         Front points verified and rejected before this one, as ``(index, issues)``: the first
-        choice and the nearer points (:func:`nearest_verified`); empty otherwise.
+        choice and the nearer points
+        (:func:`~teleop_design.design.verification.nearest_verified`); empty otherwise.
+    knee_prominence
+        How pronounced the front's knee is: the largest distance of a front point from the
+        chord (the line through the front's two ends), on the side of the ideal corner, over
+        the chord's length, both objectives normalised to [0, 1] over the front
+        (:func:`~teleop_design.design.pareto.chord_distance`). 0.5 for an L-shaped front,
+        0.207 for a quarter circle, 0 for a straight one, negative for a front bent away from
+        the ideal corner; ``None`` for at most two points. Given whatever the status.
+    knee
+        That prominence in words (:func:`knee_strength`): ``"pronounced"``, ``"weak"`` or
+        ``"none: ..."`` with the reason.
     """
 
     status: RecommendationStatus
@@ -171,6 +153,8 @@ class Recommendation:
     smallest_drag: float | None
     message: str
     rejected: tuple[tuple[int, tuple[str, ...]], ...] = ()
+    knee_prominence: float | None = None
+    knee: str = ""
 
     @property
     def found(self) -> bool:
@@ -183,7 +167,7 @@ class Recommendation:
         return None if self.point is None else self.point.gains
 
 
-def _stiffness_drag(front: Front, spec: DesignSpec) -> tuple[Array, Array]:
+def stiffness_drag(front: Front, spec: DesignSpec) -> tuple[Array, Array]:
     """``k_is`` (N/m) and ``b_fs`` (N·s/m) of every front point, from the point where the
     front carries them, else computed on the nominal system."""
     nominal = spec.scenarios[0].system
@@ -226,29 +210,32 @@ def recommend(front: Front, spec: DesignSpec, *, max_drag: float | None = None) 
     RequestError
         ``max_drag`` is not a positive finite number.
     """
-    max_drag = _check_drag(max_drag)
+    max_drag = check_drag(max_drag)
     if not front.points:
         why = front.message or f"the front is {front.status.value}"
         return Recommendation(RecommendationStatus.NO_DESIGN, None, None, None, None, max_drag,
                               None, f"no design to recommend: {why}")
-    k, b = _stiffness_drag(front, spec)
+    k, b = stiffness_drag(front, spec)
     smallest = float(np.min(b))
+    values = _values(front)
+    senses = [SENSE[o] for o in front.objectives]
+    prominence = knee_prominence(values, senses)
+    shape = dict(knee_prominence=prominence, knee=knee_strength(prominence))
     if max_drag is None:
-        values = np.array([[p.objectives[o] for o in front.objectives] for p in front.points])
-        senses = [SENSE[o] for o in front.objectives]
         i = knee(values, senses)
-        v = to_minimization(values, senses)
         where = f"point {{}} of {len(front.points)}"
         if i is not None:
             status = RecommendationStatus.KNEE
             how = f"the knee of the front ({where.format(i + 1)})"
         else:
-            i = _compromise(v)
+            i = _compromise(to_minimization(values, senses))
             status = RecommendationStatus.COMPROMISE
             how = (f"the front has no knee (no point lies on the ideal side of the line through "
                    f"its ends); the point nearest the ideal corner in normalised objectives "
                    f"({where.format(i + 1)})")
         msg = f"{how}: k_is = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m"
+        if prominence is not None:
+            msg += f"; knee prominence {prominence:.2g} ({shape['knee']})"
     else:
         ok = np.flatnonzero(b <= max_drag)
         if ok.size == 0:
@@ -256,14 +243,19 @@ def recommend(front: Front, spec: DesignSpec, *, max_drag: float | None = None) 
                 RecommendationStatus.DRAG_UNREACHABLE, None, None, None, None, max_drag,
                 smallest,
                 f"no design on the front has a slew drag of at most {max_drag:.5g} N·s/m: the "
-                f"smallest is {smallest:.5g} N·s/m",
+                f"smallest is {smallest:.5g} N·s/m", **shape,
             )
         i = int(ok[np.argmax(k[ok])])
         status = RecommendationStatus.MAX_DRAG
         msg = (f"the stiffest design with drag <= {max_drag:.5g} N·s/m (point {i + 1} of "
                f"{len(front.points)}): k_is = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m")
     return Recommendation(status, front.points[i], int(i), float(k[i]), float(b[i]), max_drag,
-                          smallest, msg)
+                          smallest, msg, **shape)
+
+
+def _values(front: Front) -> Array:
+    """The front's objectives, shape ``(P, 2)``, SI units."""
+    return np.array([[p.objectives[o] for o in front.objectives] for p in front.points], float)
 
 
 def _compromise(v: Array) -> int:
@@ -276,15 +268,7 @@ def _compromise(v: Array) -> int:
     return int(near[np.argmin(v[near, 0])])
 
 
-MAX_SIMULATE_S = 10.0
-"""The longest ``simulate_s`` (s): 5e5 steps of the default 20 µs each way."""
-
-
-def _check_simulate_s(simulate_s: object) -> float:
-    return check_real(simulate_s, "simulate_s", 0.0, MAX_SIMULATE_S, open_low=True)
-
-
-def _check_drag(max_drag: float | None) -> float | None:
+def check_drag(max_drag: float | None) -> float | None:
     if max_drag is None:
         return None
     if isinstance(max_drag, bool) or not isinstance(max_drag, (int, float)) or not (
@@ -295,829 +279,213 @@ def _check_drag(max_drag: float | None) -> float | None:
     return float(max_drag)
 
 
-# =========================================================================== simulations
-
-
-@dataclass(frozen=True)
-class SlewSettings:
-    """The operator slewing the master in free space.
-
-    Attributes
-    ----------
-    speed
-        Cruise speed of the hand's reference, m/s.
-    ramp
-        Time to reach the cruise speed (and to stop), s, along a quintic (minimum-jerk) profile.
-    cruise
-        Time at constant speed, s (``None``: six time constants of the hand-coupled loop's
-        slowest mode, within [0.3, 3] s).
-    hold
-        Time at rest after the move, s (``None``: as ``cruise``).
-    hand_stiffness
-        Stiffness of the hand holding the handle, N/m.
-    hand_damping
-        Damping of the hand, N·s/m.
-    step
-        Integration step, s (shortened to the shortest channel delay if that is shorter).
-    """
-
-    speed: float = 0.2
-    ramp: float = 0.1
-    cruise: float | None = None
-    hold: float | None = None
-    hand_stiffness: float = 2000.0
-    hand_damping: float = 50.0
-    step: float = 2e-5
-
-    def __post_init__(self) -> None:
-        _positive(self, ("speed", "ramp", "hand_stiffness", "step"), ("cruise", "hold"))
-        _non_negative(self, ("hand_damping",))
-
-
-@dataclass(frozen=True)
-class WallSettings:
-    """The slave striking a stiff wall while the operator pushes the master.
-
-    Attributes
-    ----------
-    gap
-        Distance from the slave's rest position to the wall, m. Where the slave's static
-        free-space travel under ``forces[1]`` exceeds it but the travel under ``forces[0]``
-        is less than twice it, the wall is brought in to half the travel under
-        ``forces[0]``, so that the slave presses on it at both force levels (the result's
-        ``settings`` hold the gap used); a wall ``forces[1]`` cannot reach stays (the slave
-        does not reach it, and the design is not verified).
-    stiffness
-        Wall stiffness ``Kw``, N/m (``None``: the problem's ``Ke_max``, else 1e5 N/m).
-    damping
-        Wall damping ``Bw``, N·s/m.
-    forces
-        The operator's two force levels, N (the second reached at the end of the first hold).
-    rise
-        Time to reach each force level, s (quintic profile).
-    hold
-        Time held at each level after contact, s (``None``: six time constants of the contact
-        loop's slowest mode, within [0.3, 3] s).
-    step
-        Integration step, s (shortened to the shortest channel delay if that is shorter).
-    """
-
-    gap: float = 0.01
-    stiffness: float | None = None
-    damping: float = 0.0
-    forces: tuple[float, float] = (10.0, 20.0)
-    rise: float = 0.05
-    hold: float | None = None
-    step: float = 2e-5
-
-    def __post_init__(self) -> None:
-        _positive(self, ("gap", "rise", "step"), ("stiffness", "hold"))
-        _non_negative(self, ("damping",))
-        f = self.forces
-        if (len(f) != 2 or not all(isinstance(x, (int, float)) and math.isfinite(x) for x in f)
-                or not 0 < f[0] < f[1]):
-            raise RequestError(f"forces must be two increasing positive forces in N, got {f!r}")
-
-
-def _positive(obj: Any, names: tuple[str, ...], optional: tuple[str, ...] = ()) -> None:
-    for n in names + optional:
-        v = getattr(obj, n)
-        if v is None and n in optional:
-            continue
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
-            raise RequestError(f"{type(obj).__name__}.{n} must be positive and finite, got {v!r}")
-
-
-def _non_negative(obj: Any, names: tuple[str, ...]) -> None:
-    for n in names:
-        v = getattr(obj, n)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
-            raise RequestError(f"{type(obj).__name__}.{n} must be non-negative and finite, got {v!r}")
-
-
-@dataclass(frozen=True)
-class SlewResult:
-    """The slew in free space (SI units).
-
-    Attributes
-    ----------
-    simulation
-        The run: inputs ``F_h`` (the hand's force) and ``F_e`` (0); outputs ``x_h``, ``x_e``, ….
-    reference
-        The hand's reference position at each sample, m.
-    settings
-        The settings used, with ``cruise`` and ``hold`` resolved.
-    peak_force
-        Largest operator force ``|F_h|``, N.
-    cruise_speed
-        Mean handle speed over the measuring window (the last 40 % of the cruise), m/s.
-    cruise_force
-        Mean ``F_h`` there, N.
-    free_stiffness
-        ``k_fs``, the residual spring of the free-space impedance, N/m.
-    spring_force
-        ``k_fs`` times the mean handle position there, N (the springs to ground).
-    drag_measured
-        ``(cruise_force − spring_force) / cruise_speed``, N·s/m.
-    drag_predicted
-        ``b_fs`` of the free-space impedance series, N·s/m.
-    drag_error
-        ``|drag_measured / drag_predicted − 1|``.
-    peak_tracking_error
-        Largest ``|x_h − x_e|``, m.
-    cruise_tracking_error
-        Mean ``x_h − x_e`` over the measuring window, m.
-    final_tracking_error
-        ``x_h − x_e`` at the end of the hold, m.
-    bounded
-        All values finite, and no output grows from the second-last window of the hold to the
-        last (neither its deviation from the mean nor its second difference).
-    settled
-        The operator force varies by less than 2 % of its peak over the last window.
-    """
-
-    simulation: Simulation
-    reference: Array
-    settings: SlewSettings
-    peak_force: float
-    cruise_speed: float
-    cruise_force: float
-    free_stiffness: float
-    spring_force: float
-    drag_measured: float
-    drag_predicted: float
-    drag_error: float
-    peak_tracking_error: float
-    cruise_tracking_error: float
-    final_tracking_error: float
-    bounded: bool
-    settled: bool
-
-    @property
-    def drag_consistent(self) -> bool:
-        """Whether the measured drag agrees with ``b_fs`` within :data:`CONSISTENCY`."""
-        return bool(self.drag_error <= CONSISTENCY)
-
-
-@dataclass(frozen=True)
-class WallResult:
-    """The slave striking a unilateral wall (SI units).
-
-    Attributes
-    ----------
-    simulation
-        The run: inputs ``F_h`` (operator) and ``F_e`` (the wall's force on the slave, ≤ 0).
-    settings
-        The settings used, with ``stiffness`` and ``hold`` resolved.
-    wall_position
-        ``x_wall``, m from the slave's rest position.
-    contact
-        Whether the slave reached the wall.
-    contact_time
-        Time of first contact, s (``None`` without contact).
-    strike_speed
-        Slave speed at first contact, m/s.
-    peak_force
-        Largest force on the wall, N.
-    bounces
-        Times contact was lost after the first contact.
-    settling_time
-        From first contact until the wall force stays within 5 % of its steady value at the
-        first force level, s (``None`` if it does not).
-    steady_wall_force
-        Mean wall force at the end of each hold, N.
-    steady_ratio
-        ``steady_wall_force[1] / forces[1]``: wall force over operator force (1).
-    incremental_ratio
-        ``(steady_wall_force[1] − steady_wall_force[0]) / (forces[1] − forces[0])`` (1).
-    predicted_ratio
-        The static force reflection ratio (rigid environment) of
-        :func:`~teleop_design.analysis.criteria.static_contact` (1).
-    ratio_error
-        ``|incremental_ratio / predicted_ratio − 1|``.
-    in_contact_range
-        Whether the wall stiffness lies in a stable interval of the contact range.
-    bounded
-        All values finite, and no output grows from the second-last window of the hold to the
-        last (neither its deviation from the mean nor its second difference).
-    settled
-        The wall force varies by less than 2 % of the final operator force over the last window.
-    """
-
-    simulation: Simulation
-    settings: WallSettings
-    wall_position: float
-    contact: bool
-    contact_time: float | None
-    strike_speed: float | None
-    peak_force: float
-    bounces: int
-    settling_time: float | None
-    steady_wall_force: tuple[float, float]
-    steady_ratio: float
-    incremental_ratio: float
-    predicted_ratio: float
-    ratio_error: float
-    in_contact_range: bool
-    bounded: bool
-    settled: bool
-    pressed: tuple[bool, bool] = (True, True)
-    """Whether the slave pressed on the wall throughout the measuring window of each force
-    level (the ratio of the changes means nothing otherwise)."""
-
-    @property
-    def wall_force(self) -> Array:
-        """The force on the wall at each sample, N (``−F_e``)."""
-        return -self.simulation.input("F_e")
-
-    @property
-    def ratio_consistent(self) -> bool:
-        """Whether the incremental ratio agrees with the static one within :data:`CONSISTENCY`."""
-        return bool(self.ratio_error <= CONSISTENCY)
-
-
-def _smoothstep(u: Array) -> Array:
-    """The quintic ``10u³ − 15u⁴ + 6u⁵`` on [0, 1] (0 before, 1 after)."""
-    u = np.clip(u, 0.0, 1.0)
-    return u**3 * (10.0 - 15.0 * u + 6.0 * u**2)
-
-
-def _smoothstep_integral(u: Array) -> Array:
-    """``∫₀ᵘ smoothstep``: ``2.5u⁴ − 3u⁵ + u⁶`` on [0, 1], ``u − 1/2`` after."""
-    u = np.asarray(u, float)
-    c = np.clip(u, 0.0, 1.0)
-    inside = c**4 * (2.5 - 3.0 * c + c**2)
-    return np.where(u > 1.0, u - 0.5, inside)
-
-
-_SURROGATE_PADE = 4  # Padé order standing in for a pure delay when sizing the simulations
-
-
-def _decay_rate(system: Teleoperator, gains: Mapping[str, float]) -> float:
-    """``−Re`` of the rightmost pole, 1/s (≤ 0 for an unstable loop), with each pure-delay
-    channel replaced by its Padé approximant (order 4): only used to choose how long the
-    simulations run, so a rational surrogate of the slow modes is enough (their ``ω T`` is
-    well below 1), and it costs one small eigenvalue problem instead of a delay spectrum."""
-    def rational(ch: Channel) -> Channel:
-        if ch.model != "delay":
-            return replace(ch, extra_delay=0.0)
-        return Channel("pade", ch.T + ch.extra_delay, _SURROGATE_PADE)
-
-    surrogate = replace(system, to_slave=rational(system.to_slave),
-                        to_master=rational(system.to_master))
-    return -float(spectrum(surrogate.closed_loop(gains)).spectral_abscissa)
-
-
-def _auto_hold(rate: float) -> float:
-    """Six time constants of the slowest mode; for an unstable loop, long enough for its
-    growth to reach a factor of 100 (both within [0.3, 3] s)."""
-    if rate > 0:
-        return float(np.clip(_TIME_CONSTANTS / rate, *_HOLD_LIMITS))
-    growth = -rate
-    return _HOLD_LIMITS[1] if growth == 0 else float(np.clip(math.log(100.0) / growth, *_HOLD_LIMITS))
-
-
-def _step_for(system: System, gains: Mapping[str, float], step: float) -> float:
-    taus = [tau for tau, _ in system.closed_loop(gains).realize().delayed if tau > 0]
-    return min(step, min(taus)) if taus else step
-
-
-def _window_stats(y: Array, k_end: int, width: int) -> tuple[float, float]:
-    """Mean over ``[k_end − width, k_end)`` and the largest deviation from it there."""
-    last = y[max(k_end - width, 0):k_end]
-    m = float(np.mean(last))
-    return m, float(np.max(np.abs(last - m)))
-
-
-def _bounded(sim: Simulation, width: int) -> bool:
-    """Whether the run stays finite and no output grows over its last two windows.
-
-    Each output is compared between the last window and the one before, by its largest
-    deviation from the last window's mean (the level) and by its largest second difference
-    (which weighs a mode at ``ω`` by ``(ω h)²`` and so exposes a growing fast mode under a
-    decaying slow transient). A decaying response shrinks in both; a growing one does not.
-    """
-    if not (np.all(np.isfinite(sim.x)) and np.all(np.isfinite(sim.w)) and np.all(np.isfinite(sim.z))):
-        return False
-    n = sim.t.size
-    if n < 2 * width + 2:
-        return True
-    last = sim.z[n - width:]
-    prev = sim.z[n - 2 * width:n - width]
-    scale = np.max(np.abs(sim.z), axis=0)
-    floor = 1e-9 * np.where(scale > 0, scale, 1.0)
-    mean = last.mean(axis=0)
-    level = (np.max(np.abs(last - mean), axis=0), np.max(np.abs(prev - mean), axis=0))
-    curve = (np.max(np.abs(np.diff(last, 2, axis=0)), axis=0),
-             np.max(np.abs(np.diff(prev, 2, axis=0)), axis=0))
-    for now, before in (level, curve):
-        if np.any((now > before) & (now > floor)):
-            return False
-    return True
-
-
-def _slew(
-    system: Teleoperator, gains: Mapping[str, float], s: SlewSettings, k_fs: float, b_fs: float
-) -> SlewResult:
-    hand = replace(system, master=system.master.replace(
-        K5=system.master.K5 + s.hand_stiffness, B5=system.master.B5 + s.hand_damping))
-    auto = _auto_hold(_decay_rate(hand, gains))
-    cruise = auto if s.cruise is None else s.cruise
-    hold = cruise if s.hold is None else s.hold
-    s = replace(s, cruise=cruise, hold=hold)
-    step = _step_for(system, gains, s.step)
-    duration = 2 * s.ramp + cruise + hold
-    K = int(np.ceil(duration / step)) + 1
-    t = np.arange(K) * step
-    r = s.ramp
-    x_ref = s.speed * r * (_smoothstep_integral(t / r) - _smoothstep_integral((t - r - cruise) / r))
-    v_ref = s.speed * (_smoothstep(t / r) - _smoothstep((t - r - cruise) / r))
-    loop = system.closed_loop(gains)
-    names = [o.name for o in loop.outputs]
-    ih, iv = names.index("x_h"), names.index("v_h")
-    kh, bh = s.hand_stiffness, s.hand_damping
-    last = K - 1
-
-    def hand_force(tk: float, z: Array) -> Array:
-        k = min(int(tk / step + 0.5), last)
-        return np.array([kh * (x_ref[k] - z[ih]) + bh * (v_ref[k] - z[iv]), 0.0])
-
-    sim = simulate(loop, hand_force, duration, step=step)
-    F = sim.input("F_h")
-    xh, vh, xe = sim.output("x_h"), sim.output("v_h"), sim.output("x_e")
-    n = sim.t.size
-    a = min(int((r + 0.6 * cruise) / step), n - 1)
-    b = max(min(int((r + cruise) / step), n), a + 1)
-    speed = float(np.mean(vh[a:b]))
-    force = float(np.mean(F[a:b]))
-    spring = float(k_fs * np.mean(xh[a:b]))
-    measured = (force - spring) / speed if speed != 0 else math.nan
-    err = abs(measured / b_fs - 1.0) if b_fs != 0 and math.isfinite(measured) else math.inf
-    e = xh - xe
-    peak = float(np.max(np.abs(F))) if np.all(np.isfinite(F)) else math.inf
-    width = max(int(0.25 * hold / step), 2)
-    _, dev_last = _window_stats(F, n, width)
-    bounded = _bounded(sim, width)
-    settled = bool(bounded and dev_last <= _SETTLED * peak)
-    return SlewResult(
-        sim, x_ref[:n], s, peak, speed, force, float(k_fs), spring, float(measured), float(b_fs),
-        float(err), float(np.max(np.abs(e))), float(np.mean(e[a:b])), float(e[-1]),
-        bounded, settled,
-    )
-
-
-def _approach_time(s: WallSettings, k_fs: float, b_fs: float, m_fs: float) -> float:
-    """A generous estimate of the time the slave takes to reach the wall, s (``inf``: the
-    operator's first force cannot push the handle that far against the springs to ground)."""
-    f, x = s.forces[0], s.gap
-    if k_fs * x >= 0.95 * f:
-        return math.inf
-    b = max(b_fs, 1e-3)
-    viscous = (b / k_fs) * -math.log1p(-k_fs * x / f) if k_fs > 0 else b * x / f
-    inertial = math.sqrt(2.0 * max(m_fs, 0.0) * x / f)
-    return 1.5 * (viscous + inertial) + s.rise
-
-
-def _free_travel(system: Teleoperator, gains: Mapping[str, float], force: float) -> float:
-    """Static slave displacement ``x_e`` (m) in free space under an operator force ``force``
-    (N): the DC solution of the closed loop, delays at ``e^0 = 1``; ``inf`` where the loop
-    has no static equilibrium (no spring to ground)."""
-    loop = system.closed_loop(gains)
-    r = loop.realize()
-    names_in = [i.name for i in loop.inputs]
-    names_out = [o.name for o in loop.outputs]
-    A0 = r.A + sum((M for _, M in r.delayed), np.zeros_like(r.A))
-    w = np.zeros(r.B.shape[1])
-    w[names_in.index("F_h")] = force
-    try:
-        x = np.linalg.solve(A0, -r.B @ w)
-    except np.linalg.LinAlgError:
-        return math.inf
-    ie = names_out.index("x_e")
-    xe = float(r.C[ie] @ x + r.D[ie] @ w)
-    return abs(xe) if math.isfinite(xe) else math.inf
-
-
-_GAP_SHARE = 0.5  # the wall at most half the slave's free travel under the first force
-
-
-def _wall(
-    system: Teleoperator,
-    gains: Mapping[str, float],
-    s: WallSettings,
-    fs: Any,
-    ratio: float,
-    contact: ContactRange,
-) -> WallResult:
-    kw = float(s.stiffness)  # type: ignore[arg-type]
-    bw = s.damping
-    # Both force levels must press on the wall, else the ratio of the changes is taken
-    # between free space and contact: where the slave's static travel under the second force
-    # reaches the wall, the wall comes in to half its travel under the first force. A wall
-    # the second force cannot reach stays where it is (the slave does not reach it: a
-    # design the operator cannot push 'gap' metres is rejected).
-    travel = _free_travel(system, gains, s.forces[0])
-    reach = travel * s.forces[1] / s.forces[0]
-    if math.isfinite(travel) and reach > s.gap > _GAP_SHARE * travel:
-        s = replace(s, gap=_GAP_SHARE * travel)
-    stiff = replace(system, slave=system.slave.replace(
-        Ke=system.slave.Ke + kw, B6=system.slave.B6 + bw))
-    hold = _auto_hold(_decay_rate(stiff, gains)) if s.hold is None else s.hold
-    s = replace(s, hold=hold)
-    approach = _approach_time(s, fs.stiffness, fs.drag, fs.mass)
-    if not math.isfinite(approach):
-        approach = 1.0  # the wall is out of reach: show the approach, report no contact
-    t2 = approach + hold
-    duration = t2 + s.rise + hold
-    step = _step_for(system, gains, s.step)
-    K = int(np.ceil(duration / step)) + 1
-    t = np.arange(K) * step
-    f1, f2 = s.forces
-    fh = f1 * _smoothstep(t / s.rise) + (f2 - f1) * _smoothstep((t - t2) / s.rise)
-    loop = system.closed_loop(gains)
-    names = [o.name for o in loop.outputs]
-    ie, iv = names.index("x_e"), names.index("v_e")
-    x_wall = s.gap
-    last = K - 1
-
-    def push(tk: float, z: Array) -> Array:
-        k = min(int(tk / step + 0.5), last)
-        d = z[ie] - x_wall
-        fw = kw * d + bw * z[iv] if d > 0.0 else 0.0
-        return np.array([fh[k], -fw if fw > 0.0 else 0.0])
-
-    sim = simulate(loop, push, duration, step=step)
-    Fw = -sim.input("F_e")
-    n = sim.t.size
-    touching = Fw > 0
-    if np.any(touching):
-        k0 = int(np.argmax(touching))
-        contact_time: float | None = float(sim.t[k0])
-        strike = float(sim.output("v_e")[k0])
-        bounces = int(np.sum(touching[k0:-1] & ~touching[k0 + 1:]))
-    else:
-        k0, contact_time, strike, bounces = n, None, None, 0
-    width = max(int(0.25 * hold / step), 2)
-    k_t2 = min(int(t2 / step), n)
-    w1, _ = _window_stats(Fw, k_t2, width)
-    w2, dev_last = _window_stats(Fw, n, width)
-    pressed = (bool(np.all(Fw[max(k_t2 - width, 0):k_t2] > 0)),
-               bool(np.all(Fw[max(n - width, 0):n] > 0)))
-    settling = None
-    if contact_time is not None and w1 > 0:
-        off = np.abs(Fw[k0:k_t2] - w1) > 0.05 * w1
-        if off.size and not off[-1]:
-            settling = float((np.flatnonzero(off)[-1] + 1 if np.any(off) else 0) * step)
-    incr = (w2 - w1) / (f2 - f1)
-    err = abs(incr / ratio - 1.0) if ratio and math.isfinite(incr) else math.inf
-    in_range = any(lo <= kw < hi for lo, hi in contact.stable_intervals)
-    peak = float(np.max(Fw)) if np.all(np.isfinite(Fw)) else math.inf
-    bounded = _bounded(sim, width)
-    settled = bool(bounded and dev_last <= _SETTLED * f2)
-    return WallResult(
-        sim, s, x_wall, contact_time is not None, contact_time, strike, peak, bounces, settling,
-        (float(w1), float(w2)), float(w2 / f2), float(incr), float(ratio), float(err),
-        bool(in_range), bounded, settled, pressed,
-    )
-
-
-# =========================================================================== verification
-
-
-@dataclass(frozen=True)
-class Verification:
-    """An independent check of one design (SI units).
-
-    Attributes
-    ----------
-    gains
-        The gains checked, keyed like ``"master.Kp"`` (V/m, V/N, V·s/m).
-    evaluation
-        Every objective and constraint, worst over the scenarios
-        (:func:`~teleop_design.design.evaluate.evaluate`).
-    roots
-        The rightmost characteristic roots of the nominal loop (exact delays), rad/s.
-    spectral_abscissa
-        Their largest real part, rad/s.
-    roots_converged
-        Whether the delay-root computation met its accuracy rule.
-    margins
-        Spectral abscissa, damping, gain margins, common gain margin, delay margin
-        (``None`` when not asked for; every constraint is checked by ``evaluation`` anyway).
-    contact
-        The stable range of the slave's environment stiffness, N/m.
-    intersystem_stiffness
-        ``k_is``, N/m.
-    free_stiffness, drag, mass
-        ``k_fs`` (N/m), ``b_fs`` (N·s/m), ``m_fs`` (kg) of the free-space impedance.
-    force_reflection_ratio
-        Static force on a rigid environment over the operator's force (1).
-    slew, wall
-        The simulations (``None`` for an effector, or where a side's load cannot move).
-    issues
-        Why the design is not verified (empty when it is).
-    """
-
-    gains: Mapping[str, float]
-    evaluation: Evaluation
-    roots: CArray
-    spectral_abscissa: float
-    roots_converged: bool
-    margins: Margins | None
-    contact: ContactRange
-    intersystem_stiffness: float
-    free_stiffness: float
-    drag: float
-    mass: float
-    force_reflection_ratio: float | None
-    slew: SlewResult | None
-    wall: WallResult | None
-    issues: tuple[str, ...] = field(default=())
-
-    @property
-    def verified(self) -> bool:
-        """True only when nothing in :attr:`issues` failed."""
-        return not self.issues
-
-
-def _fmt(x: float, unit: str) -> str:
-    if math.isinf(x):
-        return "∞" if x > 0 else "−∞"
-    return f"{x:.5g} {unit}".strip()
+# =========================================================================== refinement
+
+KNEE_TOLERANCE = 0.005
+"""How closely :func:`refine_front` locates the knee: to 0.5 % of the front's drag range
+(``docs/knee.md``). Near the knee the trade-off is flat, so 0.5 % of the range moves the
+design's stiffness and drag by about 0.5 % of theirs: far below the 5 % the verification
+resolves (:data:`~teleop_design.design.trials.CONSISTENCY`) and below what an operator feels;
+each halving costs one more solve of the method."""
+MAX_LEVELS = 10
+"""Most drag levels :func:`refine_front` adds."""
+_BRACKET = 0.1  # the knee's neighbours within 10 % of the range: a parabola models the merit
+REFINED_METHODS = ("nlp", "grid")
+"""The methods whose front at a drag limit is the stiffest design within it over the whole
+box (an ε-constraint problem), so a front point can be added at any drag. ``placement`` and
+``lmi`` give one design per value of their own parameter, which a drag limit only filters."""
 
 
 @with_single_blas_thread
-def verify(
-    spec: DesignSpec,
-    gains: Mapping[str, float],
-    *,
-    simulate_s: float | None = None,
-    slew: SlewSettings | None = None,
-    wall: WallSettings | None = None,
-    with_margins: bool = True,
-) -> Verification:
-    """Check ``gains`` against ``spec`` by analyses and simulations independent of any optimizer.
-
-    Parameters
-    ----------
-    spec
-        The design problem.
-    gains
-        A full gain set (see :meth:`DesignSpec.gains`).
-    simulate_s
-        Length of each settling hold of the simulations, s (``None``: automatic, six time
-        constants of the slowest mode of the coupled loop, within [0.3, 3] s). Overrides the
-        ``cruise``/``hold`` of ``slew`` and the ``hold`` of ``wall``.
-    slew, wall
-        Simulation settings (defaults: :class:`SlewSettings`, :class:`WallSettings`).
-    with_margins
-        Also compute every margin (:func:`~teleop_design.analysis.margins.margins`: per-gain
-        and common gain margins, delay margin). Under a long exact delay this is the slowest
-        part (tens of seconds); ``verified`` does not depend on it, since the constrained
-        margins are checked by :func:`~teleop_design.design.evaluate.evaluate`.
-
-    Returns
-    -------
-    Verification
-        ``verified`` only when every check passed; the failures are listed in ``issues``.
-
-    Raises
-    ------
-    RequestError
-        A bad ``simulate_s``, or gains the system does not have.
-    """
-    system = spec.scenarios[0].system
-    g = dict(gains)
-    loop = system.closed_loop(g)  # checks the gain names
-    slew = SlewSettings() if slew is None else slew
-    wall = WallSettings() if wall is None else wall
-    if simulate_s is not None:
-        simulate_s = _check_simulate_s(simulate_s)
-        slew = replace(slew, cruise=float(simulate_s), hold=float(simulate_s))
-        wall = replace(wall, hold=float(simulate_s))
-    if wall.stiffness is None:
-        kw = spec.constraints.Ke_max if spec.constraints.Ke_max else _DEFAULT_KW
-        wall = replace(wall, stiffness=float(kw))
-    issues: list[str] = []
-
-    ev = evaluate(spec, g)
-    for c in ev.violated:
-        where = "" if c.scenario == "nominal" else f" (scenario {c.scenario!r})"
-        issues.append(f"constraint {c.name} fails{where}: {_fmt(c.value, c.unit)} against "
-                      f"{c.sense} {_fmt(c.limit, c.unit)}")
-    if not all(math.isfinite(v) for v in ev.objectives.values()):
-        issues.append("an objective could not be computed at these gains")
-
-    roots = delay_spectrum(loop, count=loop.n_dynamic)
-    sa = float(roots.spectral_abscissa)
-    if not roots.converged:
-        issues.append("the characteristic roots did not converge to the required accuracy")
-    if not sa < 0:
-        issues.append(f"unstable: the rightmost root has real part {sa:.5g} rad/s")
-    marg = None
-    if with_margins:
-        try:
-            marg = margins(system, g)
-        except RequestError:
-            # a margin the exact analyses cannot give here (a per-gain margin of a force gain
-            # on a second-order side under an exact delay); the constrained margins are
-            # checked by evaluate() anyway
-            marg = None
-    ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))  # type: ignore[arg-type]
-    contact = contact_range(system, g, Ke_max=ke_top)
-    fs = free_space_impedance(system, g)
-    try:
-        sc = static_contact(system, g)
-        k_is, ratio = sc.stiffness, sc.force_reflection_ratio
-    except RequestError:
-        k_is, ratio = math.nan, None
-
-    slew_res: SlewResult | None = None
-    wall_res: WallResult | None = None
-    outputs = {o.name for o in loop.outputs}
-    movable = isinstance(system, Teleoperator) and system.master_order != 3 and system.slave_order != 3
-    if movable and {"x_h", "v_h", "x_e", "v_e"} <= outputs:
-        slew_res = _slew(system, g, slew, fs.stiffness, fs.drag)  # type: ignore[arg-type]
-        wall_res = _wall(system, g, wall, fs, float(ratio) if ratio is not None else math.nan,  # type: ignore[arg-type]
-                         contact)
-        issues += _simulation_issues(slew_res, wall_res)
-    return Verification(
-        g, ev, roots.roots, sa, bool(roots.converged), marg, contact, float(k_is),
-        fs.stiffness, fs.drag, fs.mass, ratio, slew_res, wall_res, tuple(issues),
-    )
-
-
-def _simulation_issues(slew: SlewResult, wall: WallResult) -> list[str]:
-    out = []
-    if not slew.bounded:
-        out.append("the slew simulation grows without bound")
-    elif not slew.settled:
-        out.append("the slew simulation has not settled at the end of its hold")
-    elif not slew.drag_consistent:
-        out.append(f"the slew drag measured in the time domain, {slew.drag_measured:.5g} N·s/m, "
-                   f"differs from b_fs = {slew.drag_predicted:.5g} N·s/m by "
-                   f"{100 * slew.drag_error:.3g} % (tolerance {100 * CONSISTENCY:g} %)")
-    if not wall.contact:
-        out.append(f"the slave did not reach the wall {wall.wall_position:g} m away under "
-                   f"{wall.settings.forces[0]:g} N or {wall.settings.forces[1]:g} N")
-    elif not wall.bounded:
-        out.append("the wall-strike simulation grows without bound")
-    elif not wall.settled:
-        out.append("the wall-strike simulation has not settled at the end of its hold")
-    elif not all(wall.pressed):
-        lvl = " and ".join(f"{f:g} N" for f, p in zip(wall.settings.forces, wall.pressed) if not p)
-        out.append(f"the slave did not stay pressed on the wall under {lvl}, so the force "
-                   f"reflection cannot be measured there")
-    elif not wall.ratio_consistent:
-        out.append(f"the force reflection measured at the wall, {wall.incremental_ratio:.5g}, "
-                   f"differs from the static ratio {wall.predicted_ratio:.5g} by "
-                   f"{100 * wall.ratio_error:.3g} % (tolerance {100 * CONSISTENCY:g} %)")
-    return out
-
-
-# =========================================================================== fallback
-
-
-FALLBACK_TRIES = 8
-"""Front points verified at most, after the first choice, in search of one that passes."""
-
-
-def nearest_verified(
+def refine_front(
     front: Front,
     spec: DesignSpec,
-    rec: Recommendation,
-    first: Verification,
     *,
-    tries: int = FALLBACK_TRIES,
-    simulate_s: float | None = None,
-    with_margins: bool = True,
-) -> tuple[Recommendation, Verification]:
-    """Where the recommended point failed its verification, the nearest front point that
-    passes.
-
-    The other points are taken by their distance to the recommended one, both objectives
-    normalised to [0, 1] over the front (under ``max_drag``, only points within it), and
-    verified in turn (at most ``tries``) until one passes. It is returned with status
-    ``NEAREST_VERIFIED`` and a message saying why the first choice was rejected; if none
-    passes, ``rec`` and ``first`` are returned unchanged, with the points tried in
-    ``rejected``.
-
-    Parameters
-    ----------
-    front, spec
-        The front and its problem.
-    rec, first
-        The recommendation and its verification.
-    tries
-        Most points verified after the first choice.
-    simulate_s, with_margins
-        See :func:`verify`.
-    """
-    if first.verified or rec.point is None or rec.index is None or len(front.points) < 2:
-        return rec, first
-    values = np.array([[p.objectives[o] for o in front.objectives] for p in front.points])
-    v = to_minimization(values, [SENSE[o] for o in front.objectives])
-    lo, hi = v.min(axis=0), v.max(axis=0)
-    u = (v - lo) / np.where(hi > lo, hi - lo, 1.0)
-    dist = np.hypot(*(u - u[rec.index]).T)
-    k, b = _stiffness_drag(front, spec)
-    order = [int(i) for i in np.argsort(dist, kind="stable") if i != rec.index
-             and (rec.max_drag is None or b[i] <= rec.max_drag)]
-    rejected = [(int(rec.index), tuple(first.issues))]
-    for i in order[:max(int(tries), 0)]:
-        ver = verify(spec, front.points[i].gains, simulate_s=simulate_s, with_margins=with_margins)
-        if ver.verified:
-            why = first.issues[0] if first.issues else "not verified"
-            msg = (f"{rec.message}, failed its verification ({why}); recommended instead: the "
-                   f"nearest front point that passes (point {i + 1} of {len(front.points)}): "
-                   f"k_is = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m")
-            return (Recommendation(RecommendationStatus.NEAREST_VERIFIED, front.points[i], i,
-                                   float(k[i]), float(b[i]), rec.max_drag, rec.smallest_drag, msg,
-                                   tuple(rejected)),
-                    ver)
-        rejected.append((i, tuple(ver.issues)))
-    return replace(rec, rejected=tuple(rejected)), first
-
-
-# =========================================================================== design
-
-
-@dataclass(frozen=True)
-class DesignResult:
-    """A front, the design recommended on it, and that design's independent verification.
-
-    ``verification`` is ``None`` when nothing was recommended (see ``recommendation.status``).
-    """
-
-    front: Front
-    recommendation: Recommendation
-    verification: Verification | None
-
-    @property
-    def verified(self) -> bool:
-        """Whether a design was recommended and passed every check."""
-        return self.verification is not None and self.verification.verified
-
-
-@with_single_blas_thread
-def design(
-    spec: DesignSpec,
-    *,
-    method: str | None = None,
-    points: int | None = None,
     max_drag: float | None = None,
-    progress: Progress | None = None,
     rng: np.random.Generator | None = None,
-    simulate_s: float | None = None,
-    with_margins: bool = True,
     workers: int = 1,
-) -> DesignResult:
-    """The Pareto front of ``spec``, the recommended design on it, and its verification.
+    tolerance: float = KNEE_TOLERANCE,
+    max_levels: int = MAX_LEVELS,
+) -> Front:
+    """``front`` with points added where its recommendation lies, until it stops moving.
 
-    Where the first choice fails its verification, the nearest front point that passes is
-    recommended instead (:func:`nearest_verified`, status ``NEAREST_VERIFIED``).
+    Each added point is the stiffest design with a slew drag of at most a level ``L``: the
+    best end of :func:`~teleop_design.design.front.pareto_front` (same method, two points) on
+    ``spec`` with the constraint ``max_drag = L`` (the point keeps ``spec``'s own constraints).
+    With ``max_drag`` the one level is ``max_drag`` itself (where the front's drag range
+    holds it and no point is within ``tolerance`` below). Otherwise the knee is searched
+    along the drag (``docs/knee.md``): from the point farthest from the chord on the ideal
+    side, a level at the vertex of the parabola through it and its two neighbours, or
+    halfway to a neighbour that lies farther (a front whose samples all lie below the
+    chord); the search stops when the vertex is within ``tolerance`` of the drag range from
+    the best point, or a level adds no new point. A front still without a knee is searched
+    alike for the point nearest the ideal corner (:attr:`RecommendationStatus.COMPROMISE`).
 
     Parameters
     ----------
+    front
+        A front of ``spec`` (from :func:`~teleop_design.design.front.pareto_front`).
     spec
-        The design problem.
-    method, points
-        Override the problem's ``design.method`` and ``design.points``.
+        Its problem.
     max_drag
-        Recommend the stiffest design with a slew drag of at most this, N·s/m (default: the
-        knee).
-    progress
+        The drag limit of the recommendation, N·s/m (``None``: the knee).
+    rng, workers
         Passed to :func:`~teleop_design.design.front.pareto_front`.
-    rng
-        Random generator for methods that draw starting points.
-    simulate_s, with_margins
-        See :func:`verify`.
-    workers
-        Passed to :func:`~teleop_design.design.front.pareto_front` (1 to 256).
+    tolerance
+        How closely to locate the knee, a fraction of the front's drag range
+        (:data:`KNEE_TOLERANCE`).
+    max_levels
+        Most levels added (:data:`MAX_LEVELS`).
 
     Returns
     -------
-    DesignResult
-        An infeasible problem or a failed method is an outcome: ``front.status`` says which,
-        ``recommendation.status`` is ``NO_DESIGN`` and ``verification`` is ``None``.
-
-    Raises
-    ------
-    RequestError
-        A bad ``max_drag``, ``method`` or ``points``.
+    Front
+        ``front`` itself where nothing is refined (a front that is not OK, of fewer than two
+        points, of a method outside :data:`REFINED_METHODS`, or without ``drag`` among its
+        objectives); otherwise a front with the added points (non-dominated, sorted by the
+        first objective, hypervolume recomputed) and ``extra["refined"]``: the drag levels
+        asked for (N·s/m), the points added and the tolerance.
     """
-    from .front import pareto_front  # the sweep and its methods are loaded on first use
+    max_drag = check_drag(max_drag)
+    if (front.status is not FrontStatus.OK or len(front.points) < 2
+            or front.method not in REFINED_METHODS or "drag" not in front.objectives):
+        return front
+    t0 = time.perf_counter()
+    run = _Levels(front, spec, rng, workers)
+    b = [p.objectives["drag"] for p in front.points]
+    lo, span = min(b), max(b) - min(b)
+    if span <= 0:
+        return front
+    if max_drag is not None:
+        below = [x for x in b if x <= max_drag]
+        if below and max(below) < max_drag - tolerance * span and max_drag < lo + span:
+            run.add(max_drag)
+    else:
+        # a front whose samples bend away from the ideal corner by more than WEAK has no
+        # knee to find; a nearly straight one may hide it between its samples
+        bent = (knee_prominence(_values(front), run.senses) or 0.0) <= -WEAK
+        for merit in (_knee_merit, _compromise_merit):
+            if merit is _knee_merit and bent:
+                continue
+            if merit is _compromise_merit and knee(_values(run.front()), run.senses) is not None:
+                break
+            while len(run.levels) < max_levels:
+                nxt = _next_levels(run.front(), run.senses, merit, tolerance)
+                if not nxt or not all(run.add(lo + x * span) for x in nxt):
+                    break
+    out = run.front()
+    extra = {**front.extra, "refined": {"levels": tuple(run.levels), "added": run.added,
+                                        "tolerance": tolerance}}
+    return replace(out, seconds=front.seconds + time.perf_counter() - t0,
+                   evaluations=front.evaluations + run.evaluations, extra=extra)
 
-    check_instance(spec, DesignSpec, "spec", "a DesignSpec (design.spec.parse_design)")
-    max_drag = _check_drag(max_drag)  # before the (slow) front
-    if simulate_s is not None:
-        _check_simulate_s(simulate_s)
-    front = pareto_front(spec, method=method, points=points, progress=progress, rng=rng,
-                         workers=workers)
-    rec = recommend(front, spec, max_drag=max_drag)
-    ver = None
-    if rec.point is not None:
-        ver = verify(spec, rec.point.gains, simulate_s=simulate_s, with_margins=with_margins)
-        rec, ver = nearest_verified(front, spec, rec, ver, simulate_s=simulate_s,
-                                    with_margins=with_margins)
-    return DesignResult(front, rec, ver)
+
+def _knee_merit(front: Front, senses: list) -> tuple[Array, bool]:
+    """Signed chord distance of each point; the search is over the interior points."""
+    d = chord_distance(_values(front), senses)
+    return (np.zeros(len(front.points)) if d is None else d), True
+
+
+def _compromise_merit(front: Front, senses: list) -> tuple[Array, bool]:
+    """Minus the distance to the ideal corner, normalised objectives; over every point."""
+    v = to_minimization(_values(front), senses)
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    u = (v - lo) / np.where(hi > lo, hi - lo, 1.0)
+    return -np.hypot(u[:, 0], u[:, 1]), False
+
+
+def _next_levels(front: Front, senses: list, merit: Callable, tol: float) -> list[float]:
+    """The next drag levels, as fractions of the drag range (empty: the search stopped)."""
+    m, interior = merit(front, senses)
+    b = np.array([p.objectives["drag"] for p in front.points])
+    order = np.argsort(b, kind="stable")
+    x = (b[order] - b.min()) / (b.max() - b.min())
+    m = m[order]
+    n = x.size
+    if n < 3:
+        return [0.5]
+    pool = range(1, n - 1) if interior else range(n)
+    j = max(pool, key=lambda i: m[i])
+    sides = [s for s in (j - 1, j + 1) if 0 <= s < n]
+    higher = [s for s in sides if m[s] > m[j]]
+    if higher or len(sides) == 1:
+        return [0.5 * (x[j] + x[s]) for s in (higher or sides) if abs(x[s] - x[j]) > tol]
+    left, right = sides
+    wide = left if x[j] - x[left] > x[right] - x[j] else right
+    if abs(x[wide] - x[j]) > _BRACKET:  # too wide for a parabola to model: halve it
+        return [0.5 * (x[j] + x[wide])]
+    v = _vertex(x[left], m[left], x[j], m[j], x[right], m[right])
+    if v is None or abs(v - x[j]) <= tol:
+        return []
+    if min(v - x[left], x[right] - v) < 0.25 * tol:  # next to a neighbour: halve that gap
+        v = 0.5 * (x[j] + (x[left] if v < x[j] else x[right]))
+    return [float(v)]
+
+
+def _vertex(x0: float, y0: float, x1: float, y1: float, x2: float, y2: float) -> float | None:
+    """Abscissa of the vertex of the parabola through three points (``None``: a line)."""
+    p, q = (x1 - x0) * (y1 - y2), (x1 - x2) * (y1 - y0)
+    den = p - q
+    if den == 0 or not math.isfinite(den):
+        return None
+    return float(x1 - 0.5 * ((x1 - x0) * p - (x1 - x2) * q) / den)
+
+
+class _Levels:
+    """The points of a front and those added at drag levels."""
+
+    def __init__(self, front: Front, spec: DesignSpec, rng: np.random.Generator | None,
+                 workers: int) -> None:
+        self.base, self.spec, self.rng, self.workers = front, spec, rng, workers
+        self.senses = [SENSE[o] for o in front.objectives]
+        self.points = list(front.points)
+        self.levels: list[float] = []
+        self.added = 0
+        self.evaluations = 0
+
+    def add(self, level: float) -> bool:
+        """Add the stiffest design with drag <= ``level``; False if it is not new."""
+        from .front import pareto_front  # the methods are loaded on first use
+
+        self.levels.append(float(level))
+        c = replace(self.spec.constraints, max_drag=float(level))
+        f = pareto_front(replace(self.spec, constraints=c), method=self.base.method, points=2,
+                         rng=self.rng, workers=self.workers)
+        self.evaluations += f.evaluations
+        if f.status is not FrontStatus.OK or not f.points:
+            return False
+        j = 1 - self.base.objectives.index("drag")
+        name, sense = self.base.objectives[j], self.senses[j]
+        best = (max if sense == "max" else min)(f.points, key=lambda p: p.objectives[name])
+        if any(_same(best, p, self.base.objectives) for p in self.points):
+            return False
+        self.points.append(self._own_constraints(best))
+        self.added += 1
+        return True
+
+    def _own_constraints(self, p: FrontPoint) -> FrontPoint:
+        """``p`` with its drag constraint as ``spec`` states it (none, or ``spec``'s limit)."""
+        limit = self.spec.constraints.max_drag
+        cons = []
+        for cv in p.constraints:
+            if cv.name == "max_drag":
+                if limit is None:
+                    continue
+                active = abs(cv.value - limit) <= 1e-6 * abs(limit)
+                cv = replace(cv, limit=limit, satisfied=cv.value <= limit, active=active)
+            cons.append(cv)
+        return replace(p, constraints=tuple(cons),
+                       active=tuple(cv.name for cv in cons if cv.active))
+
+    def front(self) -> Front:
+        v = np.array([[p.objectives[o] for o in self.base.objectives] for p in self.points])
+        keep = np.flatnonzero(nondominated(v, self.senses))
+        keep = keep[np.argsort(v[keep, 0], kind="stable")]
+        pts = tuple(self.points[i] for i in keep)
+        hv = hypervolume(v[keep], self.senses, np.asarray(self.base.reference, float))
+        return replace(self.base, points=pts, hypervolume=float(hv))
+
+
+def _same(a: FrontPoint, b: FrontPoint, names: tuple[str, ...]) -> bool:
+    return all(math.isclose(a.objectives[o], b.objectives[o], rel_tol=1e-9, abs_tol=0.0)
+               for o in names)

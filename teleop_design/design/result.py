@@ -5,9 +5,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Literal
+from typing import Any, Literal
 
-__all__ = ["ConstraintValue", "Evaluation", "FrontPoint", "FrontStatus", "Front"]
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["ConstraintValue", "Evaluation", "FrontPoint", "FrontStatus", "Front", "FrontArrays"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +85,9 @@ class Front:
     ``points`` are sorted by the first objective; ``hypervolume`` is measured against
     ``reference`` (a point worse than every design in both objectives, in SI units);
     ``evaluations`` counts model evaluations (one closed loop at one gain set); ``seconds`` is
-    the wall time.
+    the wall time. :meth:`to_numpy` gives the gains and objectives as arrays,
+    :meth:`to_records` one dict per point (``pandas.DataFrame(front.to_records())``), with the
+    units of their keys in :attr:`units`.
     """
 
     method: str
@@ -95,3 +100,83 @@ class Front:
     evaluations: int = 0
     seconds: float = 0.0
     extra: Mapping[str, object] = field(default_factory=dict)
+
+    @property
+    def gain_names(self) -> tuple[str, ...]:
+        """The gains of the points, in the order of the first point's (``"master.Kp"``, …),
+        then any others in sorted order."""
+        names = list(self.points[0].gains) if self.points else []
+        extra = sorted({k for p in self.points for k in p.gains} - set(names))
+        return tuple(names + extra)
+
+    @property
+    def units(self) -> dict[str, str]:
+        """The SI unit of every key of :meth:`to_records`: gains (V/m, V/N, V·s/m) and
+        objectives (N/m, N·s/m, kg, rad/s)."""
+        from ..models.system import GAIN_UNITS
+        from .spec import OBJECTIVE_UNITS
+
+        out = {g: GAIN_UNITS.get(g.rpartition(".")[2], "") for g in self.gain_names}
+        out.update({o: OBJECTIVE_UNITS.get(o, "") for o in self.objectives})
+        return out
+
+    def to_numpy(self) -> FrontArrays:
+        """The gains and objectives of the points as float arrays (a gain a point lacks is 0,
+        as everywhere in teleop-design).
+
+        Returns
+        -------
+        FrontArrays
+            ``gains`` of shape ``(P, V)`` (columns ``names``), ``objectives`` of shape
+            ``(P, 2)`` (columns ``objective_names``), rows in the order of ``points``, and
+            ``units``.
+        """
+        names = self.gain_names
+        gains = np.array([[float(p.gains.get(g, 0.0)) for g in names] for p in self.points],
+                         dtype=float).reshape(len(self.points), len(names))
+        objectives = np.array([[float(p.objectives[o]) for o in self.objectives]
+                               for p in self.points], dtype=float)
+        objectives = objectives.reshape(len(self.points), len(self.objectives))
+        return FrontArrays(names, tuple(self.objectives), gains, objectives, self.units)
+
+    def to_records(self) -> list[dict[str, Any]]:
+        """One dict per point: every gain (``"master.Kp"``, …) and both objectives
+        (``"intersystem_stiffness"``, ``"drag"``, …), floats in SI units (:attr:`units`), and
+        ``"active"``, the constraints that bind there (a tuple of names).
+
+        ``pandas.DataFrame(front.to_records())`` is a table of the front, one row per point.
+        """
+        arrays = self.to_numpy()
+        out = []
+        for i, p in enumerate(self.points):
+            rec: dict[str, Any] = {g: float(arrays.gains[i, j]) for j, g in enumerate(arrays.names)}
+            rec.update({o: float(arrays.objectives[i, j])
+                        for j, o in enumerate(arrays.objective_names)})
+            rec["active"] = tuple(p.active)
+            out.append(rec)
+        return out
+
+
+@dataclass(frozen=True)
+class FrontArrays:
+    """A front as arrays (:meth:`Front.to_numpy`), SI units.
+
+    Attributes
+    ----------
+    names
+        The gains, columns of ``gains`` (``"master.Kp"``, …).
+    objective_names
+        The objectives, columns of ``objectives``.
+    gains
+        Shape ``(P, V)``: V/m, V/N, V·s/m.
+    objectives
+        Shape ``(P, 2)``: N/m, N·s/m, kg or rad/s.
+    units
+        The unit of every name.
+    """
+
+    names: tuple[str, ...]
+    objective_names: tuple[str, ...]
+    gains: NDArray[np.float64]
+    objectives: NDArray[np.float64]
+    units: Mapping[str, str]
