@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -37,6 +38,7 @@ from teleop_design.design.spec import parse_design
 from teleop_design.design.trials import SlewSettings, WallSettings
 from teleop_design.design.verification import verify
 
+DEFAULT_PROBLEM = Path(__file__).resolve().parent.parent / "teleop_design" / "problems" / "design_default.toml"
 PAPER_SUM_LIMIT = 32805.0  # V/m, paper section 4.1: Kp,master + Kp,slave at the crossing
 OBJ = ("intersystem_stiffness", "drag")
 
@@ -330,3 +332,209 @@ def test_a_wall_the_operator_cannot_push_the_slave_to_is_still_rejected() -> Non
     v = verify(spec, g, with_margins=False)
     assert not v.verified
     assert any("did not reach the wall 0.01 m away under 10 N or 20 N" in i for i in v.issues), v.issues
+
+
+# --------------------------------------------------------------------------- issue 8: the knee
+
+
+def _curve_front(f, drags, method="nlp") -> Front:
+    """A front sampled from the curve ``k(b)``: the point at drag ``b`` has k_is
+    ``1000 + 9000 f(u)`` N/m at drag ``50 + 100 u`` N·s/m, ``u`` in [0, 1]."""
+    pts = tuple(FrontPoint({"master.Kp": float(u), "slave.Kp": float(u)},
+                           {"intersystem_stiffness": 1000.0 + 9000.0 * f(u), "drag": 50.0 + 100.0 * u},
+                           (), ()) for u in sorted(drags))
+    pts = tuple(sorted(pts, key=lambda p: p.objectives["intersystem_stiffness"]))
+    return Front(method, OBJ, pts, 1.0, (0.0, 1e3), FrontStatus.OK)
+
+
+def _stand_in_method(monkeypatch, f) -> list[float]:
+    """pareto_front replaced by the exact curve: at a drag limit L the stiffest design is the
+    curve's point at drag L (the curve rises with the drag). Returns the levels asked for."""
+    import teleop_design.design.front as front_module
+
+    asked: list[float] = []
+
+    def exact(spec, *, method=None, points=None, progress=None, rng=None, workers=1):
+        level = spec.constraints.max_drag
+        asked.append(level)
+        u = min(max((level - 50.0) / 100.0, 0.0), 1.0)
+        return _curve_front(f, [0.0, u], method)
+
+    monkeypatch.setattr(front_module, "pareto_front", exact)
+    return asked
+
+
+def _cubic(u):
+    return 1.0 - (1.0 - u) ** 3
+
+
+def _weak(u):
+    return u + 0.01 * u * (1.0 - u) ** 2
+
+
+# The knee of each curve, in closed form: the point where the tangent is parallel to the chord
+# (slope 1 in normalised objectives, the ends being (0, 0) and (1, 1)).
+# cubic: 3 (1 − u)² = 1, u = 1 − 1/√3; weak: 1 + 0.01 (1 − u)(1 − 3u) = 1, u = 1/3.
+KNEES = [(_cubic, 1.0 - 1.0 / math.sqrt(3.0)), (_weak, 1.0 / 3.0)]
+
+
+@pytest.mark.parametrize("f, u_knee", KNEES, ids=["pronounced", "nearly-straight"])
+@pytest.mark.parametrize("n", [3, 5, 9, 15])
+def test_the_refined_knee_does_not_depend_on_the_points(free_spec, monkeypatch, f, u_knee, n) -> None:
+    """Sampled at n evenly spaced drags, the knee lands on a sample: up to half a spacing
+    (1/(2(n − 1)) of the range) from the curve's knee. Refined, it is within the stated
+    tolerance of it whatever n: KNEE_TOLERANCE of the drag range for the parabola's vertex,
+    and as much again for the sample nearest it (the stopping rule: the vertex within the
+    tolerance of the best sample) — so 2 KNEE_TOLERANCE, 2 N·s/m · 0.5 = 1 N·s/m here."""
+    from teleop_design.design.recommend import KNEE_TOLERANCE, refine_front
+
+    asked = _stand_in_method(monkeypatch, f)
+    front = _curve_front(f, np.linspace(0.0, 1.0, n))
+    refined = refine_front(front, free_spec)
+    rec = recommend(refined, free_spec)
+    assert rec.status is RecommendationStatus.KNEE
+    assert rec.drag == pytest.approx(50.0 + 100.0 * u_knee, abs=2 * KNEE_TOLERANCE * 100.0)
+    assert len(refined.points) == n + len(asked) and refined.extra["refined"]["added"] == len(asked)
+    assert len(asked) <= 10  # MAX_LEVELS (none where a sample is already close enough)
+
+
+def test_knee_prominence_in_words(free_spec) -> None:
+    """Prominence on hand-made fronts (normalised objectives, the chord from (0, 0) to (1, 1)
+    of length √2): an L-shaped front's corner lies 1/√2 off it (0.5 of its length); a point
+    0.02 above the chord's middle lies 0.02/√2 off it (0.01 of its length)."""
+    corner = _front([(1000.0, 10.0), (9999.0, 10.001), (10000.0, 20.0)])
+    rec = recommend(corner, free_spec)
+    assert rec.knee_prominence == pytest.approx(0.5, abs=1e-3) and rec.knee == "pronounced"
+    assert "prominence" in rec.message
+    straight = _front([(1000.0, 10.0), (5500.0 + 9000.0 * 0.002, 15.0), (10000.0, 20.0)])
+    rec = recommend(straight, free_spec)
+    assert rec.knee_prominence == pytest.approx(0.001, rel=1e-6)
+    assert rec.knee == "none: the front is nearly straight" and rec.status is RecommendationStatus.KNEE
+    bent = _front([(1000.0, 10.0), (1500.0, 19.0), (10000.0, 20.0)])
+    rec = recommend(bent, free_spec)
+    assert rec.knee_prominence < -0.01 and rec.knee.startswith("none: the front bends away")
+    assert recommend(_front([(1.0, 1.0), (2.0, 2.0)]), free_spec).knee_prominence is None
+
+
+def test_refinement_leaves_other_fronts_alone(free_spec, monkeypatch) -> None:
+    from teleop_design.design.recommend import refine_front
+
+    asked = _stand_in_method(monkeypatch, _cubic)
+    for method in ("placement", "lmi"):
+        front = _curve_front(_cubic, np.linspace(0.0, 1.0, 3), method)
+        assert refine_front(front, free_spec) is front
+    assert asked == []
+
+
+def test_max_drag_is_refined_at_the_limit(free_spec, monkeypatch) -> None:
+    """With max_drag the one level added is max_drag itself: the stiffest design within it."""
+    from teleop_design.design.recommend import refine_front
+
+    asked = _stand_in_method(monkeypatch, _cubic)
+    front = _curve_front(_cubic, np.linspace(0.0, 1.0, 3))
+    rec = recommend(refine_front(front, free_spec, max_drag=80.0), free_spec, max_drag=80.0)
+    assert asked == [80.0] and rec.drag == pytest.approx(80.0)
+    assert rec.intersystem_stiffness == pytest.approx(1000.0 + 9000.0 * _cubic(0.3))
+
+
+@pytest.mark.slow
+def test_the_default_designs_knee_does_not_depend_on_the_points() -> None:
+    """Issue 8: the default problem once recommended k_is 7210 N/m at 121 N·s/m with 3 or 5
+    points, 12270 at 151 with 9, 13076 at 156 with 15 or more: its front is nearly straight
+    (knee prominence 3e-4) and the knee fell next to whichever sample lay nearest. Refined,
+    every count gives the same knee within the stated tolerance: each run within
+    KNEE_TOLERANCE of the drag range of the vertex, so two runs within 2 KNEE_TOLERANCE of
+    the range apart in drag; at the knee the front's tangent is parallel to the chord (slope
+    1 in normalised objectives), so as much of the stiffness range in k_is."""
+    from teleop_design.design.api import design_spec
+    from teleop_design.design.front import pareto_front
+    from teleop_design.design.recommend import KNEE_TOLERANCE, refine_front
+    spec, _ = design_spec(DEFAULT_PROBLEM)
+    found = []
+    for n in (3, 5, 9, 15):
+        front = refine_front(pareto_front(spec, points=n), spec)
+        rec = recommend(front, spec)
+        assert rec.status is RecommendationStatus.KNEE
+        assert rec.knee == "none: the front is nearly straight"
+        k = [p.objectives["intersystem_stiffness"] for p in front.points]
+        b = [p.objectives["drag"] for p in front.points]
+        found.append((rec.intersystem_stiffness, rec.drag, max(k) - min(k), max(b) - min(b)))
+    for k, b, k_range, b_range in found[1:]:
+        assert abs(b - found[0][1]) <= 2 * KNEE_TOLERANCE * b_range
+        assert abs(k - found[0][0]) <= 2 * KNEE_TOLERANCE * k_range
+
+
+# --------------------------------------------------------------------------- issue 8: design()
+
+SMALL = {
+    "title": "Small design",
+    "system": {"kind": "teleoperator"},
+    "params": {"preset": "paper"},
+    "channel": {"model": "none"},
+    "design": {
+        "method": "grid", "points": 4,
+        "variables": {"Kp": {"low": 500.0, "high": 16000.0, "scale": "log", "tied": True}},
+        "constraints": {"common_gain_margin": 1.5, "min_damping": 0.02},
+    },
+}
+SMALL_TOML = """
+title = "Small design"
+[system]
+kind = "teleoperator"
+[params]
+preset = "paper"
+[channel]
+model = "none"
+[design]
+method = "grid"
+points = 4
+[design.variables]
+Kp = { low = 500.0, high = 16000.0, scale = "log", tied = true }
+[design.constraints]
+common_gain_margin = 1.5
+min_damping = 0.02
+"""
+
+
+def test_design_takes_a_path_a_problem_a_dict_or_a_spec(tmp_path) -> None:
+    """The same problem four ways: the same recommendation, and the result's summary fields
+    are those of its verification (what the command's --json prints)."""
+    from teleop_design.problem_file import load_problem
+
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL_TOML)
+    stages: list[str] = []
+    by_path = design(path, with_margins=False, on_stage=stages.append)
+    assert stages == ["front", "refine", "recommend", "verify"]
+    assert by_path.problem is not None and by_path.problem.title == "Small design"
+    assert by_path.verified and set(by_path.gains) == {"master.Kp", "slave.Kp"}
+    v = by_path.verification
+    assert by_path.gains == dict(v.gains)
+    assert by_path.intersystem_stiffness == v.intersystem_stiffness and by_path.drag == v.drag
+    # common gain margin of tied Kp: 32805 / (2 Kp) (paper 4.1), at least the 1.5 asked for
+    assert PAPER_SUM_LIMIT / (2 * by_path.gains["master.Kp"]) >= 1.5 * (1 - 2e-4)
+    for other in (str(path), load_problem(path), SMALL, by_path.spec):
+        res = design(other, with_margins=False)
+        assert res.gains == by_path.gains, type(other)
+    assert design(SMALL, with_margins=False).problem.source == "<dict>"
+
+
+def test_design_refuses_what_it_cannot_take(tmp_path) -> None:
+    from teleop_design.errors import ProblemFileError
+
+    for bad in (3.0, None, b"small.toml", ["design"]):
+        with pytest.raises(RequestError, match="problem") as err:
+            design(bad)
+        assert err.value.key == "problem"
+    with pytest.raises(ProblemFileError, match="Kp") as err:  # the dict is checked as the TOML
+        design({**SMALL, "design": {**SMALL["design"], "variables": {"Kp": {"low": -1.0}}}})
+    assert "design.variables.Kp" in str(err.value.key)
+    with pytest.raises(ProblemFileError) as err:
+        design({k: v for k, v in SMALL.items() if k != "design"})
+    assert err.value.key == "design"
+    with pytest.raises(RequestError) as err:
+        design({**SMALL, "title": object()})
+    assert err.value.key == "problem"
+    with pytest.raises(RequestError) as err:
+        design(SMALL, on_stage="front")
+    assert err.value.key == "on_stage"
