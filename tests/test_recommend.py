@@ -538,3 +538,22 @@ def test_design_refuses_what_it_cannot_take(tmp_path) -> None:
     with pytest.raises(RequestError) as err:
         design(SMALL, on_stage="front")
     assert err.value.key == "on_stage"
+
+
+def test_the_report_draws_what_report_data_computed(tmp_path) -> None:
+    """report_data computes the loci and the hybrid response; write_design_report only draws
+    and writes them (and refuses to write a recommended design's report without them)."""
+    from teleop_design.design.figures import report_data
+    from teleop_design.design.report import REPORT_NAME, write_design_report
+
+    res = design(SMALL, with_margins=False)
+    data = report_data(res, res.spec)
+    assert [vl.variable for vl in data.loci] == ["Kp"] and data.hybrid is not None
+    assert data.loci[0].value == res.gains["master.Kp"]
+    with pytest.raises(RequestError, match="data"):
+        write_design_report(res, res.spec, tmp_path, title="t", source="s")
+    written = write_design_report(res, res.spec, tmp_path, title="t", source="s", data=data)
+    names = {p.name for p in written}
+    assert {"front.png", "locus_Kp.png", "impedance.png", "slew.png", "wall.png",
+            REPORT_NAME} == names
+    assert "locus_Kp.png" in (tmp_path / REPORT_NAME).read_text(encoding="utf-8")

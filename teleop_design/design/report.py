@@ -3,42 +3,36 @@
 :func:`format_design` gives the plain-text summary the command line and the examples print;
 :func:`design_markdown` the Markdown report. :func:`write_design_report` is the only function
 of the design package that writes files: it draws the front (:mod:`teleop_design.plots.front`),
-the root loci at the recommendation along each design variable
-(:func:`~teleop_design.analysis.delay.delay_locus` under an exact delay,
-:func:`~teleop_design.analysis.locus.root_locus` otherwise; :mod:`teleop_design.plots.locus`),
-the impedance and hybrid parameters (:func:`~teleop_design.analysis.twoport.hybrid_response`,
-:mod:`teleop_design.plots.bode`) and the two verification simulations
-(:mod:`teleop_design.plots.simulation`), then writes ``report.md`` beside them.
+the root loci at the recommendation along each design variable (:mod:`teleop_design.plots.locus`),
+the impedance and hybrid parameters (:mod:`teleop_design.plots.bode`) and the two
+verification simulations (:mod:`teleop_design.plots.simulation`), then writes ``report.md``
+beside them. It computes nothing: the loci and the hybrid response come computed, from
+:func:`~teleop_design.design.figures.report_data`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .. import __version__
-from ..analysis.locus import RootLocus
 from ..errors import RequestError
 from ..models.system import GAIN_UNITS, System, Teleoperator
 from ..params import PARAM_INFO, PRESETS
 from .api import DesignResult
+from .figures import ReportData
 from .result import ConstraintValue, Front
 from .spec import OBJECTIVE_UNITS, SENSE, DesignSpec, Variable
 from .verification import Verification
 
-__all__ = [
-    "REPORT_NAME", "LOCUS_POINTS", "describe_problem", "format_design", "design_markdown",
-    "VariableLocus", "design_loci", "write_design_report",
-]
+__all__ = ["REPORT_NAME", "describe_problem", "format_design", "design_markdown",
+           "write_design_report"]
 
 REPORT_NAME = "report.md"
 """File name of the Markdown report."""
-LOCUS_POINTS = 25
-"""Values along each variable at which a locus under an exact delay computes its roots."""
 
 _CONSTRAINT_TEXT = {
     "stable": "stability",
@@ -451,64 +445,6 @@ def design_markdown(
 # --------------------------------------------------------------------------- figures
 
 
-@dataclass(frozen=True)
-class VariableLocus:
-    """The root locus along one design variable at the recommendation.
-
-    ``locus.vary`` names the gain(s) varied; ``value`` is the recommended value (its unit is
-    ``locus.unit``); ``note`` says what was held (e.g. the slave's Kp under a force-reflection
-    tie).
-    """
-
-    variable: str
-    value: float
-    locus: RootLocus
-    note: str = ""
-
-
-def design_loci(spec: DesignSpec, gains: Mapping[str, float], *, points: int = LOCUS_POINTS
-                ) -> tuple[VariableLocus, ...]:
-    """The root locus along each variable over its bounds, the other gains as in ``gains``.
-
-    Under an exact delay: the rightmost roots at ``points`` values with the exact crossings
-    (:func:`~teleop_design.analysis.delay.delay_locus`); otherwise the full locus
-    (:func:`~teleop_design.analysis.locus.root_locus`).
-    """
-    from ..analysis.delay import delay_locus
-    from ..analysis.locus import root_locus
-    from ..analysis.path import path_along
-
-    system = spec.scenarios[0].system
-    loop = system.closed_loop(gains)
-    out = []
-    for var in spec.variables:
-        value = float(gains[var.targets[0]])
-        note = ""
-        if spec.force_reflection is not None and "master.Kp" in var.targets:
-            note = f"slave.Kp held at {_g(gains.get('slave.Kp', 0.0))} V/m"
-        unit = _unit(var.targets[0])
-        if loop.has_delay:
-            d = delay_locus(loop, list(var.targets), var.low, var.high, points=points,
-                            gains=_values(var, points, value))
-            locus = RootLocus(" = ".join(var.targets), unit, d.gains, d.roots,
-                              d.roots[0].copy(), None, d.limits)
-        else:
-            base = var.targets[0].rpartition(".")[2]
-            vary = base if len(var.targets) > 1 else var.targets[0]
-            locus = replace(root_locus(path_along(system, gains, vary), var.low, var.high),
-                            vary=" = ".join(var.targets))
-        out.append(VariableLocus(var.name, value, locus, note))
-    return tuple(out)
-
-
-def _values(var: Variable, points: int, value: float) -> np.ndarray:
-    if var.scale == "log":
-        ks = np.geomspace(var.low, var.high, points)
-    else:
-        ks = np.linspace(var.low, var.high, points)
-    return np.unique(np.r_[ks, value])
-
-
 def write_design_report(
     result: DesignResult,
     spec: DesignSpec,
@@ -517,8 +453,13 @@ def write_design_report(
     title: str,
     source: str,
     note: Sequence[str] = (),
+    data: ReportData | None = None,
 ) -> list[Path]:
     """Write the figures (PNG) and ``report.md`` of a design into ``out_dir``.
+
+    ``data`` is what the figures show beyond ``result``
+    (:func:`~teleop_design.design.figures.report_data`); it is needed when a design was
+    recommended (``result.verification`` set).
 
     Writes ``front.png`` and, when a design was recommended, ``locus_<variable>.png`` for each
     variable, ``impedance.png`` (teleoperator), ``slew.png`` and ``wall.png`` (when simulated),
@@ -532,13 +473,16 @@ def write_design_report(
     Raises
     ------
     RequestError
-        ``out_dir`` is not a directory.
+        ``out_dir`` is not a directory, or ``data`` is missing for a recommended design.
     """
     from ..plots.front import plot_front
 
     out = Path(out_dir)
     if not out.is_dir():
         raise RequestError(f"output {str(out)!r} is not a directory")
+    if result.verification is not None and data is None:
+        raise RequestError("data must hold the report's loci and hybrid response "
+                           "(design.figures.report_data)", key="data")
     written: list[Path] = []
     files: dict[str, str] = {}
 
@@ -550,14 +494,12 @@ def write_design_report(
 
     save(plot_front(result.front, result.recommendation, title=title), "front", "front.png")
     v = result.verification
-    if v is not None:
-        _loci_figures(spec, v, save)
-        system = spec.scenarios[0].system
-        if isinstance(system, Teleoperator):
-            from ..analysis.twoport import hybrid_response
+    if v is not None and data is not None:
+        _loci_figures(data, v, save)
+        if data.hybrid is not None:
             from ..plots.bode import plot_impedance
 
-            fig = plot_impedance(hybrid_response(system, v.gains))
+            fig = plot_impedance(data.hybrid)
             fig.suptitle(f"{title}: free-space impedance and hybrid parameters at the recommendation")
             save(fig, "impedance", "impedance.png")
         from ..plots.simulation import plot_slew, plot_wall
@@ -573,10 +515,10 @@ def write_design_report(
     return written
 
 
-def _loci_figures(spec: DesignSpec, v: Verification, save: object) -> None:
+def _loci_figures(data: ReportData, v: Verification, save: object) -> None:
     from ..plots.locus import plot_locus
 
-    for vl in design_loci(spec, v.gains):
+    for vl in data.loci:
         caption = f"root locus along {vl.locus.vary} ({vl.locus.unit}) at the recommendation"
         if vl.note:
             caption += f"; {vl.note}"
