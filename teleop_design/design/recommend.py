@@ -317,9 +317,12 @@ def refine_front(
     along the drag (``docs/knee.md``): from the point farthest from the chord on the ideal
     side, a level at the vertex of the parabola through it and its two neighbours, or
     halfway to a neighbour that lies farther (a front whose samples all lie below the
-    chord); the search stops when the vertex is within ``tolerance`` of the drag range from
-    the best point, or a level adds no new point. A front still without a knee is searched
-    alike for the point nearest the ideal corner (:attr:`RecommendationStatus.COMPROMISE`).
+    chord) or more than 10 % of the range away; the search stops when the vertex is within
+    ``tolerance`` of the drag range from the best point, or a level adds no new point. A
+    front whose samples bend away from the ideal corner by more than :data:`WEAK` is not
+    searched for a knee; a front left without one is searched alike for the point nearest
+    the ideal corner (:attr:`RecommendationStatus.COMPROMISE`), which on a front bent away
+    may still depend on the sampling (its two ends are often nearly as near).
 
     Parameters
     ----------
