@@ -21,9 +21,8 @@ from __future__ import annotations
 import os
 import sys
 
-from teleop_design.design.recommend import design
+from teleop_design.design.api import design
 from teleop_design.design.report import format_design
-from teleop_design.design.spec import parse_design
 from teleop_design.problem_file import parse_problem
 
 PROBLEM = """
@@ -58,11 +57,10 @@ Ke_max = 1.0e5         # N/m
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv or os.environ.get("TELEOP_QUICK") == "1"
     problem = parse_problem(PROBLEM, "examples/delay_1ms.py")
-    spec = parse_design(problem.design, problem.system, problem.gains, problem.source)
     # quick mode: 3 points on the front, and the margins not beyond what the constraints need
-    result = design(spec, points=3 if quick else None, with_margins=not quick)
+    result = design(problem, points=3 if quick else None, with_margins=not quick)
     note = ["quick mode: 3 front points; margins beyond the constraints skipped"] if quick else []
-    print(format_design(result, spec, title=problem.title, source=problem.source, note=note))
+    print(format_design(result, result.spec, title=problem.title, source=problem.source, note=note))
     return 0
 
 

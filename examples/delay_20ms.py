@@ -25,9 +25,8 @@ from dataclasses import replace
 from teleop_design import Channel
 from teleop_design.analysis.delay import delay_spectrum
 from teleop_design.analysis.poles import damping
-from teleop_design.design.recommend import design
+from teleop_design.design.api import design
 from teleop_design.design.report import format_design
-from teleop_design.design.spec import parse_design
 from teleop_design.problem_file import parse_problem
 
 PROBLEM = """
@@ -62,13 +61,13 @@ Ke_max = 1.0e5         # N/m
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv or os.environ.get("TELEOP_QUICK") == "1"
     problem = parse_problem(PROBLEM, "examples/delay_20ms.py")
-    system = problem.system
+    designed = problem
     if quick:  # a rational stand-in for the delay, checked against the exact delay below
-        pade = Channel("pade", system.to_slave.T, order=6)
-        system = replace(system, to_slave=pade, to_master=pade)
-    spec = parse_design(problem.design, system, problem.gains, problem.source)
+        pade = Channel("pade", problem.system.to_slave.T, order=6)
+        designed = replace(problem, system=replace(problem.system, to_slave=pade, to_master=pade))
     # quick mode: 3 points on the front, and the margins not beyond what the constraints need
-    result = design(spec, points=3 if quick else None, with_margins=not quick)
+    result = design(designed, points=3 if quick else None, with_margins=not quick)
+    spec = result.spec
     note = ["quick mode: the 20 ms delay replaced by its Padé approximant of order 6; 3 front "
             "points; margins beyond the constraints skipped"] if quick else []
     print(format_design(result, spec, title=problem.title, source=problem.source, note=note))

@@ -23,7 +23,7 @@ import os
 import sys
 
 from teleop_design import Channel, Teleoperator, preset
-from teleop_design.design.recommend import design
+from teleop_design.design.api import design
 from teleop_design.design.report import format_design
 from teleop_design.design.spec import Constraints, DesignSpec, Scenario, Variable
 
