@@ -557,3 +557,18 @@ def test_the_report_draws_what_report_data_computed(tmp_path) -> None:
     assert {"front.png", "locus_Kp.png", "impedance.png", "slew.png", "wall.png",
             REPORT_NAME} == names
     assert "locus_Kp.png" in (tmp_path / REPORT_NAME).read_text(encoding="utf-8")
+
+
+def test_a_dict_is_read_as_its_toml() -> None:
+    """A dict from tomllib of a problem with scenarios (an array of tables) and dotted keys
+    gives the same DesignSpec as the text itself."""
+    import tomllib
+
+    from teleop_design.design.api import design_spec
+    from teleop_design.problem_file import parse_problem
+
+    text = SMALL_TOML + '\n[[design.scenarios]]\nname = "light slave"\nparams.slave = { M6 = 0.0 }\n'
+    from_text, _ = design_spec(parse_problem(text, "<dict>"))
+    from_dict, prob = design_spec(tomllib.loads(text))
+    assert from_dict == from_text and prob.source == "<dict>"
+    assert [s.name for s in from_dict.scenarios] == ["nominal", "light slave"]
