@@ -7,7 +7,7 @@ by a force reflection ratio of 1 (slave Kp = master Kp); the master's force gain
 and the slave's is held at 0.02 V/N.
 
 The problem is built from the library's dataclasses directly (:class:`DesignSpec` and its
-parts); :func:`teleop_design.design.spec.parse_design` builds the same from a ``[design]``
+parts); :func:`teleop_design.problem_file.parse_design` builds the same from a ``[design]``
 table and checks every value, which a hand-built spec skips: keep bounds positive and
 ``low < high``.
 

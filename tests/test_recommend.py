@@ -34,9 +34,9 @@ from teleop_design.design.batch import BatchEvaluator
 from teleop_design.design.evaluate import evaluate
 from teleop_design.design.recommend import RecommendationStatus, recommend
 from teleop_design.design.result import ConstraintValue, Front, FrontPoint, FrontStatus
-from teleop_design.design.spec import parse_design
 from teleop_design.design.trials import SlewSettings, WallSettings
 from teleop_design.design.verification import verify
+from teleop_design.problem_file import parse_design
 
 DEFAULT_PROBLEM = Path(__file__).resolve().parent.parent / "teleop_design" / "problems" / "design_default.toml"
 PAPER_SUM_LIMIT = 32805.0  # V/m, paper section 4.1: Kp,master + Kp,slave at the crossing
@@ -532,9 +532,9 @@ def test_design_refuses_what_it_cannot_take(tmp_path) -> None:
     with pytest.raises(ProblemFileError) as err:
         design({k: v for k, v in SMALL.items() if k != "design"})
     assert err.value.key == "design"
-    with pytest.raises(RequestError) as err:
+    with pytest.raises(ProblemFileError, match="title") as err:  # the key at fault named
         design({**SMALL, "title": object()})
-    assert err.value.key == "problem"
+    assert err.value.key == "title" and err.value.path == "<dict>"
     with pytest.raises(RequestError) as err:
         design(SMALL, on_stage="front")
     assert err.value.key == "on_stage"

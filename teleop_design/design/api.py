@@ -12,8 +12,6 @@ lies (:func:`~teleop_design.design.recommend.refine_front`), the recommendation
 
 from __future__ import annotations
 
-import json
-import math
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -187,15 +185,14 @@ def design_spec(problem: object) -> tuple[DesignSpec, Problem | None]:
     ProblemFileError
         It does not parse, or has no ``[design]`` table.
     """
-    from ..problem_file import Problem, load_problem, parse_problem
-    from .spec import parse_design
+    from ..problem_file import Problem, load_problem, parse_design, problem_from_dict
 
     if isinstance(problem, DesignSpec):
         return problem, None
     if isinstance(problem, (str, os.PathLike)):
         prob = load_problem(problem)
     elif isinstance(problem, Mapping):
-        prob = parse_problem(_toml(problem), "<dict>", default_title="problem")
+        prob = problem_from_dict(problem, "<dict>")
     else:
         check_instance(problem, Problem, "problem",
                        "a problem file path, a Problem, a dict or a DesignSpec")
@@ -204,39 +201,3 @@ def design_spec(problem: object) -> tuple[DesignSpec, Problem | None]:
         raise ProblemFileError(prob.source, "design",
                                "has no [design] table (variables, constraints, ...)")
     return parse_design(prob.design, prob.system, prob.gains, prob.source), prob
-
-
-_MAX_DEPTH = 16  # tables in a problem nest three deep
-
-
-def _toml(data: Mapping[str, Any]) -> str:
-    """A dict with the structure of a problem file as TOML text, for
-    :func:`~teleop_design.problem_file.parse_problem` (which checks every key and value)."""
-    return "".join(f"{_key(k, 'problem')} = {_value(v, str(k), 1)}\n" for k, v in data.items())
-
-
-def _key(k: object, where: str) -> str:
-    if not isinstance(k, str):
-        raise RequestError(f"{where}: keys must be strings, got {k!r}", key="problem")
-    return json.dumps(k)
-
-
-def _value(x: object, where: str, depth: int) -> str:
-    if depth > _MAX_DEPTH:
-        raise RequestError(f"problem: {where} nests too deeply", key="problem")
-    if isinstance(x, (bool, np.bool_)):
-        return "true" if x else "false"
-    if isinstance(x, (int, np.integer)):
-        return str(int(x))
-    if isinstance(x, (float, np.floating)):
-        f = float(x)
-        return "nan" if math.isnan(f) else ("inf" if f > 0 else "-inf") if math.isinf(f) else repr(f)
-    if isinstance(x, str):
-        return json.dumps(x)  # JSON's escapes are TOML's basic-string escapes
-    if isinstance(x, Mapping):
-        return "{" + ", ".join(f"{_key(k, where)} = {_value(v, f'{where}.{k}', depth + 1)}"
-                               for k, v in x.items()) + "}"
-    if isinstance(x, (list, tuple)):
-        return "[" + ", ".join(_value(v, where, depth + 1) for v in x) + "]"
-    raise RequestError(f"problem: {where} must be a number, string, bool, list or table, got "
-                       f"{type(x).__name__}", key="problem")

@@ -323,8 +323,8 @@ def _decay_rate(system: Teleoperator, gains: Mapping[str, float]) -> float:
             return replace(ch, extra_delay=0.0)
         return Channel("pade", ch.T + ch.extra_delay, _SURROGATE_PADE)
 
-    surrogate = replace(system, to_slave=rational(system.to_slave),
-                        to_master=rational(system.to_master))
+    surrogate = system.with_channels(to_slave=rational(system.to_slave),
+                                     to_master=rational(system.to_master))
     return -float(spectrum(surrogate.closed_loop(gains)).spectral_abscissa)
 
 

@@ -45,10 +45,12 @@ from .problem import (
     load_problem,
     locus_end_problem,
     parse_problem,
+    problem_from_dict,
     vary_problem,
 )
 
 __all__ = [
-    "MAX_FILE_BYTES", "Problem", "LocusRequest", "load_problem", "parse_problem", "parse_design",
+    "MAX_FILE_BYTES", "Problem", "LocusRequest", "load_problem", "parse_problem", "problem_from_dict",
+    "parse_design",
     "vary_problem", "locus_end_problem",
 ]

@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from ..analysis.path import vary_names
 from ..errors import ModelError, ParameterError, ProblemFileError
 from ..models.channel import CHANNEL_MODELS, Channel
@@ -225,7 +227,57 @@ def parse_problem(text: str, source: str = "<string>", default_title: str = "pro
     ProblemFileError
         Malformed TOML, an unknown key or a bad value.
     """
-    data = _toml(text, source)
+    return _problem(_toml(text, source), source, default_title)
+
+
+def problem_from_dict(data: Mapping[str, Any], source: str = "<dict>",
+                      default_title: str = "problem") -> Problem:
+    """A problem from a plain dict with the structure of a problem file's TOML.
+
+    Tables are mappings, arrays lists or tuples, values ``str``, ``bool``, ``int`` or ``float``
+    (numpy scalars too); every key and value is checked as in a file, the errors naming
+    ``source`` and the dotted key.
+
+    Raises
+    ------
+    ProblemFileError
+        ``data`` is not a mapping, holds a value of another type, nests deeper than a
+        problem file can, or has an unknown key or a bad value.
+    """
+    if not isinstance(data, Mapping):
+        raise ProblemFileError(source, None, f"must be a mapping, got {type(data).__name__}")
+    return _problem(_plain(data, source, ""), source, default_title)
+
+
+_MAX_DEPTH = 16  # a problem file's tables nest three deep
+
+
+def _plain(x: Any, source: str, key: str, depth: int = 0) -> Any:
+    """``x`` with TOML's types only (dict, list, str, bool, int, float)."""
+    if depth > _MAX_DEPTH:
+        raise ProblemFileError(source, key or None, "nests too deeply for a problem file")
+    if isinstance(x, Mapping):
+        out = {}
+        for k, v in x.items():
+            if not isinstance(k, str):
+                raise ProblemFileError(source, key or None, f"keys must be strings, got {k!r}")
+            out[k] = _plain(v, source, f"{key}.{k}" if key else k, depth + 1)
+        return out
+    if isinstance(x, (list, tuple)):
+        return [_plain(v, source, key, depth + 1) for v in x]
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        return float(x)
+    if isinstance(x, str):
+        return x
+    raise ProblemFileError(source, key or None, f"must be a number, string, bool, array or "
+                           f"table, got {type(x).__name__}")
+
+
+def _problem(data: dict[str, Any], source: str, default_title: str) -> Problem:
     err = _Err(source)
     err.keys(data, _TOP, "")
     title = data.get("title", default_title)
