@@ -22,6 +22,7 @@ import pytest
 
 import teleop_design
 from teleop_design import cli
+from teleop_design.errors import ProblemFileError
 
 DATA = Path(__file__).parent / "data"
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,6 +37,14 @@ TABLE1 = {
 PAPER_EFFECTOR_LIMIT = 32805.0  # V/m, paper section 4.1 (Figure 4)
 PAPER_TELEOP_LIMIT = 22806.0  # V/m, paper section 4.1 (Figure 7), Kp,slave = 10000 V/m
 
+
+
+@pytest.fixture(autouse=True)
+def _no_progress_lines(monkeypatch):
+    """Off a terminal, progress lines appear once a run has lasted a few seconds (a machine's
+    speed): here never, so that stderr holds only what a test asserts. The test of the lines
+    sets the delay to 0."""
+    monkeypatch.setattr(cli.output, "LINES_AFTER_S", float("inf"))
 
 # --------------------------------------------------------------------------- independent models
 
@@ -451,7 +460,7 @@ def test_unexpected_exception_is_an_internal_error_with_status_3(monkeypatch, ca
     def broken(problem):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(cli, "analyze_report", broken)
+    monkeypatch.setattr(cli.analyze, "analyze_report", broken)
     rc, out, err = run(["analyze", E5], capsys)
     assert (rc, out) == (3, "")  # never 1: that is "recommended but not verified"
     assert err == ("teleop-design: internal error: ZeroDivisionError: a bug "
@@ -466,7 +475,7 @@ def test_keyboard_interrupt_exits_130_saying_so(monkeypatch, capsys) -> None:
     def interrupted(path):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "load_problem", interrupted)
+    monkeypatch.setattr(cli.problem, "load_problem", interrupted)
     rc, out, err = run(["analyze", E5], capsys)
     assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
 
@@ -481,14 +490,14 @@ def test_interrupted_late_import_is_an_interruption_not_an_internal_error(monkey
         except KeyboardInterrupt as exc:
             raise ImportError("initialization failed") from exc
 
-    monkeypatch.setattr(cli, "load_problem", late_import)
+    monkeypatch.setattr(cli.problem, "load_problem", late_import)
     rc, out, err = run(["analyze", E5], capsys)
     assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
 
     def unrelated(path):  # an ImportError of its own stays an internal error
         raise ImportError("No module named 'casadi'")
 
-    monkeypatch.setattr(cli, "load_problem", unrelated)
+    monkeypatch.setattr(cli.problem, "load_problem", unrelated)
     rc, out, err = run(["analyze", E5], capsys)
     assert rc == 3 and "ImportError" in err
 
@@ -554,9 +563,9 @@ def test_warnings_never_precede_the_error_line(monkeypatch, capsys) -> None:
     def noisy(problem):
         warnings.warn("overflow encountered in matmul", RuntimeWarning, stacklevel=1)
         sys.stderr.write('CasADi - WARNING("nlp_g failed: NaN detected")\n')
-        raise cli.CommandLineError(problem.source, "gains", "cannot be analysed")
+        raise ProblemFileError(problem.source, "gains", "cannot be analysed")
 
-    monkeypatch.setattr(cli, "analyze_report", noisy)
+    monkeypatch.setattr(cli.analyze, "analyze_report", noisy)
     rc, out, err = run(["analyze", E5], capsys, warnings_ok=True)
     assert rc == 2 and err == f"teleop-design: error: {E5}: gains: cannot be analysed\n"
     assert any("overflow" in w for w in cli.LAST_CAPTURED)
@@ -582,7 +591,7 @@ def test_an_error_inside_the_analyses_names_the_file_key(exc_key, file_text, wan
         def failing(system, gains, cls=cls):
             raise cls("is singular at these values", key=exc_key)
 
-        monkeypatch.setattr(cli, "criteria", failing)
+        monkeypatch.setattr(cli.analyze, "criteria", failing)
         rc, out, err = run(["analyze", f], capsys)
         assert rc == 2 and out == ""
         assert err == f"teleop-design: error: {f}: {want}: is singular at these values\n", cls
@@ -661,7 +670,7 @@ def test_locus_plot_writes_file(suffix, magic, capsys, tmp_path) -> None:
     assert f.read_bytes().startswith(magic)
     rc, out, err = run(["locus", E5, "--plot", f], capsys)  # its own output: rewritten
     assert rc == 0 and f"plot written: {f}" in out
-    assert f.name in (tmp_path / cli.MANIFEST).read_text()
+    assert f.name in (tmp_path / cli.output.MANIFEST).read_text()
 
 
 def test_outputs_never_overwrite_the_input_or_a_link(monkeypatch, capsys, tmp_path) -> None:
@@ -678,7 +687,7 @@ def test_outputs_never_overwrite_the_input_or_a_link(monkeypatch, capsys, tmp_pa
     before = p.read_bytes()
     rc, out, err = run(["pareto", p, "--csv", p], capsys)
     assert rc == 2 and "problem file" in err and "--csv" in err and p.read_bytes() == before
-    (tmp_path / cli.MANIFEST).write_text("P.toml\n")  # even when listed as an output
+    (tmp_path / cli.output.MANIFEST).write_text("P.toml\n")  # even when listed as an output
     rc, out, err = run(["pareto", p, "--csv", tmp_path / "." / "P.toml"], capsys)
     assert rc == 2 and p.read_bytes() == before
     # a dangling symbolic link named like an output is the user's: refused, not replaced

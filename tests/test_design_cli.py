@@ -63,6 +63,14 @@ def run(argv, capsys, monkeypatch=None, tty: bool = False):
     return rc, out, err
 
 
+
+@pytest.fixture(autouse=True)
+def _no_progress_lines(monkeypatch):
+    """Off a terminal, progress lines appear once a run has lasted a few seconds (a machine's
+    speed): here never, so that stderr holds only what a test asserts. The test of the lines
+    sets the delay to 0."""
+    monkeypatch.setattr(cli.output, "LINES_AFTER_S", float("inf"))
+
 # --------------------------------------------------------------------------- pareto
 
 
@@ -167,7 +175,7 @@ def test_design_text_and_max_drag(small, capsys) -> None:
 
 def test_design_default_problem(small, capsys, monkeypatch) -> None:
     # the packaged default problem is slow to design (an exact delay): stand the small one in
-    monkeypatch.setattr(cli, "default_design_path", lambda: small)
+    monkeypatch.setattr(cli.problem, "default_design_path", lambda: small)
     rc, out, err = run(["design"], capsys)
     assert rc == 0
     assert "No problem file given" in out and "default problem" in out
@@ -181,7 +189,7 @@ def test_default_problem_ships_and_parses() -> None:
     from teleop_design.design.spec import parse_design
     from teleop_design.problem_file import load_problem
 
-    p = cli.default_design_path()
+    p = cli.problem.default_design_path()
     assert p.is_file()
     prob = load_problem(p)
     spec = parse_design(prob.design, prob.system, prob.gains, prob.source)

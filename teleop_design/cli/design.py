@@ -1,0 +1,352 @@
+"""``teleop-design pareto`` and ``teleop-design design``: the Pareto front of a ``[design]``
+problem, and the recommended gains on it, verified independently."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, NoReturn, TextIO
+
+from ..errors import ProblemFileError, RequestError
+from ..problem_file import Problem
+from .output import (
+    MARGIN_UNITS,
+    OBJECTIVE_UNITS,
+    check_file_path,
+    check_plot_path,
+    format_pareto,
+    gain_unit,
+    json_ready,
+    print_json,
+    progress_bar,
+    record_output,
+    refuse_foreign,
+    write_csv,
+    write_outputs,
+)
+from .problem import DesignProblem, blame, design_options, load_design, positive_number
+
+__all__ = ["EXIT_METHOD_FAILED", "MethodFailedError", "design_report", "pareto_report",
+           "run_design", "run_pareto"]
+
+
+def _constraint_json(c: Any) -> dict[str, Any]:
+    return json_ready({
+        "value": float(c.value), "limit": float(c.limit), "sense": c.sense,
+        "satisfied": bool(c.satisfied), "active": bool(c.active), "unit": c.unit,
+        "scenario": c.scenario,
+    })
+
+
+def _gains_json(gains: Mapping[str, float]) -> dict[str, float]:
+    return {k: float(v) for k, v in gains.items()}
+
+
+def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
+    """The Pareto front as a JSON-ready dictionary.
+
+    Keys: ``title``, ``source``, ``method``, ``status`` (``ok``, ``infeasible``, ``failed``),
+    ``message``, ``objectives``, ``points`` (each: ``gains`` keyed like ``"master.Kp"``,
+    ``intersystem_stiffness`` N/m, ``drag`` N·s/m, ``objectives``, ``constraints``: name ->
+    ``{value, limit, sense, satisfied, active, unit, scenario}``, ``active``), ``hypervolume``
+    (product of the objectives' units) against ``reference``, ``evaluations`` (model
+    evaluations), ``seconds`` and ``units``. Unbounded values (no limit found) are ``null``.
+    """
+    from ..design.evaluate import objectives
+
+    nominal = spec.scenarios[0].system
+    points = []
+    for p in front.points:
+        obj = dict(p.objectives)
+        missing = tuple(n for n in ("intersystem_stiffness", "drag") if n not in obj)
+        if missing:
+            obj.update(objectives(nominal, p.gains, missing))
+        points.append(json_ready({
+            "gains": _gains_json(p.gains),
+            "intersystem_stiffness": float(obj["intersystem_stiffness"]),
+            "drag": float(obj["drag"]),
+            "objectives": {k: float(v) for k, v in p.objectives.items()},
+            "constraints": {c.name: _constraint_json(c) for c in p.constraints},
+            "active": list(p.active),
+        }))
+    o1, o2 = front.objectives
+    return {
+        "title": problem.title,
+        "source": problem.source,
+        "method": front.method,
+        "status": front.status.value,
+        "message": front.message,
+        "objectives": list(front.objectives),
+        "points": points,
+        "hypervolume": json_ready(float(front.hypervolume)),
+        "reference": json_ready([float(x) for x in front.reference]),
+        "evaluations": int(front.evaluations),
+        "seconds": float(front.seconds),
+        "units": {
+            "gains": {k: gain_unit(k) for k in spec.scenarios[0].system.gain_names},
+            "intersystem_stiffness": "N/m",
+            "drag": "N·s/m",
+            "objectives": {o: OBJECTIVE_UNITS[o] for o in front.objectives},
+            "hypervolume": f"({OBJECTIVE_UNITS[o1]})·({OBJECTIVE_UNITS[o2]})",
+            "reference": [OBJECTIVE_UNITS[o1], OBJECTIVE_UNITS[o2]],
+            "seconds": "s",
+        },
+    }
+
+
+
+def _binding_key(spec: Any, front: Any) -> str:
+    """The problem-file key of the constraint an infeasible front names, else ``design``."""
+    from dataclasses import fields
+
+    name = str(front.extra.get("binding", "")) if front.extra else ""
+    known = {f.name for f in fields(spec.constraints)}
+    if name in known:
+        return f"design.constraints.{name}"
+    for k in sorted(known, key=len, reverse=True):
+        if k in (front.message or ""):
+            return f"design.constraints.{k}"
+    return "design"
+
+
+EXIT_METHOD_FAILED = 4
+"""Exit status of ``pareto`` and ``design`` when the design method failed (front status
+``failed``): the problem may have feasible designs that another method finds. 2 is kept for
+bad input and for requests that cannot be met (an infeasible problem)."""
+
+
+class MethodFailedError(ProblemFileError):
+    """The design method failed (front status ``failed``): exit :data:`EXIT_METHOD_FAILED`."""
+
+    exit_status = EXIT_METHOD_FAILED
+
+
+def _front_failure(dp: DesignProblem, front: Any, args: argparse.Namespace) -> NoReturn:
+    """Raise the error of a front that is not OK: a :class:`ProblemFileError` (exit 2) for an
+    infeasible problem (the request cannot be met), naming the binding constraint, or a
+    :class:`MethodFailedError` (exit :data:`EXIT_METHOD_FAILED`) when the method failed."""
+    if front.status.value == "infeasible":
+        raise ProblemFileError(dp.problem.source, _binding_key(dp.spec, front),
+                               f"infeasible: {front.message or 'no design meets every constraint'}")
+    msg = front.message or f"the {front.method} method failed"
+    if "method failed" not in msg:
+        msg = f"the {front.method} method failed: {msg}"
+    key = "--method" if getattr(args, "method", None) else "design.method"
+    raise MethodFailedError(dp.problem.source, key, msg)
+
+
+def run_pareto(args: argparse.Namespace, out: TextIO) -> int:
+    """``teleop-design pareto``."""
+    from ..design.front import pareto_front
+
+    plot = check_plot_path(args.plot, args) if args.plot is not None else None
+    csv_path = check_file_path(args.csv, "--csv", args) if args.csv is not None else None
+    dp = load_design(args.problem)
+    method, points, workers = design_options(dp, args)
+    bar = progress_bar(args, f"pareto ({method})")
+    try:
+        front = pareto_front(dp.spec, method=method, points=points, progress=bar, workers=workers)
+    except RequestError as exc:
+        raise blame(dp.problem, exc, "design") from None
+    finally:
+        if bar is not None:
+            bar.close()
+    report = pareto_report(dp.problem, dp.spec, front)
+    if csv_path is not None:
+        write_csv(report, csv_path)
+        report["csv"] = str(csv_path)
+    if plot is not None:
+        from ..plots.front import plot_front
+
+        fig = plot_front(front, title=dp.problem.title)
+        try:
+            fig.savefig(plot, dpi=110)
+            record_output(plot)
+        except OSError as exc:
+            raise ProblemFileError(str(plot), "--plot", f"cannot be written ({exc.strerror or exc})") from None
+        report["plot"] = str(plot)
+    if args.json:
+        print_json(report, out)
+    else:
+        out.write(format_pareto(report) + "\n")
+    if front.status.value != "ok":
+        _front_failure(dp, front, args)
+    return 0
+
+
+def _default_note(dp: DesignProblem) -> list[str]:
+    from ..design.report import describe_problem
+
+    if not dp.default:
+        return []
+    return [
+        f"No problem file given: designing the default problem, \"{dp.problem.title}\" "
+        f"({dp.problem.source}), with these defaults:",
+        *[f"  {x}" for x in describe_problem(dp.spec)],
+        f"  method {dp.spec.method}, {dp.spec.points} front points",
+        "Copy that file and edit it to design another problem: teleop-design design PROBLEM.toml",
+    ]
+
+
+def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
+    """The design as a JSON-ready dictionary.
+
+    Keys: ``title``, ``source``, ``default_problem`` (and ``defaults``, the lines describing
+    it), ``gains`` (``null`` without a recommendation), ``intersystem_stiffness`` (N/m),
+    ``drag`` (N·s/m), ``mass`` (kg), ``free_stiffness`` (N/m), ``force_reflection_ratio``,
+    ``verified`` (true only when every constraint held in the independent check and both
+    simulations stayed bounded and settled), ``issues``, ``recommendation`` (``status``,
+    ``message``, ``index``, ``max_drag``, ``smallest_drag``, ``rejected``: the points that
+    failed verification before it, each ``{index, issues}``), ``constraints`` (as in
+    :func:`pareto_report`), ``margins``, ``contact_range``, ``roots`` (``[real, imag]``,
+    rad/s), ``simulations`` (``slew``, ``wall``), ``front`` (:func:`pareto_report`) and
+    ``units``.
+    """
+    rec, v = result.recommendation, result.verification
+    out: dict[str, Any] = {
+        "title": dp.problem.title,
+        "source": dp.problem.source,
+        "default_problem": dp.default,
+    }
+    if dp.default:
+        out["defaults"] = _default_note(dp)
+    out.update({
+        "gains": None if v is None else _gains_json(v.gains),
+        "intersystem_stiffness": None if v is None else json_ready(float(v.intersystem_stiffness)),
+        "drag": None if v is None else json_ready(float(v.drag)),
+        "mass": None if v is None else json_ready(float(v.mass)),
+        "free_stiffness": None if v is None else json_ready(float(v.free_stiffness)),
+        "force_reflection_ratio": None if v is None or v.force_reflection_ratio is None
+        else json_ready(float(v.force_reflection_ratio)),
+        "verified": bool(result.verified),
+        "issues": [] if v is None else list(v.issues),
+        "recommendation": json_ready({
+            "status": rec.status.value, "message": rec.message, "index": rec.index,
+            "max_drag": rec.max_drag, "smallest_drag": rec.smallest_drag,
+            "rejected": [{"index": i, "issues": list(why)} for i, why in rec.rejected],
+        }),
+    })
+    if v is not None:
+        m = v.margins
+        cr = v.contact
+        out["constraints"] = {c.name: _constraint_json(c) for c in v.evaluation.constraints}
+        out["margins"] = None if m is None else json_ready({**m.as_dict(), "delay_omega": m.delay_omega})
+        out["contact_range"] = json_ready({
+            "vary": cr.vary, "stable_intervals": [list(iv) for iv in cr.stable_intervals],
+            "critical_Ke": cr.critical_Ke, "searched_to": cr.searched_to,
+        })
+        out["roots"] = [[float(r.real), float(r.imag)] for r in v.roots]
+        out["spectral_abscissa"] = float(v.spectral_abscissa)
+        out["simulations"] = json_ready({"slew": _slew_json(v.slew), "wall": _wall_json(v.wall)})
+    out["front"] = pareto_report(dp.problem, dp.spec, result.front)
+    out["units"] = {
+        "gains": {k: gain_unit(k) for k in dp.spec.scenarios[0].system.gain_names},
+        "intersystem_stiffness": "N/m", "drag": "N·s/m", "mass": "kg", "free_stiffness": "N/m",
+        "force_reflection_ratio": "1", "roots": "rad/s", "spectral_abscissa": "rad/s",
+        "margins": MARGIN_UNITS, "contact_range": "N/m",
+        "recommendation": {"max_drag": "N·s/m", "smallest_drag": "N·s/m"},
+        "simulations": {
+            "slew": {"speed": "m/s", "ramp": "s", "cruise": "s", "hold": "s",
+                     "hand_stiffness": "N/m", "hand_damping": "N·s/m", "peak_force": "N",
+                     "cruise_speed": "m/s", "cruise_force": "N", "spring_force": "N",
+                     "drag_measured": "N·s/m", "drag_predicted": "N·s/m", "drag_error": "1",
+                     "tracking_error": "m"},
+            "wall": {"gap": "m", "stiffness": "N/m", "damping": "N·s/m", "forces": "N",
+                     "hold": "s", "contact_time": "s", "strike_speed": "m/s", "peak_force": "N",
+                     "settling_time": "s", "steady_wall_force": "N", "ratios": "1"},
+        },
+    }
+    return out
+
+
+def _slew_json(s: Any) -> dict[str, Any] | None:
+    if s is None:
+        return None
+    st = s.settings
+    return {
+        "speed": st.speed, "ramp": st.ramp, "cruise": st.cruise, "hold": st.hold,
+        "hand_stiffness": st.hand_stiffness, "hand_damping": st.hand_damping,
+        "peak_force": s.peak_force, "cruise_speed": s.cruise_speed, "cruise_force": s.cruise_force,
+        "spring_force": s.spring_force, "drag_measured": s.drag_measured,
+        "drag_predicted": s.drag_predicted, "drag_error": s.drag_error,
+        "peak_tracking_error": s.peak_tracking_error,
+        "cruise_tracking_error": s.cruise_tracking_error,
+        "final_tracking_error": s.final_tracking_error,
+        "bounded": s.bounded, "settled": s.settled,
+    }
+
+
+def _wall_json(w: Any) -> dict[str, Any] | None:
+    if w is None:
+        return None
+    st = w.settings
+    return {
+        "gap": st.gap, "stiffness": st.stiffness, "damping": st.damping,
+        "forces": list(st.forces), "hold": st.hold, "contact": w.contact,
+        "contact_time": w.contact_time, "strike_speed": w.strike_speed,
+        "peak_force": w.peak_force, "bounces": w.bounces, "settling_time": w.settling_time,
+        "steady_wall_force": list(w.steady_wall_force), "steady_ratio": w.steady_ratio,
+        "incremental_ratio": w.incremental_ratio, "predicted_ratio": w.predicted_ratio,
+        "ratio_error": w.ratio_error, "in_contact_range": w.in_contact_range,
+        "bounded": w.bounded, "settled": w.settled, "pressed": list(w.pressed),
+    }
+
+
+
+def _design_report_names(spec: Any) -> tuple[str, ...]:
+    """Every file ``design --report`` may write (see ``write_design_report``)."""
+    from ..design.report import REPORT_NAME
+
+    loci = tuple(
+        "locus_" + "".join(ch if ch.isalnum() else "_" for ch in v.name) + ".png"
+        for v in spec.variables
+    )
+    return (REPORT_NAME, "front.png", "impedance.png", "slew.png", "wall.png", *loci)
+
+
+def run_design(args: argparse.Namespace, out: TextIO) -> int:
+    """``teleop-design design``: :func:`teleop_design.design.recommend.design`, reported."""
+    from ..design.recommend import design
+    from ..design.report import REPORT_NAME, format_design, write_design_report
+
+    dp = load_design(args.problem)
+    src = dp.problem.source
+    max_drag = positive_number(args.max_drag, src, "--max-drag", "N·s/m")
+    method, points, workers = design_options(dp, args)
+    report_dir = Path(args.report) if args.report is not None else None
+    if report_dir is not None:
+        refuse_foreign(report_dir, _design_report_names(dp.spec), "--report")
+    bar = progress_bar(args, f"design ({method})",
+                       done="verifying the recommendation (exact roots, margins, simulations) ...")
+    try:
+        result = design(dp.spec, method=method, points=points, max_drag=max_drag, progress=bar,
+                        workers=workers)
+    except RequestError as exc:
+        raise blame(dp.problem, exc, "design") from None
+    finally:
+        if bar is not None:
+            bar.close()
+    front, rec = result.front, result.recommendation
+    note = _default_note(dp)
+    report = design_report(dp, result)
+    if report_dir is not None:
+        written = write_outputs(
+            report_dir,
+            lambda stage: write_design_report(result, dp.spec, stage, title=dp.problem.title,
+                                              source=src, note=note),
+            key="--report",
+        )
+        report["report"] = [str(p) for p in written]
+    if args.json:
+        print_json(report, out)
+    else:
+        text = format_design(result, dp.spec, title=dp.problem.title, source=src, note=note)
+        if report_dir is not None:
+            text += f"\nreport written: {report_dir / REPORT_NAME} ({len(report['report'])} files)"
+        out.write(text + "\n")
+    if front.status.value != "ok":
+        _front_failure(dp, front, args)
+    if rec.point is None:
+        raise ProblemFileError(src, "--max-drag", rec.message)
+    return 0 if result.verified else 1

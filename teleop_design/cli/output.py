@@ -1,0 +1,550 @@
+"""The command's outputs: numbers and tables as text, JSON and CSV; files written safely.
+
+JSON documents carry :data:`SCHEMA_VERSION`. Output files (``--plot``, ``--csv``, ``--out``,
+``--report``): an existing file is overwritten only if teleop-design wrote it, as listed in the
+file :data:`MANIFEST` of its directory, and never if it is the problem file read or a
+symbolic link; every name is checked before anything is computed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import math
+import os
+import shutil
+import sys
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from ..errors import ProblemFileError
+from ..models.system import GAIN_UNITS
+from ..params import PARAM_INFO
+from .problem import inputs
+
+PROG = "teleop-design"
+PLOT_SUFFIXES: tuple[str, ...] = (".png", ".pdf", ".svg")
+"""File types ``locus --plot`` writes."""
+MANIFEST = ".teleop-design-outputs"
+"""File in a ``reproduce --out`` directory listing the files teleop-design wrote there."""
+SCHEMA_VERSION = 2
+"""The version of the JSON documents' layout (``"schema_version"``, the first key of each);
+raised when a key is renamed or its meaning changes. Version 1 was the unversioned layout."""
+
+METRIC_UNITS = {
+    "intersystem_stiffness": "N/m",
+    "free_space": {"stiffness": "N/m", "drag": "N·s/m", "mass": "kg"},
+    "force_reflection_ratio": "1",
+    "force_bandwidth": "rad/s",
+    "critical_Ke": "N/m",
+}
+"""Units of the ``"metrics"`` object of ``analyze --json``."""
+MARGIN_UNITS = {
+    "spectral_abscissa": "rad/s",
+    "min_damping": "1",
+    "gain_margins": "1",
+    "common_gain_margin": "1",
+    "delay_margin": "s",
+}
+"""Units of the ``"margins"`` object of ``analyze --json``."""
+OBJECTIVE_UNITS = {
+    "intersystem_stiffness": "N/m", "drag": "N·s/m", "mass": "kg", "force_bandwidth": "rad/s",
+}
+"""Units of the design objectives."""
+
+
+
+def finite_or_none(x: float) -> float | None:
+    """``x`` as a float, ``None`` for ±inf (JSON has no infinity)."""
+    x = float(x)
+    return None if math.isinf(x) else x
+
+
+
+def gain_unit(name: str) -> str:
+    return GAIN_UNITS[name.rpartition(".")[2]]
+
+
+
+def json_ready(value: Any) -> Any:
+    """Infinite and NaN floats become ``None`` (JSON has neither): "no limit found"."""
+    if isinstance(value, Mapping):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+
+def num(x: float | None, digits: int = 6) -> str:
+    if x is None:
+        return "inf"
+    return f"{x:.{digits}g}"
+
+
+def hz(omega: float) -> str:
+    return f"{omega / (2 * math.pi):.5g} Hz"
+
+
+def _format_params(changed: Mapping[str, float]) -> str:
+    return ", ".join(f"{k} = {num(v)} {PARAM_INFO[k][0]}" for k, v in changed.items())
+
+
+
+def format_analyze(report: Mapping[str, Any]) -> str:
+    """The text form of :func:`analyze_report`."""
+    sysd = report["system"]
+    lines = [f"{report['title']}  ({report['source']})"]
+    if sysd["kind"] == "effector":
+        lines.append(f"system:      effector, order {sysd['order']}")
+        changed = _format_params(sysd["params_changed"])
+        lines.append(f"parameters:  Table 1 (paper preset){'; ' + changed if changed else ''}")
+    else:
+        lines.append(
+            f"system:      teleoperator, master order {sysd['master_order']}, "
+            f"slave order {sysd['slave_order']}"
+        )
+        for direction, label in (("to_slave", "master -> slave"), ("to_master", "slave -> master")):
+            ch = sysd["channel"][direction]
+            desc = ch["model"]
+            if ch["model"] != "none":
+                desc += f", T = {num(ch['T'])} s"
+                if "order" in ch:
+                    desc += f", order {ch['order']}"
+            lines.append(f"channel:     {label}: {desc}")
+        for side in ("master", "slave"):
+            changed = _format_params(sysd["params_changed"][side])
+            lines.append(f"parameters:  {side}: Table 1 (paper preset){'; ' + changed if changed else ''}")
+    units = report["units"]["gains"]
+    lines.append(
+        "gains:       " + ", ".join(f"{k} = {num(v)} {units[k]}" for k, v in report["gains"].items())
+    )
+    states = ", ".join(f"{s['name']} [{s['unit']}]" for s in report["states"])
+    lines.append(f"states:      {report['order']}: {states}")
+    if report["algebraic"]:
+        alg = ", ".join(f"{s['name']} [{s['unit']}]" for s in report["algebraic"])
+        lines.append(f"algebraic:   {alg} (descriptor form)")
+    if report.get("delay"):
+        lines.append(f"rightmost characteristic roots of the delay system ({report['order']}):")
+    else:
+        lines.append(f"poles ({report['order']}):")
+    lines.append(f"  {'real (rad/s)':>14}  {'imag (rad/s)':>14}  {'|s| (rad/s)':>12}  {'|s| (Hz)':>10}  {'damping':>8}")
+    for (re, im), wn, z in zip(report["poles"], report["natural_frequency"], report["damping"]):
+        lines.append(
+            f"  {re:>14.6g}  {im:>14.6g}  {wn:>12.6g}  {wn / (2 * math.pi):>10.5g}  {z:>8.4f}"
+        )
+    lines.append(f"spectral abscissa: {num(report['spectral_abscissa'])} rad/s")
+    verdict = report.get("stability", "stable" if report["stable"] else "unstable")
+    if verdict == "undecided":
+        lines.append(f"stable:      undecided at this conditioning: {report['stability_reason']}")
+    else:
+        lines.append(f"stable:      {'yes' if verdict == 'stable' else 'no'}")
+    m = report["metrics"]
+    fs = m["free_space"]
+    na = m.get("not_applicable", {})
+
+    def crit(name: str, text: str) -> str:
+        return f"not applicable: {na[name]}" if name in na else text
+
+    lines.append("criteria:")
+    lines.append("  intersystem stiffness  " + crit(
+        "intersystem_stiffness", f"{num(m['intersystem_stiffness'])} N/m"))
+    lines.append("  free space             " + crit(
+        "free_space",
+        f"spring {num(fs['stiffness'])} N/m, slew drag {num(fs['drag'])} N·s/m, "
+        f"apparent mass {num(fs['mass'])} kg",
+    ))
+    if report["system"]["kind"] == "teleoperator":
+        lines.append("  force reflection       " + crit(
+            "force_reflection_ratio", f"{num(m['force_reflection_ratio'])} (ratio at 0 Hz)"))
+        bw = m["force_bandwidth"]
+        lines.append("  force bandwidth        " + crit(
+            "force_bandwidth", "none found" if bw is None else num(bw) + " rad/s"))
+    ke = m["critical_Ke"]
+    lines.append("  critical Ke            " + crit(
+        "critical_Ke", "none (no Ke destabilizes)" if ke is None else num(ke) + " N/m"))
+    mg = report["margins"]
+    if mg is not None:
+        lines.append("margins:")
+        zeta = mg["min_damping"]
+        lines.append(f"  smallest damping       {'no complex poles' if zeta is None else f'{zeta:.4f}'}")
+        searched = " (searched to 4x with the exact delay)" if report.get("delay") else ""
+        for k, v in mg["gain_margins"].items():
+            lines.append(f"  gain margin {k:<10} {'none found' + searched if v is None else num(v)}")
+        cg = mg["common_gain_margin"]
+        lines.append(f"  common gain margin     {'none found' if cg is None else num(cg)}")
+        dm = mg["delay_margin"]
+        lines.append(f"  delay margin           {'none found' if dm is None else num(dm) + ' s (extra, both ways)'}")
+    return "\n".join(lines)
+
+
+def format_locus(report: Mapping[str, Any]) -> str:
+    """The text form of :func:`locus_report`."""
+    unit = report["unit"]
+    vary = report["vary"]
+    low, high = report["range"]
+    lines = [f"{report['title']}  ({report['source']})"]
+    lo = "(-inf" if low is None else f"[{num(low)}"
+    hi = "inf)" if high is None else f"{num(high)}]"
+    lines.append(f"root locus of {vary} ({unit}) over {lo}, {hi} {unit}: {report['n_points']} values")
+    units = report["units"]["fixed_gains"]
+    if report["fixed_gains"]:
+        lines.append(
+            "fixed gains: "
+            + ", ".join(f"{k} = {num(v)} {units[k]}" for k, v in report["fixed_gains"].items())
+        )
+    if report["crossings"]:
+        lines.append("imaginary-axis crossings:")
+        for c in report["crossings"]:
+            w = c["omega"]
+            where = "omega = inf (a pole through infinity)" if w is None else (
+                f"omega = {num(w, 8)} rad/s ({hz(w)})"
+            )
+            lines.append(
+                f"  {vary} = {num(c['gain'], 10)} {unit}  {where}  becomes {c['direction']}"
+                f"  [{c['method']}]"
+            )
+    else:
+        lines.append("imaginary-axis crossings: none in the range")
+    if report["stable_intervals"]:
+        lines.append(f"stable for {vary} in:")
+        for a, b in report["stable_intervals"]:
+            lo = "(-inf" if a is None else f"[{num(a, 10)}"
+            # closed at the end of the range, open at a crossing
+            hi = "inf)" if b is None else f"{num(b, 10)}{']' if b == high else ')'}"
+            lines.append(f"  {lo}, {hi} {unit}")
+    else:
+        lines.append(f"stable for {vary} in: nowhere in the range")
+    if report.get("plot"):
+        lines.append(f"plot written: {report['plot']}")
+    return "\n".join(lines)
+
+
+def print_json(report: Mapping[str, Any], out: TextIO) -> None:
+    out.write(json.dumps(report, allow_nan=False, ensure_ascii=False) + "\n")
+
+
+
+def check_plot_path(text: str, args: argparse.Namespace | None = None, key: str = "--plot") -> Path:
+    path = Path(text)
+    if path.suffix.lower() not in PLOT_SUFFIXES:
+        raise ProblemFileError(
+            text, key,
+            f"cannot write a {path.suffix or 'suffix-less'} file; use one of {', '.join(PLOT_SUFFIXES)}",
+        )
+    return check_file_path(text, key, args)
+
+
+
+def same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return False
+
+
+def check_output(path: Path, key: str, inputs: Sequence[Path] = (), ours: set[str] | None = None) -> None:
+    """Refuse to write ``path`` if that would overwrite an input or a file not teleop-design's.
+
+    A file is teleop-design's when the :data:`MANIFEST` of its directory lists it (``ours``,
+    read from there when ``None``); a symbolic link (dangling or not) never is.
+    """
+    for p in inputs:
+        if same_file(path, p):
+            raise ProblemFileError(
+                str(path), key, "is the problem file this command reads; not overwriting it"
+            )
+    if not os.path.lexists(path):
+        return
+    if path.is_symlink():
+        raise ProblemFileError(
+            str(path), key, f"exists and is a symbolic link; not replacing it (choose another {key})"
+        )
+    if path.is_dir():
+        raise ProblemFileError(str(path), key, "is a directory")
+    if ours is None:
+        ours = read_manifest(path.parent, key)
+    if path.name not in ours:
+        raise ProblemFileError(
+            str(path), key,
+            f"exists and was not written by teleop-design; not overwriting it (move it or "
+            f"choose another {key})",
+        )
+
+
+def check_file_path(text: str, key: str, args: argparse.Namespace | None = None) -> Path:
+    path = Path(text)
+    if not path.parent.is_dir():
+        raise ProblemFileError(text, key, f"directory {str(path.parent)!r} does not exist")
+    if path.is_dir():
+        raise ProblemFileError(text, key, "is a directory")
+    check_output(path, key, inputs(args))
+    return path
+
+
+def record_output(path: Path) -> None:
+    """List ``path`` in the :data:`MANIFEST` of its directory: teleop-design wrote it."""
+    try:
+        write_manifest(path.parent, read_manifest(path.parent) | {path.name})
+    except (OSError, ProblemFileError):  # the output is written; only its record is lost
+        pass
+
+
+
+# --------------------------------------------------------------------------- outputs
+
+
+def read_manifest(out_dir: Path, key: str = "--out") -> set[str]:
+    path = out_dir / MANIFEST
+    if not os.path.lexists(path):
+        return set()
+    try:
+        if path.is_symlink() or not path.is_file():
+            raise OSError(0, "not a regular file")
+        with path.open("rb") as fh:
+            data = fh.read(1 << 20)
+        text = data.decode("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else "not UTF-8 text"
+        raise ProblemFileError(
+            str(path), key, f"cannot be read ({why}); it lists the files teleop-design wrote here"
+        ) from None
+    return {line for line in text.splitlines() if line and not line.startswith("#")}
+
+
+def write_manifest(out_dir: Path, names: set[str]) -> None:
+    """Write the :data:`MANIFEST` atomically (a symbolic link there is replaced, not followed)."""
+    fd, tmp = tempfile.mkstemp(prefix=".teleop-design-", dir=out_dir)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write("# files written here by teleop-design (overwritten on its next run here)\n")
+            fh.write("".join(f"{name}\n" for name in sorted(names)))
+        os.replace(tmp, out_dir / MANIFEST)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def check_out_dir(out_dir: Path, key: str = "--out") -> None:
+    if os.path.lexists(out_dir) and not out_dir.is_dir():
+        what = "a dangling symbolic link" if out_dir.is_symlink() else "not a directory"
+        raise ProblemFileError(str(out_dir), key, f"exists and is {what}")
+
+
+def write_outputs(
+    out_dir: Path, writer: Callable[[Path], Sequence[Path]], *, key: str = "--out"
+) -> list[Path]:
+    """Run ``writer`` on a fresh directory and move what it wrote into ``out_dir``.
+
+    ``out_dir`` is created if needed. Files there that teleop-design did not write (those
+    not listed in its :data:`MANIFEST`) are never deleted or overwritten: if ``writer``
+    produces a file of the same name the move is refused and nothing is changed. Files that
+    an earlier run wrote are overwritten. Nothing else in ``out_dir`` is touched.
+
+    Parameters
+    ----------
+    out_dir
+        Where the outputs go.
+    writer
+        Writes its files into the directory it is given and returns their paths.
+    key
+        The option named in error messages (``"--out"``, ``"--report"``).
+
+    Returns
+    -------
+    list of Path
+        The files now in ``out_dir``, in the order ``writer`` returned them.
+
+    Raises
+    ------
+    ProblemFileError
+        ``out_dir`` is not a directory, cannot be created, or holds a file of the same name
+        as an output that teleop-design did not write.
+    """
+    check_out_dir(out_dir, key)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=".teleop-design-", dir=out_dir))
+    except OSError as exc:
+        raise ProblemFileError(str(out_dir), key, f"cannot be written ({exc.strerror})") from None
+    try:
+        written = [Path(p).resolve().relative_to(stage.resolve()) for p in writer(stage)]
+        ours = read_manifest(out_dir, key)
+        for rel in written:
+            listed = {(out_dir / rel).name} if rel.as_posix() in ours else set()
+            check_output(out_dir / rel, key, ours=listed)
+        for rel in written:
+            (out_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+            os.replace(stage / rel, out_dir / rel)
+        write_manifest(out_dir, ours | {rel.as_posix() for rel in written})
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return [out_dir / rel for rel in written]
+
+
+
+def format_impedance(report: Mapping[str, Any]) -> str:
+    """The text form of :func:`impedance_report`: one row a decade."""
+    lines = [f"{report['title']}  ({report['source']})"]
+    lines.append(
+        f"  {'omega (rad/s)':>13}  {'|Z| (N/m)':>11}  {'|h11| (N·s/m)':>13}  {'|h12|':>8}  "
+        f"{'|h21|':>8}  {'|h22| (m/(N·s))':>15}"
+    )
+    omega = np.asarray(report["omega"])
+    decades = np.unique(np.clip(np.searchsorted(omega, 10.0 ** np.arange(-3, 7)), 0, omega.size - 1))
+    for i in decades:
+        mag = {k: abs(complex(*report[k][i])) for k in ("Z", "h11", "h12", "h21", "h22")}
+        lines.append(
+            f"  {omega[i]:>13.4g}  {mag['Z']:>11.4g}  {mag['h11']:>13.4g}  {mag['h12']:>8.4g}  "
+            f"{mag['h21']:>8.4g}  {mag['h22']:>15.4g}"
+        )
+    ll = report["llewellyn"]
+    verdict = "holds" if ll["holds"] else "fails"
+    lines.append(
+        f"Llewellyn absolute stability: {verdict} (smallest eta {num(ll['worst_value'])} at "
+        f"{num(ll['worst_omega'])} rad/s; needs >= 1)"
+    )
+    if report.get("plot"):
+        lines.append(f"plot written: {report['plot']}")
+    return "\n".join(lines)
+
+
+
+LINES_AFTER_S = 3.0
+"""Off a terminal, progress lines are written only once a run has lasted this long (s)."""
+
+
+class ProgressBar:
+    """Progress on stderr, called as ``bar(fraction)`` (0 to 1): the
+    :data:`teleop_design.design.base.Progress` protocol of every design method.
+
+    On a terminal, a one-line bar redrawn in place. Elsewhere (a log file, a pipe), one line
+    per quarter of the work and one when it is done, once the run has lasted
+    :data:`LINES_AFTER_S` (a short run writes nothing). ``done`` is what the line at 100 %
+    says comes next (``"verifying the recommendation ..."``).
+    """
+
+    def __init__(self, stream: TextIO, label: str, *, tty: bool = True, width: int = 30,
+                 done: str = "") -> None:
+        import time
+
+        self.stream, self.label, self.width, self.tty, self.done = stream, label, width, tty, done
+        self.start = time.perf_counter()
+        self.shown = False
+        self._quarter = -1
+
+    def _seconds(self) -> float:
+        import time
+
+        return time.perf_counter() - self.start
+
+    def __call__(self, fraction: float) -> None:
+        frac = min(max(float(fraction), 0.0), 1.0)
+        secs = self._seconds()
+        if self.tty:
+            n = int(round(frac * self.width))
+            self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (self.width - n)}] "
+                              f"{100 * frac:3.0f}%  {secs:5.1f} s")
+            self.shown = True
+            if frac >= 1.0 and self.done:
+                self.stream.write(f"\n{self.done}\n")
+                self.shown = False
+        else:
+            quarter = int(4 * frac)
+            if quarter <= self._quarter or secs < LINES_AFTER_S:
+                return
+            self._quarter = quarter
+            then = f"; {self.done}" if frac >= 1.0 and self.done else ""
+            self.stream.write(f"{self.label}: {100 * frac:3.0f}% after {secs:.1f} s{then}\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        """End the bar's line (on a terminal)."""
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
+
+
+def progress_bar(args: argparse.Namespace, label: str, done: str = "") -> ProgressBar | None:
+    """Progress on stderr (a bar on a terminal, lines elsewhere), ``None`` under ``--json``."""
+    err = getattr(args, "stderr", None) or sys.stderr  # the terminal, not the capture of main()
+    if args.json:
+        return None
+    return ProgressBar(err, label, tty=bool(hasattr(err, "isatty") and err.isatty()), done=done)
+
+
+def format_pareto(report: Mapping[str, Any]) -> str:
+    """The text form of :func:`pareto_report`: one row per front point."""
+    lines = [f"{report['title']}  ({report['source']})"]
+    u = report["units"]
+    lines.append(
+        f"front: method {report['method']}, status {report['status']}, "
+        f"{len(report['points'])} points, {report['evaluations']} model evaluations, "
+        f"{report['seconds']:.3g} s, hypervolume {num(report['hypervolume'])} {u['hypervolume']}"
+    )
+    if report["message"]:
+        lines.append(f"  {report['message']}")
+    if report["points"]:
+        names = list(report["points"][0]["gains"])
+        head = [f"{n} ({gain_unit(n)})" for n in names] + ["k_is (N/m)", "drag (N·s/m)", "active"]
+        lines.append("  " + "  ".join(f"{h:>16}" for h in head))
+        for p in report["points"]:
+            cells = [f"{num(p['gains'][n], 6):>16}" for n in names]
+            cells += [f"{num(p['intersystem_stiffness'], 6):>16}", f"{num(p['drag'], 6):>16}"]
+            cells.append(f"{', '.join(p['active']) or '-':>16}")
+            lines.append("  " + "  ".join(cells))
+    for key in ("csv", "plot"):
+        if report.get(key):
+            lines.append(f"{key} written: {report[key]}")
+    return "\n".join(lines)
+
+
+def write_csv(report: Mapping[str, Any], path: Path) -> None:
+    import csv
+
+    pts = report["points"]
+    gains = list(pts[0]["gains"]) if pts else []
+    cons = list(pts[0]["constraints"]) if pts else []
+    units = {c: pts[0]["constraints"][c]["unit"] for c in cons} if pts else {}
+    header = [f"{g} ({gain_unit(g)})" for g in gains]
+    header += ["intersystem_stiffness (N/m)", "drag (N·s/m)"]
+    header += [f"{c} ({units[c]})" if units[c] else c for c in cons]
+    header += ["active"]
+    try:
+        with path.open("w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            for p in pts:
+                row = [repr(p["gains"][g]) for g in gains]
+                row += [repr(p["intersystem_stiffness"]), repr(p["drag"])]
+                row += ["inf" if p["constraints"][c]["value"] is None else repr(p["constraints"][c]["value"])
+                        for c in cons]
+                row.append(";".join(p["active"]))
+                w.writerow(row)
+        record_output(path)
+    except OSError as exc:
+        raise ProblemFileError(str(path), "--csv", f"cannot be written ({exc.strerror or exc})") from None
+
+
+
+def refuse_foreign(out_dir: Path, names: Sequence[str], key: str) -> None:
+    """Fail early (before computing) if writing ``names`` into ``out_dir`` would overwrite a
+    file teleop-design did not write, or replace a symbolic link."""
+    check_out_dir(out_dir, key)
+    if not out_dir.is_dir():
+        return
+    ours = read_manifest(out_dir, key)
+    for n in names:
+        check_output(out_dir / n, key, ours={Path(n).name} if n in ours else set())
+
+
+
