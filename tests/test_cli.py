@@ -728,10 +728,11 @@ def test_analyze_metrics_and_margins(capsys) -> None:
     assert r["metrics"]["critical_Ke"] is None  # JSON null: no Ke destabilizes
     m = r["margins"]
     # paper section 4.1: master.Kp limit 22806 V/m at slave.Kp = 10000 V/m (margin 2.2806)
-    assert m["gain_margins"]["master.Kp"] == pytest.approx(2.2806, abs=1e-4)
+    assert m["gain_margins"]["master.Kp"]["value"] == pytest.approx(2.2806, abs=1e-4)
+    assert m["gain_margins"]["master.Kp"]["searched_to"] is None  # delay-free: exact
     # the sum rule: all gains scaled together reach the effector's 32805.69 V/m in sum
-    assert m["common_gain_margin"] == pytest.approx(32805.69 / 2e4, rel=1e-6)
-    assert m["delay_margin"] > 0
+    assert m["common_gain_margin"]["value"] == pytest.approx(32805.69 / 2e4, rel=1e-6)
+    assert m["delay_margin"]["value"] > 0 and m["delay_margin"]["searched_to"] is None
     assert r["units"]["metrics"]["intersystem_stiffness"] == "N/m"
     assert r["units"]["margins"]["delay_margin"] == "s"
 

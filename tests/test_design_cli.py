@@ -103,12 +103,27 @@ def test_pareto_text_csv_and_plot(small, tmp_path, capsys) -> None:
     rc, out, err = run(["pareto", small, "--points", "3", "--csv", csv_path, "--plot", png],
                        capsys)
     assert rc == 0 and err == ""
-    assert "k_is (N/m)" in out and "drag (N·s/m)" in out and "hypervolume" in out
+    # one name per quantity in text, JSON and CSV; units in a second header row
+    head, units = out.splitlines()[2:4]
+    assert head.split() == ["master.Kp", "slave.Kp", "intersystem_stiffness", "drag", "active"]
+    assert units.split() == ["(V/m)", "(V/m)", "(N/m)", "(N·s/m)"]
+    assert "k_is" not in out and "hypervolume" in out
     with csv_path.open(encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0][:4] == ["master.Kp (V/m)", "slave.Kp (V/m)", "intersystem_stiffness (N/m)",
-                           "drag (N·s/m)"]
-    assert len(rows) - 1 == 3 and all(float(r[2]) > 0 for r in rows[1:])
+    assert rows[0][:4] == ["master.Kp", "slave.Kp", "intersystem_stiffness", "drag"]
+    assert rows[1][:4] == ["V/m", "V/m", "N/m", "N·s/m"]
+    assert rows[0][-1] == "active" and rows[1][-1] == ""
+    # the constraints: stable is the spectral abscissa (rad/s, negative), the common gain margin
+    # searched to twice its requirement (evaluate's search), its bound in a column of its own
+    assert rows[1][rows[0].index("stable")] == "rad/s"
+    assert rows[0][rows[0].index("common_gain_margin") + 1] == "common_gain_margin.searched_to"
+    body = rows[2:]
+    assert len(body) == 3 and all(float(r[2]) > 0 for r in body)
+    assert all(float(r[rows[0].index("stable")]) < 0 for r in body)
+    assert all(float(r[rows[0].index("common_gain_margin.searched_to")]) == 3.0 for r in body)
+    r = run(["pareto", small, "--points", "3", "--json"], capsys)[1]
+    points = json.loads(r)["points"]
+    assert [p["gains"]["master.Kp"] for p in points] == [float(x[0]) for x in body]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -179,6 +194,7 @@ def test_design_default_problem(small, capsys, monkeypatch) -> None:
     rc, out, err = run(["design"], capsys)
     assert rc == 0
     assert "No problem file given" in out and "default problem" in out
+    assert out.count(str(small)) == 1 and out.count("Small design") == 1  # title, path: once
     assert "variables: Kp in [500, 16000] V/m" in out and "common gain margin >= 1.5" in out
     rc, out, err = run(["design", "--json"], capsys)
     r = json.loads(out)

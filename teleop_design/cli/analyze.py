@@ -6,17 +6,24 @@ from __future__ import annotations
 import argparse
 from typing import Any, TextIO
 
-import numpy as np
-
 from ..analysis.criteria import criteria
 from ..analysis.margins import margins
-from ..analysis.poles import damping, spectrum
 from ..errors import RequestError
 from ..models.channel import Channel
 from ..models.system import Effector, System
 from ..params import PARAM_INFO, PRESETS, Params
 from ..problem_file import Problem
-from .output import MARGIN_UNITS, METRIC_UNITS, format_analyze, gain_unit, json_ready, print_json
+from ..summaries import loop_stability
+from .output import (
+    MARGIN_UNITS,
+    METRIC_UNITS,
+    format_analyze,
+    gain_unit,
+    json_ready,
+    margins_json,
+    pairs,
+    print_json,
+)
 from .problem import blame, load
 
 __all__ = ["analyze_report", "run", "system_summary"]
@@ -79,13 +86,13 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
     ``stability`` (``"stable"``, ``"unstable"`` or ``"undecided"`` where a pole lies within
     its error bound of the axis, or the delay roots did not converge; ``stable`` is then
     false) and ``stability_reason`` (why undecided, else ``null``), ``spectral_abscissa``
-    (rad/s), ``condition`` (largest eigenvalue condition number),
-    ``metrics`` (:func:`teleop_design.analysis.criteria.criteria`; a criterion that is not
-    applicable is ``null`` with its reason in ``metrics.not_applicable``), ``margins``
-    (:func:`teleop_design.analysis.margins.margins`; ``null`` when every gain is zero) and
-    ``units``. With an exact delay (``delay: true``) the poles are the ``order`` rightmost
-    characteristic roots of the delay system and the spectral abscissa is that system's.
-    Infinite values (no limit found) are ``null``.
+    (the largest real part of the poles, rad/s: negative is stable), ``condition`` (largest
+    eigenvalue condition number), ``metrics``
+    (:func:`teleop_design.analysis.criteria.criteria`; a criterion that is not applicable is
+    ``null`` with its reason in ``metrics.not_applicable``), ``margins`` (:func:`margins_json`;
+    ``null`` when every gain is zero) and ``units``. With an exact delay (``delay: true``)
+    the poles are the ``order`` rightmost characteristic roots of the delay system and the
+    spectral abscissa is that system's (:func:`teleop_design.summaries.loop_stability`).
 
     Raises
     ------
@@ -94,23 +101,9 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
     """
     loop = problem.system.closed_loop(problem.gains)
     try:
-        if loop.has_delay:
-            from ..analysis.delay import delay_spectrum
-
-            roots = delay_spectrum(loop, count=loop.n_dynamic)
-            poles, sa, cond = roots.roots, roots.spectral_abscissa, None
-            stable = bool(sa < 0 and roots.converged)
-            stability, reason = ("stable" if stable else "unstable"), None
-            if not roots.converged:
-                stability = "undecided"
-                reason = (f"the characteristic roots did not converge with {roots.n_nodes} "
-                          "collocation nodes")
-        else:
-            spec = spectrum(loop)
-            poles, sa, cond, stable = spec.poles, spec.spectral_abscissa, spec.condition, spec.stable
-            stability, reason = spec.stability, spec.reason
+        st = loop_stability(loop)
         metrics = criteria(problem.system, problem.gains).as_dict()
-        marg = margins(problem.system, problem.gains).as_dict() if any(loop.gains.values()) else None
+        marg = margins(problem.system, problem.gains) if any(loop.gains.values()) else None
     except RequestError as exc:
         raise blame(problem, exc, "gains") from None
     n = loop.n_dynamic
@@ -122,17 +115,17 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
         "algebraic": [{"name": s.name, "unit": s.unit} for s in loop.states[n:]],
         "gains": {k: float(v) for k, v in loop.gains.items()},
         "order": n,
-        "delay": bool(loop.has_delay),
-        "stable": bool(stable),
-        "stability": stability,
-        "stability_reason": reason,
-        "spectral_abscissa": float(sa),
-        "poles": [[float(p.real), float(p.imag)] for p in poles],
-        "natural_frequency": [float(x) for x in np.abs(poles)],
-        "damping": [float(z) for z in damping(poles)],
-        "condition": None if cond is None else float(cond),
+        "delay": st.delay,
+        "stable": st.stable,
+        "stability": st.stability,
+        "stability_reason": st.reason,
+        "spectral_abscissa": st.spectral_abscissa,
+        "poles": pairs(st.poles),
+        "natural_frequency": [float(x) for x in st.natural_frequency],
+        "damping": [float(z) for z in st.damping],
+        "condition": st.condition,
         "metrics": json_ready(metrics),
-        "margins": None if marg is None else json_ready(marg),
+        "margins": None if marg is None else margins_json(marg),
         "units": {
             "gains": {k: gain_unit(k) for k in loop.gains},
             "poles": "rad/s",

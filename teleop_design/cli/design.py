@@ -4,6 +4,7 @@ problem, and the recommended gains on it, verified independently."""
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, NoReturn, TextIO
@@ -13,11 +14,15 @@ from ..problem_file import Problem
 from .output import (
     MARGIN_UNITS,
     OBJECTIVE_UNITS,
+    bound,
     check_file_path,
     check_plot_path,
+    constraint_json,
     format_pareto,
     gain_unit,
     json_ready,
+    margins_json,
+    pairs,
     print_json,
     progress_bar,
     record_output,
@@ -31,14 +36,6 @@ __all__ = ["EXIT_METHOD_FAILED", "MethodFailedError", "design_report", "pareto_r
            "run_design", "run_pareto"]
 
 
-def _constraint_json(c: Any) -> dict[str, Any]:
-    return json_ready({
-        "value": float(c.value), "limit": float(c.limit), "sense": c.sense,
-        "satisfied": bool(c.satisfied), "active": bool(c.active), "unit": c.unit,
-        "scenario": c.scenario,
-    })
-
-
 def _gains_json(gains: Mapping[str, float]) -> dict[str, float]:
     return {k: float(v) for k, v in gains.items()}
 
@@ -49,9 +46,9 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
     Keys: ``title``, ``source``, ``method``, ``status`` (``ok``, ``infeasible``, ``failed``),
     ``message``, ``objectives``, ``points`` (each: ``gains`` keyed like ``"master.Kp"``,
     ``intersystem_stiffness`` N/m, ``drag`` N·s/m, ``objectives``, ``constraints``: name ->
-    ``{value, limit, sense, satisfied, active, unit, scenario}``, ``active``), ``hypervolume``
+    :func:`~teleop_design.cli.output.constraint_json`, ``active``), ``hypervolume``
     (product of the objectives' units) against ``reference``, ``evaluations`` (model
-    evaluations), ``seconds`` and ``units``. Unbounded values (no limit found) are ``null``.
+    evaluations), ``seconds`` and ``units``.
     """
     from ..design.evaluate import objectives
 
@@ -67,7 +64,7 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
             "intersystem_stiffness": float(obj["intersystem_stiffness"]),
             "drag": float(obj["drag"]),
             "objectives": {k: float(v) for k, v in p.objectives.items()},
-            "constraints": {c.name: _constraint_json(c) for c in p.constraints},
+            "constraints": {c.name: constraint_json(c) for c in p.constraints},
             "active": list(p.active),
         }))
     o1, o2 = front.objectives
@@ -181,8 +178,8 @@ def _default_note(dp: DesignProblem) -> list[str]:
     if not dp.default:
         return []
     return [
-        f"No problem file given: designing the default problem, \"{dp.problem.title}\" "
-        f"({dp.problem.source}), with these defaults:",
+        "No problem file given: designing the default problem named above, with these "
+        "defaults:",
         *[f"  {x}" for x in describe_problem(dp.spec)],
         f"  method {dp.spec.method}, {dp.spec.points} front points",
         "Copy that file and edit it to design another problem: teleop-design design PROBLEM.toml",
@@ -230,13 +227,15 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
     if v is not None:
         m = v.margins
         cr = v.contact
-        out["constraints"] = {c.name: _constraint_json(c) for c in v.evaluation.constraints}
-        out["margins"] = None if m is None else json_ready({**m.as_dict(), "delay_omega": m.delay_omega})
+        out["constraints"] = {c.name: constraint_json(c) for c in v.evaluation.constraints}
+        out["margins"] = None if m is None else margins_json(m)
         out["contact_range"] = json_ready({
             "vary": cr.vary, "stable_intervals": [list(iv) for iv in cr.stable_intervals],
-            "critical_Ke": cr.critical_Ke, "searched_to": cr.searched_to,
+            "critical_Ke": bound(math.inf if cr.critical_Ke is None else cr.critical_Ke,
+                                 cr.searched_to),
+            "searched_to": cr.searched_to,
         })
-        out["roots"] = [[float(r.real), float(r.imag)] for r in v.roots]
+        out["roots"] = pairs(v.roots)
         out["spectral_abscissa"] = float(v.spectral_abscissa)
         out["simulations"] = json_ready({"slew": _slew_json(v.slew), "wall": _wall_json(v.wall)})
     out["front"] = pareto_report(dp.problem, dp.spec, result.front)

@@ -50,6 +50,7 @@ MARGIN_UNITS = {
     "gain_margins": "1",
     "common_gain_margin": "1",
     "delay_margin": "s",
+    "delay_omega": "rad/s",
 }
 """Units of the ``"margins"`` object of ``analyze --json``."""
 OBJECTIVE_UNITS = {
@@ -81,6 +82,84 @@ def json_ready(value: Any) -> Any:
         return None
     return value
 
+
+
+def pairs(values: Any) -> list[list[float]]:
+    """Complex numbers as JSON ``[real, imag]`` pairs."""
+    return [[float(v.real), float(v.imag)] for v in np.asarray(values, dtype=complex).ravel()]
+
+
+def bound(value: float | None, searched_to: float | None = None) -> dict[str, Any] | None:
+    """A value that may be unbounded, as JSON.
+
+    ``{"value": v, "searched_to": s}``: ``v`` the value (finite), or ``null`` where none was
+    found; ``s`` how far the search went (in the value's unit), ``null`` where it was exact.
+    So ``{"value": null, "searched_to": null}`` is unbounded (infinite: there is no limit),
+    and ``{"value": null, "searched_to": 4.0}`` is "none found up to 4". ``value`` ``None``
+    (not defined: an unstable loop has no margin) is JSON ``null`` itself.
+    """
+    if value is None:
+        return None
+    v = float(value)
+    s = None if searched_to is None or not math.isfinite(searched_to) else float(searched_to)
+    return {"value": v if math.isfinite(v) else None, "searched_to": s}
+
+
+def margins_json(m: Any) -> dict[str, Any]:
+    """The ``"margins"`` object of ``analyze --json`` and ``design --json`` from a
+    :class:`~teleop_design.analysis.margins.Margins`: each margin a :func:`bound` (the gain
+    margins and the common one as ratios, searched to ``searched_to`` times the nominal gains
+    with an exact delay; the delay margin in s, ``null`` for an effector)."""
+    def ratio(gm: Any) -> dict[str, Any] | None:
+        return None if gm is None else bound(gm.upper_ratio, gm.searched_ratio)
+
+    delay = None
+    if m.delay_applicable:
+        delay = bound(math.inf if m.delay_margin is None else m.delay_margin)
+    return {
+        "spectral_abscissa": float(m.spectral_abscissa),
+        "min_damping": None if m.min_damping is None else float(m.min_damping),
+        "gain_margins": {k: ratio(v) for k, v in m.gain_margins.items()},
+        "common_gain_margin": ratio(m.common),
+        "delay_margin": delay,
+        "delay_omega": None if m.delay_omega is None else float(m.delay_omega),
+    }
+
+
+def constraint_json(c: Any) -> dict[str, Any]:
+    """One :class:`~teleop_design.design.result.ConstraintValue` as JSON.
+
+    ``{quantity, value, searched_to, limit, sense, satisfied, active, unit, scenario}``:
+    ``value`` in ``unit`` (``null`` where unbounded or none was found, ``searched_to`` telling
+    which, as in :func:`bound`). ``stable`` is reported as what the text shows, the spectral
+    abscissa (the rightmost root's real part, rad/s: ``quantity`` ``"spectral_abscissa"``,
+    ``sense`` ``"<"``, limit 0), the sign convention of every ``spectral_abscissa`` in the
+    documents; the library's ``ConstraintValue`` holds the decay rate ``−abscissa >= 0``.
+    """
+    from ..summaries import constraint_searched_to
+
+    value, limit, sense, quantity = float(c.value), float(c.limit), c.sense, c.name
+    if c.name == "stable":
+        value, limit, sense, quantity = -value, 0.0 - limit, "<", "spectral_abscissa"
+    b = bound(value, constraint_searched_to(c))
+    return {
+        "quantity": quantity, "value": b["value"], "searched_to": b["searched_to"],  # type: ignore[index]
+        "limit": limit, "sense": sense, "satisfied": bool(c.satisfied),
+        "active": bool(c.active), "unit": c.unit, "scenario": c.scenario,
+    }
+
+
+def bound_text(b: Mapping[str, Any] | None, unit: str = "", times: bool = False) -> str:
+    """The text form of a :func:`bound`: the value, "unbounded", or "none found up to S"."""
+    if b is None:
+        return "not defined (unstable)"
+    sep = "" if not unit or unit.startswith("×") else " "
+    if b["value"] is not None:
+        return f"{num(b['value'])}{sep}{unit}"
+    if b["searched_to"] is None:
+        return "unbounded"
+    to = f"{num(b['searched_to'])}×" if times else f"{num(b['searched_to'])}{sep}{unit}"
+    return f"none found up to {to} (searched)"
 
 
 def num(x: float | None, digits: int = 6) -> str:
@@ -175,13 +254,17 @@ def format_analyze(report: Mapping[str, Any]) -> str:
         lines.append("margins:")
         zeta = mg["min_damping"]
         lines.append(f"  smallest damping       {'no complex poles' if zeta is None else f'{zeta:.4f}'}")
-        searched = " (searched to 4x with the exact delay)" if report.get("delay") else ""
         for k, v in mg["gain_margins"].items():
-            lines.append(f"  gain margin {k:<10} {'none found' + searched if v is None else num(v)}")
-        cg = mg["common_gain_margin"]
-        lines.append(f"  common gain margin     {'none found' if cg is None else num(cg)}")
+            lines.append(f"  gain margin {k:<10} {bound_text(v, times=True)}")
+        lines.append(f"  common gain margin     {bound_text(mg['common_gain_margin'], times=True)}")
         dm = mg["delay_margin"]
-        lines.append(f"  delay margin           {'none found' if dm is None else num(dm) + ' s (extra, both ways)'}")
+        if dm is None:
+            text = "not applicable (no channel)"
+        elif dm["value"] is None:
+            text = "unbounded: no extra delay destabilizes"
+        else:
+            text = num(dm["value"]) + " s (extra, both ways)"
+        lines.append(f"  delay margin           {text}")
     return "\n".join(lines)
 
 
@@ -228,7 +311,9 @@ def format_locus(report: Mapping[str, Any]) -> str:
 
 
 def print_json(report: Mapping[str, Any], out: TextIO) -> None:
-    out.write(json.dumps(report, allow_nan=False, ensure_ascii=False) + "\n")
+    """Write ``report`` as one JSON document (one line), ``schema_version`` first."""
+    doc = {"schema_version": SCHEMA_VERSION, **report}
+    out.write(json.dumps(doc, allow_nan=False, ensure_ascii=False) + "\n")
 
 
 
@@ -482,8 +567,22 @@ def progress_bar(args: argparse.Namespace, label: str, done: str = "") -> Progre
     return ProgressBar(err, label, tty=bool(hasattr(err, "isatty") and err.isatty()), done=done)
 
 
+def zero_below_rounding(values: Sequence[float], digits: int = 6) -> list[float]:
+    """``values`` (one gain over a front) with those below the rounding of the largest set to 0.
+
+    Printed with ``digits`` significant digits, the largest magnitude ``M`` of the gain over
+    the front shows steps of ``M · 10^-(digits-1)``; a value smaller than half a step rounds
+    to 0 on that scale and is printed as 0 (``1.7e-30`` V/N beside ``0.0096`` V/N: a solver's
+    zero, not a design quantity). The JSON and CSV keep the exact values."""
+    top = max((abs(float(v)) for v in values), default=0.0)
+    floor = 0.5 * top * 10.0 ** -(digits - 1)
+    return [0.0 if abs(float(v)) < floor else float(v) for v in values]
+
+
 def format_pareto(report: Mapping[str, Any]) -> str:
-    """The text form of :func:`pareto_report`: one row per front point."""
+    """The text form of :func:`~teleop_design.cli.design.pareto_report`: one row per front
+    point, the names in a first header row and their units in a second, as in the CSV; gains
+    below the rounding of the front's largest are 0 (:func:`zero_below_rounding`)."""
     lines = [f"{report['title']}  ({report['source']})"]
     u = report["units"]
     lines.append(
@@ -493,14 +592,20 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     )
     if report["message"]:
         lines.append(f"  {report['message']}")
-    if report["points"]:
-        names = list(report["points"][0]["gains"])
-        head = [f"{n} ({gain_unit(n)})" for n in names] + ["k_is (N/m)", "drag (N·s/m)", "active"]
-        lines.append("  " + "  ".join(f"{h:>16}" for h in head))
-        for p in report["points"]:
-            cells = [f"{num(p['gains'][n], 6):>16}" for n in names]
-            cells += [f"{num(p['intersystem_stiffness'], 6):>16}", f"{num(p['drag'], 6):>16}"]
-            cells.append(f"{', '.join(p['active']) or '-':>16}")
+    pts = report["points"]
+    if pts:
+        names = list(pts[0]["gains"])
+        head = [*names, "intersystem_stiffness", "drag", "active"]
+        units = [gain_unit(n) for n in names] + [u["intersystem_stiffness"], u["drag"], ""]
+        width = max(12, *(len(h) for h in head))
+        lines.append("  " + "  ".join(f"{h:>{width}}" for h in head))
+        lines.append("  " + "  ".join(f"{'(' + x + ')' if x else '':>{width}}" for x in units))
+        gains = {n: zero_below_rounding([p["gains"][n] for p in pts]) for n in names}
+        for i, p in enumerate(pts):
+            cells = [f"{num(gains[n][i], 6):>{width}}" for n in names]
+            cells += [f"{num(p['intersystem_stiffness'], 6):>{width}}",
+                      f"{num(p['drag'], 6):>{width}}"]
+            cells.append(f"{', '.join(p['active']) or '-':>{width}}")
             lines.append("  " + "  ".join(cells))
     for key in ("csv", "plot"):
         if report.get(key):
@@ -508,32 +613,62 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def csv_table(report: Mapping[str, Any]) -> list[list[str]]:
+    """The rows of ``pareto --csv``: names (no units), units, then one row per point.
+
+    Columns: each gain, ``intersystem_stiffness``, ``drag``, each constraint's value (as in
+    :func:`constraint_json`: ``stable`` is the spectral abscissa) followed, for a constraint
+    searched only up to a bound, by ``<name>.searched_to``; then ``active`` (``;``-separated).
+    An unbounded or not-found value is ``inf`` (the ``searched_to`` column tells which). Values
+    are written in full (``repr``), exact gains included.
+    """
+    pts = report["points"]
+    if not pts:
+        return [[], []]
+    first = pts[0]
+    gains = list(first["gains"])
+    cons = list(first["constraints"])
+    searched = {c for c in cons if any(p["constraints"][c]["searched_to"] is not None for p in pts)}
+    names = [*gains, "intersystem_stiffness", "drag"]
+    units = [gain_unit(g) for g in gains] + [OBJECTIVE_UNITS["intersystem_stiffness"],
+                                             OBJECTIVE_UNITS["drag"]]
+    for c in cons:
+        unit = first["constraints"][c]["unit"]
+        names.append(c)
+        units.append(unit)
+        if c in searched:
+            names.append(f"{c}.searched_to")
+            units.append(unit)
+    names.append("active")
+    units.append("")
+    rows = [names, units]
+
+    def cell(x: float | None) -> str:
+        return "inf" if x is None else repr(float(x))
+
+    for p in pts:
+        row = [repr(p["gains"][g]) for g in gains]
+        row += [cell(p["intersystem_stiffness"]), cell(p["drag"])]
+        for c in cons:
+            row.append(cell(p["constraints"][c]["value"]))
+            if c in searched:
+                s = p["constraints"][c]["searched_to"]
+                row.append("" if s is None else repr(float(s)))
+        row.append(";".join(p["active"]))
+        rows.append(row)
+    return rows
+
+
 def write_csv(report: Mapping[str, Any], path: Path) -> None:
+    """Write :func:`csv_table` to ``path`` (recorded in the :data:`MANIFEST`)."""
     import csv
 
-    pts = report["points"]
-    gains = list(pts[0]["gains"]) if pts else []
-    cons = list(pts[0]["constraints"]) if pts else []
-    units = {c: pts[0]["constraints"][c]["unit"] for c in cons} if pts else {}
-    header = [f"{g} ({gain_unit(g)})" for g in gains]
-    header += ["intersystem_stiffness (N/m)", "drag (N·s/m)"]
-    header += [f"{c} ({units[c]})" if units[c] else c for c in cons]
-    header += ["active"]
     try:
         with path.open("w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(header)
-            for p in pts:
-                row = [repr(p["gains"][g]) for g in gains]
-                row += [repr(p["intersystem_stiffness"]), repr(p["drag"])]
-                row += ["inf" if p["constraints"][c]["value"] is None else repr(p["constraints"][c]["value"])
-                        for c in cons]
-                row.append(";".join(p["active"]))
-                w.writerow(row)
+            csv.writer(fh).writerows(csv_table(report))
         record_output(path)
     except OSError as exc:
         raise ProblemFileError(str(path), "--csv", f"cannot be written ({exc.strerror or exc})") from None
-
 
 
 def refuse_foreign(out_dir: Path, names: Sequence[str], key: str) -> None:

@@ -1,0 +1,144 @@
+"""Results the command reports that no single analysis returns as such.
+
+- :func:`loop_stability`: the poles and the stability verdict of a closed loop at its gains,
+  with or without exact delays (the rightmost characteristic roots then);
+- :func:`delay_root_locus`: the root locus under an exact delay along a gain (a bare gain name
+  of a teleoperator ties both sides) or a Table 1 parameter;
+- :func:`constraint_searched_to`: how far the search behind an unbounded constraint value went.
+
+Numerics only: nothing here prints or reads files.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .analysis.locus import RootLocus
+from .analysis.poles import damping, spectrum
+from .design.result import ConstraintValue
+from .models.closed_loop import ClosedLoop
+from .models.system import GAIN_UNITS, Effector, System
+from .params import PARAM_INFO
+
+__all__ = ["CONSTRAINT_SEARCH", "LoopStability", "constraint_searched_to", "delay_root_locus",
+           "loop_stability"]
+
+CONSTRAINT_SEARCH: Mapping[str, float] = {"Ke_max": 2.0, "common_gain_margin": 2.0}
+"""The multiple of its limit up to which :func:`teleop_design.design.evaluate.evaluate`
+searches a constraint's value (``inf`` beyond): the contact stiffness and the common gain
+margin, searched to twice the requirement (``evaluate._contact``, ``evaluate._common_margin``).
+Other constraint values are exact where infinite (``delay_max``: every delay stable)."""
+
+
+@dataclass(frozen=True)
+class LoopStability:
+    """The poles of a closed loop at its gains and whether it is stable.
+
+    Attributes
+    ----------
+    poles
+        The finite poles, rad/s (with an exact delay: the ``n_dynamic`` rightmost
+        characteristic roots of the delay system).
+    natural_frequency, damping
+        ``|s|`` (rad/s) and ``−Re s / |s|`` of each pole.
+    spectral_abscissa
+        The largest real part, rad/s (negative: stable).
+    condition
+        The largest eigenvalue condition number (``None`` with an exact delay).
+    stable
+        ``True`` only when the verdict is ``"stable"``.
+    stability
+        ``"stable"``, ``"unstable"`` or ``"undecided"`` (a pole within its error bound of the
+        axis, or delay roots that did not converge).
+    reason
+        Why undecided, else ``None``.
+    delay
+        Whether the loop has an exact delay.
+    """
+
+    poles: NDArray[np.complex128]
+    natural_frequency: NDArray[np.float64]
+    damping: NDArray[np.float64]
+    spectral_abscissa: float
+    condition: float | None
+    stable: bool
+    stability: str
+    reason: str | None
+    delay: bool
+
+
+def loop_stability(loop: ClosedLoop) -> LoopStability:
+    """The poles and stability verdict of ``loop`` at its gains (see :class:`LoopStability`).
+
+    Raises
+    ------
+    RequestError
+        The loop's algebraic part is singular at these gains.
+    """
+    if loop.has_delay:
+        from .analysis.delay import delay_spectrum
+
+        roots = delay_spectrum(loop, count=loop.n_dynamic)
+        poles, sa, cond = roots.roots, float(roots.spectral_abscissa), None
+        stable = bool(sa < 0 and roots.converged)
+        stability, reason = ("stable" if stable else "unstable"), None
+        if not roots.converged:
+            stability = "undecided"
+            reason = (f"the characteristic roots did not converge with {roots.n_nodes} "
+                      "collocation nodes")
+    else:
+        spec = spectrum(loop)
+        poles, sa, cond, stable = (spec.poles, float(spec.spectral_abscissa), spec.condition,
+                                   bool(spec.stable))
+        stability, reason = spec.stability, spec.reason
+    poles = np.asarray(poles, dtype=complex)
+    return LoopStability(poles, np.abs(poles), np.asarray(damping(poles), dtype=float), sa,
+                         None if cond is None else float(cond), stable, stability, reason,
+                         bool(loop.has_delay))
+
+
+def delay_root_locus(system: System, gains: Mapping[str, float], vary: str, low: float,
+                     high: float) -> RootLocus:
+    """The rightmost characteristic roots of ``system`` under its exact delay along ``vary``
+    over ``[low, high]`` (finite), as a :class:`~teleop_design.analysis.locus.RootLocus`
+    (``zeros`` ``None``; ``start`` the roots at ``low``).
+
+    ``vary`` is a gain (``"master.Kp"``; ``"Kp"`` of a teleoperator ties both sides) or a
+    Table 1 parameter (``"slave.Ke"``), whose unit the locus carries.
+
+    Raises
+    ------
+    RequestError
+        An unknown name or a bad range (from :func:`~teleop_design.analysis.delay.delay_locus`).
+    """
+    from .analysis.delay import delay_locus
+    from .analysis.path import parameter_loop
+
+    side, _, base = vary.rpartition(".")
+    if base in GAIN_UNITS:
+        loop = system.closed_loop(gains)
+        names: str | list[str] = vary
+        if not side and not isinstance(system, Effector):
+            names = [f"master.{base}", f"slave.{base}"]
+    else:
+        loop = parameter_loop(system, gains, vary)
+        names = vary
+    d = delay_locus(loop, names, low, high)
+    unit = GAIN_UNITS.get(base) or PARAM_INFO[base][0]
+    limits = d.limits if d.limits.unit else replace(d.limits, unit=unit)
+    return RootLocus(vary, unit, d.gains, d.roots, d.roots[0].copy(), None, limits)
+
+
+def constraint_searched_to(c: ConstraintValue) -> float | None:
+    """How far the value of ``c`` was searched, in its unit: ``None`` where the value is
+    exact (an infinite value is then unbounded), else :data:`CONSTRAINT_SEARCH` times the
+    limit (an infinite value means "none found up to there")."""
+    factor = CONSTRAINT_SEARCH.get(c.name)
+    if factor is None or not math.isfinite(c.limit):
+        return None
+    return factor * float(c.limit)
