@@ -321,6 +321,21 @@ def test_locus_json_schema(capsys) -> None:
         assert len(iv) == 2 and isinstance(iv[0], float) and (iv[1] is None or iv[1] > iv[0])
 
 
+def test_locus_json_carries_the_branches_to_replot(capsys) -> None:
+    # every branch point is a pole of the hand-written tenth-order model (model.md section 2)
+    # at that value of master.Kp: eigenvalues of a matrix with entries up to ~1e8 and poles up
+    # to ~1e4 rad/s, so 1e-7 relative to the largest pole covers LAPACK's backward error
+    r = run_json(["locus", DATA / "teleop.toml", "--to", "4e4"], capsys)
+    values, branches = r["values"], r["branches"]
+    assert len(values) == r["n_points"] and values == sorted(values)
+    assert len(branches) == 10 and all(len(b) == len(values) for b in branches)
+    assert r["units"]["values"] == "V/m" and r["units"]["branches"] == "rad/s"
+    for k in range(0, len(values), max(1, len(values) // 7)):
+        want = np.linalg.eigvals(teleop5({"Kp": values[k]}, {"Kp": 1e4}))
+        assert_same_poles([b[k] for b in branches], want, rtol=1e-7)
+    assert [b[0] for b in branches] == r["start_poles"]
+
+
 # --------------------------------------------------------------------------- reproduce
 
 
@@ -776,6 +791,65 @@ def test_impedance_json_and_plot(tmp_path, capsys) -> None:
     z0 = abs(complex(*r["Z"][0]))
     assert z0 == pytest.approx(a["metrics"]["free_space"]["stiffness"], rel=1e-2)
     assert isinstance(r["llewellyn"]["holds"], bool)
+
+
+def _eta(r: dict) -> np.ndarray:
+    """Llewellyn's eta from the JSON's own hybrid parameters (not from llewellyn())."""
+    h = {k: np.array([complex(*x) for x in r[k]]) for k in ("h11", "h12", "h21", "h22")}
+    p = h["h12"] * h["h21"]
+    return (2 * h["h11"].real * h["h22"].real - p.real) / np.abs(p)
+
+
+def test_impedance_over_a_frequency_range(capsys) -> None:
+    r = run_json(["impedance", DATA / "teleop.toml", "--omega", "10", "1e3"], capsys)
+    w = np.array(r["omega"])
+    assert w[0] == pytest.approx(10.0, rel=1e-12) and w[-1] == pytest.approx(1e3, rel=1e-12)
+    assert np.all(np.diff(w) > 0) and r["llewellyn"]["omega_range"] == [10.0, 1000.0]
+    # the verdict's minimum is the hybrid parameters' minimum over the grid, or below it (a
+    # refined minimum): the grid of 400 points resolves eta to ~1e-3 relative
+    eta = _eta(r)
+    assert r["llewellyn"]["worst_value"] <= eta.min() * (1 + 1e-9)
+    assert r["llewellyn"]["worst_value"] == pytest.approx(eta.min(), rel=1e-3)
+    rc, out, err = run(["impedance", DATA / "teleop.toml", "--omega", "10", "1e3"], capsys)
+    assert rc == 0 and "over [10, 1000] rad/s" in out
+
+
+@pytest.mark.parametrize("lo, hi, words", [
+    ("1e3", "10", "0 < MIN < MAX"), ("0", "10", "0 < MIN < MAX"), ("-1", "10", "0 < MIN"),
+    ("1", "inf", "< inf"), ("1", "ten", "must be a number"),
+])
+def test_impedance_bad_omega_is_exit_2_naming_it(lo, hi, words, capsys) -> None:
+    rc, out, err = run(["impedance", DATA / "teleop.toml", "--omega", lo, hi], capsys)
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "--omega" in err and words in err, err
+
+
+def test_llewellyn_borderline_is_said(capsys) -> None:
+    # the paper's gains: eta -> 1 from above as omega -> 0 (test_twoport's statement, seen here
+    # in the JSON's own hybrid parameters: eta - 1 is ~1e-9 at the lowest frequency, growing
+    # from there), so the verdict "holds" is borderline on two counts
+    r = run_json(["impedance", DATA / "teleop.toml"], capsys)
+    eta = _eta(r)
+    assert 0 <= eta[0] - 1 < 1e-6 and eta[1] > eta[0] and int(np.argmin(eta)) == 0
+    ll = r["llewellyn"]
+    assert ll["holds"] is True and ll["worst_condition"] == "eta" and ll["borderline"] is True
+    reasons = " ".join(ll["borderline_reasons"])
+    assert "within 1e-06" in reasons and "lowest tested frequency" in reasons
+    rc, out, err = run(["impedance", DATA / "teleop.toml"], capsys)
+    assert "holds, borderline" in out and "borderline: its minimum sits at the lowest" in out
+
+
+def test_llewellyn_clear_failure_is_not_borderline() -> None:
+    # test_twoport's "fails-Re-h11" case (a stable loop, Re h11 < 0 near the actuator/load
+    # mode): eta's minimum is far below 1 and inside the range
+    from teleop_design import Teleoperator
+    from teleop_design.analysis.twoport import llewellyn
+
+    g = {"master.Kp": 1e3, "slave.Kp": 2.7e3, "slave.Kf": 0.02, "master.Kd": 30.0}
+    res = llewellyn(Teleoperator(), g)
+    lo, hi = res.omega_range
+    assert not res.holds and res.worst_value < 0.95 and lo * 1.01 < res.worst_omega < hi / 1.01
+    assert res.borderline == ()
 
 
 def test_impedance_refuses_an_effector(capsys) -> None:

@@ -582,6 +582,12 @@ class Llewellyn:
         Largest real part of those poles, rad/s (``None`` with exact delays).
     omega_range
         The tested range, rad/s.
+    borderline
+        Why the verdict is borderline, one sentence each; empty when it is clear. A verdict
+        is borderline where the smallest ``η`` (or, without ``η``, the product condition
+        relative to its magnitude) is within :data:`LLEWELLYN_BORDERLINE` of its bound, or
+        where that minimum sits at an end of the tested range (the conditions may go lower
+        outside it).
     """
 
     holds: bool
@@ -594,6 +600,36 @@ class Llewellyn:
     clamped_stable: bool | None
     clamped_abscissa: float | None
     omega_range: tuple[float, float]
+    borderline: tuple[str, ...] = ()
+
+
+LLEWELLYN_BORDERLINE = 1e-6
+"""Relative distance of the smallest ``η`` from 1 (or of the product condition from 0) below
+which :func:`llewellyn` calls its verdict borderline. The conditions are computed to about
+1e-9 of their magnitudes (the test's own tolerance); Table 1 gives the parameters to 3 or 4
+significant digits, so a margin below 1e-6 is decided by digits the model does not have."""
+
+
+def _borderline(worst: ConditionMinimum, is_eta: bool, against: float, product_ok: bool,
+                lo: float, hi: float) -> tuple[str, ...]:
+    """The reasons the verdict at ``worst`` is borderline (see :attr:`Llewellyn.borderline`)."""
+    why = []
+    if is_eta:
+        gap, what = worst.value - 1.0, f"the smallest eta, {worst.value:.12g}, is"
+    else:
+        gap, what = worst.value / max(against, 1e-300), "the product condition is"
+    if np.isfinite(gap) and abs(gap) <= LLEWELLYN_BORDERLINE:
+        bound = "1" if is_eta else "0"
+        why.append(f"{what} within {LLEWELLYN_BORDERLINE:g} (relative) of {bound}")
+    elif is_eta and gap < 0 and product_ok:
+        why.append(f"{what} below 1 where |h12 h21| is negligible: the product condition holds "
+                   "there only within its tolerance (1e-9 of its magnitude)")
+    for end, name in ((lo, "lowest"), (hi, "highest")):
+        if abs(worst.omega - end) <= 1e-6 * end:
+            side = "below" if name == "lowest" else "above"
+            why.append(f"its minimum sits at the {name} tested frequency, {end:.6g} rad/s: "
+                       f"it may be smaller {side} the range")
+    return tuple(why)
 
 
 def _conditions(prob: PortProblem, w: Array) -> Array:
@@ -689,6 +725,8 @@ def llewellyn(
     ok = m11.value >= -1e-9 * s11 and m22.value >= -1e-9 * s22 and mp.value >= -1e-9 * sp
     me = refine(3)[0] if np.any(np.isfinite(values[3])) else None
     worst = me if me is not None else mp
+    borderline = _borderline(worst, me is not None, sp, mp.value >= -1e-9 * sp, float(lo),
+                             float(hi))
     if poles is None:
         cs, ca = None, None
     else:
@@ -698,6 +736,7 @@ def llewellyn(
         cs = bool(ca < -tol_p)
     holds = bool(ok and cs is not False)
     return Llewellyn(
-        holds, worst.omega, worst.value, m11, m22, mp, me, cs, ca, (float(lo), float(hi))
+        holds, worst.omega, worst.value, m11, m22, mp, me, cs, ca, (float(lo), float(hi)),
+        borderline,
     )
 

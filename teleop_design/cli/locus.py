@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -13,14 +13,16 @@ from ..analysis.locus import RootLocus, root_locus
 from ..analysis.path import Path as LocusPath
 from ..analysis.path import path_along
 from ..errors import ProblemFileError, RequestError
-from ..models.system import GAIN_UNITS, Effector
-from ..params import PARAM_INFO
+from ..models.system import GAIN_UNITS
 from ..problem_file import Problem, locus_end_problem, vary_problem
+from ..summaries import delay_root_locus
 from .output import (
     check_plot_path,
     finite_or_none,
     format_locus,
     gain_unit,
+    json_ready,
+    pairs,
     print_json,
     record_output,
 )
@@ -38,7 +40,11 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
     ``direction`` ``"unstable"`` or ``"stable"`` as the value increases through ``gain``, and
     ``method``), ``stable_intervals`` (closed-open ``[low, high]``, ``null`` for an unbounded
     end), ``n_points`` (values at which the poles were computed), ``start_poles`` and
-    ``zeros`` (``[real, imag]`` in rad/s; ``zeros`` is ``null`` where the path has none).
+    ``zeros`` (``[real, imag]`` in rad/s; ``zeros`` is ``null`` where the path has none),
+    ``values`` (the ``n_points`` values of ``vary``, increasing, in ``unit``) and ``branches``
+    (one list per branch of ``[real, imag]`` in rad/s, one pair per value, continuous in the
+    value: ``branches[j][k]`` is pole ``j`` at ``values[k]``; ``null`` where a pole is at
+    infinity). Under an exact delay the branches are the rightmost characteristic roots.
     """
     lim = locus.limits
     base = locus.vary.rpartition(".")[2]
@@ -65,10 +71,13 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
         ],
         "stable_intervals": [[finite_or_none(a), finite_or_none(b)] for a, b in lim.stable_intervals],
         "n_points": int(locus.gains.size),
-        "start_poles": [[float(p.real), float(p.imag)] for p in locus.start],
-        "zeros": None if locus.zeros is None else [[float(z.real), float(z.imag)] for z in locus.zeros],
+        "start_poles": pairs(locus.start),
+        "zeros": None if locus.zeros is None else pairs(locus.zeros),
+        "values": json_ready([float(x) for x in locus.gains]),
+        "branches": json_ready([pairs(locus.poles[:, j]) for j in range(locus.poles.shape[1])]),
         "units": {
-            "gain": lim.unit, "omega": "rad/s", "poles": "rad/s",
+            "gain": lim.unit, "values": lim.unit, "omega": "rad/s", "poles": "rad/s",
+            "branches": "rad/s",
             "fixed_gains": {k: gain_unit(k) for k in fixed},
         },
     }
@@ -145,9 +154,6 @@ def _path_for(problem: Problem, req: _LocusRequest) -> LocusPath:
 
 def _delay_locus(problem: Problem, req: _LocusRequest) -> RootLocus:
     """The locus under an exact delay: rightmost roots along a gain or an affine parameter."""
-    from ..analysis.delay import delay_locus
-    from ..analysis.path import parameter_loop
-
     problem_with_vary = vary_problem(problem.system, req.vary)
     if problem_with_vary:
         raise ProblemFileError(problem.source, req.vary_key, problem_with_vary)
@@ -157,26 +163,15 @@ def _delay_locus(problem: Problem, req: _LocusRequest) -> RootLocus:
             "with an exact delay the crossings go on without bound as the value grows: "
             "give a finite range (--from, --to)",
         )
-    side, _, base = req.vary.rpartition(".")
-    loop = problem.system.closed_loop(problem.gains)
+    base = req.vary.rpartition(".")[2]
+    if base not in GAIN_UNITS and req.low < 0:
+        raise ProblemFileError(
+            problem.source, req.low_key, f"{req.vary} is a physical parameter and cannot be negative"
+        )
     try:
-        if base in GAIN_UNITS:
-            names: str | list[str] = req.vary
-            if not side and not isinstance(problem.system, Effector):
-                names = [f"master.{base}", f"slave.{base}"]
-        else:
-            if req.low < 0:
-                raise ProblemFileError(
-                    problem.source, req.low_key, f"{req.vary} is a physical parameter and cannot be negative"
-                )
-            loop = parameter_loop(problem.system, problem.gains, req.vary)
-            names = req.vary
-        d = delay_locus(loop, names, req.low, req.high)
+        return delay_root_locus(problem.system, problem.gains, req.vary, req.low, req.high)
     except RequestError as exc:
         raise blame(problem, exc, req.vary_key) from None
-    unit = GAIN_UNITS.get(base) or PARAM_INFO[base][0]
-    limits = d.limits if d.limits.unit else replace(d.limits, unit=unit)
-    return RootLocus(req.vary, unit, d.gains, d.roots, d.roots[0].copy(), None, limits)
 
 
 def _save_plot(locus: RootLocus, path: Path, title: str) -> None:

@@ -484,7 +484,8 @@ def format_impedance(report: Mapping[str, Any]) -> str:
         f"{'|h21|':>8}  {'|h22| (m/(N·s))':>15}"
     )
     omega = np.asarray(report["omega"])
-    decades = np.unique(np.clip(np.searchsorted(omega, 10.0 ** np.arange(-3, 7)), 0, omega.size - 1))
+    marks = 10.0 ** np.arange(np.floor(np.log10(omega[0])), np.ceil(np.log10(omega[-1])) + 1)
+    decades = np.unique(np.clip(np.searchsorted(omega, marks), 0, omega.size - 1))
     for i in decades:
         mag = {k: abs(complex(*report[k][i])) for k in ("Z", "h11", "h12", "h21", "h22")}
         lines.append(
@@ -493,10 +494,16 @@ def format_impedance(report: Mapping[str, Any]) -> str:
         )
     ll = report["llewellyn"]
     verdict = "holds" if ll["holds"] else "fails"
+    if ll["borderline"]:
+        verdict += ", borderline"
+    what, need = (("smallest eta", ">= 1") if ll["worst_condition"] == "eta"
+                  else ("smallest product condition", ">= 0"))
+    lo, hi = ll["omega_range"]
     lines.append(
-        f"Llewellyn absolute stability: {verdict} (smallest eta {num(ll['worst_value'])} at "
-        f"{num(ll['worst_omega'])} rad/s; needs >= 1)"
+        f"Llewellyn absolute stability over [{num(lo, 4)}, {num(hi, 4)}] rad/s: {verdict} "
+        f"({what} {num(ll['worst_value'], 10)} at {num(ll['worst_omega'])} rad/s; needs {need})"
     )
+    lines += [f"  borderline: {why}" for why in ll["borderline_reasons"]]
     if report.get("plot"):
         lines.append(f"plot written: {report['plot']}")
     return "\n".join(lines)

@@ -151,10 +151,14 @@ def build_parser() -> argparse.ArgumentParser:
             "frequency, exact delays included, and Llewellyn's absolute-stability test; "
             "--plot draws their Bode plots beside the ideal values."
         ),
-        epilog="example:\n  teleop-design impedance problems/design_default.toml --plot impedance.png",
+        epilog="examples:\n  teleop-design impedance problems/design_default.toml --plot impedance.png\n"
+        "  teleop-design impedance problems/design_default.toml --omega 0.1 1e4 --json",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("problem", metavar="PROBLEM.toml", help="problem file (a teleoperator)")
+    p.add_argument("--omega", nargs=2, metavar=("MIN", "MAX"),
+                   help="frequency range in rad/s, 0 < MIN < MAX (default: the loop's own, from "
+                   "a hundredth of its slowest pole to a hundred times its fastest)")
     p.add_argument(
         "--plot", metavar="FILE",
         help=f"draw the Bode plots to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if teleop-design wrote it)",
