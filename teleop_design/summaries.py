@@ -130,7 +130,9 @@ def delay_root_locus(system: System, gains: Mapping[str, float], vary: str, low:
         names = vary
     d = delay_locus(loop, names, low, high)
     unit = GAIN_UNITS.get(base) or PARAM_INFO[base][0]
-    limits = d.limits if d.limits.unit else replace(d.limits, unit=unit)
+    # named as asked, as the delay-free locus is ("Kp", tied on both sides; not the sum-like
+    # "master.Kp+slave.Kp" of delay_locus)
+    limits = replace(d.limits, vary=vary, unit=d.limits.unit or unit)
     return RootLocus(vary, unit, d.gains, d.roots, d.roots[0].copy(), None, limits)
 
 

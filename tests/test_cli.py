@@ -336,6 +336,21 @@ def test_locus_json_carries_the_branches_to_replot(capsys) -> None:
     assert [b[0] for b in branches] == r["start_poles"]
 
 
+def test_tied_gains_read_as_tied_with_and_without_an_exact_delay(tmp_path, capsys) -> None:
+    # a bare Kp of a teleoperator sets master.Kp = slave.Kp: labelled so, never as a sum
+    delay = _write(tmp_path, "delay.toml", TELEOP_KP.replace("10000.0", "3000.0")
+                   + '[channel]\nmodel = "delay"\nT = 0.002\n')
+    for f, argv in ((DATA / "teleop.toml", []), (delay, ["--from", "100", "--to", "1e4"])):
+        r = run_json(["locus", f, "--vary", "Kp", *argv], capsys)
+        assert r["vary"] == "Kp" and r["tied"] == ["master.Kp", "slave.Kp"], f
+        assert r["crossings"] and "master.Kp" not in r["fixed_gains"]
+        rc, out, err = run(["locus", f, "--vary", "Kp", *argv], capsys)
+        assert rc == 0 and "Kp+" not in out and "tied: master.Kp = slave.Kp" in out
+        assert "\n  Kp = " in out
+    r = run_json(["locus", DATA / "teleop.toml"], capsys)  # one gain: nothing tied
+    assert r["vary"] == "master.Kp" and r["tied"] is None
+
+
 # --------------------------------------------------------------------------- reproduce
 
 

@@ -13,7 +13,7 @@ from ..analysis.locus import RootLocus, root_locus
 from ..analysis.path import Path as LocusPath
 from ..analysis.path import path_along
 from ..errors import ProblemFileError, RequestError
-from ..models.system import GAIN_UNITS
+from ..models.system import GAIN_UNITS, Effector
 from ..problem_file import Problem, locus_end_problem, vary_problem
 from ..summaries import delay_root_locus
 from .output import (
@@ -34,7 +34,9 @@ __all__ = ["locus_report", "run"]
 def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
     """The root locus of ``problem`` as a JSON-ready dictionary.
 
-    Keys: ``title``, ``source``, ``vary``, ``unit``, ``range`` (``[low, high]`` actually
+    Keys: ``title``, ``source``, ``vary``, ``tied`` (the gains ``vary`` sets together, equal:
+    ``["master.Kp", "slave.Kp"]`` for a bare ``Kp`` of a teleoperator; else ``null``),
+    ``unit``, ``range`` (``[low, high]`` actually
     covered, ``null`` for an infinite end), ``fixed_gains``, ``crossings`` (each with
     ``gain`` in ``unit``, ``omega`` in rad/s, ``null`` for a pole through infinity,
     ``direction`` ``"unstable"`` or ``"stable"`` as the value increases through ``gain``, and
@@ -53,10 +55,14 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
         for k, v in problem.system.closed_loop(problem.gains).gains.items()
         if not (k == locus.vary or (base in GAIN_UNITS and k.endswith("." + locus.vary)))
     }
+    tied = None
+    if base in GAIN_UNITS and "." not in locus.vary and not isinstance(problem.system, Effector):
+        tied = [f"master.{base}", f"slave.{base}"]
     return {
         "title": problem.title,
         "source": problem.source,
         "vary": lim.vary,
+        "tied": tied,
         "unit": lim.unit,
         "range": [finite_or_none(lim.low), finite_or_none(lim.high)],
         "fixed_gains": fixed,

@@ -276,7 +276,9 @@ def format_locus(report: Mapping[str, Any]) -> str:
     lines = [f"{report['title']}  ({report['source']})"]
     lo = "(-inf" if low is None else f"[{num(low)}"
     hi = "inf)" if high is None else f"{num(high)}]"
-    lines.append(f"root locus of {vary} ({unit}) over {lo}, {hi} {unit}: {report['n_points']} values")
+    tied = report.get("tied")
+    what = f"{vary} ({unit}; tied: {' = '.join(tied)})" if tied else f"{vary} ({unit})"
+    lines.append(f"root locus of {what} over {lo}, {hi} {unit}: {report['n_points']} values")
     units = report["units"]["fixed_gains"]
     if report["fixed_gains"]:
         lines.append(
