@@ -767,6 +767,26 @@ def test_analyze_metrics_and_margins(capsys) -> None:
     assert r["units"]["margins"]["delay_margin"] == "s"
 
 
+def test_analyze_tells_unbounded_from_none_found_up_to_the_search(tmp_path, capsys) -> None:
+    # Under 2 ms of delay each way the tied Kp loses stability at 4018.59 V/m per side (the
+    # delay locus of test_tied_gains...): at Kp = 500 V/m, four times is 2000 V/m, so no
+    # crossing lies in the searched range: "none found up to 4x" (not "unbounded"), and the
+    # locus along master.Kp over that range agrees (no crossing).
+    f = _write(tmp_path, "d.toml", TELEOP_KP.replace("10000.0", "500.0")
+               + '[channel]\nmodel = "delay"\nT = 0.002\n')
+    r = run_json(["analyze", f], capsys)
+    gm = r["margins"]["gain_margins"]
+    assert gm["master.Kp"] == {"value": None, "searched_to": 4.0}
+    assert r["margins"]["delay_margin"]["searched_to"] is None  # the delay margin is exact
+    loc = run_json(["locus", f, "--vary", "master.Kp", "--from", "0", "--to", "2000"], capsys)
+    assert loc["crossings"] == []
+    rc, out, err = run(["analyze", f], capsys)
+    assert rc == 0 and "gain margin master.Kp  none found up to 4× (searched)" in out
+    # delay-free: exact, so the same wording never appears
+    rc, out, err = run(["analyze", DATA / "teleop.toml"], capsys)
+    assert rc == 0 and "searched" not in out
+
+
 def test_analyze_exact_delay_matches_high_order_pade(tmp_path, capsys) -> None:
     delay = _write(tmp_path, "delay.toml", TELEOP_KP.replace("10000.0", "3000.0")
                    + '[channel]\nmodel = "delay"\nT = 0.001\n')

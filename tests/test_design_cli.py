@@ -133,7 +133,23 @@ def test_progress_bar_only_on_a_terminal_and_never_under_json(small, capsys, mon
     rc, out, err = run(["pareto", small, "--json"], capsys, monkeypatch, tty=True)
     assert rc == 0 and err == "" and json.loads(out)["status"] == "ok"
     monkeypatch.undo()
-    rc, out, err = run(["pareto", small], capsys)  # stderr not a terminal
+    monkeypatch.setattr(cli.output, "LINES_AFTER_S", float("inf"))
+    rc, out, err = run(["pareto", small], capsys)  # stderr not a terminal, a short run
+    assert rc == 0 and err == ""
+
+
+def test_progress_lines_off_a_terminal_for_a_long_run(small, capsys, monkeypatch) -> None:
+    # "long" is LINES_AFTER_S of wall time (3 s): 0 here, so that every run counts as long
+    monkeypatch.setattr(cli.output, "LINES_AFTER_S", 0.0)
+    rc, out, err = run(["pareto", small], capsys)
+    lines = err.splitlines()
+    assert rc == 0 and "\r" not in err and lines and err.endswith("\n")
+    assert all(x.startswith("pareto (grid): ") and " after " in x for x in lines), err
+    assert lines[-1].startswith("pareto (grid): 100% after ") and len(lines) <= 5
+    rc, out, err = run(["design", small], capsys)
+    assert rc == 0 and err.splitlines()[-1].endswith(
+        "; verifying the recommendation (exact roots, margins, simulations) ...")
+    rc, out, err = run(["design", small, "--json"], capsys)  # never under --json
     assert rc == 0 and err == ""
 
 
@@ -349,3 +365,97 @@ def test_a_method_that_failed_exits_4_and_says_so(small, tmp_path, capsys) -> No
         assert err.count("\n") == 1 and str(p) in err and "the placement method failed" in err
         r = json.loads(out)
         assert (r["front"] if cmd == "design" else r)["status"] == "failed"
+
+
+# --------------------------------------------------------------------------- options, outputs
+
+
+def test_workers_reach_the_library(small, capsys, monkeypatch) -> None:
+    import teleop_design.design.front as front
+
+    seen, real = [], front.pareto_front
+
+    def spy(*args, **kw):
+        seen.append(kw.get("workers"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(front, "pareto_front", spy)
+    rc, out, _ = run(["pareto", small, "--workers", "3", "--json"], capsys)
+    assert rc == 0 and seen == [3]
+    rc, _, _ = run(["design", small, "--workers", "2"], capsys)
+    assert rc == 0 and seen == [3, 2]
+    rc, _, _ = run(["pareto", small], capsys)  # the default: this process
+    assert rc == 0 and seen == [3, 2, 1]
+
+
+@pytest.mark.parametrize("value, words", [
+    ("0", "from 1 to 256"), ("257", "from 1 to 256"), ("-1", "from 1 to 256"),
+    ("two", "must be an integer"), ("1.5", "must be an integer"),
+])
+@pytest.mark.parametrize("command", ["pareto", "design"])
+def test_bad_workers_is_exit_2_naming_it(command, value, words, small, capsys) -> None:
+    rc, out, err = run([command, small, "--workers", value], capsys)
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "--workers" in err and words in err, err
+
+
+def test_every_json_document_has_a_schema_version(small, tmp_path, capsys) -> None:
+    data = Path(__file__).parent / "data"
+    for argv in (["analyze", data / "teleop.toml"], ["locus", data / "teleop.toml"],
+                 ["impedance", data / "teleop.toml"], ["pareto", small], ["design", small]):
+        rc, out, err = run([*argv, "--json"], capsys)
+        r = json.loads(out)
+        assert rc == 0 and list(r)[0] == "schema_version"
+        assert r["schema_version"] == cli.output.SCHEMA_VERSION == 2, argv
+
+
+def test_stable_is_the_spectral_abscissa_everywhere(small, capsys) -> None:
+    # one sign convention: the rightmost root's real part (rad/s, negative: stable), as the
+    # text says ("rightmost root at -x rad/s"); checked against the roots themselves
+    rc, out, err = run(["design", small, "--json"], capsys)
+    r = json.loads(out)
+    st = r["constraints"]["stable"]
+    rightmost = max(re for re, _ in r["roots"])
+    assert st["quantity"] == "spectral_abscissa" and st["sense"] == "<" and st["limit"] == 0.0
+    assert st["value"] == r["spectral_abscissa"] == r["margins"]["spectral_abscissa"] == rightmost
+    assert st["value"] < 0 and st["unit"] == "rad/s"
+    for p in r["front"]["points"]:
+        assert p["constraints"]["stable"]["value"] < 0
+    rc, text, _ = run(["design", small], capsys)
+    assert f"rightmost root at {st['value']:.5g} rad/s" in text
+
+
+def test_unbounded_and_searched_are_told_apart(small, capsys) -> None:
+    rc, out, err = run(["design", small, "--json"], capsys)
+    r = json.loads(out)
+    # delay-free: the gain margins are exact (searched_to null), the common one finite; the
+    # contact range is exact over Ke >= 0 and no Ke destabilizes: unbounded
+    cgm = r["margins"]["common_gain_margin"]
+    assert cgm["searched_to"] is None
+    assert cgm["value"] == pytest.approx(PAPER_SUM_LIMIT / (2 * r["gains"]["master.Kp"]), rel=2e-4)
+    assert r["contact_range"]["critical_Ke"] == {"value": None, "searched_to": None}
+    # the constraint's value is searched to twice its requirement (evaluate's search)
+    c = r["constraints"]["common_gain_margin"]
+    assert c["searched_to"] == 3.0 and c["value"] == pytest.approx(cgm["value"], rel=1e-6)
+
+
+def test_gains_below_rounding_print_as_zero() -> None:
+    from teleop_design.cli.output import format_pareto, zero_below_rounding
+
+    # 6 significant digits of the largest, 0.00962409, are steps of 1e-8; below half a step: 0
+    assert zero_below_rounding([0.00962409, 1.69778e-30, 4e-9, 6e-9]) == [
+        0.00962409, 0.0, 0.0, 6e-9]
+    assert zero_below_rounding([1e-30, 2e-30]) == [1e-30, 2e-30]  # tiny everywhere: kept
+    assert zero_below_rounding([20000.0, 0.04, 0.06]) == [20000.0, 0.0, 0.06]  # step 0.1
+    assert zero_below_rounding([0.0, 0.0]) == [0.0, 0.0]
+    point = {"intersystem_stiffness": 9152.1, "drag": 138.589, "active": [], "constraints": {}}
+    report = {
+        "title": "t", "source": "s", "method": "placement", "status": "ok", "message": "",
+        "evaluations": 10, "seconds": 1.0, "hypervolume": 1.0,
+        "units": {"hypervolume": "(N/m)·(N·s/m)", "intersystem_stiffness": "N/m",
+                  "drag": "N·s/m"},
+        "points": [{**point, "gains": {"master.Kf": 0.00962409}},
+                   {**point, "gains": {"master.Kf": 1.69778e-30}}],
+    }
+    rows = format_pareto(report).splitlines()[4:]
+    assert rows[0].split()[0] == "0.00962409" and rows[1].split()[0] == "0"

@@ -580,11 +580,14 @@ def zero_below_rounding(values: Sequence[float], digits: int = 6) -> list[float]
     """``values`` (one gain over a front) with those below the rounding of the largest set to 0.
 
     Printed with ``digits`` significant digits, the largest magnitude ``M`` of the gain over
-    the front shows steps of ``M · 10^-(digits-1)``; a value smaller than half a step rounds
-    to 0 on that scale and is printed as 0 (``1.7e-30`` V/N beside ``0.0096`` V/N: a solver's
-    zero, not a design quantity). The JSON and CSV keep the exact values."""
+    the front shows its last digit in steps of ``10^(floor(log10 M) - digits + 1)``; a value
+    smaller than half that step rounds to 0 on the largest's scale and is printed as 0
+    (``1.7e-30`` V/N beside ``0.00962409`` V/N, whose step is 1e-8: a solver's zero, not a
+    design quantity). The JSON and CSV keep the exact values."""
     top = max((abs(float(v)) for v in values), default=0.0)
-    floor = 0.5 * top * 10.0 ** -(digits - 1)
+    if not (top > 0 and math.isfinite(top)):
+        return [float(v) for v in values]
+    floor = 0.5 * 10.0 ** (math.floor(math.log10(top)) - digits + 1)
     return [0.0 if abs(float(v)) < floor else float(v) for v in values]
 
 
