@@ -700,7 +700,7 @@ def test_locus_plot_writes_file(suffix, magic, capsys, tmp_path) -> None:
     assert f.read_bytes().startswith(magic)
     rc, out, err = run(["locus", E5, "--plot", f], capsys)  # its own output: rewritten
     assert rc == 0 and f"plot written: {f}" in out
-    assert f.name in (tmp_path / cli.output.MANIFEST).read_text()
+    assert f.name in (tmp_path / cli.files.MANIFEST).read_text()
 
 
 def test_outputs_never_overwrite_the_input_or_a_link(monkeypatch, capsys, tmp_path) -> None:
@@ -717,7 +717,7 @@ def test_outputs_never_overwrite_the_input_or_a_link(monkeypatch, capsys, tmp_pa
     before = p.read_bytes()
     rc, out, err = run(["pareto", p, "--csv", p], capsys)
     assert rc == 2 and "problem file" in err and "--csv" in err and p.read_bytes() == before
-    (tmp_path / cli.output.MANIFEST).write_text("P.toml\n")  # even when listed as an output
+    (tmp_path / cli.files.MANIFEST).write_text("P.toml\n")  # even when listed as an output
     rc, out, err = run(["pareto", p, "--csv", tmp_path / "." / "P.toml"], capsys)
     assert rc == 2 and p.read_bytes() == before
     # a dangling symbolic link named like an output is the user's: refused, not replaced

@@ -11,12 +11,18 @@ from typing import Any, NoReturn, TextIO
 
 from ..errors import ProblemFileError, RequestError
 from ..problem_file import Problem
+from .files import (
+    check_file_path,
+    check_plot_path,
+    record_output,
+    refuse_foreign,
+    write_csv,
+    write_outputs,
+)
 from .output import (
     MARGIN_UNITS,
     OBJECTIVE_UNITS,
     bound,
-    check_file_path,
-    check_plot_path,
     constraint_json,
     format_pareto,
     gain_unit,
@@ -25,10 +31,6 @@ from .output import (
     pairs,
     print_json,
     progress_bar,
-    record_output,
-    refuse_foreign,
-    write_csv,
-    write_outputs,
 )
 from .problem import DesignProblem, blame, design_options, load_design, positive_number
 

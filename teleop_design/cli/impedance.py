@@ -13,7 +13,8 @@ import numpy as np
 from ..errors import ProblemFileError, RequestError
 from ..models.system import Effector
 from ..problem_file import Problem
-from .output import check_plot_path, format_impedance, json_ready, pairs, print_json, record_output
+from .files import check_plot_path, record_output
+from .output import format_impedance, json_ready, pairs, print_json
 from .problem import blame, load, number
 
 __all__ = ["impedance_report", "run"]

@@ -16,16 +16,8 @@ from ..errors import ProblemFileError, RequestError
 from ..models.system import GAIN_UNITS, Effector
 from ..problem_file import Problem, locus_end_problem, vary_problem
 from ..summaries import delay_root_locus
-from .output import (
-    check_plot_path,
-    finite_or_none,
-    format_locus,
-    gain_unit,
-    json_ready,
-    pairs,
-    print_json,
-    record_output,
-)
+from .files import check_plot_path, record_output
+from .output import finite_or_none, format_locus, gain_unit, json_ready, pairs, print_json
 from .problem import blame, load, number
 
 __all__ = ["locus_report", "run"]

@@ -8,7 +8,8 @@ from typing import Any, NoReturn
 
 from .. import __version__
 from . import analyze, design, impedance, locus, reproduce
-from .output import MANIFEST, PLOT_SUFFIXES, PROG
+from .files import MANIFEST, PLOT_SUFFIXES
+from .output import PROG
 from .problem import DEFAULT_DESIGN
 
 __all__ = ["UsageError", "build_parser"]
@@ -174,8 +175,8 @@ def build_parser() -> argparse.ArgumentParser:
             "non-dominated designs trading intersystem stiffness (N/m) against slew drag "
             "(N·s/m), each meeting every constraint of the problem in every scenario "
             "(re-evaluated exactly), with the constraint values and which are active, and the "
-            "front's hypervolume. A progress bar is drawn on stderr when it is a terminal "
-            "(never under --json). Exit status: 0 a front was found; 2 bad input, or an "
+            "front's hypervolume. Progress goes to stderr (never under --json): a bar on a "
+            "terminal, elsewhere a line per quarter once the run has lasted 3 s. Exit status: 0 a front was found; 2 bad input, or an "
             "infeasible problem (the request cannot be met; the binding constraint is named); "
             "3 an internal error; 4 the method failed (none of the designs it proposed is "
             "feasible, which says nothing about the problem: try --method grid)."
@@ -189,7 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("problem", metavar="PROBLEM.toml", help="problem file with a [design] table")
     _design_arguments(p)
-    p.add_argument("--csv", metavar="FILE", help="also write the front as CSV (an existing file only if teleop-design wrote it)")
+    p.add_argument("--csv", metavar="FILE", help="also write the front as CSV: names in the first row, units in the second (an "
+                   "existing file only if teleop-design wrote it)")
     p.add_argument(
         "--plot", metavar="FILE",
         help=f"also draw the front to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if teleop-design wrote it)",
@@ -209,7 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
             "Where the recommendation fails that verification, the nearest front point that "
             "passes is recommended instead, and the reason the first was rejected is given. "
             "Without PROBLEM.toml the paper's teleoperator under 2 ms of channel delay is "
-            "designed, and its defaults are printed. --report DIR writes a Markdown report "
+            "designed, and its defaults are printed. Progress goes to stderr as for pareto. "
+            "--report DIR writes a Markdown report "
             "with figures; files in DIR that teleop-design did not write are never "
             "overwritten. Exit status: 0 verified; 1 recommended but not verified (the "
             "issues are listed); 2 bad input, an infeasible problem (the request cannot be "

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import TextIO
 
-from .output import check_out_dir, refuse_foreign, write_outputs
+from .files import check_out_dir, refuse_foreign, write_outputs
 
 __all__ = ["run"]
 
