@@ -283,6 +283,68 @@ def test_huge_integer_and_deep_nesting_name_the_file(tmp_path, capsys) -> None:
         assert rc == 2 and err.count("\n") == 1 and str(f) in err and words in err, err
 
 
+# --------------------------------------------------------------------------- option values
+
+
+_OPTION_VALUES = st.one_of(
+    st.sampled_from(["0", "-1", "1", "2", "257", "1e300", "-1e300", "1e-300", "nan", "inf",
+                     "-inf", "", " ", "x", "1.5", "0x10", "1_0", "9" * 400, "１"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(min_value=-10**6, max_value=10**6).map(str),
+)
+_SMALL_DESIGN = """title = "Small design"
+[system]
+kind = "teleoperator"
+[channel]
+model = "none"
+[design]
+method = "grid"
+points = 3
+[design.variables]
+Kp = { low = 500.0, high = 16000.0, scale = "log", tied = true }
+[design.constraints]
+common_gain_margin = 1.5
+"""
+
+
+@settings(max_examples=40, **SETTINGS)
+@given(option=st.sampled_from(["--workers", "--omega", "--points", "--max-drag", "--from",
+                               "--to"]),
+       values=st.lists(_OPTION_VALUES, min_size=2, max_size=2))
+def test_option_values_are_a_result_or_one_line_naming_the_option(option, values,
+                                                                  tmp_path_factory, capsys):
+    """Every numeric option, given any text: status 0, or 2 and one line naming the option
+    (argparse's own message for a non-integer says ``argument --workers``)."""
+    teleop = ROOT / "tests" / "data" / "teleop.toml"
+    if option in ("--workers", "--points", "--max-drag"):
+        f = tmp_path_factory.mktemp("opt") / "small.toml"
+        f.write_text(_SMALL_DESIGN, encoding="utf-8")
+        cmd = "design" if option == "--max-drag" else "pareto"
+        argv = [cmd, str(f), f"{option}={values[0]}"]
+    elif option == "--omega":
+        f = teleop
+        argv = ["impedance", str(f), "--omega", *values]
+    else:
+        f = teleop
+        argv = ["locus", str(f), f"{option}={values[0]}"]
+    lines_after, cli.output.LINES_AFTER_S = cli.output.LINES_AFTER_S, math.inf  # no progress
+    try:
+        with watchdog():
+            rc = cli.main(argv)
+    finally:
+        cli.output.LINES_AFTER_S = lines_after
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    if option == "--max-drag" and rc == 2 and "smallest" in err:
+        assert out  # a --max-drag below every drag: the design is printed, then the line
+    if rc == 0:
+        assert err == "" and out
+        return
+    assert rc == 2, (argv, rc, err)
+    assert err.startswith("teleop-design: error: ") and err.count("\n") == 1, err
+    assert option in err, (argv, err)
+
+
 # --------------------------------------------------------------------------- library calls
 
 
