@@ -168,6 +168,52 @@ def _format_params(changed: Mapping[str, float]) -> str:
 
 
 
+def _criteria_lines(report: Mapping[str, Any]) -> list[str]:
+    """The criteria and margins of :func:`format_analyze`."""
+    lines: list[str] = []
+    m = report["metrics"]
+    fs = m["free_space"]
+    na = m.get("not_applicable", {})
+
+    def crit(name: str, text: str) -> str:
+        return f"not applicable: {na[name]}" if name in na else text
+
+    lines.append("criteria:")
+    lines.append("  intersystem stiffness  " + crit(
+        "intersystem_stiffness", f"{num(m['intersystem_stiffness'])} N/m"))
+    lines.append("  free space             " + crit(
+        "free_space",
+        f"spring {num(fs['stiffness'])} N/m, slew drag {num(fs['drag'])} N·s/m, "
+        f"apparent mass {num(fs['mass'])} kg",
+    ))
+    if report["system"]["kind"] == "teleoperator":
+        lines.append("  force reflection       " + crit(
+            "force_reflection_ratio", f"{num(m['force_reflection_ratio'])} (ratio at 0 Hz)"))
+        bw = m["force_bandwidth"]
+        lines.append("  force bandwidth        " + crit(
+            "force_bandwidth", "none found" if bw is None else num(bw) + " rad/s"))
+    ke = m["critical_Ke"]
+    lines.append("  critical Ke            " + crit(
+        "critical_Ke", "none (no Ke destabilizes)" if ke is None else num(ke) + " N/m"))
+    mg = report["margins"]
+    if mg is not None:
+        lines.append("margins:")
+        zeta = mg["min_damping"]
+        lines.append(f"  smallest damping       {'no complex poles' if zeta is None else f'{zeta:.4f}'}")
+        for k, v in mg["gain_margins"].items():
+            lines.append(f"  gain margin {k:<10} {bound_text(v, times=True)}")
+        lines.append(f"  common gain margin     {bound_text(mg['common_gain_margin'], times=True)}")
+        dm = mg["delay_margin"]
+        if dm is None:
+            text = "not applicable (no channel)"
+        elif dm["value"] is None:
+            text = "unbounded: no extra delay destabilizes"
+        else:
+            text = num(dm["value"]) + " s (extra, both ways)"
+        lines.append(f"  delay margin           {text}")
+    return lines
+
+
 def format_analyze(report: Mapping[str, Any]) -> str:
     """The text form of :func:`analyze_report`."""
     sysd = report["system"]
@@ -216,46 +262,7 @@ def format_analyze(report: Mapping[str, Any]) -> str:
         lines.append(f"stable:      undecided at this conditioning: {report['stability_reason']}")
     else:
         lines.append(f"stable:      {'yes' if verdict == 'stable' else 'no'}")
-    m = report["metrics"]
-    fs = m["free_space"]
-    na = m.get("not_applicable", {})
-
-    def crit(name: str, text: str) -> str:
-        return f"not applicable: {na[name]}" if name in na else text
-
-    lines.append("criteria:")
-    lines.append("  intersystem stiffness  " + crit(
-        "intersystem_stiffness", f"{num(m['intersystem_stiffness'])} N/m"))
-    lines.append("  free space             " + crit(
-        "free_space",
-        f"spring {num(fs['stiffness'])} N/m, slew drag {num(fs['drag'])} N·s/m, "
-        f"apparent mass {num(fs['mass'])} kg",
-    ))
-    if report["system"]["kind"] == "teleoperator":
-        lines.append("  force reflection       " + crit(
-            "force_reflection_ratio", f"{num(m['force_reflection_ratio'])} (ratio at 0 Hz)"))
-        bw = m["force_bandwidth"]
-        lines.append("  force bandwidth        " + crit(
-            "force_bandwidth", "none found" if bw is None else num(bw) + " rad/s"))
-    ke = m["critical_Ke"]
-    lines.append("  critical Ke            " + crit(
-        "critical_Ke", "none (no Ke destabilizes)" if ke is None else num(ke) + " N/m"))
-    mg = report["margins"]
-    if mg is not None:
-        lines.append("margins:")
-        zeta = mg["min_damping"]
-        lines.append(f"  smallest damping       {'no complex poles' if zeta is None else f'{zeta:.4f}'}")
-        for k, v in mg["gain_margins"].items():
-            lines.append(f"  gain margin {k:<10} {bound_text(v, times=True)}")
-        lines.append(f"  common gain margin     {bound_text(mg['common_gain_margin'], times=True)}")
-        dm = mg["delay_margin"]
-        if dm is None:
-            text = "not applicable (no channel)"
-        elif dm["value"] is None:
-            text = "unbounded: no extra delay destabilizes"
-        else:
-            text = num(dm["value"]) + " s (extra, both ways)"
-        lines.append(f"  delay margin           {text}")
+    lines += _criteria_lines(report)
     return "\n".join(lines)
 
 

@@ -94,6 +94,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser = add_parser  # type: ignore[method-assign]
 
+    _add_analyze(sub)
+    _add_locus(sub)
+    _add_impedance(sub)
+    _add_pareto(sub)
+    _add_design(sub)
+    _add_reproduce(sub)
+    return parser
+
+
+def _add_analyze(sub: Any) -> None:
+    """The ``analyze`` subcommand."""
     p = sub.add_parser(
         "analyze",
         help="the closed loop at the file's gains: model, poles, stability",
@@ -109,6 +120,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=analyze.run)
 
+
+def _add_locus(sub: Any) -> None:
+    """The ``locus`` subcommand."""
     p = sub.add_parser(
         "locus",
         help="root locus along one gain or parameter, with exact stability limits",
@@ -142,6 +156,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=locus.run)
 
+
+def _add_impedance(sub: Any) -> None:
+    """The ``impedance`` subcommand."""
     p = sub.add_parser(
         "impedance",
         help="free-space impedance and hybrid two-port parameters over frequency",
@@ -167,6 +184,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
     p.set_defaults(func=impedance.run)
 
+
+def _add_pareto(sub: Any) -> None:
+    """The ``pareto`` subcommand."""
     p = sub.add_parser(
         "pareto",
         help="the Pareto front of stiffness against slew drag of a [design] problem",
@@ -198,6 +218,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=design.run_pareto)
 
+
+def _add_design(sub: Any) -> None:
+    """The ``design`` subcommand."""
     p = sub.add_parser(
         "design",
         help="recommended gains on the Pareto front, verified independently",
@@ -235,6 +258,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="write report.md and its figures (PNG) to DIR (created if needed)")
     p.set_defaults(func=design.run_design)
 
+
+def _add_reproduce(sub: Any) -> None:
+    """The ``reproduce`` subcommand."""
     p = sub.add_parser(
         "reproduce",
         help="write the paper's figures and a report comparing its numbers",
@@ -251,7 +277,3 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", default="reproduce-out",
                    help="output directory (default: reproduce-out)")
     p.set_defaults(func=reproduce.run)
-    return parser
-
-
-
