@@ -22,6 +22,7 @@ import pytest
 
 import teleop_design
 from teleop_design import cli
+from teleop_design.errors import ProblemFileError
 
 DATA = Path(__file__).parent / "data"
 ROOT = Path(__file__).resolve().parent.parent
@@ -36,6 +37,14 @@ TABLE1 = {
 PAPER_EFFECTOR_LIMIT = 32805.0  # V/m, paper section 4.1 (Figure 4)
 PAPER_TELEOP_LIMIT = 22806.0  # V/m, paper section 4.1 (Figure 7), Kp,slave = 10000 V/m
 
+
+
+@pytest.fixture(autouse=True)
+def _no_progress_lines(monkeypatch):
+    """Off a terminal, progress lines appear once a run has lasted a few seconds (a machine's
+    speed): here never, so that stderr holds only what a test asserts. The test of the lines
+    sets the delay to 0."""
+    monkeypatch.setattr(cli.output, "LINES_AFTER_S", float("inf"))
 
 # --------------------------------------------------------------------------- independent models
 
@@ -312,6 +321,36 @@ def test_locus_json_schema(capsys) -> None:
         assert len(iv) == 2 and isinstance(iv[0], float) and (iv[1] is None or iv[1] > iv[0])
 
 
+def test_locus_json_carries_the_branches_to_replot(capsys) -> None:
+    # every branch point is a pole of the hand-written tenth-order model (model.md section 2)
+    # at that value of master.Kp: eigenvalues of a matrix with entries up to ~1e8 and poles up
+    # to ~1e4 rad/s, so 1e-7 relative to the largest pole covers LAPACK's backward error
+    r = run_json(["locus", DATA / "teleop.toml", "--to", "4e4"], capsys)
+    values, branches = r["values"], r["branches"]
+    assert len(values) == r["n_points"] and values == sorted(values)
+    assert len(branches) == 10 and all(len(b) == len(values) for b in branches)
+    assert r["units"]["values"] == "V/m" and r["units"]["branches"] == "rad/s"
+    for k in range(0, len(values), max(1, len(values) // 7)):
+        want = np.linalg.eigvals(teleop5({"Kp": values[k]}, {"Kp": 1e4}))
+        assert_same_poles([b[k] for b in branches], want, rtol=1e-7)
+    assert [b[0] for b in branches] == r["start_poles"]
+
+
+def test_tied_gains_read_as_tied_with_and_without_an_exact_delay(tmp_path, capsys) -> None:
+    # a bare Kp of a teleoperator sets master.Kp = slave.Kp: labelled so, never as a sum
+    delay = _write(tmp_path, "delay.toml", TELEOP_KP.replace("10000.0", "3000.0")
+                   + '[channel]\nmodel = "delay"\nT = 0.002\n')
+    for f, argv in ((DATA / "teleop.toml", []), (delay, ["--from", "100", "--to", "1e4"])):
+        r = run_json(["locus", f, "--vary", "Kp", *argv], capsys)
+        assert r["vary"] == "Kp" and r["tied"] == ["master.Kp", "slave.Kp"], f
+        assert r["crossings"] and "master.Kp" not in r["fixed_gains"]
+        rc, out, err = run(["locus", f, "--vary", "Kp", *argv], capsys)
+        assert rc == 0 and "Kp+" not in out and "tied: master.Kp = slave.Kp" in out
+        assert "\n  Kp = " in out
+    r = run_json(["locus", DATA / "teleop.toml"], capsys)  # one gain: nothing tied
+    assert r["vary"] == "master.Kp" and r["tied"] is None
+
+
 # --------------------------------------------------------------------------- reproduce
 
 
@@ -451,7 +490,7 @@ def test_unexpected_exception_is_an_internal_error_with_status_3(monkeypatch, ca
     def broken(problem):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(cli, "analyze_report", broken)
+    monkeypatch.setattr(cli.analyze, "analyze_report", broken)
     rc, out, err = run(["analyze", E5], capsys)
     assert (rc, out) == (3, "")  # never 1: that is "recommended but not verified"
     assert err == ("teleop-design: internal error: ZeroDivisionError: a bug "
@@ -466,7 +505,7 @@ def test_keyboard_interrupt_exits_130_saying_so(monkeypatch, capsys) -> None:
     def interrupted(path):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "load_problem", interrupted)
+    monkeypatch.setattr(cli.problem, "load_problem", interrupted)
     rc, out, err = run(["analyze", E5], capsys)
     assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
 
@@ -481,14 +520,14 @@ def test_interrupted_late_import_is_an_interruption_not_an_internal_error(monkey
         except KeyboardInterrupt as exc:
             raise ImportError("initialization failed") from exc
 
-    monkeypatch.setattr(cli, "load_problem", late_import)
+    monkeypatch.setattr(cli.problem, "load_problem", late_import)
     rc, out, err = run(["analyze", E5], capsys)
     assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
 
     def unrelated(path):  # an ImportError of its own stays an internal error
         raise ImportError("No module named 'casadi'")
 
-    monkeypatch.setattr(cli, "load_problem", unrelated)
+    monkeypatch.setattr(cli.problem, "load_problem", unrelated)
     rc, out, err = run(["analyze", E5], capsys)
     assert rc == 3 and "ImportError" in err
 
@@ -554,9 +593,9 @@ def test_warnings_never_precede_the_error_line(monkeypatch, capsys) -> None:
     def noisy(problem):
         warnings.warn("overflow encountered in matmul", RuntimeWarning, stacklevel=1)
         sys.stderr.write('CasADi - WARNING("nlp_g failed: NaN detected")\n')
-        raise cli.CommandLineError(problem.source, "gains", "cannot be analysed")
+        raise ProblemFileError(problem.source, "gains", "cannot be analysed")
 
-    monkeypatch.setattr(cli, "analyze_report", noisy)
+    monkeypatch.setattr(cli.analyze, "analyze_report", noisy)
     rc, out, err = run(["analyze", E5], capsys, warnings_ok=True)
     assert rc == 2 and err == f"teleop-design: error: {E5}: gains: cannot be analysed\n"
     assert any("overflow" in w for w in cli.LAST_CAPTURED)
@@ -582,7 +621,7 @@ def test_an_error_inside_the_analyses_names_the_file_key(exc_key, file_text, wan
         def failing(system, gains, cls=cls):
             raise cls("is singular at these values", key=exc_key)
 
-        monkeypatch.setattr(cli, "criteria", failing)
+        monkeypatch.setattr(cli.analyze, "criteria", failing)
         rc, out, err = run(["analyze", f], capsys)
         assert rc == 2 and out == ""
         assert err == f"teleop-design: error: {f}: {want}: is singular at these values\n", cls
@@ -661,7 +700,7 @@ def test_locus_plot_writes_file(suffix, magic, capsys, tmp_path) -> None:
     assert f.read_bytes().startswith(magic)
     rc, out, err = run(["locus", E5, "--plot", f], capsys)  # its own output: rewritten
     assert rc == 0 and f"plot written: {f}" in out
-    assert f.name in (tmp_path / cli.MANIFEST).read_text()
+    assert f.name in (tmp_path / cli.files.MANIFEST).read_text()
 
 
 def test_outputs_never_overwrite_the_input_or_a_link(monkeypatch, capsys, tmp_path) -> None:
@@ -678,7 +717,7 @@ def test_outputs_never_overwrite_the_input_or_a_link(monkeypatch, capsys, tmp_pa
     before = p.read_bytes()
     rc, out, err = run(["pareto", p, "--csv", p], capsys)
     assert rc == 2 and "problem file" in err and "--csv" in err and p.read_bytes() == before
-    (tmp_path / cli.MANIFEST).write_text("P.toml\n")  # even when listed as an output
+    (tmp_path / cli.files.MANIFEST).write_text("P.toml\n")  # even when listed as an output
     rc, out, err = run(["pareto", p, "--csv", tmp_path / "." / "P.toml"], capsys)
     assert rc == 2 and p.read_bytes() == before
     # a dangling symbolic link named like an output is the user's: refused, not replaced
@@ -719,12 +758,33 @@ def test_analyze_metrics_and_margins(capsys) -> None:
     assert r["metrics"]["critical_Ke"] is None  # JSON null: no Ke destabilizes
     m = r["margins"]
     # paper section 4.1: master.Kp limit 22806 V/m at slave.Kp = 10000 V/m (margin 2.2806)
-    assert m["gain_margins"]["master.Kp"] == pytest.approx(2.2806, abs=1e-4)
+    assert m["gain_margins"]["master.Kp"]["value"] == pytest.approx(2.2806, abs=1e-4)
+    assert m["gain_margins"]["master.Kp"]["searched_to"] is None  # delay-free: exact
     # the sum rule: all gains scaled together reach the effector's 32805.69 V/m in sum
-    assert m["common_gain_margin"] == pytest.approx(32805.69 / 2e4, rel=1e-6)
-    assert m["delay_margin"] > 0
+    assert m["common_gain_margin"]["value"] == pytest.approx(32805.69 / 2e4, rel=1e-6)
+    assert m["delay_margin"]["value"] > 0 and m["delay_margin"]["searched_to"] is None
     assert r["units"]["metrics"]["intersystem_stiffness"] == "N/m"
     assert r["units"]["margins"]["delay_margin"] == "s"
+
+
+def test_analyze_tells_unbounded_from_none_found_up_to_the_search(tmp_path, capsys) -> None:
+    # Under 2 ms of delay each way the tied Kp loses stability at 4018.59 V/m per side (the
+    # delay locus of test_tied_gains...): at Kp = 500 V/m, four times is 2000 V/m, so no
+    # crossing lies in the searched range: "none found up to 4x" (not "unbounded"), and the
+    # locus along master.Kp over that range agrees (no crossing).
+    f = _write(tmp_path, "d.toml", TELEOP_KP.replace("10000.0", "500.0")
+               + '[channel]\nmodel = "delay"\nT = 0.002\n')
+    r = run_json(["analyze", f], capsys)
+    gm = r["margins"]["gain_margins"]
+    assert gm["master.Kp"] == {"value": None, "searched_to": 4.0}
+    assert r["margins"]["delay_margin"]["searched_to"] is None  # the delay margin is exact
+    loc = run_json(["locus", f, "--vary", "master.Kp", "--from", "0", "--to", "2000"], capsys)
+    assert loc["crossings"] == []
+    rc, out, err = run(["analyze", f], capsys)
+    assert rc == 0 and "gain margin master.Kp  none found up to 4× (searched)" in out
+    # delay-free: exact, so the same wording never appears
+    rc, out, err = run(["analyze", DATA / "teleop.toml"], capsys)
+    assert rc == 0 and "searched" not in out
 
 
 def test_analyze_exact_delay_matches_high_order_pade(tmp_path, capsys) -> None:
@@ -766,6 +826,65 @@ def test_impedance_json_and_plot(tmp_path, capsys) -> None:
     z0 = abs(complex(*r["Z"][0]))
     assert z0 == pytest.approx(a["metrics"]["free_space"]["stiffness"], rel=1e-2)
     assert isinstance(r["llewellyn"]["holds"], bool)
+
+
+def _eta(r: dict) -> np.ndarray:
+    """Llewellyn's eta from the JSON's own hybrid parameters (not from llewellyn())."""
+    h = {k: np.array([complex(*x) for x in r[k]]) for k in ("h11", "h12", "h21", "h22")}
+    p = h["h12"] * h["h21"]
+    return (2 * h["h11"].real * h["h22"].real - p.real) / np.abs(p)
+
+
+def test_impedance_over_a_frequency_range(capsys) -> None:
+    r = run_json(["impedance", DATA / "teleop.toml", "--omega", "10", "1e3"], capsys)
+    w = np.array(r["omega"])
+    assert w[0] == pytest.approx(10.0, rel=1e-12) and w[-1] == pytest.approx(1e3, rel=1e-12)
+    assert np.all(np.diff(w) > 0) and r["llewellyn"]["omega_range"] == [10.0, 1000.0]
+    # the verdict's minimum is the hybrid parameters' minimum over the grid, or below it (a
+    # refined minimum): the grid of 400 points resolves eta to ~1e-3 relative
+    eta = _eta(r)
+    assert r["llewellyn"]["worst_value"] <= eta.min() * (1 + 1e-9)
+    assert r["llewellyn"]["worst_value"] == pytest.approx(eta.min(), rel=1e-3)
+    rc, out, err = run(["impedance", DATA / "teleop.toml", "--omega", "10", "1e3"], capsys)
+    assert rc == 0 and "over [10, 1000] rad/s" in out
+
+
+@pytest.mark.parametrize("lo, hi, words", [
+    ("1e3", "10", "0 < MIN < MAX"), ("0", "10", "0 < MIN < MAX"), ("-1", "10", "0 < MIN"),
+    ("1", "inf", "< inf"), ("1", "ten", "must be a number"),
+])
+def test_impedance_bad_omega_is_exit_2_naming_it(lo, hi, words, capsys) -> None:
+    rc, out, err = run(["impedance", DATA / "teleop.toml", "--omega", lo, hi], capsys)
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "--omega" in err and words in err, err
+
+
+def test_llewellyn_borderline_is_said(capsys) -> None:
+    # the paper's gains: eta -> 1 from above as omega -> 0 (test_twoport's statement, seen here
+    # in the JSON's own hybrid parameters: eta - 1 is ~1e-9 at the lowest frequency, growing
+    # from there), so the verdict "holds" is borderline on two counts
+    r = run_json(["impedance", DATA / "teleop.toml"], capsys)
+    eta = _eta(r)
+    assert 0 <= eta[0] - 1 < 1e-6 and eta[1] > eta[0] and int(np.argmin(eta)) == 0
+    ll = r["llewellyn"]
+    assert ll["holds"] is True and ll["worst_condition"] == "eta" and ll["borderline"] is True
+    reasons = " ".join(ll["borderline_reasons"])
+    assert "within 1e-06" in reasons and "lowest tested frequency" in reasons
+    rc, out, err = run(["impedance", DATA / "teleop.toml"], capsys)
+    assert "holds, borderline" in out and "borderline: its minimum sits at the lowest" in out
+
+
+def test_llewellyn_clear_failure_is_not_borderline() -> None:
+    # test_twoport's "fails-Re-h11" case (a stable loop, Re h11 < 0 near the actuator/load
+    # mode): eta's minimum is far below 1 and inside the range
+    from teleop_design import Teleoperator
+    from teleop_design.analysis.twoport import llewellyn
+
+    g = {"master.Kp": 1e3, "slave.Kp": 2.7e3, "slave.Kf": 0.02, "master.Kd": 30.0}
+    res = llewellyn(Teleoperator(), g)
+    lo, hi = res.omega_range
+    assert not res.holds and res.worst_value < 0.95 and lo * 1.01 < res.worst_omega < hi / 1.01
+    assert res.borderline == ()
 
 
 def test_impedance_refuses_an_effector(capsys) -> None:

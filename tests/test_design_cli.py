@@ -63,6 +63,14 @@ def run(argv, capsys, monkeypatch=None, tty: bool = False):
     return rc, out, err
 
 
+
+@pytest.fixture(autouse=True)
+def _no_progress_lines(monkeypatch):
+    """Off a terminal, progress lines appear once a run has lasted a few seconds (a machine's
+    speed): here never, so that stderr holds only what a test asserts. The test of the lines
+    sets the delay to 0."""
+    monkeypatch.setattr(cli.output, "LINES_AFTER_S", float("inf"))
+
 # --------------------------------------------------------------------------- pareto
 
 
@@ -95,12 +103,27 @@ def test_pareto_text_csv_and_plot(small, tmp_path, capsys) -> None:
     rc, out, err = run(["pareto", small, "--points", "3", "--csv", csv_path, "--plot", png],
                        capsys)
     assert rc == 0 and err == ""
-    assert "k_is (N/m)" in out and "drag (N·s/m)" in out and "hypervolume" in out
+    # one name per quantity in text, JSON and CSV; units in a second header row
+    head, units = out.splitlines()[2:4]
+    assert head.split() == ["master.Kp", "slave.Kp", "intersystem_stiffness", "drag", "active"]
+    assert units.split() == ["(V/m)", "(V/m)", "(N/m)", "(N·s/m)"]
+    assert "k_is" not in out and "hypervolume" in out
     with csv_path.open(encoding="utf-8") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0][:4] == ["master.Kp (V/m)", "slave.Kp (V/m)", "intersystem_stiffness (N/m)",
-                           "drag (N·s/m)"]
-    assert len(rows) - 1 == 3 and all(float(r[2]) > 0 for r in rows[1:])
+    assert rows[0][:4] == ["master.Kp", "slave.Kp", "intersystem_stiffness", "drag"]
+    assert rows[1][:4] == ["V/m", "V/m", "N/m", "N·s/m"]
+    assert rows[0][-1] == "active" and rows[1][-1] == ""
+    # the constraints: stable is the spectral abscissa (rad/s, negative), the common gain margin
+    # searched to twice its requirement (evaluate's search), its bound in a column of its own
+    assert rows[1][rows[0].index("stable")] == "rad/s"
+    assert rows[0][rows[0].index("common_gain_margin") + 1] == "common_gain_margin.searched_to"
+    body = rows[2:]
+    assert len(body) == 3 and all(float(r[2]) > 0 for r in body)
+    assert all(float(r[rows[0].index("stable")]) < 0 for r in body)
+    assert all(float(r[rows[0].index("common_gain_margin.searched_to")]) == 3.0 for r in body)
+    r = run(["pareto", small, "--points", "3", "--json"], capsys)[1]
+    points = json.loads(r)["points"]
+    assert [p["gains"]["master.Kp"] for p in points] == [float(x[0]) for x in body]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -110,7 +133,23 @@ def test_progress_bar_only_on_a_terminal_and_never_under_json(small, capsys, mon
     rc, out, err = run(["pareto", small, "--json"], capsys, monkeypatch, tty=True)
     assert rc == 0 and err == "" and json.loads(out)["status"] == "ok"
     monkeypatch.undo()
-    rc, out, err = run(["pareto", small], capsys)  # stderr not a terminal
+    monkeypatch.setattr(cli.output, "LINES_AFTER_S", float("inf"))
+    rc, out, err = run(["pareto", small], capsys)  # stderr not a terminal, a short run
+    assert rc == 0 and err == ""
+
+
+def test_progress_lines_off_a_terminal_for_a_long_run(small, capsys, monkeypatch) -> None:
+    # "long" is LINES_AFTER_S of wall time (3 s): 0 here, so that every run counts as long
+    monkeypatch.setattr(cli.output, "LINES_AFTER_S", 0.0)
+    rc, out, err = run(["pareto", small], capsys)
+    lines = err.splitlines()
+    assert rc == 0 and "\r" not in err and lines and err.endswith("\n")
+    assert all(x.startswith("pareto (grid): ") and " after " in x for x in lines), err
+    assert lines[-1].startswith("pareto (grid): 100% after ") and len(lines) <= 5
+    rc, out, err = run(["design", small], capsys)
+    assert rc == 0 and err.splitlines()[-1].endswith(
+        "; verifying the recommendation (exact roots, margins, simulations) ...")
+    rc, out, err = run(["design", small, "--json"], capsys)  # never under --json
     assert rc == 0 and err == ""
 
 
@@ -167,10 +206,11 @@ def test_design_text_and_max_drag(small, capsys) -> None:
 
 def test_design_default_problem(small, capsys, monkeypatch) -> None:
     # the packaged default problem is slow to design (an exact delay): stand the small one in
-    monkeypatch.setattr(cli, "default_design_path", lambda: small)
+    monkeypatch.setattr(cli.problem, "default_design_path", lambda: small)
     rc, out, err = run(["design"], capsys)
     assert rc == 0
     assert "No problem file given" in out and "default problem" in out
+    assert out.count(str(small)) == 1 and out.count("Small design") == 1  # title, path: once
     assert "variables: Kp in [500, 16000] V/m" in out and "common gain margin >= 1.5" in out
     rc, out, err = run(["design", "--json"], capsys)
     r = json.loads(out)
@@ -181,7 +221,7 @@ def test_default_problem_ships_and_parses() -> None:
     from teleop_design.design.spec import parse_design
     from teleop_design.problem_file import load_problem
 
-    p = cli.default_design_path()
+    p = cli.problem.default_design_path()
     assert p.is_file()
     prob = load_problem(p)
     spec = parse_design(prob.design, prob.system, prob.gains, prob.source)
@@ -325,3 +365,97 @@ def test_a_method_that_failed_exits_4_and_says_so(small, tmp_path, capsys) -> No
         assert err.count("\n") == 1 and str(p) in err and "the placement method failed" in err
         r = json.loads(out)
         assert (r["front"] if cmd == "design" else r)["status"] == "failed"
+
+
+# --------------------------------------------------------------------------- options, outputs
+
+
+def test_workers_reach_the_library(small, capsys, monkeypatch) -> None:
+    import teleop_design.design.front as front
+
+    seen, real = [], front.pareto_front
+
+    def spy(*args, **kw):
+        seen.append(kw.get("workers"))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(front, "pareto_front", spy)
+    rc, out, _ = run(["pareto", small, "--workers", "3", "--json"], capsys)
+    assert rc == 0 and seen == [3]
+    rc, _, _ = run(["design", small, "--workers", "2"], capsys)
+    assert rc == 0 and seen == [3, 2]
+    rc, _, _ = run(["pareto", small], capsys)  # the default: this process
+    assert rc == 0 and seen == [3, 2, 1]
+
+
+@pytest.mark.parametrize("value, words", [
+    ("0", "from 1 to 256"), ("257", "from 1 to 256"), ("-1", "from 1 to 256"),
+    ("two", "must be an integer"), ("1.5", "must be an integer"),
+])
+@pytest.mark.parametrize("command", ["pareto", "design"])
+def test_bad_workers_is_exit_2_naming_it(command, value, words, small, capsys) -> None:
+    rc, out, err = run([command, small, "--workers", value], capsys)
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert "--workers" in err and words in err, err
+
+
+def test_every_json_document_has_a_schema_version(small, tmp_path, capsys) -> None:
+    data = Path(__file__).parent / "data"
+    for argv in (["analyze", data / "teleop.toml"], ["locus", data / "teleop.toml"],
+                 ["impedance", data / "teleop.toml"], ["pareto", small], ["design", small]):
+        rc, out, err = run([*argv, "--json"], capsys)
+        r = json.loads(out)
+        assert rc == 0 and list(r)[0] == "schema_version"
+        assert r["schema_version"] == cli.output.SCHEMA_VERSION == 2, argv
+
+
+def test_stable_is_the_spectral_abscissa_everywhere(small, capsys) -> None:
+    # one sign convention: the rightmost root's real part (rad/s, negative: stable), as the
+    # text says ("rightmost root at -x rad/s"); checked against the roots themselves
+    rc, out, err = run(["design", small, "--json"], capsys)
+    r = json.loads(out)
+    st = r["constraints"]["stable"]
+    rightmost = max(re for re, _ in r["roots"])
+    assert st["quantity"] == "spectral_abscissa" and st["sense"] == "<" and st["limit"] == 0.0
+    assert st["value"] == r["spectral_abscissa"] == r["margins"]["spectral_abscissa"] == rightmost
+    assert st["value"] < 0 and st["unit"] == "rad/s"
+    for p in r["front"]["points"]:
+        assert p["constraints"]["stable"]["value"] < 0
+    rc, text, _ = run(["design", small], capsys)
+    assert f"rightmost root at {st['value']:.5g} rad/s" in text
+
+
+def test_unbounded_and_searched_are_told_apart(small, capsys) -> None:
+    rc, out, err = run(["design", small, "--json"], capsys)
+    r = json.loads(out)
+    # delay-free: the gain margins are exact (searched_to null), the common one finite; the
+    # contact range is exact over Ke >= 0 and no Ke destabilizes: unbounded
+    cgm = r["margins"]["common_gain_margin"]
+    assert cgm["searched_to"] is None
+    assert cgm["value"] == pytest.approx(PAPER_SUM_LIMIT / (2 * r["gains"]["master.Kp"]), rel=2e-4)
+    assert r["contact_range"]["critical_Ke"] == {"value": None, "searched_to": None}
+    # the constraint's value is searched to twice its requirement (evaluate's search)
+    c = r["constraints"]["common_gain_margin"]
+    assert c["searched_to"] == 3.0 and c["value"] == pytest.approx(cgm["value"], rel=1e-6)
+
+
+def test_gains_below_rounding_print_as_zero() -> None:
+    from teleop_design.cli.output import format_pareto, zero_below_rounding
+
+    # 6 significant digits of the largest, 0.00962409, are steps of 1e-8; below half a step: 0
+    assert zero_below_rounding([0.00962409, 1.69778e-30, 4e-9, 6e-9]) == [
+        0.00962409, 0.0, 0.0, 6e-9]
+    assert zero_below_rounding([1e-30, 2e-30]) == [1e-30, 2e-30]  # tiny everywhere: kept
+    assert zero_below_rounding([20000.0, 0.04, 0.06]) == [20000.0, 0.0, 0.06]  # step 0.1
+    assert zero_below_rounding([0.0, 0.0]) == [0.0, 0.0]
+    point = {"intersystem_stiffness": 9152.1, "drag": 138.589, "active": [], "constraints": {}}
+    report = {
+        "title": "t", "source": "s", "method": "placement", "status": "ok", "message": "",
+        "evaluations": 10, "seconds": 1.0, "hypervolume": 1.0,
+        "units": {"hypervolume": "(N/m)·(N·s/m)", "intersystem_stiffness": "N/m",
+                  "drag": "N·s/m"},
+        "points": [{**point, "gains": {"master.Kf": 0.00962409}},
+                   {**point, "gains": {"master.Kf": 1.69778e-30}}],
+    }
+    rows = format_pareto(report).splitlines()[4:]
+    assert rows[0].split()[0] == "0.00962409" and rows[1].split()[0] == "0"

@@ -1,0 +1,152 @@
+"""``teleop-design analyze``: the closed loop at the file's gains (model, poles, stability,
+criteria, margins)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any, TextIO
+
+from ..analysis.criteria import criteria
+from ..analysis.margins import margins
+from ..errors import RequestError
+from ..models.channel import Channel
+from ..models.system import Effector, System
+from ..params import PARAM_INFO, PRESETS, Params
+from ..problem_file import Problem
+from ..summaries import loop_stability
+from .output import (
+    MARGIN_UNITS,
+    METRIC_UNITS,
+    format_analyze,
+    gain_unit,
+    json_ready,
+    margins_json,
+    pairs,
+    print_json,
+)
+from .problem import blame, load
+
+__all__ = ["analyze_report", "run", "system_summary"]
+
+
+def _channel_summary(ch: Channel) -> dict[str, Any]:
+    out: dict[str, Any] = {"model": ch.model, "T": ch.T}
+    if ch.model == "pade":
+        out["order"] = ch.order
+    if ch.extra_delay:
+        out["extra_delay"] = ch.extra_delay
+    return out
+
+
+def _param_changes(params: Params) -> dict[str, float]:
+    """The parameters that differ from Table 1 (the ``paper`` preset)."""
+    ref = PRESETS["paper"].as_dict()
+    return {k: v for k, v in params.as_dict().items() if v != ref[k]}
+
+
+def system_summary(system: System) -> dict[str, Any]:
+    """The structure of ``system`` as a JSON-ready dictionary.
+
+    Keys: ``kind``; ``order`` (effector) or ``master_order``, ``slave_order`` and
+    ``channel`` (teleoperator, each direction's ``model``, ``T`` in s and Padé ``order``);
+    ``params`` (every Table 1 value, per side for a teleoperator) and ``params_changed``
+    (those differing from the ``paper`` preset).
+    """
+    if isinstance(system, Effector):
+        return {
+            "kind": "effector",
+            "order": system.order,
+            "params": system.params.as_dict(),
+            "params_changed": _param_changes(system.params),
+        }
+    return {
+        "kind": "teleoperator",
+        "master_order": system.master_order,
+        "slave_order": system.slave_order,
+        "channel": {
+            "to_slave": _channel_summary(system.to_slave),
+            "to_master": _channel_summary(system.to_master),
+        },
+        "params": {"master": system.master.as_dict(), "slave": system.slave.as_dict()},
+        "params_changed": {
+            "master": _param_changes(system.master),
+            "slave": _param_changes(system.slave),
+        },
+    }
+
+
+def analyze_report(problem: Problem) -> dict[str, Any]:
+    """The closed loop of ``problem`` at its gains: model, poles and stability.
+
+    Returns a JSON-ready dictionary with ``title``, ``source``, ``system`` (see
+    :func:`system_summary`), ``states`` (name and unit of each differential state),
+    ``algebraic`` (variables of a descriptor loop), ``gains`` (every gain, missing ones 0),
+    ``order`` (number of finite poles), ``poles`` (``[real, imag]`` in rad/s),
+    ``natural_frequency`` (``|s|``, rad/s), ``damping`` (``−Re s / |s|``), ``stable``,
+    ``stability`` (``"stable"``, ``"unstable"`` or ``"undecided"`` where a pole lies within
+    its error bound of the axis, or the delay roots did not converge; ``stable`` is then
+    false) and ``stability_reason`` (why undecided, else ``null``), ``spectral_abscissa``
+    (the largest real part of the poles, rad/s: negative is stable), ``condition`` (largest
+    eigenvalue condition number), ``metrics``
+    (:func:`teleop_design.analysis.criteria.criteria`; a criterion that is not applicable is
+    ``null`` with its reason in ``metrics.not_applicable``), ``margins`` (:func:`margins_json`;
+    ``null`` when every gain is zero) and ``units``. With an exact delay (``delay: true``)
+    the poles are the ``order`` rightmost characteristic roots of the delay system and the
+    spectral abscissa is that system's (:func:`teleop_design.summaries.loop_stability`).
+
+    Raises
+    ------
+    ProblemFileError
+        The loop's algebraic part is singular at these gains, or an analysis cannot be posed.
+    """
+    loop = problem.system.closed_loop(problem.gains)
+    try:
+        st = loop_stability(loop)
+        metrics = criteria(problem.system, problem.gains).as_dict()
+        marg = margins(problem.system, problem.gains) if any(loop.gains.values()) else None
+    except RequestError as exc:
+        raise blame(problem, exc, "gains") from None
+    n = loop.n_dynamic
+    return {
+        "title": problem.title,
+        "source": problem.source,
+        "system": system_summary(problem.system),
+        "states": [{"name": s.name, "unit": s.unit} for s in loop.states[:n]],
+        "algebraic": [{"name": s.name, "unit": s.unit} for s in loop.states[n:]],
+        "gains": {k: float(v) for k, v in loop.gains.items()},
+        "order": n,
+        "delay": st.delay,
+        "stable": st.stable,
+        "stability": st.stability,
+        "stability_reason": st.reason,
+        "spectral_abscissa": st.spectral_abscissa,
+        "poles": pairs(st.poles),
+        "natural_frequency": [float(x) for x in st.natural_frequency],
+        "damping": [float(z) for z in st.damping],
+        "condition": st.condition,
+        "metrics": json_ready(metrics),
+        "margins": None if marg is None else margins_json(marg),
+        "units": {
+            "gains": {k: gain_unit(k) for k in loop.gains},
+            "poles": "rad/s",
+            "natural_frequency": "rad/s",
+            "damping": "1",
+            "spectral_abscissa": "rad/s",
+            "metrics": METRIC_UNITS,
+            "margins": MARGIN_UNITS,
+            "params": {k: unit for k, (unit, _) in PARAM_INFO.items()},
+        },
+    }
+
+
+def run(args: argparse.Namespace, out: TextIO) -> int:
+    problem = load(args.problem)
+    report = analyze_report(problem)
+    if args.json:
+        print_json(report, out)
+    else:
+        out.write(format_analyze(report) + "\n")
+    return 0
+
+
+
