@@ -1,7 +1,7 @@
 """Shared fixtures: an independent reference model and independent stability checks.
 
 The reference model is written here directly from the equations of
-``../shared/docs/model.md`` (section 1 for the effector, section 2 for the teleoperator and its
+``docs/model.md`` (section 1 for the effector, section 2 for the teleoperator and its
 channels) with python-control (``control.ss``, ``control.interconnect``, ``control.pade``). It
 uses nothing of ``teleop_design`` but the field values of a :class:`~teleop_design.params.Params`,
 so a test comparing the library against it compares two independent implementations.

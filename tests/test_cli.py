@@ -2,7 +2,7 @@
 kind of bad input.
 
 The independent route: the closed-loop matrices below are written by hand from the equations
-of ``../shared/docs/model.md`` (sections 1 and 2) with Table 1's values, without the library's
+of ``docs/model.md`` (sections 1 and 2) with Table 1's values, without the library's
 models, and their eigenvalues taken by numpy. The paper's numbers (section 4.1): the effector's
 actuator/structure poles cross at Kp = 32805 V/m; the teleoperator's at Kp,master = 22806 V/m
 with Kp,slave = 10000 V/m, and the position gains add.
@@ -755,7 +755,8 @@ def test_analyze_metrics_and_margins(capsys) -> None:
     k_is = K5 + 1.0 / (2.0 / K4 + 1.0 / (c * 1e4))
     assert r["metrics"]["intersystem_stiffness"] == pytest.approx(k_is, rel=1e-9)
     assert set(r["metrics"]["free_space"]) == {"stiffness", "drag", "mass"}
-    assert r["metrics"]["critical_Ke"] is None  # JSON null: no Ke destabilizes
+    # null with no search bound: no Ke destabilizes (exact over Ke >= 0)
+    assert r["metrics"]["critical_Ke"] == {"value": None, "searched_to": None}
     m = r["margins"]
     # paper section 4.1: master.Kp limit 22806 V/m at slave.Kp = 10000 V/m (margin 2.2806)
     assert m["gain_margins"]["master.Kp"]["value"] == pytest.approx(2.2806, abs=1e-4)

@@ -557,7 +557,8 @@ def test_criteria_summary_keys():
                       "force_bandwidth", "critical_Ke", "not_applicable"}
     assert d["not_applicable"] == {}
     assert set(d["free_space"]) == {"stiffness", "drag", "mass"}
-    assert d["critical_Ke"] is None
+    # no Ke destabilizes, and the delay-free search is exact over Ke >= 0 (searched_to null)
+    assert d["critical_Ke"] == {"value": None, "searched_to": None}
     assert d["intersystem_stiffness"] == intersystem_stiffness(
         Teleoperator(), {"master.Kp": 1e4, "slave.Kp": 1e4})
 
@@ -634,7 +635,8 @@ def test_analyze_report_goes_on_past_an_inapplicable_criterion():
     not applicable in the JSON and the text, and has everything else."""
     from pathlib import Path
 
-    from teleop_design.cli import analyze_report, format_analyze
+    from teleop_design.cli.analyze import analyze_report
+    from teleop_design.cli.output import format_analyze
     from teleop_design.problem_file import load_problem
 
     root = Path(__file__).resolve().parents[1]
@@ -653,7 +655,8 @@ def test_analyze_report_fig9a_decides_stability_without_contradiction():
     the rightmost pole (condition ~1e2) is 1e10 times its error bound from the axis."""
     from pathlib import Path
 
-    from teleop_design.cli import analyze_report, format_analyze
+    from teleop_design.cli.analyze import analyze_report
+    from teleop_design.cli.output import format_analyze
     from teleop_design.problem_file import load_problem
 
     root = Path(__file__).resolve().parents[1]

@@ -382,7 +382,7 @@ def test_tied_gains_cross_like_pade() -> None:
     # Kp tied on both sides (a rank-two gain): each crossing is bracketed by a Padé model.
     T = 5e-4
     lim = delay_limits(_tele("delay", T).closed_loop({}), ("master.Kp", "slave.Kp"), 0.0, 3e4)
-    assert lim.vary == "master.Kp+slave.Kp" and lim.crossings
+    assert lim.vary == "master.Kp = slave.Kp"  # tied, not a sum and lim.crossings
     pade = _tele("pade", T, 10)
     for c in lim.crossings:
         def near(k: float, c=c) -> complex:

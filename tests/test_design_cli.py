@@ -218,8 +218,7 @@ def test_design_default_problem(small, capsys, monkeypatch) -> None:
 
 
 def test_default_problem_ships_and_parses() -> None:
-    from teleop_design.design.spec import parse_design
-    from teleop_design.problem_file import load_problem
+    from teleop_design.problem_file import load_problem, parse_design
 
     p = cli.problem.default_design_path()
     assert p.is_file()
@@ -306,7 +305,7 @@ def test_bad_input_exits_2_with_one_line(argv, words, capsys, tmp_path) -> None:
 def test_design_exits_1_when_the_recommendation_fails_verification(small, capsys, monkeypatch) -> None:
     from dataclasses import replace as dc_replace
 
-    import teleop_design.design.recommend as rec
+    import teleop_design.design.verification as rec
 
     real = rec.verify
 
@@ -327,7 +326,7 @@ def test_design_falls_back_to_the_nearest_front_point_that_passes(small, capsys,
     nearest front point that passes is recommended, with the knee's reason, and exit 0."""
     from dataclasses import replace as dc_replace
 
-    import teleop_design.design.recommend as rec
+    import teleop_design.design.verification as rec
 
     rc, out, _ = run(["design", small, "--json"], capsys)
     first = json.loads(out)

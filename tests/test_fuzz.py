@@ -369,7 +369,7 @@ def _spec():
     from teleop_design.problem_file import load_problem
 
     p = load_problem(PROBLEMS / "design_default.toml")
-    from teleop_design.design.spec import parse_design
+    from teleop_design.problem_file import parse_design
 
     return parse_design(p.design, p.system, p.gains, p.source)
 
@@ -414,9 +414,9 @@ def _more_calls() -> dict:
     from teleop_design.analysis.margins import margins
     from teleop_design.analysis.path import path_along
     from teleop_design.analysis.poles import spectrum
+    from teleop_design.design.api import design
     from teleop_design.design.evaluate import evaluate
     from teleop_design.design.front import pareto_front
-    from teleop_design.design.recommend import design
 
     def path():
         return path_along(_teleop(), {"slave.Kp": 1e4}, "master.Kp")
@@ -442,11 +442,11 @@ def _more_calls() -> dict:
                                             "max_nodes"),
         "delay_margin(None)": (lambda: delay_margin(None, {}), "system"),
         "delay_margin(Effector)": (lambda: delay_margin(Effector(), {}), "system"),
-        "spectrum(None)": (lambda: spectrum(None), "loop"),
+        "spectrum(None)": (lambda: spectrum(None), "system"),
         "pareto_front(None)": (lambda: pareto_front(None), "spec"),
         "pareto_front(rng=3)": (lambda: pareto_front(_spec(), rng=3), "rng"),
         "pareto_front(progress=3)": (lambda: pareto_front(_spec(), progress=3), "progress"),
-        "design(None)": (lambda: design(None), "spec"),
+        "design(None)": (lambda: design(None), "problem"),
         "design(simulate_s=nan)": (lambda: design(_spec(), simulate_s=math.nan), "simulate_s"),
         "design(simulate_s=1e300)": (lambda: design(_spec(), simulate_s=1e300), "simulate_s"),
         "evaluate(None)": (lambda: evaluate(None, {}), "spec"),

@@ -66,7 +66,10 @@ def test_impedance_phase_is_continuous_and_ideals_sit_at_the_ideal() -> None:
     T = 2e-3
     tel = Teleoperator(to_slave=Channel("delay", T), to_master=Channel("delay", T))
     r = hybrid_response(tel, {"master.Kp": 1e4, "slave.Kp": 1e4}, np.geomspace(1e-1, 5e5, 400))
-    fig = plot_impedance(r, delays=hybrid_delays(tel))
+    # the response records its channels' delays (read from the loop's tagged delayed terms)
+    assert dict(r.delays) == hybrid_delays(tel) == {"Z": 0.0, "h11": 0.0, "h12": T,
+                                                     "h21": T, "h22": 0.0}
+    fig = plot_impedance(r)
     phase_axes = fig.axes[5:]
     for j, ideal in ((2, 0.0), (3, 180.0)):
         lines = phase_axes[j].get_lines()

@@ -1,4 +1,4 @@
-"""Performance criteria of ``../shared/docs/model.md``, section 3, exact from the state space.
+"""Performance criteria of ``docs/model.md``, section 3, exact from the state space.
 
 Every criterion is a port response of the closed loop in impedance form (a motion imposed,
 the force found; :mod:`teleop_design.analysis.twoport`):
@@ -25,6 +25,7 @@ feel only for a stable loop (see :mod:`teleop_design.analysis.margins`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -447,7 +448,12 @@ class Criteria:
     force_bandwidth
         rad/s (``None`` for an effector, or where undefined; see :class:`ForceBandwidth`).
     critical_Ke
-        Smallest destabilizing environment stiffness, N/m (``None``: none, or not applicable).
+        Smallest destabilizing environment stiffness, N/m (``None``: none up to
+        ``critical_Ke_searched_to``, or not applicable).
+    critical_Ke_searched_to
+        How far ``Ke`` was searched, N/m (:attr:`ContactRange.searched_to`): ``inf`` where the
+        search is exact over ``Ke >= 0`` (then ``critical_Ke = None`` means no ``Ke``
+        destabilizes), finite under an exact delay; ``None`` where not applicable.
     not_applicable
         Criterion name (a key of :meth:`as_dict`) -> why it is not applicable.
     """
@@ -458,11 +464,15 @@ class Criteria:
     force_bandwidth: float | None
     critical_Ke: float | None
     not_applicable: Mapping[str, str] = field(default_factory=dict)
+    critical_Ke_searched_to: float | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """The ``"metrics"`` object of ``analyze --json`` (``None`` is JSON ``null``).
 
-        ``"not_applicable"`` maps each criterion that could not be computed to the reason.
+        ``"not_applicable"`` maps each criterion that could not be computed to the reason;
+        ``"critical_Ke"`` is ``{"value", "searched_to"}`` (``searched_to`` ``null``: exact over
+        ``Ke >= 0``, so a ``null`` value is "no Ke destabilizes"; a number: none found up to
+        it).
         """
         fs = self.free_space
         return {
@@ -474,14 +484,19 @@ class Criteria:
             },
             "force_reflection_ratio": self.force_reflection_ratio,
             "force_bandwidth": self.force_bandwidth,
-            "critical_Ke": self.critical_Ke,
+            "critical_Ke": {
+                "value": self.critical_Ke,
+                "searched_to": (None if self.critical_Ke_searched_to is None
+                                or math.isinf(self.critical_Ke_searched_to)
+                                else self.critical_Ke_searched_to),
+            },
             "not_applicable": dict(self.not_applicable),
         }
 
 
 @with_single_blas_thread
 def criteria(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> Criteria:
-    """Every criterion of ``../shared/docs/model.md``, section 3, except the margins.
+    """Every criterion of ``docs/model.md``, section 3, except the margins.
 
     A criterion that raises :class:`NotApplicable` (the structure does not define it, or its
     port problem is singular at these gains) is ``None`` with the reason in
@@ -529,4 +544,5 @@ def criteria(system: System | ClosedLoop, gains: Mapping[str, float] | None = No
         bw,
         cr.critical_Ke if cr else None,
         skipped,
+        cr.searched_to if cr else None,
     )

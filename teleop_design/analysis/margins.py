@@ -1,4 +1,4 @@
-"""Stability margins of a closed loop (``../shared/docs/model.md``, section 3).
+"""Stability margins of a closed loop (``docs/model.md``, section 3).
 
 - spectral abscissa: the largest real part of the poles (rad/s), of the exact delay system
   where a channel is a pure delay;
@@ -329,7 +329,7 @@ def margins(
     *,
     delay_search: float = DELAY_SEARCH,
 ) -> Margins:
-    """Every margin of ``../shared/docs/model.md``, section 3, for ``system`` at ``gains``.
+    """Every margin of ``docs/model.md``, section 3, for ``system`` at ``gains``.
 
     ``system`` and ``gains`` as :func:`~teleop_design.models.as_loop`. Gain margins are
     computed only for a stable loop (no stable interval contains unstable nominal gains).

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..errors import RequestError
 
 if TYPE_CHECKING:  # pragma: no cover - typing only
+    from ..models.closed_loop import ClosedLoop
     from ..models.system import Teleoperator
 
 __all__ = ["delay_phase", "hybrid_delays"]
@@ -66,8 +67,11 @@ def delay_phase(
     return -w * delay + rest
 
 
-def hybrid_delays(system: Teleoperator) -> dict[str, float]:
+def hybrid_delays(system: Teleoperator | ClosedLoop) -> dict[str, float]:
     """The exact delay (s) to take out of each hybrid parameter of ``system`` before unwrapping.
+
+    ``system`` is a teleoperator, or its closed loop (whose delayed terms name their
+    channels); a channel without an exact delay (none, lag, Padé) contributes 0.
 
     With the master clamped the force reflection ``h12`` reaches the operator through the
     channel to the master, and with the slave free the motion tracking ``h21`` reaches the
@@ -78,5 +82,11 @@ def hybrid_delays(system: Teleoperator) -> dict[str, float]:
     (the slave alone) have no delay to take out: 0. Keys as the attributes of
     :class:`~teleop_design.analysis.twoport.HybridResponse`.
     """
-    return {"Z": 0.0, "h11": 0.0, "h12": float(system.to_master.delay),
-            "h21": float(system.to_slave.delay), "h22": 0.0}
+    from ..models.closed_loop import ClosedLoop
+
+    if isinstance(system, ClosedLoop):
+        tau = {ch: float(term.tau) for term in system.delayed for ch in term.channels}
+        to_master, to_slave = tau.get("to_master", 0.0), tau.get("to_slave", 0.0)
+    else:
+        to_master, to_slave = float(system.to_master.delay), float(system.to_slave.delay)
+    return {"Z": 0.0, "h11": 0.0, "h12": to_master, "h21": to_slave, "h22": 0.0}

@@ -59,7 +59,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -73,9 +73,11 @@ from ..models.affine import Affine
 from ..models.closed_loop import ClosedLoop, as_loop
 from ..models.system import System
 from .lowfreq import Bordered, bordered_matrices
+from .phase import hybrid_delays
 from .poles import finite_eigvals, spectrum
 
 __all__ = [
+    "LLEWELLYN_BORDERLINE",
     "PortProblem",
     "port_problem",
     "HybridResponse",
@@ -439,6 +441,10 @@ class HybridResponse:
         Motion tracking ``−v_e / v_h`` (1); ideal −1.
     h22
         Output admittance ``−v_e / F_env`` with the master clamped (m/(N·s)); ideal 0.
+    delays
+        The exact delay (s) each response carries as a factor ``e^{−jωT}`` (keys ``"Z"``,
+        ``"h11"``, ...; :func:`~teleop_design.analysis.phase.hybrid_delays`), for unwrapping
+        its phase without aliasing.
     """
 
     omega: Array
@@ -447,6 +453,7 @@ class HybridResponse:
     h12: CArray
     h21: CArray
     h22: CArray
+    delays: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def H(self) -> CArray:
@@ -516,7 +523,7 @@ def hybrid_response(
             raise RequestError("omega must be a 1-D array of positive frequencies (rad/s)")
     s = 1j * w
     Z, h11, h12, h21, h22 = _hybrid_from(prob.at(s), s)
-    return HybridResponse(w, Z, h11, h12, h21, h22)
+    return HybridResponse(w, Z, h11, h12, h21, h22, hybrid_delays(loop))
 
 
 # --------------------------------------------------------------------------- Llewellyn

@@ -8,12 +8,12 @@ from typing import Any, TextIO
 
 from ..analysis.criteria import criteria
 from ..analysis.margins import margins
+from ..analysis.summaries import loop_stability
 from ..errors import RequestError
 from ..models.channel import Channel
 from ..models.system import Effector, System
 from ..params import PARAM_INFO, PRESETS, Params
 from ..problem_file import Problem
-from ..summaries import loop_stability
 from .output import (
     MARGIN_UNITS,
     METRIC_UNITS,
@@ -92,7 +92,7 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
     ``null`` with its reason in ``metrics.not_applicable``), ``margins`` (:func:`margins_json`;
     ``null`` when every gain is zero) and ``units``. With an exact delay (``delay: true``)
     the poles are the ``order`` rightmost characteristic roots of the delay system and the
-    spectral abscissa is that system's (:func:`teleop_design.summaries.loop_stability`).
+    spectral abscissa is that system's (:func:`teleop_design.analysis.summaries.loop_stability`).
 
     Raises
     ------

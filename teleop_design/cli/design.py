@@ -223,6 +223,7 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
         "recommendation": json_ready({
             "status": rec.status.value, "message": rec.message, "index": rec.index,
             "max_drag": rec.max_drag, "smallest_drag": rec.smallest_drag,
+            "knee_prominence": rec.knee_prominence, "knee": rec.knee,
             "rejected": [{"index": i, "issues": list(why)} for i, why in rec.rejected],
         }),
     })
@@ -246,7 +247,7 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
         "intersystem_stiffness": "N/m", "drag": "N·s/m", "mass": "kg", "free_stiffness": "N/m",
         "force_reflection_ratio": "1", "roots": "rad/s", "spectral_abscissa": "rad/s",
         "margins": MARGIN_UNITS, "contact_range": "N/m",
-        "recommendation": {"max_drag": "N·s/m", "smallest_drag": "N·s/m"},
+        "recommendation": {"max_drag": "N·s/m", "smallest_drag": "N·s/m", "knee_prominence": "1"},
         "simulations": {
             "slew": {"speed": "m/s", "ramp": "s", "cruise": "s", "hold": "s",
                      "hand_stiffness": "N/m", "hand_damping": "N·s/m", "peak_force": "N",
@@ -295,21 +296,18 @@ def _wall_json(w: Any) -> dict[str, Any] | None:
 
 
 
-def _design_report_names(spec: Any) -> tuple[str, ...]:
-    """Every file ``design --report`` may write (see ``write_design_report``)."""
-    from ..design.report import REPORT_NAME
-
-    loci = tuple(
-        "locus_" + "".join(ch if ch.isalnum() else "_" for ch in v.name) + ".png"
-        for v in spec.variables
-    )
-    return (REPORT_NAME, "front.png", "impedance.png", "slew.png", "wall.png", *loci)
+_STAGES = {  # design()'s stages, as the progress lines say them
+    "refine": "refining the front near the knee ...",
+    "verify": "verifying the recommendation (exact roots, margins, simulations) ...",
+    "nearest": "the first choice failed its verification: verifying its neighbours ...",
+}
 
 
 def run_design(args: argparse.Namespace, out: TextIO) -> int:
-    """``teleop-design design``: :func:`teleop_design.design.recommend.design`, reported."""
-    from ..design.recommend import design
-    from ..design.report import REPORT_NAME, format_design, write_design_report
+    """``teleop-design design``: :func:`teleop_design.design.api.design`, reported."""
+    from ..design.api import design
+    from ..design.figures import report_data
+    from ..design.report import REPORT_NAME, format_design, report_files, write_design_report
 
     dp = load_design(args.problem)
     src = dp.problem.source
@@ -317,12 +315,16 @@ def run_design(args: argparse.Namespace, out: TextIO) -> int:
     method, points, workers = design_options(dp, args)
     report_dir = Path(args.report) if args.report is not None else None
     if report_dir is not None:
-        refuse_foreign(report_dir, _design_report_names(dp.spec), "--report")
-    bar = progress_bar(args, f"design ({method})",
-                       done="verifying the recommendation (exact roots, margins, simulations) ...")
+        refuse_foreign(report_dir, report_files(dp.spec), "--report")
+    bar = progress_bar(args, f"design ({method})")
+
+    def stage(name: str) -> None:
+        if bar is not None and name in _STAGES:
+            bar.stage(_STAGES[name])
+
     try:
         result = design(dp.spec, method=method, points=points, max_drag=max_drag, progress=bar,
-                        workers=workers)
+                        workers=workers, on_stage=stage)
     except RequestError as exc:
         raise blame(dp.problem, exc, "design") from None
     finally:
@@ -332,10 +334,11 @@ def run_design(args: argparse.Namespace, out: TextIO) -> int:
     note = _default_note(dp)
     report = design_report(dp, result)
     if report_dir is not None:
+        data = report_data(result, dp.spec)
         written = write_outputs(
             report_dir,
-            lambda stage: write_design_report(result, dp.spec, stage, title=dp.problem.title,
-                                              source=src, note=note),
+            lambda where: write_design_report(result, dp.spec, where, title=dp.problem.title,
+                                              source=src, note=note, data=data),
             key="--report",
         )
         report["report"] = [str(p) for p in written]

@@ -12,10 +12,10 @@ from typing import Any, TextIO
 from ..analysis.locus import RootLocus, root_locus
 from ..analysis.path import Path as LocusPath
 from ..analysis.path import path_along
+from ..analysis.summaries import delay_root_locus
 from ..errors import ProblemFileError, RequestError
 from ..models.system import GAIN_UNITS, Effector
 from ..problem_file import Problem, locus_end_problem, vary_problem
-from ..summaries import delay_root_locus
 from .files import check_plot_path, record_output
 from .output import finite_or_none, format_locus, gain_unit, json_ready, pairs, print_json
 from .problem import blame, load, number

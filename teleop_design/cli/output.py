@@ -127,12 +127,10 @@ def constraint_json(c: Any) -> dict[str, Any]:
     ``sense`` ``"<"``, limit 0), the sign convention of every ``spectral_abscissa`` in the
     documents; the library's ``ConstraintValue`` holds the decay rate ``−abscissa >= 0``.
     """
-    from ..summaries import constraint_searched_to
-
     value, limit, sense, quantity = float(c.value), float(c.limit), c.sense, c.name
     if c.name == "stable":
         value, limit, sense, quantity = -value, 0.0 - limit, "<", "spectral_abscissa"
-    b = bound(value, constraint_searched_to(c))
+    b = bound(value, c.searched_to)
     return {
         "quantity": quantity, "value": b["value"], "searched_to": b["searched_to"],  # type: ignore[index]
         "limit": limit, "sense": sense, "satisfied": bool(c.satisfied),
@@ -192,9 +190,11 @@ def _criteria_lines(report: Mapping[str, Any]) -> list[str]:
         bw = m["force_bandwidth"]
         lines.append("  force bandwidth        " + crit(
             "force_bandwidth", "none found" if bw is None else num(bw) + " rad/s"))
-    ke = m["critical_Ke"]
+    ke, ke_top = m["critical_Ke"]["value"], m["critical_Ke"]["searched_to"]
+    none = ("none (no Ke destabilizes)" if ke_top is None
+            else f"none found up to {num(ke_top)} N/m (searched)")
     lines.append("  critical Ke            " + crit(
-        "critical_Ke", "none (no Ke destabilizes)" if ke is None else num(ke) + " N/m"))
+        "critical_Ke", none if ke is None else num(ke) + " N/m"))
     mg = report["margins"]
     if mg is not None:
         lines.append("margins:")
@@ -397,6 +397,18 @@ class ProgressBar:
             self._quarter = quarter
             then = f"; {self.done}" if frac >= 1.0 and self.done else ""
             self.stream.write(f"{self.label}: {100 * frac:3.0f}% after {secs:.1f} s{then}\n")
+        self.stream.flush()
+
+    def stage(self, text: str) -> None:
+        """A line saying what the run does next (``"verifying the recommendation ..."``):
+        on a terminal always, elsewhere once the run has lasted :data:`LINES_AFTER_S`."""
+        secs = self._seconds()
+        if not self.tty and secs < LINES_AFTER_S:
+            return
+        if self.shown:
+            self.stream.write("\n")
+            self.shown = False
+        self.stream.write(f"{self.label}: {text} ({secs:.1f} s)\n")
         self.stream.flush()
 
     def close(self) -> None:

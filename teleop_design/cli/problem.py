@@ -115,7 +115,7 @@ class DesignProblem:
 
 def load_design(path: str | None) -> DesignProblem:
     """The design problem in ``path`` (the packaged default when ``None``)."""
-    from ..design.spec import parse_design
+    from ..problem_file import parse_design
 
     default = path is None
     problem = load(default_design_path() if default else path)  # type: ignore[arg-type]

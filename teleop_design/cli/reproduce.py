@@ -14,7 +14,7 @@ __all__ = ["run"]
 def run(args: argparse.Namespace, out: TextIO) -> int:
     out_dir = Path(args.out)
     check_out_dir(out_dir)  # before the (slow) import of the report machinery
-    from ..report import reproduction_files, write_reproduction
+    from ..paper.report import reproduction_files, write_reproduction
 
     refuse_foreign(out_dir, reproduction_files(), "--out")  # before computing (~20 s)
 

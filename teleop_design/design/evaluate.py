@@ -104,11 +104,13 @@ def _worse(a: ConstraintValue, b: ConstraintValue) -> bool:
     return a.value < b.value if a.sense == ">=" else a.value > b.value
 
 
-def _cv(name: str, value: float, limit: float, sense: str, unit: str) -> ConstraintValue:
+def _cv(name: str, value: float, limit: float, sense: str, unit: str,
+        searched_to: float | None = None) -> ConstraintValue:
     ok = value >= limit if sense == ">=" else value <= limit
     scale = max(abs(limit), 1e-12)
     active = bool(ok and abs(value - limit) <= _ACTIVE_RTOL * scale)
-    return ConstraintValue(name, float(value), float(limit), sense, bool(ok), active, unit)  # type: ignore[arg-type]
+    return ConstraintValue(name, float(value), float(limit), sense, bool(ok), active, unit,  # type: ignore[arg-type]
+                           searched_to=searched_to)
 
 
 def _scenario(
@@ -129,13 +131,14 @@ def _scenario(
     stable = sa < 0
     if c.common_gain_margin is not None:
         out.append(_cv("common_gain_margin", _common_margin(loop, c.common_gain_margin) if stable else 0.0,
-                       c.common_gain_margin, ">=", "1"))
+                       c.common_gain_margin, ">=", "1",
+                       searched_to=_margin_top(c.common_gain_margin)))
     if c.delay_max is not None and isinstance(system, Teleoperator):
         out.append(_cv("delay_max", _delay_range(system, gains, c.delay_max) if stable else 0.0,
                        c.delay_max, ">=", "s"))
     if c.Ke_max is not None:
         out.append(_cv("Ke_max", _contact(system, gains, c.Ke_max) if stable else 0.0,
-                       c.Ke_max, ">=", "N/m"))
+                       c.Ke_max, ">=", "N/m", searched_to=_CONTACT_SEARCH * c.Ke_max))
     if c.max_drag is not None or c.max_mass is not None:
         z = free_space_impedance(system, gains)
         if c.max_drag is not None:
@@ -155,6 +158,7 @@ def _scenario(
     return out
 
 
+_CONTACT_SEARCH = 2.0  # the critical Ke is searched to twice Ke_max
 _SCALE_SAMPLES = 48  # gain scales sampled where the exact crossings do not apply
 
 
@@ -168,6 +172,11 @@ def force_reflection(system: System, gains: Mapping[str, float]) -> float:
     return math.nan if ratio is None else float(ratio)
 
 
+def _margin_top(need: float) -> float:
+    """How far the common gain margin is searched for a requirement ``need``."""
+    return max(2.0 * need, 2.0)
+
+
 def _common_margin(loop, need: float) -> float:  # type: ignore[no-untyped-def]
     """The common gain margin, searched to twice the requirement (``inf`` beyond it).
 
@@ -176,7 +185,7 @@ def _common_margin(loop, need: float) -> float:  # type: ignore[no-untyped-def]
     rightmost root at :data:`_SCALE_SAMPLES` scales spaced geometrically over ``(1, top]``,
     the first unstable one refined by bisection to 1e-4 (relative): sampled, not exact.
     """
-    top = max(2.0 * need, 2.0)
+    top = _margin_top(need)
     if loop.has_delay:
         try:
             lim = delay_limits(scaled_loop(loop), "scale", 1.0, top)
@@ -233,5 +242,5 @@ def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float)
 
 def _contact(system: System, gains: Mapping[str, float], ke_max: float) -> float:
     """The smallest destabilizing Ke (N/m), searched to twice ``ke_max`` (``inf`` beyond)."""
-    cr = contact_range(system, gains, Ke_max=2.0 * ke_max)
+    cr = contact_range(system, gains, Ke_max=_CONTACT_SEARCH * ke_max)
     return math.inf if cr.critical_Ke is None else float(cr.critical_Ke)

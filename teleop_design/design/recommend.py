@@ -233,7 +233,7 @@ def recommend(front: Front, spec: DesignSpec, *, max_drag: float | None = None) 
             how = (f"the front has no knee (no point lies on the ideal side of the line through "
                    f"its ends); the point nearest the ideal corner in normalised objectives "
                    f"({where.format(i + 1)})")
-        msg = f"{how}: k_is = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m"
+        msg = f"{how}: intersystem_stiffness = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m"
         if prominence is not None:
             msg += f"; knee prominence {prominence:.2g} ({shape['knee']})"
     else:
@@ -248,7 +248,7 @@ def recommend(front: Front, spec: DesignSpec, *, max_drag: float | None = None) 
         i = int(ok[np.argmax(k[ok])])
         status = RecommendationStatus.MAX_DRAG
         msg = (f"the stiffest design with drag <= {max_drag:.5g} N·s/m (point {i + 1} of "
-               f"{len(front.points)}): k_is = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m")
+               f"{len(front.points)}): intersystem_stiffness = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m")
     return Recommendation(status, front.points[i], int(i), float(k[i]), float(b[i]), max_drag,
                           smallest, msg, **shape)
 

@@ -29,7 +29,7 @@ from .spec import OBJECTIVE_UNITS, SENSE, DesignSpec, Variable
 from .verification import Verification
 
 __all__ = ["REPORT_NAME", "describe_problem", "format_design", "design_markdown",
-           "write_design_report"]
+           "write_design_report", "report_files"]
 
 REPORT_NAME = "report.md"
 """File name of the Markdown report."""
@@ -144,10 +144,26 @@ def describe_problem(spec: DesignSpec) -> list[str]:
     return lines
 
 
+_GAIN_DIGITS = 6  # significant digits of a printed gain
+
+
 def _ordered(spec: DesignSpec, gains: Mapping[str, float]) -> list[tuple[str, float]]:
-    """``gains`` in the system's order (``master.Kp``, ``master.Kf``, …)."""
+    """``gains`` in the system's order (``master.Kp``, ``master.Kf``, …), each below the
+    rounding of its variable's range printed as 0.
+
+    A variable's bounds set its scale: printed to :data:`_GAIN_DIGITS` significant digits, a
+    value of the size of its upper bound moves in steps of ``10^(floor(log10 |high|) − 5)``; a
+    value smaller than half a step (``4.01196e-27`` V/N in a box up to 0.1 V/N: an optimizer's
+    zero) is shown as 0. The JSON keeps the exact value."""
     order = {n: i for i, n in enumerate(spec.scenarios[0].system.gain_names)}
-    return sorted(gains.items(), key=lambda kv: order.get(kv[0], len(order)))
+    floor: dict[str, float] = {}
+    for v in spec.variables:
+        top = max(abs(v.low), abs(v.high))
+        if top > 0 and math.isfinite(top):
+            for t in v.targets:
+                floor[t] = 0.5 * 10.0 ** (math.floor(math.log10(top)) - _GAIN_DIGITS + 1)
+    shown = [(k, 0.0 if abs(x) < floor.get(k, 0.0) else x) for k, x in gains.items()]
+    return sorted(shown, key=lambda kv: order.get(kv[0], len(order)))
 
 
 def _constraint_row(c: ConstraintValue) -> tuple[str, str, str, str]:
@@ -321,11 +337,11 @@ def format_design(
     lines += [f"  {k:<10} = {_g(x, 6)} {_unit(k)}" for k, x in _ordered(spec, v.gains)]
     lines.append("achieved (nominal):")
     lines += [
-        f"  intersystem stiffness k_is  {_g(v.intersystem_stiffness)} N/m",
-        f"  slew drag b_fs              {_g(v.drag)} N·s/m",
-        f"  apparent mass m_fs          {_g(v.mass)} kg",
-        f"  residual spring k_fs        {_g(v.free_stiffness)} N/m",
-        f"  force reflection ratio      {_g(v.force_reflection_ratio)}",
+        f"  intersystem_stiffness   {_g(v.intersystem_stiffness)} N/m",
+        f"  drag                    {_g(v.drag)} N·s/m (slew drag b_fs)",
+        f"  mass                    {_g(v.mass)} kg (apparent mass m_fs)",
+        f"  free_stiffness          {_g(v.free_stiffness)} N/m (residual spring k_fs)",
+        f"  force_reflection_ratio  {_g(v.force_reflection_ratio)}",
     ]
     lines.append("constraints (worst scenario, independent check):")
     for c in v.evaluation.constraints:
@@ -406,11 +422,11 @@ def design_markdown(
     L += _table(["gain", "value", "unit"], [[k, _g(x, 6), _unit(k)] for k, x in _ordered(spec, v.gains)])
     L += ["### Achieved (nominal system)", ""]
     L += _table(["criterion", "value", "unit"], [
-        ["intersystem stiffness k_is", _g(v.intersystem_stiffness), "N/m"],
-        ["slew drag b_fs", _g(v.drag), "N·s/m"],
-        ["apparent mass m_fs", _g(v.mass), "kg"],
-        ["residual spring k_fs", _g(v.free_stiffness), "N/m"],
-        ["force reflection ratio", _g(v.force_reflection_ratio), "1"],
+        ["intersystem_stiffness", _g(v.intersystem_stiffness), "N/m"],
+        ["drag (slew drag b_fs)", _g(v.drag), "N·s/m"],
+        ["mass (apparent mass m_fs)", _g(v.mass), "kg"],
+        ["free_stiffness (residual spring k_fs)", _g(v.free_stiffness), "N/m"],
+        ["force_reflection_ratio", _g(v.force_reflection_ratio), "1"],
     ])
     L += ["### Constraints (independent check, worst scenario)", ""]
     L += _table(["constraint", "value", "limit", "verdict", "scenario"],
@@ -515,16 +531,31 @@ def write_design_report(
     return written
 
 
+def _locus_file(variable: str) -> str:
+    return "locus_" + "".join(ch if ch.isalnum() else "_" for ch in variable) + ".png"
+
+
+def report_files(spec: DesignSpec) -> tuple[str, ...]:
+    """Every file :func:`write_design_report` may write for ``spec``."""
+    return (REPORT_NAME, "front.png", "impedance.png", "slew.png", "wall.png",
+            *(_locus_file(v.name) for v in spec.variables))
+
+
 def _loci_figures(data: ReportData, v: Verification, save: object) -> None:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     from ..plots.locus import plot_locus
 
     for vl in data.loci:
         caption = f"root locus along {vl.locus.vary} ({vl.locus.unit}) at the recommendation"
         if vl.note:
             caption += f"; {vl.note}"
-        ax = plot_locus(vl.locus, title=caption)
+        fig = Figure(figsize=(7.0, 6.4), layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        # drawn first, so that plot_locus's legend under the axes lists it too
         ax.plot(v.roots.real, v.roots.imag, "*", color="C1", ms=12, mec="k", mew=0.6, ls="none",
-                label=f"recommended, {vl.variable} = {_g(vl.value)} {vl.locus.unit}")
-        ax.legend(loc="lower left", fontsize=8, framealpha=0.8)
-        safe = "".join(ch if ch.isalnum() else "_" for ch in vl.variable)
-        save(ax.figure, f"locus:{vl.variable}", f"locus_{safe}.png")  # type: ignore[operator]
+                zorder=5, label=f"recommended, {vl.variable} = {_g(vl.value)} {vl.locus.unit}")
+        plot_locus(vl.locus, ax=ax, title=caption)
+        save(fig, f"locus:{vl.variable}", _locus_file(vl.variable))  # type: ignore[operator]

@@ -21,6 +21,10 @@ class ConstraintValue:
     ``limit`` the bound from the problem; ``sense`` whether ``value`` must be ``">="`` or
     ``"<="`` the limit; ``satisfied`` the verdict; ``active`` whether the design sits on the
     bound (within the method's tolerance); ``scenario`` the parameter set it was worst in.
+    ``searched_to`` is how far a value found by a bounded search was searched, in its unit
+    (the common gain margin and the critical contact stiffness, to twice the limit): an
+    infinite ``value`` then means "none found up to ``searched_to``"; ``None`` where the value
+    is exact (an infinite one is unbounded).
     """
 
     name: str
@@ -31,6 +35,7 @@ class ConstraintValue:
     active: bool = False
     unit: str = ""
     scenario: str = "nominal"
+    searched_to: float | None = None
 
 
 @dataclass(frozen=True)

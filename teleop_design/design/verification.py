@@ -319,7 +319,7 @@ def nearest_verified(
             why = first.issues[0] if first.issues else "not verified"
             msg = (f"{rec.message}, failed its verification ({why}); recommended instead: the "
                    f"nearest front point that passes (point {i + 1} of {len(front.points)}): "
-                   f"k_is = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m")
+                   f"intersystem_stiffness = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m")
             return (Recommendation(RecommendationStatus.NEAREST_VERIFIED, front.points[i], i,
                                    float(k[i]), float(b[i]), rec.max_drag, rec.smallest_drag, msg,
                                    tuple(rejected), rec.knee_prominence, rec.knee),

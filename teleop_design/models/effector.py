@@ -1,6 +1,6 @@
 """One effector: amplifier, DC motor, reducer, drive, structure, load and touch load.
 
-The equations are those of ``../shared/docs/model.md``, section 1, in SI units::
+The equations are those of ``docs/model.md``, section 1, in SI units::
 
     tau_amp dV/dt  = u − V                               (only when tau_amp > 0)
     L di/dt        = V − R i − Km G v3

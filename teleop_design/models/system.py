@@ -5,7 +5,7 @@ plant and close it with the gains, giving a :class:`~teleop_design.models.Closed
 affine in every gain. Gains are named ``Kp``, ``Kf``, ``Kd`` for an effector and
 ``master.Kp``, ``slave.Kf``, … for a teleoperator.
 
-The control law of each side (``../shared/docs/model.md``)::
+The control law of each side (``docs/model.md``)::
 
     u = Kp (x_d − Sp x3) + Kd (v_d − Sp v3) − Kf Sf F
 

@@ -47,9 +47,10 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None, *,
         A matplotlib figure to draw on; its existing axes are cleared.
     delays
         The exact delay (s) in each panel (``"Z"``, ``"h11"``, ``"h12"``, ``"h21"``,
-        ``"h22"``), as :func:`teleop_design.analysis.phase.hybrid_delays` gives for the
-        system; a panel not named has none. Without them the phase of a delayed channel
-        aliases where the samples are further apart than ``π/T``.
+        ``"h22"``); default ``response.delays``, which
+        :func:`~teleop_design.analysis.twoport.hybrid_response` records from the loop
+        (:func:`teleop_design.analysis.phase.hybrid_delays`). Without them the phase of a
+        delayed channel aliases where the samples are further apart than ``π/T``.
 
     Returns
     -------
@@ -68,7 +69,7 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None, *,
         mag, ph = axes[0, j], axes[1, j]
         mag.loglog(w, np.abs(h), label="model")
         target = None if not ideal else (0.0 if ideal > 0 else 180.0)
-        delay = float((delays or {}).get(attr, 0.0))
+        delay = float((response.delays if delays is None else delays).get(attr, 0.0))
         phase = np.degrees(delay_phase(w, h, delay,
                                        reference=None if target is None else np.radians(target)))
         ph.semilogx(w, phase)

@@ -101,7 +101,7 @@ def delay_limits(
         )
     A0, A1, terms0, terms1 = _standard_affine(loop, names)
     for k in (low, high):
-        _check_at(A0, A1, terms0, terms1, k, f"at {'+'.join(names)} = {k:.4g} the loop has")
+        _check_at(A0, A1, terms0, terms1, k, f"at {' = '.join(names)} = {k:.4g} the loop has")
     found = _gain_crossings(A0, A1, terms0, terms1, low, high)
     bounds = sorted({low, high, *(c.gain for c in found)})
     intervals: list[tuple[float, float]] = []
@@ -115,7 +115,7 @@ def delay_limits(
                 intervals[-1] = (intervals[-1][0], b)
             else:
                 intervals.append((a, b))
-    label = names[0] if len(names) == 1 else "+".join(names)
+    label = names[0] if len(names) == 1 else " = ".join(names)
     base = names[0].rpartition(".")[2]
     unit = GAIN_UNITS.get(base) or PARAM_INFO.get(base, ("",))[0]
     return StabilityLimits(label, unit, float(low), float(high), tuple(found), tuple(intervals))
@@ -231,7 +231,7 @@ def _standard_affine(
         return A0, A1, d0, d1
     if np.any(A1[:, n:]) or any(np.any(M[:, n:]) or np.any(M[:n]) for _, M in d1):
         raise RequestError(
-            f"varying {'+'.join(names)} changes the loop's algebraic part (a force gain on a "
+            f"varying {' = '.join(names)} changes the loop's algebraic part (a force gain on a "
             "second-order effector), so the delay system is not affine in it"
         )
     A12, A22 = A0[:n, n:], A0[n:, n:]

@@ -34,7 +34,7 @@ MISMATCH: OutputSpec = {"x_h": 1.0, "x_e": -1.0}
 
 ``x_h − x_e`` rather than ``master.x3 − slave.x3``: it is the mismatch between where the
 operator's hand is and where the tool is, the motion the task sees, and it is measured at
-the same ports as the project's criteria (``../shared/docs/model.md`` section 3: the
+the same ports as the project's criteria (``docs/model.md`` section 3: the
 intersystem stiffness ``F_h/x_h`` counts "everything in the path, the structures included").
 The drive mismatch ``x3`` omits the structures' deflection, which no controller removes;
 pass ``outputs=[{"master.x3": 1.0, "slave.x3": -1.0}]`` to design for it instead."""

@@ -3,37 +3,26 @@
 - :func:`loop_stability`: the poles and the stability verdict of a closed loop at its gains,
   with or without exact delays (the rightmost characteristic roots then);
 - :func:`delay_root_locus`: the root locus under an exact delay along a gain (a bare gain name
-  of a teleoperator ties both sides) or a Table 1 parameter;
-- :func:`constraint_searched_to`: how far the search behind an unbounded constraint value went.
+  of a teleoperator ties both sides) or a Table 1 parameter.
 
 Numerics only: nothing here prints or reads files.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .analysis.locus import RootLocus
-from .analysis.poles import damping, spectrum
-from .design.result import ConstraintValue
-from .models.closed_loop import ClosedLoop
-from .models.system import GAIN_UNITS, Effector, System
-from .params import PARAM_INFO
+from ..models.closed_loop import ClosedLoop
+from ..models.system import GAIN_UNITS, Effector, System
+from ..params import PARAM_INFO
+from .locus import RootLocus
+from .poles import damping, spectrum
 
-__all__ = ["CONSTRAINT_SEARCH", "LoopStability", "constraint_searched_to", "delay_root_locus",
-           "loop_stability"]
-
-CONSTRAINT_SEARCH: Mapping[str, float] = {"Ke_max": 2.0, "common_gain_margin": 2.0}
-"""The multiple of its limit up to which :func:`teleop_design.design.evaluate.evaluate`
-searches a constraint's value (``inf`` beyond): the contact stiffness and the common gain
-margin, searched to twice the requirement (``evaluate._contact``, ``evaluate._common_margin``).
-Other constraint values are exact where infinite (``delay_max``: every delay stable)."""
-
+__all__ = ["LoopStability", "delay_root_locus", "loop_stability"]
 
 @dataclass(frozen=True)
 class LoopStability:
@@ -130,17 +119,6 @@ def delay_root_locus(system: System, gains: Mapping[str, float], vary: str, low:
         names = vary
     d = delay_locus(loop, names, low, high)
     unit = GAIN_UNITS.get(base) or PARAM_INFO[base][0]
-    # named as asked, as the delay-free locus is ("Kp", tied on both sides; not the sum-like
-    # "master.Kp+slave.Kp" of delay_locus)
+    # named as asked, as the delay-free locus is ("Kp", tied on both sides)
     limits = replace(d.limits, vary=vary, unit=d.limits.unit or unit)
     return RootLocus(vary, unit, d.gains, d.roots, d.roots[0].copy(), None, limits)
-
-
-def constraint_searched_to(c: ConstraintValue) -> float | None:
-    """How far the value of ``c`` was searched, in its unit: ``None`` where the value is
-    exact (an infinite value is then unbounded), else :data:`CONSTRAINT_SEARCH` times the
-    limit (an infinite value means "none found up to there")."""
-    factor = CONSTRAINT_SEARCH.get(c.name)
-    if factor is None or not math.isfinite(c.limit):
-        return None
-    return factor * float(c.limit)
