@@ -6,7 +6,7 @@ constraints common gain margin 1.5, min damping 0.02, stable for every channel d
 3 ms and every contact stiffness up to 1e5 N/m. Fronts of 25 points, maximise intersystem
 stiffness (N/m) against slew drag (N·s/m).
 
-- **nlp**: ``pareto_front(spec, method="nlp", points=25)`` (when ``teleop_design.design.nlp``
+- **nlp**: ``pareto_front(spec, method="nlp", points=25)`` (when ``teleop_design.synthesis.nlp``
   is importable).
 - **grid**: ``grid_front`` at rising resolution (``--resolutions``), until its hypervolume is
   within 1 % of nlp's or a run takes longer than ``--grid-budget`` seconds: the model
@@ -20,7 +20,7 @@ stiffness (N/m) against slew drag (N·s/m).
   others are.
 
 Every hypervolume in the table is against one shared reference: the union rule of
-``teleop_design.design.base.reference_point`` over every front of the run. Times are wall
+``teleop_design.synthesis.base.reference_point`` over every front of the run. Times are wall
 times in this process; nothing is asserted about them. Run from the repository root:
 
     /work/venv/bin/python benchmarks/bench_design.py
@@ -40,13 +40,13 @@ from pathlib import Path
 
 import numpy as np
 
-from teleop_design.design.base import assemble_front, hypervolume_of, reference_point
-from teleop_design.design.evaluate import evaluate
-from teleop_design.design.front import pareto_front
-from teleop_design.design.grid import grid_front
-from teleop_design.design.result import Evaluation, Front
-from teleop_design.design.spec import SENSE, DesignSpec
 from teleop_design.problem_file import load_problem, parse_design
+from teleop_design.synthesis.base import assemble_front, hypervolume_of, reference_point
+from teleop_design.synthesis.evaluate import evaluate
+from teleop_design.synthesis.front import pareto_front
+from teleop_design.synthesis.grid import grid_front
+from teleop_design.synthesis.result import Evaluation, Front
+from teleop_design.synthesis.spec import SENSE, DesignSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "teleop_design" / "problems" / "design_default.toml"
@@ -128,14 +128,14 @@ def main() -> None:
     spec = load_spec()
     rows: list[tuple[str, Front]] = []
 
-    have_nlp = importlib.util.find_spec("teleop_design.design.nlp") is not None
+    have_nlp = importlib.util.find_spec("teleop_design.synthesis.nlp") is not None
     nlp = None
     if have_nlp:
         nlp = pareto_front(spec, method="nlp", points=POINTS, rng=np.random.default_rng(0))
         rows.append(("nlp", nlp))
         print(f"nlp: {nlp.status.value}, {len(nlp.points)} points, {nlp.seconds:.1f} s", flush=True)
     else:
-        print("nlp: teleop_design.design.nlp is not importable; grid and NSGA-II only")
+        print("nlp: teleop_design.synthesis.nlp is not importable; grid and NSGA-II only")
 
     # grid at rising resolution until within 1 % of nlp's hypervolume (or the budget)
     for text in args.resolutions.split(","):

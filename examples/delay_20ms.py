@@ -25,9 +25,9 @@ from dataclasses import replace
 from teleop_design import Channel
 from teleop_design.analysis.delay import delay_spectrum
 from teleop_design.analysis.poles import damping
-from teleop_design.design.api import design
-from teleop_design.design.report import format_design
 from teleop_design.problem_file import parse_problem
+from teleop_design.synthesis.api import design
+from teleop_design.synthesis.report import format_design
 
 PROBLEM = """
 title = "Paper teleoperator under 20 ms of channel delay"

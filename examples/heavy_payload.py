@@ -20,9 +20,9 @@ from __future__ import annotations
 import os
 import sys
 
-from teleop_design.design.api import design
-from teleop_design.design.report import format_design
 from teleop_design.problem_file import parse_problem
+from teleop_design.synthesis.api import design
+from teleop_design.synthesis.report import format_design
 
 PROBLEM = """
 title = "Paper teleoperator, slave carrying 2 kg, 2 ms of channel delay"

@@ -23,9 +23,9 @@ import os
 import sys
 
 from teleop_design import Channel, Teleoperator, preset
-from teleop_design.design.api import design
-from teleop_design.design.report import format_design
-from teleop_design.design.spec import Constraints, DesignSpec, Scenario, Variable
+from teleop_design.synthesis.api import design
+from teleop_design.synthesis.report import format_design
+from teleop_design.synthesis.spec import Constraints, DesignSpec, Scenario, Variable
 
 
 def build_spec(points: int = 25) -> DesignSpec:

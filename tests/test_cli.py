@@ -706,7 +706,7 @@ def test_locus_plot_writes_file(suffix, magic, capsys, tmp_path) -> None:
 def test_outputs_never_overwrite_the_input_or_a_link(monkeypatch, capsys, tmp_path) -> None:
     import shutil
 
-    import teleop_design.design.front as front
+    import teleop_design.synthesis.front as front
 
     def never(*args, **kw):
         raise AssertionError("computed before checking the output names")
@@ -912,7 +912,7 @@ def test_design_scenario_parameters_are_range_checked_on_loading(tmp_path, capsy
 
 
 def test_max_drag_outside_its_range_is_refused_before_computing(monkeypatch, capsys) -> None:
-    import teleop_design.design.front as front
+    import teleop_design.synthesis.front as front
 
     monkeypatch.setattr(front, "pareto_front", lambda *a, **k: pytest.fail("computed"))
     rc, out, err = run(["design", "--max-drag", "1e300"], capsys)

@@ -305,7 +305,7 @@ def test_bad_input_exits_2_with_one_line(argv, words, capsys, tmp_path) -> None:
 def test_design_exits_1_when_the_recommendation_fails_verification(small, capsys, monkeypatch) -> None:
     from dataclasses import replace as dc_replace
 
-    import teleop_design.design.verification as rec
+    import teleop_design.synthesis.verification as rec
 
     real = rec.verify
 
@@ -326,7 +326,7 @@ def test_design_falls_back_to_the_nearest_front_point_that_passes(small, capsys,
     nearest front point that passes is recommended, with the knee's reason, and exit 0."""
     from dataclasses import replace as dc_replace
 
-    import teleop_design.design.verification as rec
+    import teleop_design.synthesis.verification as rec
 
     rc, out, _ = run(["design", small, "--json"], capsys)
     first = json.loads(out)
@@ -370,7 +370,7 @@ def test_a_method_that_failed_exits_4_and_says_so(small, tmp_path, capsys) -> No
 
 
 def test_workers_reach_the_library(small, capsys, monkeypatch) -> None:
-    import teleop_design.design.front as front
+    import teleop_design.synthesis.front as front
 
     seen, real = [], front.pareto_front
 

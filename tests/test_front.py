@@ -15,7 +15,10 @@ import numpy as np
 import pytest
 
 from teleop_design.analysis.criteria import free_space_impedance, intersystem_stiffness
-from teleop_design.design.base import (
+from teleop_design.errors import RequestError
+from teleop_design.models.channel import Channel
+from teleop_design.problem_file import load_problem, parse_design
+from teleop_design.synthesis.base import (
     account,
     assemble_front,
     binding_constraint,
@@ -25,21 +28,18 @@ from teleop_design.design.base import (
     spread,
     violations,
 )
-from teleop_design.design.evaluate import evaluate
-from teleop_design.design.front import pareto_front
-from teleop_design.design.grid import grid_axes, grid_front
-from teleop_design.design.pareto import dominated_by, hypervolume, nondominated
-from teleop_design.design.result import (
+from teleop_design.synthesis.evaluate import evaluate
+from teleop_design.synthesis.front import pareto_front
+from teleop_design.synthesis.grid import grid_axes, grid_front
+from teleop_design.synthesis.pareto import dominated_by, hypervolume, nondominated
+from teleop_design.synthesis.result import (
     ConstraintValue,
     Evaluation,
     Front,
     FrontPoint,
     FrontStatus,
 )
-from teleop_design.design.spec import SENSE
-from teleop_design.errors import RequestError
-from teleop_design.models.channel import Channel
-from teleop_design.problem_file import load_problem, parse_design
+from teleop_design.synthesis.spec import SENSE
 
 DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"
 
@@ -478,7 +478,7 @@ def test_workers_out_of_range_is_refused_naming_it(bad, spec) -> None:
 
 
 def test_workers_reach_the_nlp_method(monkeypatch, spec) -> None:
-    import teleop_design.design.nlp as nlp
+    import teleop_design.synthesis.nlp as nlp
 
     seen = {}
 

@@ -414,9 +414,9 @@ def _more_calls() -> dict:
     from teleop_design.analysis.margins import margins
     from teleop_design.analysis.path import path_along
     from teleop_design.analysis.poles import spectrum
-    from teleop_design.design.api import design
-    from teleop_design.design.evaluate import evaluate
-    from teleop_design.design.front import pareto_front
+    from teleop_design.synthesis.api import design
+    from teleop_design.synthesis.evaluate import evaluate
+    from teleop_design.synthesis.front import pareto_front
 
     def path():
         return path_along(_teleop(), {"slave.Kp": 1e4}, "master.Kp")

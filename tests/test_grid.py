@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 
 from teleop_design.analysis.criteria import free_space_impedance, intersystem_stiffness
-from teleop_design.design.evaluate import evaluate
-from teleop_design.design.grid import STAGES, grid_axes, grid_front, grid_objectives
-from teleop_design.design.pareto import dominated_by, nondominated
-from teleop_design.design.result import FrontStatus
-from teleop_design.design.spec import SENSE, Constraints
 from teleop_design.errors import RequestError
 from teleop_design.problem_file import load_problem, parse_design
+from teleop_design.synthesis.evaluate import evaluate
+from teleop_design.synthesis.grid import STAGES, grid_axes, grid_front, grid_objectives
+from teleop_design.synthesis.pareto import dominated_by, nondominated
+from teleop_design.synthesis.result import FrontStatus
+from teleop_design.synthesis.spec import SENSE, Constraints
 
 DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"
 RESOLUTION = (12, 5)  # 60 points: coarse, so the file stays well under a minute

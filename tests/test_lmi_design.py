@@ -21,13 +21,13 @@ from scipy.optimize import minimize_scalar
 
 from teleop_design.analysis.lmi import loop_ports
 from teleop_design.analysis.poles import spectrum
-from teleop_design.design.lmi import LmiDesign, LmiSettings, LmiStatus, lmi_design
-from teleop_design.design.spec import Variable
 from teleop_design.errors import RequestError
 from teleop_design.models import Channel, Teleoperator
 from teleop_design.models.closed_loop import LoopPlant
 from teleop_design.models.lti import Signal
 from teleop_design.params import preset
+from teleop_design.synthesis.lmi import LmiDesign, LmiSettings, LmiStatus, lmi_design
+from teleop_design.synthesis.spec import Variable
 
 KP = Variable("Kp", ("master.Kp", "slave.Kp"), 1e3, 2e4)
 BASE = {"master.Kp": 1e4, "slave.Kp": 1e4}
@@ -361,9 +361,9 @@ def test_lmi_front_says_what_it_is_for() -> None:
     from dataclasses import replace
     from pathlib import Path
 
-    from teleop_design.design.front import pareto_front
-    from teleop_design.design.result import FrontStatus
     from teleop_design.problem_file import load_problem, parse_design
+    from teleop_design.synthesis.front import pareto_front
+    from teleop_design.synthesis.result import FrontStatus
 
     problem = load_problem(Path(__file__).parents[1] / "problems" / "design_default.toml")
     system = replace(problem.system, to_slave=Channel(), to_master=Channel())

@@ -1,6 +1,6 @@
 """The ``nlp`` design method: ε-constraint sweeps of IPOPT solves on tracked characteristic roots.
 
-Independent routes: every point is re-evaluated by :func:`teleop_design.design.evaluate.evaluate`
+Independent routes: every point is re-evaluated by :func:`teleop_design.synthesis.evaluate.evaluate`
 (exact crossings, exact delay margins and the collocation spectrum of the delay system; no part
 of the NLP); the known optimum comes from the paper (section 4.1) and from the exact crossings
 of :func:`teleop_design.analysis.margins.common_gain_margin` with the stiffness of
@@ -23,16 +23,16 @@ import pytest
 
 from teleop_design.analysis.criteria import intersystem_stiffness
 from teleop_design.analysis.margins import common_gain_margin
-from teleop_design.design.evaluate import evaluate
-from teleop_design.design.nlp import NlpSettings, NlpStatus, nlp_front, nlp_point
-from teleop_design.design.nlp.active import augment
-from teleop_design.design.nlp.formulation import _Formulation
-from teleop_design.design.pareto import nondominated
-from teleop_design.design.result import FrontStatus
-from teleop_design.design.spec import SENSE, DesignSpec
 from teleop_design.errors import RequestError
 from teleop_design.models import Effector, Teleoperator
 from teleop_design.problem_file import load_problem, parse_design, parse_problem
+from teleop_design.synthesis.evaluate import evaluate
+from teleop_design.synthesis.nlp import NlpSettings, NlpStatus, nlp_front, nlp_point
+from teleop_design.synthesis.nlp.active import augment
+from teleop_design.synthesis.nlp.formulation import _Formulation
+from teleop_design.synthesis.pareto import nondominated
+from teleop_design.synthesis.result import FrontStatus
+from teleop_design.synthesis.spec import SENSE, DesignSpec
 
 DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"
 
@@ -323,7 +323,7 @@ def _file_spec(name: str) -> DesignSpec:
 def _not_dominated(spec: DesignSpec, front, refs: list[tuple[float, float]]) -> None:
     """No reference is at least as good as a front point in both objectives and better by
     more than :data:`DOMINATED` (relative) in one."""
-    from teleop_design.design.pareto import to_minimization
+    from teleop_design.synthesis.pareto import to_minimization
 
     senses = [SENSE[o] for o in spec.objectives]
     r = to_minimization(np.array(refs, float), senses)
@@ -339,7 +339,7 @@ def test_a_case_added_by_another_levels_check_is_seeded_before_tracking():
     scale inside the failing interval), so a later level's state has no root list for it.
     Tracking what that level's check finds must seed the case, not index past the list (the
     IndexError of the light-master problem)."""
-    from teleop_design.design.result import ConstraintValue, Evaluation
+    from teleop_design.synthesis.result import ConstraintValue, Evaluation
 
     spec = _file_spec("design_light_master_kd.toml")
     form = _Formulation(spec)
@@ -359,7 +359,7 @@ def test_light_stiff_master_with_kd_designed_is_not_beaten_by_the_grid():
     """A 1 kg master, K4 = 1e6 N/m on both sides, 2 ms each way, Kd a third tied variable in
     [0, 20] V·s/m: the nlp front (which once raised IndexError) against the grid method's
     front at its default resolution (24 × 6 × 6, every point verified by evaluate)."""
-    from teleop_design.design.grid import grid_front
+    from teleop_design.synthesis.grid import grid_front
 
     spec = _file_spec("design_light_master_kd.toml")
     fr = nlp_front(spec, 9)
@@ -390,9 +390,9 @@ def test_untied_front_finds_the_better_local_front():
     objectives. Against the grid front (16 × 4 × 4 × 4) and the reference designs (each
     verified here by evaluate): no nlp point is dominated by more than 1 %, and the
     references add under 1 % to the front's hypervolume (shared reference of both)."""
-    from teleop_design.design.base import hypervolume_of
-    from teleop_design.design.grid import grid_front
-    from teleop_design.design.result import FrontPoint
+    from teleop_design.synthesis.base import hypervolume_of
+    from teleop_design.synthesis.grid import grid_front
+    from teleop_design.synthesis.result import FrontPoint
 
     spec = _file_spec("design_untied_1ms.toml")
     fr = nlp_front(spec, 25)
@@ -407,7 +407,7 @@ def test_untied_front_finds_the_better_local_front():
     grid = grid_front(spec, 25)
     refs += [(q.objectives["intersystem_stiffness"], q.objectives["drag"]) for q in grid.points]
     _not_dominated(spec, fr, refs)
-    from teleop_design.design.base import reference_point
+    from teleop_design.synthesis.base import reference_point
 
     union = replace(fr, points=fr.points + tuple(ref_points) + grid.points)
     ref = reference_point(spec, union)

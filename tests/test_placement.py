@@ -7,8 +7,8 @@ import pytest
 
 from teleop_design import RequestError, Teleoperator
 from teleop_design.analysis.poles import spectrum
-from teleop_design.design.placement import PlacementStatus, place_poles
-from teleop_design.design.spec import Variable
+from teleop_design.synthesis.placement import PlacementStatus, place_poles
+from teleop_design.synthesis.spec import Variable
 
 VARIABLES = (
     Variable("Kp", ("master.Kp", "slave.Kp"), 1e3, 3e4, "log"),

@@ -7,7 +7,7 @@ References, none from the code under test:
   add"; Figure 7: 22806 + 10000). So with Kf = 0, no delay and tied gains, Kp = 17000 V/m
   each (sum 34000) is unstable, and Kp = 16000 V/m (sum 32000) is stable with a common gain
   margin of 32805/32000 = 1.0252;
-- the slew drag ``b_fs`` of :func:`~teleop_design.design.evaluate.evaluate` (Taylor series
+- the slew drag ``b_fs`` of :func:`~teleop_design.synthesis.evaluate.evaluate` (Taylor series
   of the impedance at s = 0) against the time domain: at constant speed the steady response
   of Z(s) = k_fs + b_fs s + m_fs s² + … is F_h = k_fs x_h + b_fs v, which the simulation
   measures;
@@ -29,14 +29,14 @@ import pytest
 
 from teleop_design import Channel, RequestError, Teleoperator
 from teleop_design.analysis.criteria import force_reflection_ratio
-from teleop_design.design.api import DesignResult, design
-from teleop_design.design.batch import BatchEvaluator
-from teleop_design.design.evaluate import evaluate
-from teleop_design.design.recommend import RecommendationStatus, recommend
-from teleop_design.design.result import ConstraintValue, Front, FrontPoint, FrontStatus
-from teleop_design.design.trials import SlewSettings, WallSettings
-from teleop_design.design.verification import verify
 from teleop_design.problem_file import parse_design
+from teleop_design.synthesis.api import DesignResult, design
+from teleop_design.synthesis.batch import BatchEvaluator
+from teleop_design.synthesis.evaluate import evaluate
+from teleop_design.synthesis.recommend import RecommendationStatus, recommend
+from teleop_design.synthesis.result import ConstraintValue, Front, FrontPoint, FrontStatus
+from teleop_design.synthesis.trials import SlewSettings, WallSettings
+from teleop_design.synthesis.verification import verify
 
 DEFAULT_PROBLEM = Path(__file__).resolve().parent.parent / "teleop_design" / "problems" / "design_default.toml"
 PAPER_SUM_LIMIT = 32805.0  # V/m, paper section 4.1: Kp,master + Kp,slave at the crossing
@@ -125,7 +125,7 @@ def test_max_drag_on_a_front_of_other_objectives(free_spec) -> None:
     """A front of stiffness against apparent mass: the drags come from the nominal system.
 
     Reference drags: the batched low-frequency series of
-    :class:`~teleop_design.design.batch.BatchEvaluator` (a separate implementation of the
+    :class:`~teleop_design.synthesis.batch.BatchEvaluator` (a separate implementation of the
     impedance series from the one :func:`recommend` calls).
     """
     kps = [600.0, 2000.0, 9000.0]
@@ -350,7 +350,7 @@ def _curve_front(f, drags, method="nlp") -> Front:
 def _stand_in_method(monkeypatch, f) -> list[float]:
     """pareto_front replaced by the exact curve: at a drag limit L the stiffest design is the
     curve's point at drag L (the curve rises with the drag). Returns the levels asked for."""
-    import teleop_design.design.front as front_module
+    import teleop_design.synthesis.front as front_module
 
     asked: list[float] = []
 
@@ -386,7 +386,7 @@ def test_the_refined_knee_does_not_depend_on_the_points(free_spec, monkeypatch, 
     tolerance of it whatever n: KNEE_TOLERANCE of the drag range for the parabola's vertex,
     and as much again for the sample nearest it (the stopping rule: the vertex within the
     tolerance of the best sample) — so 2 KNEE_TOLERANCE, 2 N·s/m · 0.5 = 1 N·s/m here."""
-    from teleop_design.design.recommend import KNEE_TOLERANCE, refine_front
+    from teleop_design.synthesis.recommend import KNEE_TOLERANCE, refine_front
 
     asked = _stand_in_method(monkeypatch, f)
     front = _curve_front(f, np.linspace(0.0, 1.0, n))
@@ -417,7 +417,7 @@ def test_knee_prominence_in_words(free_spec) -> None:
 
 
 def test_refinement_leaves_other_fronts_alone(free_spec, monkeypatch) -> None:
-    from teleop_design.design.recommend import refine_front
+    from teleop_design.synthesis.recommend import refine_front
 
     asked = _stand_in_method(monkeypatch, _cubic)
     for method in ("placement", "lmi"):
@@ -428,7 +428,7 @@ def test_refinement_leaves_other_fronts_alone(free_spec, monkeypatch) -> None:
 
 def test_max_drag_is_refined_at_the_limit(free_spec, monkeypatch) -> None:
     """With max_drag the one level added is max_drag itself: the stiffest design within it."""
-    from teleop_design.design.recommend import refine_front
+    from teleop_design.synthesis.recommend import refine_front
 
     asked = _stand_in_method(monkeypatch, _cubic)
     front = _curve_front(_cubic, np.linspace(0.0, 1.0, 3))
@@ -446,9 +446,9 @@ def test_the_default_designs_knee_does_not_depend_on_the_points() -> None:
     KNEE_TOLERANCE of the drag range of the vertex, so two runs within 2 KNEE_TOLERANCE of
     the range apart in drag; at the knee the front's tangent is parallel to the chord (slope
     1 in normalised objectives), so as much of the stiffness range in k_is."""
-    from teleop_design.design.api import design_spec
-    from teleop_design.design.front import pareto_front
-    from teleop_design.design.recommend import KNEE_TOLERANCE, refine_front
+    from teleop_design.synthesis.api import design_spec
+    from teleop_design.synthesis.front import pareto_front
+    from teleop_design.synthesis.recommend import KNEE_TOLERANCE, refine_front
     spec, _ = design_spec(DEFAULT_PROBLEM)
     found = []
     for n in (3, 5, 9, 15):
@@ -543,8 +543,8 @@ def test_design_refuses_what_it_cannot_take(tmp_path) -> None:
 def test_the_report_draws_what_report_data_computed(tmp_path) -> None:
     """report_data computes the loci and the hybrid response; write_design_report only draws
     and writes them (and refuses to write a recommended design's report without them)."""
-    from teleop_design.design.figures import report_data
-    from teleop_design.design.report import REPORT_NAME, write_design_report
+    from teleop_design.synthesis.figures import report_data
+    from teleop_design.synthesis.report import REPORT_NAME, write_design_report
 
     res = design(SMALL, with_margins=False)
     data = report_data(res, res.spec)
@@ -564,8 +564,8 @@ def test_a_dict_is_read_as_its_toml() -> None:
     gives the same DesignSpec as the text itself."""
     import tomllib
 
-    from teleop_design.design.api import design_spec
     from teleop_design.problem_file import parse_problem
+    from teleop_design.synthesis.api import design_spec
 
     text = SMALL_TOML + '\n[[design.scenarios]]\nname = "light slave"\nparams.slave = { M6 = 0.0 }\n'
     from_text, _ = design_spec(parse_problem(text, "<dict>"))

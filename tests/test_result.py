@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from teleop_design.design.result import Front, FrontArrays, FrontPoint, FrontStatus
+from teleop_design.synthesis.result import Front, FrontArrays, FrontPoint, FrontStatus
 
 OBJ = ("intersystem_stiffness", "drag")
 GAINS = [

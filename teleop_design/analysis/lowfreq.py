@@ -2,7 +2,7 @@
 
 One builder for every low-frequency port computation (the criteria through
 :class:`~teleop_design.analysis.twoport.PortProblem`, the stacked batch of
-:class:`~teleop_design.design.batch.BatchEvaluator`, the nlp method's port systems). For a
+:class:`~teleop_design.synthesis.batch.BatchEvaluator`, the nlp method's port systems). For a
 loop ``E x' = A x + Σ_τ A_τ x(t − τ) + B w``, ``z = C x + D w`` with free inputs ``w_f``
 (unknown forces) and prescribed outputs ``z_c`` (imposed motions), the bordered matrix is::
 

@@ -52,7 +52,7 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
     (product of the objectives' units) against ``reference``, ``evaluations`` (model
     evaluations), ``seconds`` and ``units``.
     """
-    from ..design.evaluate import objectives
+    from ..synthesis.evaluate import objectives
 
     nominal = spec.scenarios[0].system
     points = []
@@ -137,7 +137,7 @@ def _front_failure(dp: DesignProblem, front: Any, args: argparse.Namespace) -> N
 
 def run_pareto(args: argparse.Namespace, out: TextIO) -> int:
     """``teleop-design pareto``."""
-    from ..design.front import pareto_front
+    from ..synthesis.front import pareto_front
 
     plot = check_plot_path(args.plot, args) if args.plot is not None else None
     csv_path = check_file_path(args.csv, "--csv", args) if args.csv is not None else None
@@ -175,7 +175,7 @@ def run_pareto(args: argparse.Namespace, out: TextIO) -> int:
 
 
 def _default_note(dp: DesignProblem) -> list[str]:
-    from ..design.report import describe_problem
+    from ..synthesis.report import describe_problem
 
     if not dp.default:
         return []
@@ -304,10 +304,10 @@ _STAGES = {  # design()'s stages, as the progress lines say them
 
 
 def run_design(args: argparse.Namespace, out: TextIO) -> int:
-    """``teleop-design design``: :func:`teleop_design.design.api.design`, reported."""
-    from ..design.api import design
-    from ..design.figures import report_data
-    from ..design.report import REPORT_NAME, format_design, report_files, write_design_report
+    """``teleop-design design``: :func:`teleop_design.synthesis.api.design`, reported."""
+    from ..synthesis.api import design
+    from ..synthesis.figures import report_data
+    from ..synthesis.report import REPORT_NAME, format_design, report_files, write_design_report
 
     dp = load_design(args.problem)
     src = dp.problem.source

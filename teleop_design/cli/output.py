@@ -118,7 +118,7 @@ def margins_json(m: Any) -> dict[str, Any]:
 
 
 def constraint_json(c: Any) -> dict[str, Any]:
-    """One :class:`~teleop_design.design.result.ConstraintValue` as JSON.
+    """One :class:`~teleop_design.synthesis.result.ConstraintValue` as JSON.
 
     ``{quantity, value, searched_to, limit, sense, satisfied, active, unit, scenario}``:
     ``value`` in ``unit`` (``null`` where unbounded or none was found, ``searched_to`` telling
@@ -357,7 +357,7 @@ LINES_AFTER_S = 3.0
 
 class ProgressBar:
     """Progress on stderr, called as ``bar(fraction)`` (0 to 1): the
-    :data:`teleop_design.design.base.Progress` protocol of every design method.
+    :data:`teleop_design.synthesis.base.Progress` protocol of every design method.
 
     On a terminal, a one-line bar redrawn in place. Elsewhere (a log file, a pipe), one line
     per quarter of the work and one when it is done, once the run has lasted

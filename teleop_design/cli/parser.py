@@ -48,7 +48,7 @@ def _wrap(text: str) -> str:
 
 
 def _design_arguments(p: argparse.ArgumentParser) -> None:
-    from ..design.spec import METHODS
+    from ..synthesis.spec import METHODS
 
     p.add_argument("--method", choices=METHODS,
                    help="design method (default: the file's design.method)")

@@ -15,8 +15,8 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.figure import Figure
 
-    from ..design.recommend import Recommendation
-    from ..design.result import Front
+    from ..synthesis.recommend import Recommendation
+    from ..synthesis.result import Front
 
 __all__ = ["plot_front"]
 
@@ -54,7 +54,7 @@ def plot_front(
     """
     from matplotlib.figure import Figure
 
-    from ..design.spec import OBJECTIVE_UNITS
+    from ..synthesis.spec import OBJECTIVE_UNITS
 
     if fig is None:
         fig = Figure(figsize=(7.0, 5.0), layout="constrained")

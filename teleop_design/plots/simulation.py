@@ -15,7 +15,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.figure import Figure
 
-    from ..design.trials import SlewResult, WallResult
+    from ..synthesis.trials import SlewResult, WallResult
 
 __all__ = ["plot_slew", "plot_wall"]
 

@@ -29,8 +29,8 @@ Missing gains are 0; a missing order is 5. ``[locus] vary`` is checked against t
 :class:`~teleop_design.errors.ProblemFileError` naming the file and the key, with the closest
 known key suggested for a misspelt one.
 
-The ``[design]`` table (:mod:`teleop_design.design.spec` lists its keys) is read by
-:func:`parse_design` into a :class:`~teleop_design.design.spec.DesignSpec`; :func:`load_problem`
+The ``[design]`` table (:mod:`teleop_design.synthesis.spec` lists its keys) is read by
+:func:`parse_design` into a :class:`~teleop_design.synthesis.spec.DesignSpec`; :func:`load_problem`
 checks it too, so that every command reports a bad table alike.
 
 Modules: :mod:`~teleop_design.problem_file.problem` (the file, its top-level tables) and

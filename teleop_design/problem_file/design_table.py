@@ -1,6 +1,6 @@
-"""The ``[design]`` table of a problem file to a :class:`~teleop_design.design.spec.DesignSpec`.
+"""The ``[design]`` table of a problem file to a :class:`~teleop_design.synthesis.spec.DesignSpec`.
 
-The table's keys are listed in :mod:`teleop_design.design.spec`, which holds the types. Every
+The table's keys are listed in :mod:`teleop_design.synthesis.spec`, which holds the types. Every
 error is a :class:`~teleop_design.errors.ProblemFileError` naming the ``design.*`` key at fault.
 """
 
@@ -11,11 +11,11 @@ from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
-from ..design.spec import METHODS, OBJECTIVES, Constraints, DesignSpec, Scenario, Variable
 from ..errors import ModelError, ParameterError, ProblemFileError
 from ..models.system import GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, suggest
 from ..ranges import DESIGN_RANGES, GAIN_RANGES
+from ..synthesis.spec import METHODS, OBJECTIVES, Constraints, DesignSpec, Scenario, Variable
 
 __all__ = ["parse_design"]
 

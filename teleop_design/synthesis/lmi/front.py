@@ -52,7 +52,7 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
     design's decay rate is within 1 % of ``α``: the constraint shaped it), ``"designs"``
     (each ``α``'s gain set, ``None`` without a design), ``"outcome"`` (what became of each:
     ``"no design"``, ``"not evaluated"`` or one of
-    :data:`~teleop_design.design.base.FATES`), ``"violated"`` (how many infeasible designs
+    :data:`~teleop_design.synthesis.base.FATES`), ``"violated"`` (how many infeasible designs
     violate each constraint), ``"distinct"`` (gain sets among the designs that differ by more
     than 1 % in some variable), ``"front_distinct"`` (the same among the front's points) and
     ``"errors"``.
@@ -61,7 +61,7 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
     ------
     RequestError
         The LMI method cannot take this system (see
-        :func:`~teleop_design.design.lmi.lmi_design`).
+        :func:`~teleop_design.synthesis.lmi.lmi_design`).
     """
     t0 = time.perf_counter()
     system = spec.scenarios[0].system

@@ -3,7 +3,7 @@ hypervolume, the spread of picks, the assembly of verified points into a front a
 naming of the binding constraint of an infeasible problem.
 
 The methods (``grid``, ``nlp``, ``placement``, ``lmi``) import this module and never the
-dispatcher (:mod:`teleop_design.design.front`).
+dispatcher (:mod:`teleop_design.synthesis.front`).
 
 Reference point (:func:`reference_point`), in the objectives' SI units
     *The problem's reference* (no fronts given; what ``Front.hypervolume`` is measured
@@ -13,7 +13,7 @@ Reference point (:func:`reference_point`), in the objectives' SI units
     ``max_mass`` limit where the problem sets one (no feasible design lies beyond it), else
     1.1 times its largest value over a sample of the variable box: ``m`` values per axis on
     each variable's scale, ``m = max(2, ⌊729^(1/d)⌋)`` (9 × 9 for two variables), from one
-    batch of :class:`~teleop_design.design.batch.BatchEvaluator`. It depends on nothing
+    batch of :class:`~teleop_design.synthesis.batch.BatchEvaluator`. It depends on nothing
     but the problem.
 
     *A shared reference for comparing fronts* (fronts given): the worst value of each

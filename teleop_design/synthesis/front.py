@@ -1,19 +1,19 @@
 """Pareto fronts: :func:`pareto_front` dispatches to the design methods; the pieces they
-share are in :mod:`teleop_design.design.base`.
+share are in :mod:`teleop_design.synthesis.base`.
 
 Sweeps (``placement`` and ``lmi``)
     Each method gives one design per value of its own parameter; every design is evaluated
-    by :func:`~teleop_design.design.evaluate.evaluate`, and the front is the non-dominated
+    by :func:`~teleop_design.synthesis.evaluate.evaluate`, and the front is the non-dominated
     set of the feasible ones.
 
-    - ``placement``: :func:`~teleop_design.design.placement.place_poles` puts the dominant
+    - ``placement``: :func:`~teleop_design.synthesis.placement.place_poles` puts the dominant
       pair at ``ωn`` with a fixed ``ζ = max(0.1, 1.02 · min_damping)`` (0.1 without a damping
       constraint; 2 % inside a higher bound, so the placed pair is not on it: placed at the
       bound itself, the other poles fall below it). ``ωn`` runs geometrically over
       ``[ω_lo, ω_hi]``: the smallest and largest natural frequency of the rightmost complex
       pair of roots at those corners and the centre of the variable box where the loop is
       stable (at all of them if fewer than two are).
-    - ``lmi``: :func:`~teleop_design.design.lmi.lmi_design` (H∞ from the operator's
+    - ``lmi``: :func:`~teleop_design.synthesis.lmi.lmi_design` (H∞ from the operator's
       force to the position mismatch, decay rate ``α``) for ``α`` evenly spaced over
       ``[0, 0.95 α_top]``, ``α_top`` the best decay rate its start search finds in the box.
       About seconds per ``α``.
@@ -53,7 +53,7 @@ def pareto_front(
     points
         Points on the front (default ``spec.points``): an integer from 2 to 500, the range of
         ``design.points`` (a front needs its two ends). The grid's resolution does not depend
-        on it (:func:`~teleop_design.design.grid.grid_axes`, about 1000 points), so neither
+        on it (:func:`~teleop_design.synthesis.grid.grid_axes`, about 1000 points), so neither
         does the grid's worst-case cost.
     progress
         Called with the fraction done (0 to 1).
@@ -69,7 +69,7 @@ def pareto_front(
     Returns
     -------
     Front
-        Every point verified by :func:`~teleop_design.design.evaluate.evaluate`; an
+        Every point verified by :func:`~teleop_design.synthesis.evaluate.evaluate`; an
         infeasible problem or a failed method is a status with a message, not an exception.
 
     Raises

@@ -80,12 +80,12 @@ def prepare(
     control_weight: float | Sequence[float],
     pade_order: int,
 ) -> Request:
-    """The :class:`Request` of :func:`~teleop_design.design.lmi.lmi_design`'s arguments.
+    """The :class:`Request` of :func:`~teleop_design.synthesis.lmi.lmi_design`'s arguments.
 
     Raises
     ------
     RequestError
-        As :func:`~teleop_design.design.lmi.lmi_design` says.
+        As :func:`~teleop_design.synthesis.lmi.lmi_design` says.
     """
     notes: list[str] = []
     if isinstance(system, LoopPlant):

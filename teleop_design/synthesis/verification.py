@@ -5,16 +5,16 @@
 - the rightmost characteristic roots of the exact-delay system
   (:func:`~teleop_design.analysis.delay.delay_spectrum`);
 - every constraint of the problem in every scenario
-  (:func:`~teleop_design.design.evaluate.evaluate`);
+  (:func:`~teleop_design.synthesis.evaluate.evaluate`);
 - the contact range (:func:`~teleop_design.analysis.criteria.contact_range`) and the margins
   (:func:`~teleop_design.analysis.margins.margins`);
 - two time-domain simulations of the nominal system, the slew and the wall strike of
-  :mod:`teleop_design.design.trials`.
+  :mod:`teleop_design.synthesis.trials`.
 
 ``verified`` is true only when every constraint held in the independent check, the roots
 converged and are stable, both simulations stayed bounded and settled (a growing or sustained
 oscillation fails), the slave reached the wall, and the time-domain drag and force reflection
-agree with the Taylor-series values within :data:`~teleop_design.design.trials.CONSISTENCY`
+agree with the Taylor-series values within :data:`~teleop_design.synthesis.trials.CONSISTENCY`
 (5 %). Each failure is named in ``Verification.issues``.
 
 :func:`nearest_verified` replaces a recommendation that failed by the nearest front point
@@ -83,7 +83,7 @@ class Verification:
         The gains checked, keyed like ``"master.Kp"`` (V/m, V/N, V·s/m).
     evaluation
         Every objective and constraint, worst over the scenarios
-        (:func:`~teleop_design.design.evaluate.evaluate`).
+        (:func:`~teleop_design.synthesis.evaluate.evaluate`).
     roots
         The rightmost characteristic roots of the nominal loop (exact delays), rad/s.
     spectral_abscissa
@@ -163,7 +163,7 @@ def verify(
         Also compute every margin (:func:`~teleop_design.analysis.margins.margins`: per-gain
         and common gain margins, delay margin). Under a long exact delay this is the slowest
         part (tens of seconds); ``verified`` does not depend on it, since the constrained
-        margins are checked by :func:`~teleop_design.design.evaluate.evaluate`.
+        margins are checked by :func:`~teleop_design.synthesis.evaluate.evaluate`.
 
     Returns
     -------

@@ -163,7 +163,7 @@ def state_feedback_bound(
 
     (with ``u = F x + G w`` instead when the measurements see ``w`` directly, so that static
     output feedback stays a special case). The optimum is a lower bound on the structured
-    bound of :func:`~teleop_design.design.lmi.lmi_design` (``docs/lmi_design.md``). Posed on
+    bound of :func:`~teleop_design.synthesis.lmi.lmi_design` (``docs/lmi_design.md``). Posed on
     a balanced, time-scaled system (its own diagonal similarity, powers of two) and solved
     twice: first in coordinates where the Riccati solution of the regular problem
     (``riccati_gamma``) is the identity, then recentred at the first solution, the transfer
@@ -176,10 +176,10 @@ def state_feedback_bound(
     alpha
         Decay rate, 1/s.
     inputs, outputs
-        As for :func:`~teleop_design.design.lmi.lmi_design`.
+        As for :func:`~teleop_design.synthesis.lmi.lmi_design`.
     control_weight
         ``ρ``: the outputs ``ρ u`` are added (output unit per control unit), as in
-        :func:`~teleop_design.design.lmi.lmi_design`.
+        :func:`~teleop_design.synthesis.lmi.lmi_design`.
     output_scale
         Scale of the transfer in the LMI (output unit per input unit; default: a power of two
         near the open loop's H∞ norm, or its peak). ``lmi_design`` passes its own.

@@ -4,7 +4,7 @@ along each design variable, and the impedance and hybrid parameters.
 :func:`report_data` computes them (:func:`~teleop_design.analysis.delay.delay_locus` under
 an exact delay, :func:`~teleop_design.analysis.locus.root_locus` otherwise;
 :func:`~teleop_design.analysis.twoport.hybrid_response`);
-:func:`~teleop_design.design.report.write_design_report` draws and writes them.
+:func:`~teleop_design.synthesis.report.write_design_report` draws and writes them.
 """
 
 from __future__ import annotations

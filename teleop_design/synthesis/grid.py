@@ -11,7 +11,7 @@ Grid
 
 Stages, cheapest first
     1. The objectives of every point in one call of
-       :class:`~teleop_design.design.batch.BatchEvaluator` (the ``s = 0`` series of the
+       :class:`~teleop_design.synthesis.batch.BatchEvaluator` (the ``s = 0`` series of the
        bordered port problems, stacked); ``max_drag`` and ``max_mass`` from the same call;
        ``min_force_reflection`` / ``max_force_reflection`` from the static contact problem
        of each point (one small solve each, in every scenario).
@@ -23,7 +23,7 @@ Stages, cheapest first
        intervals of the whole line at once; in every scenario.
     3. Per point, only where stage 4 asks: each constraint by its exact analysis, over
        exactly the range the constraint names, stopping at the first one violated:
-       ``delay_max`` (the exact delay margin, as :func:`~teleop_design.design.evaluate.evaluate`
+       ``delay_max`` (the exact delay margin, as :func:`~teleop_design.synthesis.evaluate.evaluate`
        defines the delay range), ``stable``, ``spectral_abscissa`` and ``min_damping`` (the
        ``n`` rightmost characteristic roots, ``n`` the model order), ``common_gain_margin``
        (the exact crossings along the common scale of all gains over ``[1, g]``),
@@ -34,9 +34,9 @@ Stages, cheapest first
        undid there is still caught.
     4. The front, lazily. Among the points not known to be infeasible the non-dominated set
        is found and ``points`` of it are picked, spread evenly in the second objective (both
-       ends included: :func:`~teleop_design.design.base.spread`). Picks not yet checked are
+       ends included: :func:`~teleop_design.synthesis.base.spread`). Picks not yet checked are
        checked (stage 3); picks that passed are re-verified by
-       :func:`~teleop_design.design.evaluate.evaluate`, the independent check. A point that
+       :func:`~teleop_design.synthesis.evaluate.evaluate`, the independent check. A point that
        fails either is removed and the picks are made again, until every pick is verified.
        A verified point that is non-dominated among all points not known to be infeasible
        is non-dominated among the feasible ones: every front point is a non-dominated point

@@ -1,7 +1,7 @@
 """The recommended design on a Pareto front: the knee, or the stiffest design within a drag.
 
-:func:`recommend` picks a point of a :class:`~teleop_design.design.result.Front`: the knee
-(:func:`~teleop_design.design.pareto.knee`) by default, or the stiffest design whose slew drag
+:func:`recommend` picks a point of a :class:`~teleop_design.synthesis.result.Front`: the knee
+(:func:`~teleop_design.synthesis.pareto.knee`) by default, or the stiffest design whose slew drag
 does not exceed ``max_drag`` (N·s/m). A front that bends away from the ideal corner (or is
 straight) has no knee: the point nearest the ideal corner, the objectives normalised over the
 front, is recommended instead and the status says so. How pronounced the knee is, is part of
@@ -10,7 +10,7 @@ the recommendation (:func:`knee_strength`).
 A front is a handful of samples of a curve, and the knee of a nearly straight front is flat:
 picked among the samples alone, it falls wherever the sampling puts a point.
 :func:`refine_front` therefore adds points where the knee is (or at ``max_drag``) until it
-stops moving (``docs/knee.md``); :func:`~teleop_design.design.api.design` calls it between the
+stops moving (``docs/knee.md``); :func:`~teleop_design.synthesis.api.design` calls it between the
 front and the recommendation.
 """
 
@@ -87,7 +87,7 @@ class RecommendationStatus(Enum):
 
     KNEE = "knee"
     """The knee of the front (the point farthest from the line through its two ends, on the
-    side of the ideal corner; :func:`~teleop_design.design.pareto.knee`)."""
+    side of the ideal corner; :func:`~teleop_design.synthesis.pareto.knee`)."""
     COMPROMISE = "compromise"
     """The front has no knee (two points or fewer, or no point on the ideal side of the line
     through its ends): the point nearest the ideal corner with both objectives normalised to
@@ -102,7 +102,7 @@ class RecommendationStatus(Enum):
     NEAREST_VERIFIED = "nearest_verified"
     """The first choice (knee, compromise or max-drag point) failed its verification: the
     nearest front point that passes is recommended instead
-    (:func:`~teleop_design.design.verification.nearest_verified`);
+    (:func:`~teleop_design.synthesis.verification.nearest_verified`);
     ``rejected`` names the points that failed and why."""
 
 
@@ -131,12 +131,12 @@ class Recommendation:
     rejected
         Front points verified and rejected before this one, as ``(index, issues)``: the first
         choice and the nearer points
-        (:func:`~teleop_design.design.verification.nearest_verified`); empty otherwise.
+        (:func:`~teleop_design.synthesis.verification.nearest_verified`); empty otherwise.
     knee_prominence
         How pronounced the front's knee is: the largest distance of a front point from the
         chord (the line through the front's two ends), on the side of the ideal corner, over
         the chord's length, both objectives normalised to [0, 1] over the front
-        (:func:`~teleop_design.design.pareto.chord_distance`). 0.5 for an L-shaped front,
+        (:func:`~teleop_design.synthesis.pareto.chord_distance`). 0.5 for an L-shaped front,
         0.207 for a quarter circle, 0 for a straight one, negative for a front bent away from
         the ideal corner; ``None`` for at most two points. Given whatever the status.
     knee
@@ -285,7 +285,7 @@ KNEE_TOLERANCE = 0.005
 """How closely :func:`refine_front` locates the knee: to 0.5 % of the front's drag range
 (``docs/knee.md``). Near the knee the trade-off is flat, so 0.5 % of the range moves the
 design's stiffness and drag by about 0.5 % of theirs: far below the 5 % the verification
-resolves (:data:`~teleop_design.design.trials.CONSISTENCY`) and below what an operator feels;
+resolves (:data:`~teleop_design.synthesis.trials.CONSISTENCY`) and below what an operator feels;
 each halving costs one more solve of the method."""
 MAX_LEVELS = 10
 """Most drag levels :func:`refine_front` adds."""
@@ -310,7 +310,7 @@ def refine_front(
     """``front`` with points added where its recommendation lies, until it stops moving.
 
     Each added point is the stiffest design with a slew drag of at most a level ``L``: the
-    best end of :func:`~teleop_design.design.front.pareto_front` (same method, two points) on
+    best end of :func:`~teleop_design.synthesis.front.pareto_front` (same method, two points) on
     ``spec`` with the constraint ``max_drag = L`` (the point keeps ``spec``'s own constraints).
     With ``max_drag`` the one level is ``max_drag`` itself (where the front's drag range
     holds it and no point is within ``tolerance`` below). Otherwise the knee is searched
@@ -327,13 +327,13 @@ def refine_front(
     Parameters
     ----------
     front
-        A front of ``spec`` (from :func:`~teleop_design.design.front.pareto_front`).
+        A front of ``spec`` (from :func:`~teleop_design.synthesis.front.pareto_front`).
     spec
         Its problem.
     max_drag
         The drag limit of the recommendation, N·s/m (``None``: the knee).
     rng, workers
-        Passed to :func:`~teleop_design.design.front.pareto_front`.
+        Passed to :func:`~teleop_design.synthesis.front.pareto_front`.
     tolerance
         How closely to locate the knee, a fraction of the front's drag range
         (:data:`KNEE_TOLERANCE`).

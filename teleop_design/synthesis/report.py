@@ -7,7 +7,7 @@ the root loci at the recommendation along each design variable (:mod:`teleop_des
 the impedance and hybrid parameters (:mod:`teleop_design.plots.bode`) and the two
 verification simulations (:mod:`teleop_design.plots.simulation`), then writes ``report.md``
 beside them. It computes nothing: the loci and the hybrid response come computed, from
-:func:`~teleop_design.design.figures.report_data`.
+:func:`~teleop_design.synthesis.figures.report_data`.
 """
 
 from __future__ import annotations
@@ -313,7 +313,7 @@ def format_design(
     Parameters
     ----------
     result
-        From :func:`~teleop_design.design.api.design`.
+        From :func:`~teleop_design.synthesis.api.design`.
     spec
         Its problem.
     title, source
@@ -474,7 +474,7 @@ def write_design_report(
     """Write the figures (PNG) and ``report.md`` of a design into ``out_dir``.
 
     ``data`` is what the figures show beyond ``result``
-    (:func:`~teleop_design.design.figures.report_data`); it is needed when a design was
+    (:func:`~teleop_design.synthesis.figures.report_data`); it is needed when a design was
     recommended (``result.verification`` set).
 
     Writes ``front.png`` and, when a design was recommended, ``locus_<variable>.png`` for each
@@ -498,7 +498,7 @@ def write_design_report(
         raise RequestError(f"output {str(out)!r} is not a directory")
     if result.verification is not None and data is None:
         raise RequestError("data must hold the report's loci and hybrid response "
-                           "(design.figures.report_data)", key="data")
+                           "(synthesis.figures.report_data)", key="data")
     written: list[Path] = []
     files: dict[str, str] = {}
 

@@ -19,7 +19,7 @@ Array = NDArray[np.float64]
 
 
 class LmiStatus(Enum):
-    """Outcome of :func:`~teleop_design.design.lmi.lmi_design`."""
+    """Outcome of :func:`~teleop_design.synthesis.lmi.lmi_design`."""
 
     CONVERGED = "converged"
     """The bound stopped decreasing (relative decrease below ``rtol``): a stationary point."""
@@ -73,7 +73,7 @@ class StateFeedbackBound:
     unlimited voltage the mismatch can be made as small as one likes (the infimum is 0,
     approached with unbounded ``F``), so the value then reflects the LMI margins and the
     solver, and the status is often ``INACCURATE`` or ``FAILED``. A control weight
-    (``control_weight`` of :func:`~teleop_design.design.lmi.lmi_design`) makes it regular.
+    (``control_weight`` of :func:`~teleop_design.synthesis.lmi.lmi_design`) makes it regular.
     """
 
     status: CertStatus
@@ -93,7 +93,7 @@ class StateFeedbackBound:
 
 @dataclass(frozen=True)
 class LmiDesign:
-    """Result of :func:`~teleop_design.design.lmi.lmi_design`.
+    """Result of :func:`~teleop_design.synthesis.lmi.lmi_design`.
 
     ``gamma`` is the bound the LMI certifies at ``gains`` with ``certificate``:
     ``P = certificate`` (SI, original coordinates) satisfies ``P ≻ 0``,
@@ -151,6 +151,6 @@ class LmiDesign:
 
     @property
     def start_iterations(self) -> int:
-        """Same as ``start_evaluations`` (the name :func:`~teleop_design.design.lmi.lmi_front`
+        """Same as ``start_evaluations`` (the name :func:`~teleop_design.synthesis.lmi.lmi_front`
         uses)."""
         return self.start_evaluations

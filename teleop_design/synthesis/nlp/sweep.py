@@ -102,7 +102,7 @@ def nlp_front(
     front), warm started from the gap's end (its gains and tracked roots). Every point on
     the front passed :func:`evaluate`; the front keeps the non-dominated ones, sorted by the
     first objective, with the hypervolume against the problem's reference
-    (:func:`~teleop_design.design.base.reference_point`).
+    (:func:`~teleop_design.synthesis.base.reference_point`).
 
     Parameters
     ----------

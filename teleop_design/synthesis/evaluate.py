@@ -1,6 +1,6 @@
 """Evaluate a design exactly, independently of the optimizer that proposed it.
 
-Every objective and constraint of a :class:`~teleop_design.design.spec.DesignSpec` is
+Every objective and constraint of a :class:`~teleop_design.synthesis.spec.DesignSpec` is
 computed by the analyses of :mod:`teleop_design.analysis` with their exact methods: the
 criteria from the state space at ``s = 0``; stability and damping from the rightmost
 characteristic roots of the exact delay system; the common gain margin from the exact

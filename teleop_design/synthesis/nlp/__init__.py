@@ -5,7 +5,7 @@ The ε-constraint method: maximise (or minimise) the first objective subject to 
 warm started from its neighbour on the front; the stability-type constraints act on tracked
 characteristic roots of loop cases, the objectives and smooth limits on the bordered port
 systems at ``s = 0``, and every point is re-verified by
-:func:`~teleop_design.design.evaluate.evaluate` (an active-set loop). The formulation, its
+:func:`~teleop_design.synthesis.evaluate.evaluate` (an active-set loop). The formulation, its
 scaling, the branch passes and the counting are derived in ``docs/nlp.md``.
 
 Modules: :mod:`.sweep` (the public entry points and the sweep), :mod:`.formulation` (loop

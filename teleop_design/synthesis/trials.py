@@ -1,7 +1,7 @@
 """Simulated trials of one design: the operator slewing the master, and the slave striking a wall.
 
 Both run the nominal system in the time domain (:func:`~teleop_design.analysis.simulate.simulate`,
-exact delays); :func:`~teleop_design.design.verification.verify` calls them.
+exact delays); :func:`~teleop_design.synthesis.verification.verify` calls them.
 
 *slew*: the operator's hand, a spring–damper (``hand_stiffness`` N/m, ``hand_damping``
 N·s/m), pulls the handle along a smooth reference: the speed rises to ``speed`` along a

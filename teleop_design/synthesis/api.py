@@ -1,13 +1,13 @@
 """The design in one call: the front, the recommended design on it, and its verification.
 
 :func:`design` takes a problem file, a loaded :class:`~teleop_design.problem_file.Problem`, a
-plain dict with the structure of the TOML, or a :class:`~teleop_design.design.spec.DesignSpec`,
+plain dict with the structure of the TOML, or a :class:`~teleop_design.synthesis.spec.DesignSpec`,
 and runs the stages the command runs: the Pareto front
-(:func:`~teleop_design.design.front.pareto_front`), its refinement where the recommendation
-lies (:func:`~teleop_design.design.recommend.refine_front`), the recommendation
-(:func:`~teleop_design.design.recommend.recommend`) and its independent verification
-(:func:`~teleop_design.design.verification.verify`, then
-:func:`~teleop_design.design.verification.nearest_verified` where it fails).
+(:func:`~teleop_design.synthesis.front.pareto_front`), its refinement where the recommendation
+lies (:func:`~teleop_design.synthesis.recommend.refine_front`), the recommendation
+(:func:`~teleop_design.synthesis.recommend.recommend`) and its independent verification
+(:func:`~teleop_design.synthesis.verification.verify`, then
+:func:`~teleop_design.synthesis.verification.nearest_verified` where it fails).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ class DesignResult:
 
     ``verification`` is ``None`` when nothing was recommended (see ``recommendation.status``).
     ``spec`` is the problem designed; ``problem`` the problem file it came from (``None`` when
-    :func:`design` was given a :class:`~teleop_design.design.spec.DesignSpec`).
+    :func:`design` was given a :class:`~teleop_design.synthesis.spec.DesignSpec`).
     """
 
     front: Front
@@ -97,7 +97,7 @@ def design(
     """The Pareto front of a problem, the recommended design on it, and its verification.
 
     Where the first choice fails its verification, the nearest front point that passes is
-    recommended instead (:func:`~teleop_design.design.verification.nearest_verified`, status
+    recommended instead (:func:`~teleop_design.synthesis.verification.nearest_verified`, status
     ``NEAREST_VERIFIED``).
 
     Parameters
@@ -105,7 +105,7 @@ def design(
     problem
         A problem file (a path), a :class:`~teleop_design.problem_file.Problem`, a dict with
         the structure of the TOML (``{"system": {...}, "channel": {...}, "design": {...}}``),
-        or a :class:`~teleop_design.design.spec.DesignSpec`.
+        or a :class:`~teleop_design.synthesis.spec.DesignSpec`.
     method, points
         Override the problem's ``design.method`` and ``design.points``.
     max_drag
@@ -116,12 +116,12 @@ def design(
     rng
         Random generator for methods that draw starting points.
     simulate_s, with_margins
-        See :func:`~teleop_design.design.verification.verify`.
+        See :func:`~teleop_design.synthesis.verification.verify`.
     workers
-        Passed to :func:`~teleop_design.design.front.pareto_front` (1 to 256).
+        Passed to :func:`~teleop_design.synthesis.front.pareto_front` (1 to 256).
     refine
         Add front points where the recommendation lies until it stops moving
-        (:func:`~teleop_design.design.recommend.refine_front`), so that it does not depend on
+        (:func:`~teleop_design.synthesis.recommend.refine_front`), so that it does not depend on
         ``points``.
     on_stage
         Called with each stage's name as it starts (:data:`STAGES`).

@@ -50,7 +50,7 @@ class LmiSettings:
         ``ε``, the strictness margin (scaled units): ``M ⪯ −ε diag(P, I, I)``, ``Λ ⪯ −ε P``;
         in (0, 0.01).
     state_feedback
-        Also compute :func:`~teleop_design.design.lmi.state_feedback_bound`.
+        Also compute :func:`~teleop_design.synthesis.lmi.state_feedback_bound`.
     options
         Clarabel settings (default ``SolverOptions(tol=1e-9)``).
 
@@ -135,14 +135,14 @@ def lmi_design(
         ``ρ`` (output unit per control unit, e.g. m/V; one number or one per control): adds
         the outputs ``ρ u`` to the transfer, in this design and in the state-feedback bound.
         Default 0 (the objective as stated); a small weight makes the state-feedback
-        problem regular (see :class:`~teleop_design.design.lmi.StateFeedbackBound`).
+        problem regular (see :class:`~teleop_design.synthesis.lmi.StateFeedbackBound`).
     settings
         How to compute (:class:`LmiSettings`; default ``LmiSettings()``).
 
     Returns
     -------
     LmiDesign
-        With a :class:`~teleop_design.design.lmi.LmiStatus`; solver trouble and
+        With a :class:`~teleop_design.synthesis.lmi.LmiStatus`; solver trouble and
         infeasibility are outcomes.
 
     Raises

@@ -14,7 +14,7 @@ Modules: ``setup`` (the request and its data affine in the variables), ``problem
 scaled problem, its float64 check, an independent H∞ norm), ``iteration`` (the steps and
 the monotone iteration), ``design`` (:func:`lmi_design`, :class:`LmiSettings`),
 ``state_feedback`` (:func:`state_feedback_bound`), ``results`` (what they return) and
-``front`` (:func:`lmi_front`, the method of :func:`~teleop_design.design.front.pareto_front`).
+``front`` (:func:`lmi_front`, the method of :func:`~teleop_design.synthesis.front.pareto_front`).
 """
 
 from .design import LmiSettings, lmi_design

@@ -173,13 +173,13 @@ def placement_front(
     rng: np.random.Generator | None = None,
 ) -> Front:
     """The front of pole placements swept over the target natural frequency (the sweep is
-    described in :mod:`~teleop_design.design.front`).
+    described in :mod:`~teleop_design.synthesis.front`).
 
     ``extra`` holds ``"zeta"`` (1), ``"omega_n"`` (rad/s, each target), ``"residual"`` (each
     relative miss; ``nan`` where the target could not be placed), ``"exact"`` (whether each
     was placed exactly), ``"designs"`` (each target's gain set, ``None`` where it could not be
     placed), ``"outcome"`` (what became of each: ``"not placed"``, ``"not evaluated"`` or one
-    of :data:`~teleop_design.design.base.FATES`), ``"violated"`` (how many infeasible designs
+    of :data:`~teleop_design.synthesis.base.FATES`), ``"violated"`` (how many infeasible designs
     violate each constraint) and ``"errors"`` (designs that could not be evaluated). An OK
     front's ``message`` accounts for every target, so it says why the front has fewer
     points than asked.

@@ -1,4 +1,4 @@
-"""The nlp method's independent check: :func:`~teleop_design.design.evaluate.evaluate` of
+"""The nlp method's independent check: :func:`~teleop_design.synthesis.evaluate.evaluate` of
 gain sets, in this process or in a pool of forked worker processes (``workers``)."""
 
 from __future__ import annotations
