@@ -365,10 +365,10 @@ def _fake_report(monkeypatch) -> list[str]:
         b.write_text(f"run {len(calls)}\n")
         return [a, b]
 
-    mod = types.ModuleType("teleop_design.report")
+    mod = types.ModuleType("teleop_design.paper.report")
     mod.write_reproduction = write_reproduction  # type: ignore[attr-defined]
     mod.reproduction_files = lambda: ("figs/fig4A.png", "report.md")  # type: ignore[attr-defined]
-    monkeypatch.setitem(sys.modules, "teleop_design.report", mod)
+    monkeypatch.setitem(sys.modules, "teleop_design.paper.report", mod)
     return calls
 
 

@@ -147,8 +147,11 @@ def test_progress_lines_off_a_terminal_for_a_long_run(small, capsys, monkeypatch
     assert all(x.startswith("pareto (grid): ") and " after " in x for x in lines), err
     assert lines[-1].startswith("pareto (grid): 100% after ") and len(lines) <= 5
     rc, out, err = run(["design", small], capsys)
-    assert rc == 0 and err.splitlines()[-1].endswith(
-        "; verifying the recommendation (exact roots, margins, simulations) ...")
+    # a line per stage of design() after the front's: the refinement, then the verification
+    stages = [x for x in err.splitlines() if not x.startswith("design (grid): ") or "%" not in x]
+    assert rc == 0 and [x.split(": ", 1)[1].rsplit(" (", 1)[0] for x in stages] == [
+        "refining the front near the knee ...",
+        "verifying the recommendation (exact roots, margins, simulations) ..."], err
     rc, out, err = run(["design", small, "--json"], capsys)  # never under --json
     assert rc == 0 and err == ""
 
@@ -382,9 +385,11 @@ def test_workers_reach_the_library(small, capsys, monkeypatch) -> None:
     rc, out, _ = run(["pareto", small, "--workers", "3", "--json"], capsys)
     assert rc == 0 and seen == [3]
     rc, _, _ = run(["design", small, "--workers", "2"], capsys)
-    assert rc == 0 and seen == [3, 2]
+    # the front, then the refinement's fronts near the knee: every one with the workers asked
+    assert rc == 0 and seen[0] == 3 and len(seen) > 2 and set(seen[1:]) == {2}
+    n = len(seen)
     rc, _, _ = run(["pareto", small], capsys)  # the default: this process
-    assert rc == 0 and seen == [3, 2, 1]
+    assert rc == 0 and seen[n:] == [1]
 
 
 @pytest.mark.parametrize("value, words", [

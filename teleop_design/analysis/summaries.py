@@ -70,7 +70,7 @@ def loop_stability(loop: ClosedLoop) -> LoopStability:
         The loop's algebraic part is singular at these gains.
     """
     if loop.has_delay:
-        from .analysis.delay import delay_spectrum
+        from .delay import delay_spectrum
 
         roots = delay_spectrum(loop, count=loop.n_dynamic)
         poles, sa, cond = roots.roots, float(roots.spectral_abscissa), None
@@ -105,8 +105,8 @@ def delay_root_locus(system: System, gains: Mapping[str, float], vary: str, low:
     RequestError
         An unknown name or a bad range (from :func:`~teleop_design.analysis.delay.delay_locus`).
     """
-    from .analysis.delay import delay_locus
-    from .analysis.path import parameter_loop
+    from .delay import delay_locus
+    from .path import parameter_loop
 
     side, _, base = vary.rpartition(".")
     if base in GAIN_UNITS:
