@@ -30,7 +30,7 @@ from teleop_design.synthesis.base import (
 )
 from teleop_design.synthesis.evaluate import evaluate
 from teleop_design.synthesis.front import pareto_front
-from teleop_design.synthesis.grid import grid_axes, grid_front
+from teleop_design.synthesis.grid import grid_front
 from teleop_design.synthesis.pareto import dominated_by, hypervolume, nondominated
 from teleop_design.synthesis.result import (
     ConstraintValue,
@@ -39,6 +39,7 @@ from teleop_design.synthesis.result import (
     FrontPoint,
     FrontStatus,
 )
+from teleop_design.synthesis.sample import grid_axes
 from teleop_design.synthesis.spec import SENSE
 
 DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"

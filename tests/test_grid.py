@@ -21,9 +21,10 @@ from teleop_design.analysis.criteria import free_space_impedance, intersystem_st
 from teleop_design.errors import RequestError
 from teleop_design.problem_file import load_problem, parse_design
 from teleop_design.synthesis.evaluate import evaluate
-from teleop_design.synthesis.grid import STAGES, grid_axes, grid_front, grid_objectives
+from teleop_design.synthesis.grid import STAGES, grid_front
 from teleop_design.synthesis.pareto import dominated_by, nondominated
 from teleop_design.synthesis.result import FrontStatus
+from teleop_design.synthesis.sample import grid_axes, grid_objectives
 from teleop_design.synthesis.spec import SENSE, Constraints
 
 DEFAULT = Path(__file__).resolve().parents[1] / "teleop_design" / "problems" / "design_default.toml"

@@ -36,8 +36,8 @@ from scipy.optimize import brentq
 from .._args import check_instance, check_mapping
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
-from ..models.closed_loop import ClosedLoop, as_loop
-from ..models.system import Effector, System, Teleoperator
+from ..models.closed_loop import ClosedLoop
+from ..models.system import Effector, System, Teleoperator, as_loop
 from .crossings import Crossing, stability_limits
 from .path import parameter_loop, path_along
 from .twoport import _hybrid_problem, frequency_range, port_problem

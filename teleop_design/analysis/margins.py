@@ -28,8 +28,8 @@ import numpy as np
 from .._args import check_mapping, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
-from ..models.closed_loop import ClosedLoop, as_loop
-from ..models.system import GAIN_UNITS, System, Teleoperator
+from ..models.closed_loop import ClosedLoop
+from ..models.system import GAIN_UNITS, System, Teleoperator, as_loop
 from .crossings import StabilityLimits, stability_limits
 from .path import Path, path_along
 from .poles import damping, spectrum

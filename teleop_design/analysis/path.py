@@ -18,8 +18,8 @@ from numpy.typing import NDArray
 
 from .._args import check_instance, check_mapping
 from ..errors import ParameterError, RequestError
-from ..models.closed_loop import Affine, ClosedLoop, as_loop
-from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator
+from ..models.closed_loop import Affine, ClosedLoop
+from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator, as_loop
 from ..params import PARAM_INFO, POSITIVE, suggest
 from ..ranges import beyond_ranges
 

@@ -13,8 +13,8 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize_scalar
 
 from .._threads import with_single_blas_thread
-from ..models.closed_loop import ClosedLoop, as_loop
-from ..models.system import System
+from ..models.closed_loop import ClosedLoop
+from ..models.system import System, as_loop
 
 __all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping", "finite_eigvals", "distance_to_axis"]
 

@@ -23,8 +23,8 @@ from numpy.typing import NDArray
 
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
-from ..models.closed_loop import ClosedLoop, as_loop
-from ..models.system import System
+from ..models.closed_loop import ClosedLoop
+from ..models.system import System, as_loop
 
 __all__ = ["Simulation", "simulate"]
 

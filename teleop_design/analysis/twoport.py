@@ -70,8 +70,8 @@ from scipy.optimize import minimize_scalar
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.affine import Affine
-from ..models.closed_loop import ClosedLoop, as_loop
-from ..models.system import System
+from ..models.closed_loop import ClosedLoop
+from ..models.system import System, as_loop
 from .lowfreq import Bordered, bordered_matrices
 from .phase import hybrid_delays
 from .poles import finite_eigvals, spectrum

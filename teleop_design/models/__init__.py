@@ -1,10 +1,10 @@
 """Linear models: effectors, channels, the teleoperator and its closed loop."""
 
 from .channel import CHANNEL_MODELS, Channel
-from .closed_loop import Affine, ClosedLoop, DelayedTerm, LoopPlant, Realized, as_loop, close_loop
+from .closed_loop import Affine, ClosedLoop, DelayedTerm, LoopPlant, Realized, close_loop
 from .effector import ORDERS, effector_plant
 from .lti import Block, Signal
-from .system import CHANNELS, GAIN_UNITS, GAINS, Effector, System, Teleoperator
+from .system import CHANNELS, GAIN_UNITS, GAINS, Effector, System, Teleoperator, as_loop
 
 __all__ = [
     "Affine", "Block", "CHANNELS", "CHANNEL_MODELS", "Channel", "ClosedLoop", "DelayedTerm",

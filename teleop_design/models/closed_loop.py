@@ -30,7 +30,7 @@ from .affine import Affine
 from .lti import Signal
 
 __all__ = [
-    "Affine", "DelayedTerm", "LoopPlant", "ClosedLoop", "Realized", "as_loop", "close_loop",
+    "Affine", "DelayedTerm", "LoopPlant", "ClosedLoop", "Realized", "close_loop",
     "check_gains",
 ]
 
@@ -458,33 +458,3 @@ def _checked_line(values: Mapping[str, float], known: Sequence[str]) -> dict[str
             raise RequestError(f"coefficient of {name} must be finite, got {value!r}", key=name)
         out[name] = v
     return out
-
-
-def as_loop(system: Any, gains: Mapping[str, float] | None = None) -> ClosedLoop:
-    """The one way an analysis takes its input: ``system`` an
-    :class:`~teleop_design.models.Effector` or :class:`~teleop_design.models.Teleoperator`
-    closed with ``gains`` (missing gains are 0), or a :class:`ClosedLoop` with ``gains``
-    changed (the others keep their nominal values).
-
-    Raises
-    ------
-    RequestError
-        ``system`` is neither (``key="system"``), or an unknown or bad gain (``key`` names it).
-    """
-    if isinstance(system, ClosedLoop):
-        return system.with_gains(gains) if gains else system
-    from .system import Effector, Teleoperator  # system.py builds on this module
-
-    if not isinstance(system, (Effector, Teleoperator)):
-        raise RequestError(
-            f"system must be an Effector, a Teleoperator or a closed loop "
-            f"(system.closed_loop(gains)), got "
-            f"{type(system).__name__}",
-            key="system",
-        )
-    if gains is not None and not isinstance(gains, Mapping):
-        raise RequestError(
-            f"gains must be a mapping of gain names to values, got {type(gains).__name__}",
-            key="gains",
-        )
-    return system.closed_loop(gains)

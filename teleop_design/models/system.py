@@ -27,7 +27,7 @@ from .closed_loop import ClosedLoop, DelayedTerm, LoopPlant, close_loop
 from .effector import effector_plant
 from .lti import Block, Signal
 
-__all__ = ["Effector", "Teleoperator", "System", "GAINS", "CHANNELS"]
+__all__ = ["Effector", "Teleoperator", "System", "GAINS", "CHANNELS", "as_loop"]
 
 GAINS: tuple[str, ...] = ("Kp", "Kf", "Kd")
 """The gains of one side: position (V/m), force (V/N), velocity (V·s/m)."""
@@ -420,3 +420,31 @@ def _structure(master: Params, slave: Params) -> dict[str, np.ndarray]:
                 K[k, col] = v
             structure[f"{side}.{gain}"] = K
     return structure
+
+
+def as_loop(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> ClosedLoop:
+    """The one way an analysis takes its input: ``system`` an
+    :class:`~teleop_design.models.Effector` or :class:`~teleop_design.models.Teleoperator`
+    closed with ``gains`` (missing gains are 0), or a :class:`ClosedLoop` with ``gains``
+    changed (the others keep their nominal values).
+
+    Raises
+    ------
+    RequestError
+        ``system`` is neither (``key="system"``), or an unknown or bad gain (``key`` names it).
+    """
+    if isinstance(system, ClosedLoop):
+        return system.with_gains(gains) if gains else system
+    if not isinstance(system, (Effector, Teleoperator)):
+        raise RequestError(
+            f"system must be an Effector, a Teleoperator or a closed loop "
+            f"(system.closed_loop(gains)), got "
+            f"{type(system).__name__}",
+            key="system",
+        )
+    if gains is not None and not isinstance(gains, Mapping):
+        raise RequestError(
+            f"gains must be a mapping of gain names to values, got {type(gains).__name__}",
+            key="gains",
+        )
+    return system.closed_loop(gains)

@@ -53,6 +53,7 @@ from ..errors import TeleopError
 from .evaluate import evaluate
 from .pareto import hypervolume, nondominated, to_minimization
 from .result import ConstraintValue, Evaluation, Front, FrontPoint, FrontStatus
+from .sample import batch_criteria, grid_axes, grid_objectives
 from .spec import SENSE, DesignSpec
 
 __all__ = [
@@ -117,7 +118,6 @@ def _problem_reference(spec: DesignSpec) -> tuple[float, float]:
 
 def _box_objectives(spec: DesignSpec, names: tuple[str, ...]) -> Array:
     """The objectives over the box sample of the problem's reference, shape ``(m^d, 2)``."""
-    from .grid import grid_objectives
 
     _, gains = _box_sample(spec)
     return grid_objectives(spec, gains)
@@ -126,7 +126,6 @@ def _box_objectives(spec: DesignSpec, names: tuple[str, ...]) -> Array:
 def _box_sample(spec: DesignSpec) -> tuple[Array, list[dict[str, float]]]:
     """The box sample of the problem's reference: ``m`` values per axis (module docstring),
     as variable values ``(m^d, d)`` and gain sets."""
-    from .grid import grid_axes
 
     d = len(spec.variables)
     m = max(2, int(math.floor(_REFERENCE_SAMPLE ** (1.0 / d) + 1e-9)))
@@ -358,11 +357,10 @@ def unmeetable_limit(spec: DesignSpec) -> tuple[str, str] | None:
                                             ("max_mass", "mass", c.max_mass)) if lim is not None]
     if not limits:
         return None
-    from .grid import _criteria
 
     values, gains = _box_sample(spec)
     try:
-        crit = _criteria(spec, gains, tuple(o for _, o, _ in limits))
+        crit = batch_criteria(spec, gains, tuple(o for _, o, _ in limits))
     except TeleopError:
         return None
     for name, o, lim in limits:

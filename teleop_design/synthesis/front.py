@@ -53,7 +53,7 @@ def pareto_front(
     points
         Points on the front (default ``spec.points``): an integer from 2 to 500, the range of
         ``design.points`` (a front needs its two ends). The grid's resolution does not depend
-        on it (:func:`~teleop_design.synthesis.grid.grid_axes`, about 1000 points), so neither
+        on it (:func:`~teleop_design.synthesis.sample.grid_axes`, about 1000 points), so neither
         does the grid's worst-case cost.
     progress
         Called with the fraction done (0 to 1).

@@ -69,18 +69,15 @@ from ..errors import RequestError, TeleopError
 from ..models.closed_loop import ClosedLoop
 from ..models.system import System, Teleoperator
 from .base import assemble_front, spread
-from .batch import BatchEvaluator
-from .evaluate import _delay_range, evaluate, force_reflection, objectives
+from .evaluate import _delay_range, evaluate, force_reflection
 from .pareto import nondominated
 from .result import Evaluation, Front
+from .sample import batch_criteria, grid_axes
 from .spec import SENSE, DesignSpec
 
-__all__ = ["DEFAULT_TOTAL", "STAGES", "grid_axes", "grid_objectives", "grid_front"]
+__all__ = ["STAGES", "grid_front"]
 
 Array = NDArray[np.float64]
-
-DEFAULT_TOTAL = 1024
-"""About how many points the default resolution gives (module docstring)."""
 
 STAGES: tuple[str, ...] = (
     "objectives", "max_drag", "max_mass", "force_reflection", "stable (line)", "delay_max", "stable",
@@ -93,85 +90,6 @@ that failed at each (``"evaluate"``: passed every grid check, failed the re-veri
 _LEVEL = {name: i for i, name in enumerate(STAGES)}
 _UNKNOWN, _SCREENED, _VERIFIED, _INFEASIBLE = 0, 1, 2, -1
 _DIAGNOSIS = 8  # designs evaluated in full to name the binding constraint of an infeasible grid
-
-
-def grid_axes(spec: DesignSpec, resolution: int | Sequence[int] | None = None) -> tuple[Array, ...]:
-    """The sample values of each variable, in variable order (gain units: V/m, V/N, V·s/m).
-
-    Parameters
-    ----------
-    spec
-        The design problem.
-    resolution
-        Values per axis: one integer for every axis, one per variable, or ``None`` for the
-        rule of the module docstring.
-
-    Raises
-    ------
-    RequestError
-        A count below 2, or a sequence of the wrong length.
-    """
-    d = len(spec.variables)
-    if resolution is None:
-        if d == 1:
-            counts = [128]
-        else:
-            r = max(2, int(math.floor((DEFAULT_TOTAL / 4) ** (1.0 / d) + 1e-9)))
-            counts = [4 * r] + [r] * (d - 1)
-    elif isinstance(resolution, (int, np.integer)) and not isinstance(resolution, bool):
-        counts = [int(resolution)] * d
-    else:
-        try:
-            counts = [int(c) for c in resolution]
-        except (TypeError, ValueError):
-            raise RequestError(
-                f"resolution must be an integer or one integer per variable, got {resolution!r}"
-            ) from None
-        if len(counts) != d:
-            raise RequestError(f"resolution needs one count per variable ({d}), got {len(counts)}")
-    if any(c < 2 for c in counts):
-        raise RequestError(f"every axis needs at least 2 values, got {counts}")
-    return tuple(
-        np.geomspace(v.low, v.high, c) if v.scale == "log" else np.linspace(v.low, v.high, c)
-        for v, c in zip(spec.variables, counts)
-    )
-
-
-def grid_objectives(spec: DesignSpec, gains: Sequence[Mapping[str, float]]) -> Array:
-    """The objectives of ``spec`` at each gain set, shape ``(P, 2)``, SI units.
-
-    One batch of :class:`BatchEvaluator` for a teleoperator's stiffness, drag and mass; a
-    force bandwidth, or an effector, point by point (:func:`evaluate.objectives`).
-    """
-    cols = _criteria(spec, gains, tuple(spec.objectives))
-    return np.column_stack([cols[o] for o in spec.objectives])
-
-
-def _criteria(
-    spec: DesignSpec, gains: Sequence[Mapping[str, float]], want: tuple[str, ...]
-) -> dict[str, Array]:
-    system = spec.scenarios[0].system
-    P = len(gains)
-    out: dict[str, Array] = {}
-    batch = [o for o in want if o in ("intersystem_stiffness", "drag", "mass")]
-    if batch and isinstance(system, Teleoperator):
-        names = tuple(gains[0])
-        G = np.array([[g[n] for n in names] for g in gains], dtype=float)
-        lf = BatchEvaluator(system.closed_loop(gains[0]), names).evaluate(G)
-        table = {"intersystem_stiffness": lf.stiffness, "drag": lf.drag, "mass": lf.mass}
-        out.update({o: np.asarray(table[o], dtype=float) for o in batch})
-    rest = tuple(o for o in want if o not in out)
-    if rest:
-        cols = {o: np.full(P, math.nan) for o in rest}
-        for i, g in enumerate(gains):
-            try:
-                vals = objectives(system, g, rest)
-            except TeleopError:
-                continue
-            for o in rest:
-                cols[o][i] = vals[o]
-        out.update(cols)
-    return out
 
 
 @with_single_blas_thread
@@ -289,7 +207,7 @@ def _screen(spec: DesignSpec, axes: tuple[Array, ...]) -> _Grid:
         o for o, lim in (("drag", c.max_drag), ("mass", c.max_mass))
         if lim is not None and o not in spec.objectives
     )
-    crit = _criteria(spec, gains, want)
+    crit = batch_criteria(spec, gains, want)
     obj = np.column_stack([crit[o] for o in spec.objectives])
     g = _Grid(axes, values, gains, obj, np.full(P, _UNKNOWN, dtype=np.int8),
               np.full(P, -1, dtype=np.int16), P)

@@ -15,8 +15,8 @@ import numpy as np
 
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
-from ...models.closed_loop import ClosedLoop, as_loop
-from ...models.system import GAIN_UNITS, System
+from ...models.closed_loop import ClosedLoop
+from ...models.system import GAIN_UNITS, System, as_loop
 from ...params import PARAM_INFO
 from ..crossings import Crossing, StabilityLimits
 from ..locus import sort_branches

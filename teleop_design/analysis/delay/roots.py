@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 from ..._args import check_count
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
-from ...models.closed_loop import ClosedLoop, as_loop
-from ...models.system import System
+from ...models.closed_loop import ClosedLoop
+from ...models.system import System, as_loop
 
 __all__ = ["DelayRoots", "characteristic_roots", "delay_spectrum", "MAX_NODES", "MAX_COUNT_PER_STATE"]
 

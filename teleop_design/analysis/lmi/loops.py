@@ -10,8 +10,8 @@ import numpy as np
 
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
-from ...models.closed_loop import ClosedLoop, as_loop
-from ...models.system import System
+from ...models.closed_loop import ClosedLoop
+from ...models.system import System, as_loop
 from ...params import suggest
 from .decay import DecayRate, max_decay_rate
 from .delay import DelayBound, delay_lk_bound
