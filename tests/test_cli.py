@@ -563,21 +563,21 @@ def test_interrupt_while_the_command_loads(module, as_import_error) -> None:
 
 
 _SIGNAL_AFTER = """
-import signal, sys
+import os, signal, sys
 sys.argv = ["teleop-design", "design", "--points", "5"]
-# Python's own SIGINT handler (Ctrl-C) after {delay} s of this process's CPU time (CPU time,
-# so that a loaded machine does not move where it lands)
-signal.signal(signal.SIGVTALRM, signal.default_int_handler)
+# a SIGINT (Ctrl-C) after {delay} s of this process's CPU time (CPU time, so that a loaded
+# machine does not move where it lands), handled by whatever SIGINT handler is in place then
+signal.signal(signal.SIGVTALRM, lambda *_: os.kill(os.getpid(), signal.SIGINT))
 signal.setitimer(signal.ITIMER_VIRTUAL, {delay})
 from teleop_design.cli import main  # as the installed script does
 sys.exit(main())
 """
 
 
-@pytest.mark.parametrize("delay", [0.1, 0.2, 0.4, 0.8, 1.5])
+@pytest.mark.parametrize("delay", [0.1, 0.2, 0.4, 0.8, 1.5, 3.0])
 def test_ctrl_c_at_any_moment_is_an_interruption(delay) -> None:
-    # Wherever the interrupt lands (in the imports, in the analysis), the outcome is the same
-    # line and status; the imports take about 0.5 s of CPU, the design (CasADi/IPOPT) tens of
+    # Wherever the interrupt lands (in the imports, in the analysis, inside IPOPT, where CasADi
+    # swallows it: kept by _interrupt.kept_interrupt), the outcome is the same line and status; the imports take about 0.5 s of CPU, the design (CasADi/IPOPT) tens of
     # seconds. (Not covered: the interpreter's start-up, the script's own lines and Python's
     # lookup of the module teleop_design.cli before its first line runs: the first ~0.05 s.)
     code = _SIGNAL_AFTER.format(delay=delay)

@@ -20,23 +20,7 @@ from teleop_design import cli
 
 PAPER_SUM_LIMIT = 32805.0  # V/m, paper section 4.1
 
-SMALL = """
-title = "Small design"
-[system]
-kind = "teleoperator"
-[params]
-preset = "paper"
-[channel]
-model = "none"
-[design]
-method = "grid"
-points = 4
-[design.variables]
-Kp = { low = 500.0, high = 16000.0, scale = "log", tied = true }
-[design.constraints]
-common_gain_margin = 1.5
-min_damping = 0.02
-"""
+SMALL = (Path(__file__).parent / "data" / "design_small.toml").read_text(encoding="utf-8")
 
 
 @pytest.fixture()

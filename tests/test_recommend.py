@@ -477,23 +477,7 @@ SMALL = {
         "constraints": {"common_gain_margin": 1.5, "min_damping": 0.02},
     },
 }
-SMALL_TOML = """
-title = "Small design"
-[system]
-kind = "teleoperator"
-[params]
-preset = "paper"
-[channel]
-model = "none"
-[design]
-method = "grid"
-points = 4
-[design.variables]
-Kp = { low = 500.0, high = 16000.0, scale = "log", tied = true }
-[design.constraints]
-common_gain_margin = 1.5
-min_damping = 0.02
-"""
+SMALL_TOML = (Path(__file__).parent / "data" / "design_small.toml").read_text(encoding="utf-8")
 
 
 def test_design_takes_a_path_a_problem_a_dict_or_a_spec(tmp_path) -> None:

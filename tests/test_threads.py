@@ -84,3 +84,27 @@ def test_user_script_that_imports_numpy_first() -> None:
         check=True,
     ).stdout.strip()
     assert out == "[1] [2]", out
+
+
+def test_a_swallowed_ctrl_c_is_kept_and_raised_after_the_call() -> None:
+    # what CasADi does with a KeyboardInterrupt raised inside IPOPT: catch it and go on
+    import os
+    import signal
+
+    from teleop_design._interrupt import kept_interrupt
+
+    def swallowing_solver() -> str:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            signal.pthread_sigmask(signal.SIG_BLOCK, [])  # a call: the handler runs here
+        except KeyboardInterrupt:
+            return "swallowed"
+        return "not delivered"
+
+    before = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        with kept_interrupt():
+            assert swallowing_solver() == "swallowed"
+    assert signal.getsignal(signal.SIGINT) is before  # restored
+    with kept_interrupt():  # no Ctrl-C: nothing raised
+        pass

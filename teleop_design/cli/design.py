@@ -14,8 +14,8 @@ from ..problem_file import Problem
 from .files import (
     check_file_path,
     check_plot_path,
-    record_output,
     refuse_foreign,
+    save_figure,
     write_csv,
     write_outputs,
 )
@@ -158,12 +158,7 @@ def run_pareto(args: argparse.Namespace, out: TextIO) -> int:
     if plot is not None:
         from ..plots.front import plot_front
 
-        fig = plot_front(front, title=dp.problem.title)
-        try:
-            fig.savefig(plot, dpi=110)
-            record_output(plot)
-        except OSError as exc:
-            raise ProblemFileError(str(plot), "--plot", f"cannot be written ({exc.strerror or exc})") from None
+        save_figure(plot_front(front, title=dp.problem.title), plot, dpi=110)
         report["plot"] = str(plot)
     if args.json:
         print_json(report, out)

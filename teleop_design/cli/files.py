@@ -88,6 +88,16 @@ def check_file_path(text: str, key: str, args: argparse.Namespace | None = None)
     return path
 
 
+def save_figure(fig: Any, path: Path, key: str = "--plot", dpi: float | None = None) -> None:
+    """Save a matplotlib figure to ``path`` (checked by :func:`check_plot_path`) and record it
+    as ours; a failure to write names the file and ``key``."""
+    try:
+        fig.savefig(path, **({} if dpi is None else {"dpi": dpi}))
+        record_output(path)
+    except OSError as exc:
+        raise ProblemFileError(str(path), key, f"cannot be written ({exc.strerror or exc})") from None
+
+
 def record_output(path: Path) -> None:
     """List ``path`` in the :data:`MANIFEST` of its directory: teleop-design wrote it."""
     try:

@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import ProblemFileError, RequestError
 from ..models.system import Effector
 from ..problem_file import Problem
-from .files import check_plot_path, record_output
+from .files import check_plot_path, save_figure
 from .output import format_impedance, json_ready, pairs, print_json
 from .problem import blame, load, number
 
@@ -93,11 +93,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
 
         fig = plot_impedance(resp)
         fig.suptitle(f"{problem.title}: free-space impedance and hybrid parameters")
-        try:
-            fig.savefig(plot)
-            record_output(plot)
-        except OSError as exc:
-            raise ProblemFileError(str(plot), "--plot", f"cannot be written ({exc.strerror or exc})") from None
+        save_figure(fig, plot)
         report["plot"] = str(plot)
     if args.json:
         print_json(report, out)

@@ -18,7 +18,7 @@ from .delay import DelayBound, delay_lk_bound
 from .solver import Array, SolverOptions
 from .transfer import HinfNorm, Passivity, hinf_norm, positive_real
 
-__all__ = ["OutputSpec", "loop_ports", "loop_decay_rate", "loop_hinf_norm", "loop_passivity",
+__all__ = ["OutputSpec", "loop_ports", "port_selection", "loop_decay_rate", "loop_hinf_norm", "loop_passivity",
            "loop_delay_bound"]
 
 
@@ -67,9 +67,26 @@ def loop_ports(
             "the loop has an exact delay; this LMI is for delay-free loops "
             "(use loop_delay_bound, or a 'pade' channel)"
         )
+    cols, W = port_selection(loop, inputs, outputs)
+    r = loop.realize()
+    return r.A, r.B[:, cols], W @ r.C, (W @ r.D)[:, cols]
+
+
+def port_selection(
+    loop: ClosedLoop, inputs: Sequence[str], outputs: Sequence[OutputSpec]
+) -> tuple[list[int], Array]:
+    """The columns of ``loop``'s inputs named by ``inputs``, and the weights ``W`` that make
+    ``outputs`` (names, or ``{name: weight}`` combinations) of the loop's outputs: the transfer
+    studied is ``W z`` from those inputs.
+
+    Raises
+    ------
+    RequestError
+        No input or output selected, an unknown name (the closest suggested), or an empty
+        combination.
+    """
     if not inputs or not outputs:
         raise RequestError("select at least one input and one output")
-    r = loop.realize()
     in_names = [s.name for s in loop.inputs]
     out_names = [s.name for s in loop.outputs]
     cols = [_index(in_names, name, "input") for name in inputs]
@@ -80,7 +97,7 @@ def loop_ports(
             raise RequestError(f"output {i} is an empty combination")
         for name, w in items.items():
             W[i, _index(out_names, name, "output")] += float(w)
-    return r.A, r.B[:, cols], W @ r.C, (W @ r.D)[:, cols]
+    return cols, W
 
 
 def _loop_A(system: System | ClosedLoop, gains: Mapping[str, float] | None) -> Array:

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...analysis.lmi import OutputSpec
+from ...analysis.lmi.loops import port_selection
 from ...errors import RequestError
 from ...models.affine import Affine
 from ...models.channel import Channel
@@ -25,7 +26,7 @@ from ...params import suggest
 from ..spec import Variable
 
 __all__ = ["MISMATCH", "Request", "ThetaData", "check_alpha", "control_weights", "prepare",
-           "selection", "theta_data"]
+           "theta_data"]
 
 Array = NDArray[np.float64]
 
@@ -118,7 +119,7 @@ def prepare(
         outputs = (MISMATCH,) if outputs is None else outputs
     inputs, outputs = tuple(inputs), tuple(outputs)
     _check_variables(variables, loop)
-    cols, W = selection(loop, inputs, outputs)
+    cols, W = port_selection(loop, inputs, outputs)
     unit = _unit(loop, inputs, outputs)
     gm = _gain_map(loop, base_gains, variables, force_reflection)
     rho = control_weights(control_weight, plant)
@@ -235,32 +236,6 @@ def _check_variables(variables: Sequence[Variable], loop: ClosedLoop) -> None:
             if t in seen:
                 raise RequestError(f"variable {v.name!r} sets {t!r}, already set by {seen[t]!r}")
             seen[t] = v.name
-
-
-def selection(
-    loop: ClosedLoop, inputs: Sequence[str], outputs: Sequence[OutputSpec]
-) -> tuple[list[int], Array]:
-    in_names = [s.name for s in loop.inputs]
-    out_names = [s.name for s in loop.outputs]
-    if not inputs or not outputs:
-        raise RequestError("select at least one input and one output")
-
-    def index(names: list[str], name: str, what: str) -> int:
-        if name not in names:
-            raise RequestError(
-                f"unknown {what} {name!r}{suggest(name, names)} ({what}s: {', '.join(names)})"
-            )
-        return names.index(name)
-
-    cols = [index(in_names, s, "input") for s in inputs]
-    W = np.zeros((len(outputs), len(out_names)))
-    for i, spec in enumerate(outputs):
-        items = {spec: 1.0} if isinstance(spec, str) else dict(spec)
-        if not items:
-            raise RequestError(f"output {i} is an empty combination")
-        for name, w in items.items():
-            W[i, index(out_names, name, "output")] += float(w)
-    return cols, W
 
 
 def control_weights(weight: float | Sequence[float], plant: LoopPlant) -> Array:

@@ -22,12 +22,13 @@ from ...analysis.lmi import (
     solver_outcome,
     state_scaling,
 )
+from ...analysis.lmi.loops import port_selection
 from ...analysis.poles import eigvals_scaled
 from ...errors import RequestError
 from ...models.closed_loop import LoopPlant, close_loop
 from .problem import hinf, nsd, root, sym
 from .results import StateFeedbackBound
-from .setup import check_alpha, control_weights, selection
+from .setup import check_alpha, control_weights
 
 __all__ = ["state_feedback_bound"]
 
@@ -235,7 +236,7 @@ def _sf_data(plant: LoopPlant, alpha: float, inputs: Sequence[str],
              outputs: Sequence[OutputSpec], control_weight: float | Sequence[float],
              output_scale: float | None) -> _SfData:
     loop = close_loop(plant, {})
-    cols, W = selection(loop, inputs, outputs)
+    cols, W = port_selection(loop, inputs, outputs)
     A, Bu = plant.A, plant.Bu
     Bw = plant.Bw[:, cols]
     Cz, Dzu, Dzw = W @ plant.Cz, W @ plant.Dzu, (W @ plant.Dzw)[:, cols]

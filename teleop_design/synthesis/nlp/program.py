@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..._interrupt import kept_interrupt
 from ..spec import SENSE, DesignSpec
 from .cases import _Case
 from .point import _Root, _State
@@ -371,7 +372,8 @@ def run(form: Any, state: _State, eps: float | None, which: int, keep: float | N
     lbx = [0.0] * m + [-np.inf] * (nx - m)
     ubx = [1.0] * m + [np.inf] * (nx - m)
     lbg, ubg = _bounds(spec, kinds, counts, omegas, eps, keep, (r0, r1))
-    sol = solver(x0=np.array(x0), p=np.array(p + pr), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    with kept_interrupt():  # CasADi swallows a Ctrl-C that lands inside the solve
+        sol = solver(x0=np.array(x0), p=np.array(p + pr), lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
     if stats.get("return_status") == "User_Requested_Stop":
         # CasADi catches Ctrl-C inside IPOPT (its iteration callback returns false, and
