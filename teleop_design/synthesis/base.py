@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -59,7 +60,7 @@ from .spec import SENSE, DesignSpec
 __all__ = [
     "Progress", "reference_point", "hypervolume_of", "assemble_front", "binding_constraint",
     "unmeetable_limit", "spread", "evaluate_all", "evaluate_each", "NO_DESIGN", "FATES", "fates",
-    "violations", "account",
+    "violations", "account", "SweepDesigns", "sweep_designs",
 ]
 
 Array = NDArray[np.float64]
@@ -403,3 +404,35 @@ def evaluate_all(
     """The evaluations of the gain sets that could be evaluated, and how many could not."""
     each = evaluate_each(spec, gain_sets)
     return [e for e in each if e is not None], sum(e is None for e in each)
+
+
+@dataclass(frozen=True)
+class SweepDesigns:
+    """The designs of a sweep (one per value of a method's own parameter) evaluated, and what
+    :func:`assemble_front` makes of each.
+
+    ``evaluations`` the designs that could be evaluated; ``evaluated`` the model evaluations
+    this took (one per design and scenario); ``outcome`` one entry per design: ``missing``
+    where the method gave none, ``"not evaluated"`` where an analysis failed, else one of
+    :data:`FATES`; ``violated`` as :func:`violations`; ``errors`` the designs not evaluated.
+    """
+
+    evaluations: tuple[Evaluation, ...]
+    evaluated: int
+    outcome: tuple[str, ...]
+    violated: dict[str, int]
+    errors: int
+
+
+def sweep_designs(spec: DesignSpec, designs: Sequence[Mapping[str, float] | None], points: int,
+                  missing: str) -> SweepDesigns:
+    """Evaluate a sweep's designs (``None`` where the method found none) and account for each
+    (:class:`SweepDesigns`)."""
+    each = evaluate_each(spec, [g for g in designs if g is not None])
+    evals = [e for e in each if e is not None]
+    fate = iter(fates(spec, evals, points))
+    done = iter(each)
+    outcome = tuple(missing if g is None else "not evaluated" if next(done) is None
+                    else next(fate) for g in designs)
+    return SweepDesigns(tuple(evals), len(evals) * len(spec.scenarios), outcome,
+                        violations(evals), sum(e is None for e in each))

@@ -24,7 +24,7 @@ from .._threads import with_single_blas_thread
 from ..analysis.delay import characteristic_roots
 from ..errors import RequestError, TeleopError
 from ..models.system import System
-from .base import Progress, account, assemble_front, evaluate_each, fates, violations
+from .base import Progress, account, assemble_front, sweep_designs
 from .result import Front, FrontStatus
 from .spec import DesignSpec, Variable
 
@@ -211,19 +211,13 @@ def placement_front(
         exact.append(pl.status is PlacementStatus.EXACT)
         if progress is not None:
             progress(0.9 * (k + 1) / len(omegas))
-    each = evaluate_each(spec, [g for g in designs if g is not None])
-    evals = [e for e in each if e is not None]
-    count += len(evals) * len(spec.scenarios)
+    swept = sweep_designs(spec, designs, points, "not placed")
+    evals, count = list(swept.evaluations), count + swept.evaluated
     if progress is not None:
         progress(1.0)
-    fate = iter(fates(spec, evals, points))
-    done = iter(each)
-    outcome = tuple("not placed" if g is None else
-                    "not evaluated" if next(done) is None else next(fate) for g in designs)
     extra = {"zeta": zeta, "omega_n": tuple(float(w) for w in omegas),
              "residual": tuple(residuals), "exact": tuple(exact), "designs": tuple(designs),
-             "outcome": outcome, "violated": violations(evals),
-             "errors": sum(e is None for e in each)}
+             "outcome": swept.outcome, "violated": swept.violated, "errors": swept.errors}
     front = assemble_front(spec, "placement", evals, points=points, count=count,
                            seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
     if front.status is not FrontStatus.OK:

@@ -14,16 +14,7 @@ import numpy as np
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
 from ...models.system import Teleoperator
-from ..base import (
-    Progress,
-    account,
-    assemble_front,
-    evaluate_all,
-    evaluate_each,
-    fates,
-    reference_point,
-    violations,
-)
+from ..base import Progress, account, assemble_front, evaluate_all, reference_point, sweep_designs
 from ..result import Front, FrontStatus
 from ..spec import DesignSpec
 from .design import LmiSettings, lmi_design
@@ -80,19 +71,14 @@ def lmi_front(spec: DesignSpec, points: int, *, progress: Progress | None = None
     alphas = np.linspace(0.0, _LMI_TOP * top, points)
     extra, count = _sweep(spec, alphas, kw, progress)
     designs = extra["designs"]
-    each = evaluate_each(spec, [g for g in designs if g is not None])
-    evals = [e for e in each if e is not None]
-    count += len(evals) * len(spec.scenarios)
+    swept = sweep_designs(spec, designs, points, "no design")
+    evals, count = list(swept.evaluations), count + swept.evaluated
     if progress is not None:
         progress(1.0)
-    fate = iter(fates(spec, evals, points))
-    done = iter(each)
-    extra["outcome"] = tuple("no design" if g is None else
-                             "not evaluated" if next(done) is None else next(fate)
-                             for g in designs)
-    extra["violated"] = violations(evals)
+    extra["outcome"] = swept.outcome
+    extra["violated"] = swept.violated
     extra["distinct"] = _distinct(spec, [g for g in designs if g is not None])
-    extra["errors"] = sum(e is None for e in each)
+    extra["errors"] = swept.errors
     if all(g is None for g in designs):
         return Front("lmi", tuple(spec.objectives), (), 0.0, reference_point(spec),
                      FrontStatus.FAILED, "no LMI design was found for any decay rate", count,
