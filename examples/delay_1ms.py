@@ -57,9 +57,12 @@ Ke_max = 1.0e5         # N/m
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv or os.environ.get("TELEOP_QUICK") == "1"
     problem = parse_problem(PROBLEM, "examples/delay_1ms.py")
-    # quick mode: 3 points on the front, and the margins not beyond what the constraints need
-    result = design(problem, points=3 if quick else None, with_margins=not quick)
-    note = ["quick mode: 3 front points; margins beyond the constraints skipped"] if quick else []
+    # quick mode: 3 points on the front, not refined near the knee, and the margins not beyond
+    # what the constraints need
+    result = design(problem, points=3 if quick else None, with_margins=not quick,
+                    refine=not quick)
+    note = (["quick mode: 3 front points, not refined near the knee; margins beyond the "
+             "constraints skipped"] if quick else [])
     print(format_design(result, result.spec, title=problem.title, source=problem.source, note=note))
     return 0
 

@@ -65,8 +65,10 @@ def main(argv: list[str]) -> int:
     if quick:  # a rational stand-in for the delay, checked against the exact delay below
         pade = Channel("pade", problem.system.to_slave.T, order=6)
         designed = replace(problem, system=replace(problem.system, to_slave=pade, to_master=pade))
-    # quick mode: 3 points on the front, and the margins not beyond what the constraints need
-    result = design(designed, points=3 if quick else None, with_margins=not quick)
+    # quick mode: 3 points on the front, not refined near the knee, and the margins not beyond
+    # what the constraints need
+    result = design(designed, points=3 if quick else None, with_margins=not quick,
+                    refine=not quick)
     spec = result.spec
     note = ["quick mode: the 20 ms delay replaced by its Padé approximant of order 6; 3 front "
             "points; margins beyond the constraints skipped"] if quick else []

@@ -54,9 +54,11 @@ def build_spec(points: int = 25) -> DesignSpec:
 def main(argv: list[str]) -> int:
     quick = "--quick" in argv or os.environ.get("TELEOP_QUICK") == "1"
     spec = build_spec(points=3 if quick else 25)
-    # quick mode: 3 points on the front, and the margins not beyond what the constraints need
-    result = design(spec, with_margins=not quick)
-    note = ["quick mode: 3 front points; margins beyond the constraints skipped"] if quick else []
+    # quick mode: 3 points on the front, not refined near the knee, and the margins not beyond
+    # what the constraints need
+    result = design(spec, with_margins=not quick, refine=not quick)
+    note = (["quick mode: 3 front points, not refined near the knee; margins beyond the "
+             "constraints skipped"] if quick else [])
     print(format_design(result, spec, title="Unequal master and slave, 2 ms of channel delay",
                         source="examples/unequal_sides.py", note=note))
     return 0

@@ -31,7 +31,7 @@ def _boxes(ax):
     return labels, [t.get_window_extent(renderer) for t in labels], renderer
 
 
-@pytest.mark.parametrize("key", ["fig4b", "fig7a", "fig7b", "fig9a"])
+@pytest.mark.parametrize("key", ["fig4b", "fig5a", "fig7a", "fig7b", "fig9a"])
 def test_the_legend_is_outside_the_axes(problems, key) -> None:
     ax = plot_locus(figure_locus(problems[key]))
     ax.figure.canvas.draw()
@@ -39,6 +39,8 @@ def test_the_legend_is_outside_the_axes(problems, key) -> None:
     legend = ax.get_legend().get_window_extent(renderer)
     frame = ax.get_window_extent(renderer)
     assert legend.y1 <= frame.y0  # wholly below the plotting area: covers no branch
+    # and below the axis label and tick labels (a new user saw "Re s (rad/s)" overprinted)
+    assert legend.y1 <= ax.xaxis.get_tightbbox(renderer).y0
     # and inside the figure: nothing cut off
     page = ax.figure.bbox
     assert page.y0 <= legend.y0 and legend.x0 >= page.x0 and legend.x1 <= page.x1

@@ -176,13 +176,28 @@ def _legend_below(ax: Axes, notes: list[tuple[str, str]]) -> None:
 
     handles, labels = ax.get_legend_handles_labels()
     blank = Line2D([], [], ls="none", marker="none")
+    size = 7.5
     leg = ax.legend(
         [*handles, *([blank] * len(notes))], [*labels, *(t for t, _ in notes)],
         loc="upper center", bbox_to_anchor=(0.5, 0.0), bbox_transform=ax.transAxes,
-        borderaxespad=3.2, fontsize=7.5, ncol=1, frameon=False, handlelength=1.5,
+        borderaxespad=_below_axis_label(ax) / size, fontsize=size, ncol=1, frameon=False,
+        handlelength=1.5,
     )
     for text, (_, colour) in zip(leg.get_texts()[len(labels):], notes):
         text.set_color(colour)
+
+
+def _below_axis_label(ax: Axes) -> float:
+    """How far below the axes (points) the x-axis's ticks, tick labels and label reach, plus a
+    gap: where a box under the axes starts without covering them."""
+    import matplotlib as mpl
+    from matplotlib.font_manager import FontProperties
+
+    rc = mpl.rcParams
+    tick = FontProperties(size=rc["xtick.labelsize"]).get_size_in_points()
+    label = ax.xaxis.label.get_size()
+    return (max(rc["xtick.major.size"], 0.0) + rc["xtick.major.pad"] + 1.3 * tick
+            + rc["axes.labelpad"] + 1.3 * label + 4.0)
 
 
 _LABEL_GAP = 0.05
