@@ -57,7 +57,7 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=_int_arg, metavar="N",
                    help="evaluate candidates in N processes, 1 to 256 (default 1; the nlp "
                    "method's checker)")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    _json_option(p)
 
 
 def _int_arg(text: str) -> int:
@@ -103,6 +103,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+
+def _json_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+
+def _plot_option(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument(
+        "--plot", metavar="FILE",
+        help=f"{what} to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if "
+        "teleop-design wrote it)",
+    )
+
 def _add_analyze(sub: Any) -> None:
     """The ``analyze`` subcommand."""
     p = sub.add_parser(
@@ -117,7 +129,7 @@ def _add_analyze(sub: Any) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    _json_option(p)
     p.set_defaults(func=analyze.run)
 
 
@@ -149,11 +161,8 @@ def _add_locus(sub: Any) -> None:
     )
     p.add_argument("--from", dest="low", metavar="A", help="start of the range (default 0)")
     p.add_argument("--to", dest="high", metavar="B", help="end of the range, or 'inf' (default inf)")
-    p.add_argument(
-        "--plot", metavar="FILE",
-        help=f"also draw the locus to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if teleop-design wrote it)",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    _plot_option(p, "also draw the locus")
+    _json_option(p)
     p.set_defaults(func=locus.run)
 
 
@@ -177,11 +186,8 @@ def _add_impedance(sub: Any) -> None:
     p.add_argument("--omega", nargs=2, metavar=("MIN", "MAX"),
                    help="frequency range in rad/s, 0 < MIN < MAX (default: the loop's own, from "
                    "a hundredth of its slowest pole to a hundred times its fastest)")
-    p.add_argument(
-        "--plot", metavar="FILE",
-        help=f"draw the Bode plots to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if teleop-design wrote it)",
-    )
-    p.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+    _plot_option(p, "draw the Bode plots")
+    _json_option(p)
     p.set_defaults(func=impedance.run)
 
 
@@ -212,10 +218,7 @@ def _add_pareto(sub: Any) -> None:
     _design_arguments(p)
     p.add_argument("--csv", metavar="FILE", help="also write the front as CSV: names in the first row, units in the second (an "
                    "existing file only if teleop-design wrote it)")
-    p.add_argument(
-        "--plot", metavar="FILE",
-        help=f"also draw the front to FILE ({', '.join(PLOT_SUFFIXES)}; an existing file only if teleop-design wrote it)",
-    )
+    _plot_option(p, "also draw the front")
     p.set_defaults(func=design.run_pareto)
 
 
