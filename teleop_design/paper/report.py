@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 from .. import __version__
+from .._markdown import table as _table
 from ..errors import RequestError
 from ..models.system import GAIN_UNITS
 from ..problem_file import Problem, load_problem
@@ -163,16 +164,6 @@ def _g(x: float, digits: int = 6) -> str:
     if math.isinf(x):
         return "∞" if x > 0 else "−∞"
     return f"{x:.{digits}g}".replace("-", "−")
-
-
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|")
-
-
-def _table(header: list[str], rows: list[list[str]]) -> list[str]:
-    out = ["| " + " | ".join(_cell(h) for h in header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
-    return out + [""]
 
 
 def _measure_table(measures: tuple[Measure, ...]) -> list[str]:

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import __version__
+from .._markdown import table as _table
 from ..errors import RequestError
 from ..models.system import GAIN_UNITS, System, Teleoperator
 from ..params import PARAM_INFO, PRESETS
@@ -358,16 +359,6 @@ def format_design(
 
 
 # --------------------------------------------------------------------------- Markdown
-
-
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|")
-
-
-def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
-    out = ["| " + " | ".join(_cell(h) for h in header) + " |", "|" + "---|" * len(header)]
-    out += ["| " + " | ".join(_cell(c) for c in r) + " |" for r in rows]
-    return out + [""]
 
 
 def design_markdown(
