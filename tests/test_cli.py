@@ -510,6 +510,29 @@ def test_keyboard_interrupt_exits_130_saying_so(monkeypatch, capsys) -> None:
     assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
 
 
+def test_a_ctrl_c_that_a_solver_swallowed_still_ends_the_command(monkeypatch, capsys) -> None:
+    # a compiled solver (CasADi) catches the KeyboardInterrupt raised inside it and goes on:
+    # the command still ends as interrupted, with none of its output
+    import os
+    import signal
+
+    real = cli.analyze.analyze_report
+    delivered = []
+
+    def swallowed(problem):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            signal.pthread_sigmask(signal.SIG_BLOCK, [])  # a call: the handler runs here
+        except KeyboardInterrupt:
+            delivered.append(True)  # and is swallowed, as CasADi does
+        return real(problem)
+
+    monkeypatch.setattr(cli.analyze, "analyze_report", swallowed)
+    rc, out, err = run(["analyze", E5], capsys)
+    assert delivered == [True]
+    assert (rc, out, err) == (130, "", "teleop-design: interrupted\n")
+
+
 def test_interrupted_late_import_is_an_interruption_not_an_internal_error(monkeypatch,
                                                                           capsys) -> None:
     # a module imported inside a command (CasADi for design) whose initialisation Ctrl-C cuts:

@@ -50,6 +50,7 @@ try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an inte
     import warnings
     from collections.abc import Iterator, Sequence
 
+    from .._interrupt import kept_interrupt
     from .._threads import single_blas_thread
     from ..errors import ProblemFileError, TeleopError, is_interrupt
     from ..ranges import beyond_ranges
@@ -133,6 +134,11 @@ def _internal_error(exc: BaseException, debug: bool) -> int:
     return EXIT_STATUS["internal_error"]
 
 
+def _emit(buffer: io.StringIO) -> None:
+    sys.stdout.write(buffer.getvalue())
+    sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``teleop-design`` with ``argv`` (default ``sys.argv[1:]``); return the exit status.
 
@@ -154,10 +160,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.stderr = stderr
         # every value from the user is checked as it is loaded (_load); what the analyses
         # build from it (a locus along a parameter to infinity) may leave the ranges
-        with _quiet(debug), beyond_ranges(), single_blas_thread():
-            status = int(args.func(args, sys.stdout))
-            sys.stdout.flush()  # a full disk or a closed pipe shows here, not at exit
-            return status
+        # the command writes to a buffer: a Ctrl-C that a compiled solver swallowed (kept by
+        # kept_interrupt, raised when the command returns) ends it with no output
+        buffer = io.StringIO()
+        try:
+            with _quiet(debug), beyond_ranges(), single_blas_thread(), kept_interrupt():
+                status = int(args.func(args, buffer))
+        except KeyboardInterrupt:
+            raise
+        except BaseException:
+            _emit(buffer)  # what it wrote before an error (a front before "infeasible")
+            raise
+        _emit(buffer)
+        return status
     except UsageError as exc:
         print(f"{PROG}: error: {_one_line(str(exc))}", file=sys.stderr)
         return EXIT_STATUS["bad_input"]
