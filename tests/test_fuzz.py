@@ -198,26 +198,26 @@ def must_fail(path: tuple[str, ...], old: Any, value: Any) -> bool:
 
 @st.composite
 def mutations(draw, names: tuple[str, ...]) -> tuple[str, dict[str, Any], str, tuple[str, ...], bool]:
-    name = draw(st.sampled_from(names), label="file")
+    name = draw(st.sampled_from(names))
     doc = tomllib.loads((PROBLEMS / f"{name}.toml").read_text(encoding="utf-8"))
-    kind = draw(st.sampled_from(["drop", "unknown", "set", "add"]), label="mutation")
+    kind = draw(st.sampled_from(["drop", "unknown", "set", "add"]))
     if kind == "drop":
-        path = draw(st.sampled_from(_leaves(doc)), label="key")
+        path = draw(st.sampled_from(_leaves(doc)))
         parent = _get(doc, path[:-1])
         del parent[path[-1]]
         return name, doc, kind, path, False
     if kind == "unknown":
         tables = [()] + [p for p in _leaves(doc) if isinstance(_get(doc, p), dict)]
-        where = draw(st.sampled_from(tables), label="table")
+        where = draw(st.sampled_from(tables))
         path = (*where, "zzz_unknown")
         _get(doc, where)[path[-1]] = 1.0
         return name, doc, kind, path, True
     if kind == "set":
-        path = draw(st.sampled_from(_leaves(doc)), label="key")
+        path = draw(st.sampled_from(_leaves(doc)))
     else:
-        path = draw(st.sampled_from(_additions(doc)), label="key")
+        path = draw(st.sampled_from(_additions(doc)))
     old = _get(doc, path) if kind == "set" else 0.0
-    value = draw(st.sampled_from(VALUES), label="value")
+    value = draw(st.sampled_from(VALUES))
     _set(doc, path, value)
     return name, doc, kind, path, must_fail(path, old, value)
 

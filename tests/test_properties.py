@@ -35,7 +35,7 @@ SETTINGS = settings(max_examples=30, deadline=None, database=None, derandomize=T
 @st.composite
 def params(draw) -> Params:
     """Table 1 with every nonzero value scaled by a factor in [0.5, 2]."""
-    f = {n: draw(st.floats(0.5, 2.0), label=n) for n in SCALED}
+    f = {n: draw(st.floats(0.5, 2.0)) for n in SCALED}
     return P.replace({n: getattr(P, n) * f[n] for n in SCALED})
 
 
