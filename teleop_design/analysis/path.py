@@ -103,11 +103,54 @@ class Path:
 
 def vary_names(system: System) -> tuple[str, ...]:
     """Every name :func:`path_along` accepts for this system."""
-    params = tuple(PARAM_INFO)
     if isinstance(system, Effector):
-        return GAINS + params
-    sided = tuple(f"{side}.{n}" for side in ("master", "slave") for n in GAINS + params)
-    return sided + GAINS + params
+        return GAINS + system.device.parameter_names
+    own = {s: system.device(s).parameter_names for s in ("master", "slave")}
+    sided = tuple(f"{side}.{n}" for side in ("master", "slave") for n in GAINS + own[side])
+    both = tuple(n for n in own["master"] if n in own["slave"])
+    return sided + GAINS + both
+
+
+def _parameter_sides(system: System, vary: str) -> tuple[list[str], str]:
+    """``(sides, base)`` of a parameter ``vary`` (``""`` the one side of an effector).
+
+    Raises
+    ------
+    RequestError
+        ``vary`` is no parameter of every side it names.
+    """
+    side, _, base = vary.rpartition(".")
+    is_tele = isinstance(system, Teleoperator)
+    if (side and not is_tele) or side not in ("", "master", "slave"):
+        raise RequestError(f"cannot vary {vary!r} on this system{suggest(vary, vary_names(system))}",
+                           key="vary")
+    sides = [side] if side else (["master", "slave"] if is_tele else [""])
+    for s in sides:
+        dev = system.device(s) if is_tele else system.device  # type: ignore[union-attr, operator]
+        if base not in dev.parameter_names:
+            what = f"the {s} device" if s else "the device"
+            raise RequestError(
+                f"cannot vary {vary!r}: {what} is {dev.kind} and has no parameter {base!r}"
+                f"{suggest(base, dev.parameter_names)} (its parameters: "
+                f"{', '.join(dev.parameter_names)})", key="vary")
+    return sides, base
+
+
+def _with_parameter(system: System, sides: list[str], base: str, k: float) -> System:
+    """``system`` with parameter ``base`` of ``sides`` at ``k`` (past the ranges: a locus runs
+    to infinity)."""
+    with beyond_ranges():
+        if isinstance(system, Effector):
+            return system.with_parameters({base: k})
+        for s in sides:
+            system = system.with_parameters(s, {base: k})
+        return system
+
+
+def _parameter_value(system: System, sides: list[str], base: str) -> float:
+    if isinstance(system, Effector):
+        return system.device.parameter(base)
+    return system.device(sides[0]).parameter(base)
 
 
 def path_along(system: System | ClosedLoop, gains: Mapping[str, float] | None, vary: str) -> Path:
@@ -142,34 +185,24 @@ def path_along(system: System | ClosedLoop, gains: Mapping[str, float] | None, v
     side, _, base = vary.rpartition(".")
     is_tele = isinstance(system, Teleoperator)
     valid_side = side in (("master", "slave") if is_tele else ()) or side == ""
-    if not valid_side or (base not in GAINS and base not in PARAM_INFO):
+    if not valid_side or (base not in GAINS and vary not in vary_names(system)
+                          and base not in PARAM_INFO):
         raise RequestError(
             f"cannot vary {vary!r}{suggest(vary, vary_names(system))}: name a gain "
             + ("('master.Kp', 'slave.Kf', ...)" if is_tele else "('Kp', 'Kf', 'Kd')")
-            + " or a Table 1 parameter"
+            + " or a parameter"
             + (" ('slave.Ke', 'K4', ...)" if is_tele else " ('K4', 'M5', ...)")
         )
     if base in GAINS:
         names = [vary] if (side or not is_tele) else [f"master.{base}", f"slave.{base}"]
-        return _gain_path(loop, vary, names, GAIN_UNITS[base])
+        return _gain_path(loop, vary, names, system.gain_unit(vary))
 
-    sides = [side] if side else (["master", "slave"] if is_tele else [""])
-
-    def with_value(k: float) -> System:
-        with beyond_ranges():  # a locus may run past the physical range, to infinity
-            if isinstance(system, Effector):
-                return replace(system, params=system.params.replace({base: k}))
-            changes = {s: system.side_params(s).replace({base: k}) for s in sides}
-            return replace(system, **changes)
+    sides, base = _parameter_sides(system, vary)
 
     def build(k: float) -> Array:
-        return with_value(k).closed_loop(gains).realize().A
+        return _with_parameter(system, sides, base, k).closed_loop(gains).realize().A
 
-    nominal = (
-        getattr(system.params, base)
-        if isinstance(system, Effector)
-        else getattr(system.side_params(sides[0]), base)
-    )
+    nominal = _parameter_value(system, sides, base)
     try:
         A_nom = build(nominal)
     except ParameterError as exc:  # pragma: no cover - the system was already built
@@ -272,26 +305,12 @@ def parameter_loop(system: System, gains: Mapping[str, float], vary: str) -> Clo
         ``vary`` is not a parameter of the system, does not enter affinely, or changes the
         loop's structure.
     """
-    side, _, base = vary.rpartition(".")
-    if base not in PARAM_INFO:
-        raise RequestError(f"{vary!r} is not a Table 1 parameter{suggest(base, PARAM_INFO)}")
-    is_tele = isinstance(system, Teleoperator)
-    if (side and not is_tele) or side not in ("", "master", "slave"):
-        raise RequestError(f"cannot vary {vary!r} on this system{suggest(vary, vary_names(system))}")
-    sides = [side] if side else (["master", "slave"] if is_tele else [""])
+    sides, base = _parameter_sides(system, vary)
 
     def at(k: float) -> ClosedLoop:
-        with beyond_ranges():  # the loop is sampled past the physical range too
-            if isinstance(system, Effector):
-                return replace(system, params=system.params.replace({base: k})).closed_loop(gains)
-            changes = {s: system.side_params(s).replace({base: k}) for s in sides}
-            return replace(system, **changes).closed_loop(gains)
+        return _with_parameter(system, sides, base, k).closed_loop(gains)
 
-    nominal = (
-        getattr(system.params, base)
-        if isinstance(system, Effector)
-        else getattr(system.side_params(sides[0]), base)
-    )
+    nominal = _parameter_value(system, sides, base)
     h = nominal if nominal > 0 else 1.0
     try:
         la, lb, lc = at(h), at(2 * h), at(3 * h)

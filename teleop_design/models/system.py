@@ -24,7 +24,7 @@ from ..errors import ModelError, ParameterError, RequestError
 from ..params import Params
 from .channel import Channel
 from .closed_loop import ClosedLoop, DelayedTerm, LoopPlant, close_loop
-from .effector import effector_plant
+from .device import Device, Table1Device, as_device
 from .lti import Block, Signal
 
 __all__ = ["Effector", "Teleoperator", "System", "GAINS", "CHANNELS", "as_loop"]
@@ -40,44 +40,84 @@ CHANNELS: tuple[str, ...] = ("to_slave", "to_master")
 _ROW = {"x3": 0, "v3": 1, "F": 2, "x5": 3, "v5": 4}
 
 
-def _contact(params: Params, Ke: float, B6: float | None) -> Params:
-    """``params`` with the environment's stiffness ``Ke`` (and damping ``B6``) replaced."""
-    return params.replace({"Ke": Ke} if B6 is None else {"Ke": Ke, "B6": B6})
+def _stored(old: Params | Device, new: Device) -> Params | Device:
+    """How a changed device is stored: Table 1 parameters stay a :class:`Params`."""
+    if isinstance(old, Params) and isinstance(new, Table1Device):
+        return new.params
+    return new
+
+
+def _gain_unit(device: Device, name: str) -> str:
+    base = name.rpartition(".")[2]
+    per = {"Kp": "/m", "Kf": "/N", "Kd": "·s/m"}
+    if base not in per:
+        raise RequestError(f"{name!r} is not a gain", key=name)
+    return device.command_unit + per[base]
+
+
+def _check_sensors(devices: Mapping[str, Device], gains: Mapping[str, float]) -> None:
+    """Refuse a gain that reads a sensor the device does not have (``Kf`` without force)."""
+    for side, dev in devices.items():
+        if dev.has_force_sensor:
+            continue
+        name = f"{side}.Kf" if side else "Kf"
+        value = gains.get(name) if isinstance(gains, Mapping) else None
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and value != 0:
+            where = f"the {side} device" if side else "the device"
+            raise RequestError(
+                f"{name} = {value:g} needs a force sensor, and {where} declares no force "
+                "port (ports.force)", key=name)
 
 
 @dataclass(frozen=True)
 class Effector:
     """One effector under its own position, velocity and force feedback.
 
-    Exogenous inputs: ``x_d`` (m), ``v_d`` (m/s), ``F_ext`` (N, on the load). Outputs:
-    ``x3``, ``v3``, ``F``, ``x5``, ``v5``.
+    Parameters
+    ----------
+    params
+        Table 1 parameters (the paper's chain of ``order``), or any
+        :class:`~teleop_design.models.Device` (a :class:`StateSpaceDevice` of the user's
+        own model).
+    order
+        5, 3 or 2 for Table 1 parameters; a device has its own model (``order`` stays 5).
+
+    Exogenous inputs: ``x_d`` (m), ``v_d`` (m/s), ``F_ext`` (N, on the interaction port).
+    Outputs: ``x3``, ``v3`` (measured position and velocity), ``F`` (measured force), ``x5``,
+    ``v5`` (interaction port).
     """
 
-    params: Params = field(default_factory=Params)
+    params: Params | Device = field(default_factory=Params)
     order: int = 5
 
     def __post_init__(self) -> None:
-        if not isinstance(self.params, Params):
+        if isinstance(self.params, Device) and self.order != 5:
             raise ModelError(
-                f"params must be a Params (teleop_design.params.preset()), got "
-                f"{type(self.params).__name__}",
-                key="params",
-            )
-        effector_plant(self.params, self.order)  # validate early
+                "order applies to Table 1 parameters; a device has its own model", key="order")
+        as_device(self.params, self.order, key="params")  # validate early
+
+    @property
+    def device(self) -> Device:
+        """The effector's device (Table 1 parameters as a :class:`Table1Device`)."""
+        return as_device(self.params, self.order, key="params")
 
     @property
     def gain_names(self) -> tuple[str, ...]:
         """``("Kp", "Kf", "Kd")``."""
         return GAINS
 
+    def gain_unit(self, name: str) -> str:
+        """The unit of gain ``name`` (``"V/m"`` for ``Kp`` of a Table 1 effector)."""
+        return _gain_unit(self.device, name)
+
     def plant(self) -> Block:
-        """The open-loop effector block."""
-        return effector_plant(self.params, self.order)
+        """The open-loop effector block (the device's port block)."""
+        return self.device.plant()
 
     def loop_plant(self) -> LoopPlant:
         """The open loop with its controller structure."""
-        P = self.plant()
-        p = self.params
+        dev = self.device
+        P = dev.plant()
         n = P.n_states
         # Measurements y = [x_d, v_d, x3, v3, F]; exogenous w = [x_d, v_d, F_ext].
         Cy = np.vstack([np.zeros((2, n)), P.C[[0, 1, 2]]])
@@ -86,9 +126,9 @@ class Effector:
         Dyw[0, 0] = Dyw[1, 1] = 1.0
         Dyw[2:, 2] = P.D[[0, 1, 2], 1]
         structure = {
-            "Kp": np.array([[1.0, 0.0, -p.Sp, 0.0, 0.0]]),
-            "Kd": np.array([[0.0, 1.0, 0.0, -p.Sp, 0.0]]),
-            "Kf": np.array([[0.0, 0.0, 0.0, 0.0, -p.Sf]]),
+            "Kp": np.array([[1.0, 0.0, -dev.Sp, 0.0, 0.0]]),
+            "Kd": np.array([[0.0, 1.0, 0.0, -dev.Sp, 0.0]]),
+            "Kf": np.array([[0.0, 0.0, 0.0, 0.0, -dev.Sf]]),
         }
         return LoopPlant(
             A=P.A,
@@ -103,25 +143,44 @@ class Effector:
             Cy_delayed=(),
             structure=structure,
             states=P.states,
-            controls=(Signal("u", "V"),),
+            controls=(Signal("u", dev.command_unit),),
             inputs=(Signal("x_d", "m"), Signal("v_d", "m/s"), Signal("F_ext", "N")),
             outputs=P.outputs,
         )
 
     def closed_loop(self, gains: Mapping[str, float] | None = None) -> ClosedLoop:
-        """Close the loop with the given gains (missing ones are 0)."""
+        """Close the loop with the given gains (missing ones are 0).
+
+        Raises
+        ------
+        RequestError
+            A nonzero ``Kf`` on a device without a force sensor (``key="Kf"``), or a bad gain.
+        """
+        _check_sensors({"": self.device}, gains or {})
         return close_loop(self.loop_plant(), gains or {})
 
-    def in_contact(self, Ke: float, B6: float | None = None) -> Effector:
-        """The effector with its load in contact with an environment of stiffness ``Ke``
-        (N/m) and, if given, damping ``B6`` (N·s/m); every other parameter as it is.
+    def with_parameters(self, values: Mapping[str, float]) -> Effector:
+        """The effector with device parameters changed (Table 1 names, or ``Ke``, ``B6``,
+        ``M6`` of a state-space device's contact load).
+
+        Raises
+        ------
+        ParameterError
+            An unknown name or a value outside its range (``key`` names it).
+        """
+        return replace(self, params=_stored(self.params, self.device.with_parameters(values)))
+
+    def in_contact(self, Ke: float, B6: float | None = None, M6: float | None = None) -> Effector:
+        """The effector with its interaction port in contact with an environment of
+        stiffness ``Ke`` (N/m) and, if given, damping ``B6`` (N·s/m) and mass ``M6`` (kg);
+        every other parameter as it is.
 
         Raises
         ------
         ParameterError
             A value outside its range (``key`` names it).
         """
-        return replace(self, params=_contact(self.params, Ke, B6))
+        return replace(self, params=_stored(self.params, self.device.in_contact(Ke, B6, M6)))
 
 
 @dataclass(frozen=True)
@@ -131,19 +190,22 @@ class Teleoperator:
     Parameters
     ----------
     master, slave
-        Parameters of each side.
+        Each side: Table 1 parameters (the paper's chain), or any
+        :class:`~teleop_design.models.Device` (a :class:`StateSpaceDevice` of the user's own
+        model); the sides may differ in kind.
     master_order, slave_order
-        Effector orders (5, 3 or 2) of each side.
+        Effector orders (5, 3 or 2) of a side given as Table 1 parameters.
     to_slave, to_master
         The channel from master to slave (carrying the master's position) and back.
 
-    Exogenous inputs: ``F_h`` (operator force on the master's handle, N) and ``F_e``
-    (external force on the slave's load, N). Outputs: ``x_h``, ``v_h`` (handle), ``x_e``,
-    ``v_e`` (slave load), ``master.x3``, ``slave.x3``, ``master.F``, ``slave.F``.
+    Exogenous inputs: ``F_h`` (operator force on the master's interaction port, the handle,
+    N) and ``F_e`` (external force on the slave's interaction port, N). Outputs: ``x_h``,
+    ``v_h`` (handle), ``x_e``, ``v_e`` (slave's port), ``master.x3``, ``slave.x3`` (measured
+    positions), ``master.F``, ``slave.F`` (measured forces).
     """
 
-    master: Params = field(default_factory=Params)
-    slave: Params = field(default_factory=Params)
+    master: Params | Device = field(default_factory=Params)
+    slave: Params | Device = field(default_factory=Params)
     master_order: int = 5
     slave_order: int = 5
     to_slave: Channel = field(default_factory=Channel)
@@ -151,18 +213,16 @@ class Teleoperator:
 
     def __post_init__(self) -> None:
         for side, order in (("master", self.master_order), ("slave", self.slave_order)):
-            params = getattr(self, side)
-            if not isinstance(params, Params):
+            value = getattr(self, side)
+            if isinstance(value, Device) and order != 5:
                 raise ModelError(
-                    f"{side} must be a Params (teleop_design.params.preset()), got "
-                    f"{type(params).__name__}",
-                    key=side,
-                )
+                    f"{side}_order applies to Table 1 parameters; the {side} device has its "
+                    "own model", key=f"{side}_order")
             try:
-                effector_plant(params, order)
+                as_device(value, order, key=side)
             except (ParameterError, ModelError) as exc:
                 key = f"{side}_order" if exc.key == "order" else (
-                    f"{side}.{exc.key}" if exc.key else side
+                    f"{side}.{exc.key}" if exc.key and exc.key != side else side
                 )
                 raise type(exc)(f"{side}: {exc}", key=key) from None
         for direction in ("to_slave", "to_master"):
@@ -186,11 +246,50 @@ class Teleoperator:
         """``master.Kp``, ``master.Kf``, …, ``slave.Kd``."""
         return tuple(f"{side}.{g}" for side in ("master", "slave") for g in GAINS)
 
-    def side_params(self, side: str) -> Params:
-        """The parameters of ``"master"`` or ``"slave"``."""
+    def device(self, side: str) -> Device:
+        """The device of ``"master"`` or ``"slave"`` (Table 1 parameters as a
+        :class:`Table1Device`)."""
         if side not in ("master", "slave"):
             raise ModelError(f"side must be 'master' or 'slave', got {side!r}")
-        return self.master if side == "master" else self.slave
+        return as_device(getattr(self, side), getattr(self, f"{side}_order"), key=side)
+
+    def side_params(self, side: str) -> Params:
+        """The Table 1 parameters of ``"master"`` or ``"slave"``.
+
+        Raises
+        ------
+        ModelError
+            The side is a device of another kind (it has no Table 1 parameters).
+        """
+        dev = self.device(side)
+        if not isinstance(dev, Table1Device):
+            raise ModelError(f"the {side} is a {dev.kind} device: it has no Table 1 parameters",
+                             key=side)
+        return dev.params
+
+    def gain_unit(self, name: str) -> str:
+        """The unit of gain ``name`` (``"V/m"`` for ``master.Kp`` of a Table 1 master); ``Kp``
+        alone (both sides tied) takes the master's."""
+        side = name.partition(".")[0] if "." in name else "master"
+        return _gain_unit(self.device(side), name)
+
+    def with_parameters(self, side: str, values: Mapping[str, float]) -> Teleoperator:
+        """The teleoperator with parameters of one side's device changed (Table 1 names, or
+        ``Ke``, ``B6``, ``M6`` of a state-space device's contact load).
+
+        Raises
+        ------
+        ParameterError
+            An unknown name or a value outside its range (``key`` names it).
+        """
+        dev = self.device(side).with_parameters(values)
+        return replace(self, **{side: _stored(getattr(self, side), dev)})
+
+    def with_port_load(self, side: str, stiffness: float, damping: float) -> Teleoperator:
+        """The teleoperator with a spring (N/m) and damper (N·s/m) to ground added at one
+        side's interaction port (the operator's hand on the master)."""
+        dev = self.device(side).with_port_load(stiffness, damping)
+        return replace(self, **{side: _stored(getattr(self, side), dev)})
 
     def with_channels(
         self,
@@ -232,16 +331,18 @@ class Teleoperator:
 
         return replace(self, to_slave=at(self.to_slave), to_master=at(self.to_master))
 
-    def in_contact(self, Ke: float, B6: float | None = None) -> Teleoperator:
-        """The teleoperator with the slave in contact with an environment of stiffness ``Ke``
-        (N/m) and, if given, damping ``B6`` (N·s/m); every other parameter as it is.
+    def in_contact(self, Ke: float, B6: float | None = None, M6: float | None = None) -> Teleoperator:
+        """The teleoperator with the slave's interaction port in contact with an environment
+        of stiffness ``Ke`` (N/m) and, if given, damping ``B6`` (N·s/m) and mass ``M6`` (kg);
+        every other parameter as it is.
 
         Raises
         ------
         ParameterError
             A value outside its range (``key`` names it).
         """
-        return replace(self, slave=_contact(self.slave, Ke, B6))
+        dev = self.device("slave").in_contact(Ke, B6, M6)
+        return replace(self, slave=_stored(self.slave, dev))
 
     def loop_plant(self, *, delay_terms: Sequence[str] = ()) -> LoopPlant:
         """The open loop (both effectors and both channels) with its controller structure.
@@ -261,8 +362,8 @@ class Teleoperator:
             ``delay_terms`` names something other than a channel.
         """
         _check_delay_terms(delay_terms)
-        Pm = effector_plant(self.master, self.master_order)
-        Ps = effector_plant(self.slave, self.slave_order)
+        Dm, Ds = self.device("master"), self.device("slave")
+        Pm, Ps = Dm.plant(), Ds.plant()
         cm = self.to_slave.realization()  # master -> slave
         cs = self.to_master.realization()  # slave -> master
         nm, ns, ncm, ncs = Pm.n_states, Ps.n_states, cm.A.shape[0], cs.A.shape[0]
@@ -279,16 +380,18 @@ class Teleoperator:
         x3m, d = row(Pm, sl_m, "x3")
         x3s, d2 = row(Ps, sl_s, "x3")
         if np.any(d) or np.any(d2):
-            raise ModelError("drive position x3 must be a state")  # holds for every order
-        A[sl_cm] += cm.B @ (self.master.Sp * x3m)[None, :]
-        A[sl_cs] += cs.B @ (self.slave.Sp * x3s)[None, :]
+            raise ModelError(
+                "the measured position feeds through from an input: the channel needs it to "
+                "be a function of the state", key="ports.position")
+        A[sl_cm] += cm.B @ (Dm.Sp * x3m)[None, :]
+        A[sl_cs] += cs.B @ (Ds.Sp * x3s)[None, :]
         Bu = np.zeros((n, 2))
         Bw = np.zeros((n, 2))
         Bu[sl_m, 0], Bw[sl_m, 0] = Pm.B[:, 0], Pm.B[:, 1]
         Bu[sl_s, 1], Bw[sl_s, 1] = Ps.B[:, 0], Ps.B[:, 1]
         sides = (
-            (0, Pm, sl_m, Ps, sl_s, cs, sl_cs, "to_master", self.slave.Sp),
-            (1, Ps, sl_s, Pm, sl_m, cm, sl_cm, "to_slave", self.master.Sp),
+            (0, Pm, sl_m, Ps, sl_s, cs, sl_cs, "to_master", Ds.Sp),
+            (1, Ps, sl_s, Pm, sl_m, cm, sl_cm, "to_slave", Dm.Sp),
         )
         Cy, Dyu, Dyw, Cy_delayed = self._measurements(sides, n, delay_terms)
 
@@ -314,9 +417,9 @@ class Teleoperator:
         return LoopPlant(
             A=A, Bu=Bu, Bw=Bw, Cy=Cy, Dyu=Dyu, Dyw=Dyw, Cz=Cz, Dzu=Dzu, Dzw=Dzw,
             Cy_delayed=Cy_delayed,
-            structure=_structure(self.master, self.slave),
+            structure=_structure(Dm, Ds),
             states=states,
-            controls=(Signal("master.u", "V"), Signal("slave.u", "V")),
+            controls=(Signal("master.u", Dm.command_unit), Signal("slave.u", Ds.command_unit)),
             inputs=(Signal("F_h", "N"), Signal("F_e", "N")),
             outputs=_TELEOP_OUTPUTS,
         )
@@ -354,8 +457,8 @@ class Teleoperator:
             if chan.delay > 0 or own:
                 if dvd_u or dvd_w:
                     raise ModelError(
-                        "an exact delay needs the drive velocity to be a state "
-                        "(a positive drive mass Jm·G² + M3)"
+                        "an exact delay needs the measured velocity to be a function of the "
+                        "state (for Table 1, a positive drive mass Jm·G² + M3)"
                     )
                 Md, names = delayed.setdefault((own, chan.delay), (np.zeros((10, n)), []))
                 Md[r], Md[r + 1] = xd, vd
@@ -374,7 +477,15 @@ class Teleoperator:
         self, gains: Mapping[str, float] | None = None, *, delay_terms: Sequence[str] = ()
     ) -> ClosedLoop:
         """Close the loop with the given gains (missing ones are 0); ``delay_terms`` as
-        :meth:`loop_plant`."""
+        :meth:`loop_plant`.
+
+        Raises
+        ------
+        RequestError
+            A nonzero ``Kf`` on a side without a force sensor (``key`` names it), or a bad
+            gain.
+        """
+        _check_sensors({s: self.device(s) for s in ("master", "slave")}, gains or {})
         return close_loop(self.loop_plant(delay_terms=delay_terms), gains or {})
 
 
@@ -390,7 +501,7 @@ _TELEOP_OUTPUTS = (
 
 
 def _row(P: Block, sl: slice, name: str, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Output ``name`` of the effector block ``P`` placed at ``sl`` of ``n`` states, and its
+    """Output ``name`` of the device's port block ``P`` placed at ``sl`` of ``n`` states, and its
     D row (columns ``u``, ``F_ext``)."""
     c = np.zeros(n)
     c[sl] = P.C[_ROW[name]]
@@ -405,7 +516,7 @@ def _check_delay_terms(delay_terms: Sequence[str]) -> None:
         )
 
 
-def _structure(master: Params, slave: Params) -> dict[str, np.ndarray]:
+def _structure(master: Device, slave: Device) -> dict[str, np.ndarray]:
     """Gain name -> ``K_i`` (2 controls × 10 measurements) of the teleoperator's control law."""
     structure: dict[str, np.ndarray] = {}
     for k, side, p in ((0, "master", master), (1, "slave", slave)):
