@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from .._args import check_instance, check_mapping
 from ..errors import ParameterError, RequestError
 from ..models.closed_loop import Affine, ClosedLoop
-from ..models.system import GAIN_UNITS, GAINS, Effector, System, Teleoperator, as_loop
+from ..models.system import GAINS, Effector, System, Teleoperator, as_loop
 from ..params import PARAM_INFO, POSITIVE, suggest
 from ..ranges import beyond_ranges
 
@@ -260,7 +260,7 @@ def _loop_path(loop: ClosedLoop, vary: str) -> Path:
             key="vary",
         )
     base = vary.rpartition(".")[2]
-    return _gain_path(loop, vary, names, GAIN_UNITS.get(base, ""))
+    return _gain_path(loop, vary, names, loop.gain_unit(vary))
 
 
 def _affine_fit(build: Callable[[float], Array], nominal: float) -> tuple[Array | None, Array | None]:

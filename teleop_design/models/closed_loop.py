@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -199,9 +199,22 @@ class ClosedLoop:
     outputs: tuple[Signal, ...]
     n_dynamic: int
     """Number of differential states (the model order)."""
+    gain_units: Mapping[str, str] = field(default_factory=dict)
+    """Gain name -> unit (the command's unit per m, N or m/s: ``"V/m"`` for a Table 1 side)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "delayed", _terms(self.delayed))
+
+    def gain_unit(self, name: str) -> str:
+        """The unit of gain ``name``; ``Kp`` (both sides tied) takes the master's."""
+        if name in self.gain_units:
+            return self.gain_units[name]
+        tied = f"master.{name}"
+        if tied in self.gain_units:
+            return self.gain_units[tied]
+        from .system import GAIN_UNITS
+
+        return GAIN_UNITS.get(name.rpartition(".")[2], "")
 
     @property
     def gain_names(self) -> tuple[str, ...]:
@@ -437,7 +450,23 @@ def close_loop(plant: LoopPlant, gains: Mapping[str, float]) -> ClosedLoop:
         )
         states = plant.states + plant.controls
     full = {k: float(gains.get(k, 0.0)) for k in plant.structure}
-    return ClosedLoop(E, A, B, C, D, delayed, full, states, plant.inputs, plant.outputs, n)
+    return ClosedLoop(E, A, B, C, D, delayed, full, states, plant.inputs, plant.outputs, n,
+                      _gain_units(plant))
+
+
+_PER = {"Kp": "/m", "Kf": "/N", "Kd": "·s/m"}
+
+
+def _gain_units(plant: LoopPlant) -> dict[str, str]:
+    """Each gain's unit: the unit of the control its structure row drives, per the measured
+    quantity (``V`` and ``Kp`` give ``V/m``)."""
+    out = {}
+    for k, K in plant.structure.items():
+        rows = np.flatnonzero(np.any(K != 0, axis=1))
+        per = _PER.get(k.rpartition(".")[2])
+        if rows.size and per:
+            out[k] = plant.controls[int(rows[0])].unit + per
+    return out
 
 
 def _checked_line(values: Mapping[str, float], known: Sequence[str]) -> dict[str, float]:
