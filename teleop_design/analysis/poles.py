@@ -50,12 +50,23 @@ class Spectrum:
     """``β``, the distance of ``A_b`` to a matrix with a pole on the imaginary axis, rad/s."""
     stability: Literal["stable", "unstable", "undecided"] = "stable"
     """The decision: ``"undecided"`` where ``β ≤ 2δ`` (a pole within rounding of the axis)."""
+    drift: int = 0
+    """Number of free drift modes (:meth:`~teleop_design.models.ClosedLoop.drift_modes`):
+    poles at ``s = 0`` that no gain moves. The loop is then not asymptotically stable for any
+    gains (``"undecided"`` where the rest is stable, ``"unstable"`` where it is not)."""
 
     @property
     def reason(self) -> str | None:
         """Why the decision is ``"undecided"`` (``None`` otherwise)."""
         if self.stability != "undecided" or self.bounds is None:
             return None
+        if self.drift:
+            return (
+                f"{self.drift} pole{'s' if self.drift > 1 else ''} at s = 0 that no gain moves "
+                "(a free drift: no spring to ground at either side's port, so master and slave "
+                "displaced together meet no force); give a port a spring to ground, such as the "
+                "operator's grasp on the master (Teleoperator.with_port_load)"
+            )
         i = int(np.argmax(self.poles.real))
         return (
             f"a change of {self.distance:.3g} rad/s, below twice the eigenvalues' backward "
@@ -135,8 +146,10 @@ def spectrum(system: System | ClosedLoop, gains: Mapping[str, float] | None = No
     gains
         Gain values.
     """
-    r = as_loop(system, gains).realize()
+    loop = as_loop(system, gains)
+    r = loop.realize()
     A = r.A + sum((M for _, M in r.delayed), np.zeros_like(r.A))
+    drift = loop.drift_modes().shape[1]
     Ab, _ = sla.matrix_balance(A, permute=False)
     w, vl, vr = sla.eig(Ab, left=True, right=True)
     order = np.lexsort((w.imag, w.real))
@@ -149,12 +162,29 @@ def spectrum(system: System | ClosedLoop, gains: Mapping[str, float] | None = No
     sa = float(np.max(w.real)) if w.size else -np.inf
     beta = distance_to_axis(Ab, w)
     verdict: Literal["stable", "unstable", "undecided"]
-    if beta > 2 * delta:
+    if drift:
+        verdict = "unstable" if _rest_unstable(A, loop.drift_modes()) else "undecided"
+    elif beta > 2 * delta:
         verdict = "stable" if sa < 0 else "unstable"
     else:
         verdict = "undecided"
     return Spectrum(w, sa, verdict == "stable", delta, cond, bounds=kappa * delta,
-                    distance=beta, stability=verdict)
+                    distance=beta, stability=verdict, drift=drift)
+
+
+def _rest_unstable(A: NDArray[np.float64], R: NDArray[np.float64]) -> bool:
+    """Whether the loop's poles other than its drift (``A R = 0``) include one clearly right of
+    the axis: the deflated ``Q^T A Q`` on the complement ``Q`` of ``R``."""
+    n = A.shape[0]
+    full, _ = np.linalg.qr(np.hstack([R, np.eye(n)]))
+    Q = full[:, R.shape[1]:n]
+    Ar = Q.T @ A @ Q
+    if Ar.size == 0:
+        return False
+    Ab, _ = sla.matrix_balance(Ar, permute=False)
+    w = np.linalg.eigvals(Ab)
+    delta = 10 * w.size * _EPS * float(np.linalg.norm(Ab, 2))
+    return bool(np.max(w.real) > 2 * delta and distance_to_axis(Ab, w) > 2 * delta)
 
 
 def damping(poles: NDArray[np.complex128]) -> NDArray[np.float64]:

@@ -231,6 +231,39 @@ class ClosedLoop:
         """Whether any exact delay enters the loop."""
         return bool(self.delayed)
 
+    def drift_modes(self) -> Array:
+        """An orthonormal basis (columns, in the realized states) of the loop's *free drift*:
+        the states ``r`` with ``A r = 0`` for every gain and every delay (``A_0``, each gain's
+        ``A_i`` and each delayed term annihilate it), so a pole at ``s = 0`` that no gain or
+        delay moves. A pair with no spring to ground on either side's port has one: master and
+        slave displaced together meet no force. Empty (``n x 0``) when there is none.
+
+        The rank decision is at ``100 n ε`` of the stacked matrix's norm after scaling its
+        columns to unit norm (the null vector is exact in the model, its singular value is
+        rounding).
+        """
+        n = self.n_dynamic
+        mats = [self.A.const, *self.A.terms.values()]
+        for d in self.delayed:
+            mats += [d.matrix.const, *d.matrix.terms.values()]
+        M = np.vstack(mats)
+        scale = np.linalg.norm(M, axis=0)
+        scale[scale == 0] = 1.0
+        Ms = M / scale
+        _, sv, vt = np.linalg.svd(Ms)
+        tol = 100 * M.shape[1] * np.finfo(float).eps * (sv[0] if sv.size else 1.0)
+        rank = int(np.sum(sv > tol))
+        null = (vt[rank:].T / scale[:, None])  # back to the loop's coordinates
+        if null.shape[1] == 0:
+            return np.zeros((n, 0))
+        # Drift lives in the differential states (an algebraic part would not be a pole).
+        if null.shape[0] > n and np.any(np.abs(null[n:]) > 1e-12 * np.abs(null).max()):
+            keep = [j for j in range(null.shape[1])
+                    if np.all(np.abs(null[n:, j]) <= 1e-12 * np.abs(null[:, j]).max())]
+            null = null[:, keep]
+        q, _ = np.linalg.qr(null[:n])
+        return q
+
     def check_gain(self, name: str) -> None:
         """Raise :class:`RequestError` if ``name`` is not a gain of this loop."""
         check_gains({name: 0.0}, tuple(self.A.terms))

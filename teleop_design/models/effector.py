@@ -83,7 +83,9 @@ def effector_plant(params: Params, order: int = 5) -> Block:
 
 def _build(params: Params, order: int) -> Block:
     if isinstance(order, bool) or not isinstance(order, int) or order not in ORDERS:
-        raise ModelError(f"effector order must be one of 5, 3, 2, got {order!r}", key="order")
+        raise ModelError(
+            f"effector order must be one of 5, 3, 2 (the paper's Table 1 models), got {order!r}; "
+            "a device of another build is a StateSpaceDevice of its own model", key="order")
     p = params
     kt = p.force_constant
     Md, Bd = p.drive_mass, p.drive_damping
