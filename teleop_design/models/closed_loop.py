@@ -236,13 +236,16 @@ class ClosedLoop:
         the states ``r`` with ``A r = 0`` for every gain and every delay (``A_0``, each gain's
         ``A_i`` and each delayed term annihilate it), so a pole at ``s = 0`` that no gain or
         delay moves. A pair with no spring to ground on either side's port has one: master and
-        slave displaced together meet no force. Empty (``n x 0``) when there is none.
+        slave displaced together meet no force. Empty (``n x 0``) when there is none, and for
+        a loop without gains.
 
         The rank decision is at ``100 n ε`` of the stacked matrix's norm after scaling its
         columns to unit norm (the null vector is exact in the model, its singular value is
         rounding).
         """
         n = self.n_dynamic
+        if not any(np.any(t) for t in self.A.terms.values()):
+            return np.zeros((n, 0))  # no gain: "no gain moves it" says nothing
         mats = [self.A.const, *self.A.terms.values()]
         for d in self.delayed:
             mats += [d.matrix.const, *d.matrix.terms.values()]
