@@ -112,8 +112,8 @@ def tf_entry_realization(
         if size > 0 and abs(np.polyval(num, r)) <= _COMMON_TOL * size:
             raise ModelError(
                 f"{where} is not minimal: numerator and denominator share the factor "
-                f"(s {'-' if r.real >= 0 else '+'} {abs(r):.6g}{'' if abs(r.imag) < 1e-12 * max(abs(r), 1) else ' (complex pair)'}); cancel it, or give the "
-                "state space if the hidden mode is meant", key="model")
+                f"{_factor(r)}; cancel it, or give the state space if the hidden mode is "
+                "meant", key="model")
     nd = den.size - 1
     numf = np.concatenate([np.zeros(den.size - num.size), num])
     d = float(numf[0])
@@ -127,6 +127,19 @@ def tf_entry_realization(
     b[0, 0] = 1.0
     c = rest[None, :]
     return a, b, c, d
+
+
+def _factor(r: complex) -> str:
+    """The real factor of a root: ``(s + 2)``, ``s`` at the origin, ``(s² + 2 s + 5)`` for
+    a complex pair ``−1 ± 2j``."""
+    def term(c: float, power: str) -> str:
+        return f" {'-' if c < 0 else '+'} {abs(c):.6g}{power}"
+
+    if abs(r.imag) <= 1e-12 * max(abs(r), 1.0):
+        x = float(r.real)
+        return "s" if x == 0 else f"(s{term(-x, '')})"
+    b, c = -2.0 * float(r.real), float(abs(r)) ** 2
+    return f"(s²{term(b, ' s') if b else ''}{term(c, '')})"
 
 
 def minimal_realization(A: Array, B: Array, C: Array) -> tuple[Array, Array, Array]:
