@@ -65,6 +65,10 @@ _PORT_ROWS = ("x3", "v3", "F", "x5", "v5")
 _COEFF_MIN, _COEFF_MAX = 1e-100, 1e100
 """Range of a model's nonzero coefficients in SI units (as for the Table 1 plant): outside it
 products underflow to zero or overflow to infinity in float64."""
+_PBH_TOL = 1e-9
+"""Relative threshold of :meth:`StateSpaceDevice.unseen_modes`: a mode whose PBH matrix's
+smallest singular value is below it (of the balanced model's norm) is unseen or unmoved; a
+mode with a real part below it (of its modulus) is stable."""
 _MAX_STATES = 200
 """Largest state dimension accepted: the analyses factor dense matrices of a few times it."""
 
@@ -344,7 +348,12 @@ class StateSpaceDevice(Device):
     ``v3 = C_position (A x + B w)``, the exact derivative (the position may then not feed
     through from the inputs); ``F`` is zero without a force sensor. The contact load closes
     ``F_port = F_e − Ke x_port − B6 v_port − M6 dv_port/dt`` on the model, which needs the
-    port's position and velocity not to feed through from the inputs.
+    port's position and velocity not to feed through from the inputs. Where the port force
+    does not accelerate the port (a motion source: ``c_v b_F = 0``), a contact mass leaves the
+    motion as the model has it and its inertial force ``−M6 dv_port/dt`` enters the port force
+    (what a force sensor there reads); where the port force decelerates the port (``c_v b_F <
+    0``, a negative mass: the force input's sign is wrong), a mass that cancels it is refused
+    (``key="M6"``).
 
     Raises
     ------
@@ -533,11 +542,17 @@ class StateSpaceDevice(Device):
                 "feed through from the inputs (their D rows are nonzero)", key="ports.interaction_position")
         bu, bF = P.B[:, 0], P.B[:, 1]
         # F_port = F_e − Ke x_p − B6 v_p − M6 dv_p/dt, dv_p/dt = cv (A x + bu u + bF F_port)
-        g = 1.0 + M6 * float(cv @ bF)
+        # 1 / (cv·bF) is the model's mass at the port: the port's equation, scaled by it,
+        # is (M_port + M6) dv_p/dt = …, singular where the masses cancel. cv·bF = 0 (the port
+        # force does not accelerate the port: a motion source) is regular: the mass's force
+        # −M6 dv_p/dt enters the port force, the motion is the model's.
+        a = float(cv @ bF)
+        g = 1.0 + M6 * a
         if not g > 1e-12:
             raise ModelError(
-                f"a contact mass M6 = {M6:g} kg makes the port's equation singular: the model's "
-                "port velocity does not accelerate with the port force", key="M6")
+                f"a contact mass M6 = {M6:g} kg makes the port's equation singular: the port "
+                f"force decelerates the model's port (its mass 1/(c_v·b_F) = {1.0 / a:.6g} kg is "
+                "negative; check the sign of the interaction force input)", key="M6")
         fx = -(Ke * c5 + B6 * cv + M6 * (cv @ P.A)) / g
         fu = -M6 * float(cv @ bu) / g
         fe = 1.0 / g
@@ -597,22 +612,32 @@ class StateSpaceDevice(Device):
         The loop still closes and every analysis runs; such a mode stays where it is for every
         gain, so the closed loop cannot be made stable.
         """
+        from scipy.linalg import matrix_balance
+
         P = self.plant()
-        A = P.A
-        n = A.shape[0]
+        n = P.A.shape[0]
         meas = P.C[[0, 1, 2]] if self.has_force_sensor else P.C[[0, 1]]
-        bu = P.B[:, :1]
+        # PBH on the balanced model (A -> T⁻¹ A T), the measurement rows and the command
+        # column each scaled to unit norm: the rank decisions do not depend on the units of
+        # the states (an inductor's 1/L of 1e3 next to a position's 1).
+        A, T = matrix_balance(P.A, permute=False, separate=True)
+        t = T[0] if isinstance(T, tuple) else np.diag(T)
+        meas = meas * t[None, :]
+        bu = P.B[:, :1] / t[:, None]
+        meas = meas[np.linalg.norm(meas, axis=1) > 0]
+        meas = meas / np.linalg.norm(meas, axis=1, keepdims=True) if meas.size else meas
+        nb = float(np.linalg.norm(bu))
+        bu = bu / nb if nb > 0 else bu
         scale = max(float(np.linalg.norm(A, 2)), 1e-300)
+        tol = _PBH_TOL * scale
         out = []
         for lam in np.linalg.eigvals(A):
-            if lam.real < -1e-9 * max(abs(lam), scale * 1e-6):
+            if lam.real < -_PBH_TOL * max(abs(lam), scale * 1e-6):
                 continue
             M = A - lam * np.eye(n)
-            obs = np.linalg.svd(np.vstack([M, meas]), compute_uv=False)
-            ctr = np.linalg.svd(np.hstack([M, bu]), compute_uv=False)
-            tol = 1e-10 * max(scale, abs(lam), 1.0)
-            if obs[-1] <= tol * max(1.0, np.linalg.norm(meas)) or ctr[-1] <= tol * max(
-                    1.0, np.linalg.norm(bu)):
+            seen = np.linalg.svd(np.vstack([M, meas]), compute_uv=False)[-1] > tol
+            moved = np.linalg.svd(np.hstack([M, bu]), compute_uv=False)[-1] > tol
+            if not (seen and moved):
                 out.append(complex(lam))
         return tuple(out)
 
