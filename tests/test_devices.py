@@ -431,10 +431,10 @@ _m, _b = 0.5, 2.0
 TFS = {
     # SISO mass-damper with a stiff mount: degree 2
     "siso": (control.tf([[[3.0]]], [[[_m, _b, 40.0]]]), 2),
-    # 1 x 2, shared denominator (s + 1)(s + 4): residues [1/3, 2/3] and [−1/3, −2/3]·… rank 1
-    # each: degree 2 (not 4, the sum of the entries' orders)
+    # 1 x 2, shared denominator (s + 1)(s + 4): residues [1, 2]/3 at −1 and −[1, 2]/3 at −4,
+    # rank 1 each: degree 2 (not 4, the sum of the entries' orders)
     "row": (control.tf([[[1.0], [2.0]]], [[[1, 5, 4], [1, 5, 4]]]), 2),
-    # 2 x 2: residues at −1 [[1, 1], [1, 2]] (rank 2) and at −2 [[0, 1], [0, 0]] (rank 1): 3
+    # 2 x 2: residues at −1 [[1, 1], [1, 2]] (rank 2) and at −2 [[0, −1], [0, 0]] (rank 1): 3
     "square": (control.tf([[[1.0], [1.0]], [[1.0], [2.0]]],
                           [[[1, 1], [1, 3, 2]], [[1, 1], [1, 1]]]), 3),
     # 2 x 2 rank-one: [x; v] = [1; s] / (m s² + b s + k) [1, 1]: degree 2
