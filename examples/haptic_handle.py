@@ -38,8 +38,16 @@ import os
 import sys
 from typing import NamedTuple
 
-from teleop_design import (Channel, StateSpaceDevice, Teleoperator, design, evaluate, pareto_front,
-                           preset, recommend)
+from teleop_design import (
+    Channel,
+    StateSpaceDevice,
+    Teleoperator,
+    design,
+    evaluate,
+    pareto_front,
+    preset,
+    recommend,
+)
 from teleop_design.synthesis.recommend import Recommendation
 from teleop_design.synthesis.result import Front
 from teleop_design.synthesis.spec import Constraints, DesignSpec, Scenario, Variable
