@@ -26,7 +26,7 @@ at 2 A·s/m.
 Run::
 
     python examples/haptic_handle.py            # 25 points on the front, verified design
-    python examples/haptic_handle.py --quick    # 3 points (or TELEOP_QUICK=1)
+    python examples/haptic_handle.py --quick    # 3 points, checked but not simulated (or TELEOP_QUICK=1)
 
 Copy this file and replace ``handle()`` with your own device's matrices.
 """

@@ -24,7 +24,7 @@ The channel is a pure delay of 2 ms each way.
 Run::
 
     python examples/tf_device.py            # 25 points on the front, verified design
-    python examples/tf_device.py --quick    # 3 points (or TELEOP_QUICK=1)
+    python examples/tf_device.py --quick    # 3 points, checked but not simulated (or TELEOP_QUICK=1)
 
 Copy this file and replace the coefficients in ``slave()`` with your own identification.
 """
