@@ -725,3 +725,50 @@ def test_lmi_certificates_on_user_devices() -> None:
     peak = max(abs(complex(G(1j * w))) for w in np.logspace(-2, 4, 600))
     assert peak <= hn.gamma * (1 + 1e-6)  # an upper bound, certified
     assert hn.gamma <= peak * 1.05  # a 600-point grid finds the peak to a few percent
+
+
+def test_transfer_function_position_is_differentiated_without_rounding_feedthrough():
+    """A slave read from transfer functions (two masses m1, m2 joined by a spring k, m1 damped
+    by b to ground; u pushes m1, the port force pushes m2, x = x2) and no velocity port: the
+    minimal realization's C B is rounding (1e-20) where the model's is exactly 0, and must not
+    count as feedthrough. In contact with Ke the port-block poles are the roots of
+    den + Ke (m1 s² + b s + k), den = (m1 s² + b s) m2 s² + k (m1 + m2) s² + k b s: a closed form
+    independent of the realization (np.roots of a quartic with these well-separated roots is
+    accurate to ~1e-12 relative; 1e-9 allows the realization's rounding)."""
+    m1, m2, k, b, Ke = 2.0, 0.5, 2e4, 5.0, 1e3
+    den = np.polyadd(np.polymul([m1, b, 0.0], [m2, 0.0, 0.0]), [0.0, 0.0, k * (m1 + m2), k * b, 0.0])
+    G = control.tf([[[k], [m1, b, k]]], [[den, den]], inputs=["u", "F"], outputs=["x"])
+    dev = StateSpaceDevice.from_control(G, ports=dict(
+        command="u", position="x", interaction_force="F", interaction_position="x"))
+    assert dev.A.shape == (4, 4)
+    assert not np.any(dev.plant().D)  # the derivatives do not feed through
+    poles = np.sort_complex(np.linalg.eigvals(dev.in_contact(Ke).plant().A))
+    ref = np.sort_complex(np.roots(np.polyadd(den, Ke * np.array([0, 0, m1, b, k]))))
+    assert np.allclose(poles, ref, rtol=1e-9, atol=0)
+    # an exact delay needs the differentiated velocity to be a function of the state: it is
+    tel = Teleoperator(slave=dev).with_delay(2e-3)
+    assert tel.closed_loop({"master.Kp": 100.0, "slave.Kp": 100.0}).has_delay
+
+
+def test_a_pair_with_no_spring_to_ground_has_one_named_drift_mode():
+    """Table 1 sides with K5 = 0: displacing master and slave together (every position state 1,
+    currents and velocities 0: r = (0, 1, 0, 1, 0) per side, states i, x3, v3, x5, v5) meets no
+    force for any gains, so A r = 0 exactly and a pole stays at s = 0. drift_modes finds that
+    one direction; spectrum says why it cannot call the loop stable; a spring to ground at the
+    master's port (the operator's grasp) removes it."""
+    from teleop_design.analysis.poles import spectrum
+
+    p = Params().replace({"K5": 0.0})
+    tel = Teleoperator(master=p, slave=p)
+    gains = {"master.Kp": 1000.0, "slave.Kp": 1000.0}
+    loop = tel.closed_loop(gains)
+    R = loop.drift_modes()
+    assert R.shape[1] == 1
+    r = np.array([0, 1, 0, 1, 0, 0, 1, 0, 1, 0], float) / np.sqrt(4.0)
+    assert abs(abs(R[:, 0] @ r) - 1.0) < 1e-12  # the same direction (unit vectors)
+    sp = spectrum(loop)
+    assert sp.drift == 1 and sp.stability == "undecided" and not sp.stable
+    assert "spring to ground" in sp.reason
+    held = tel.with_port_load("master", 200.0, 5.0)
+    assert held.closed_loop(gains).drift_modes().shape[1] == 0
+    assert spectrum(held, gains).stability == "stable"

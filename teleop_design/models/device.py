@@ -507,7 +507,7 @@ class StateSpaceDevice(Device):
                 f"row): it cannot be differentiated for the {port}; declare a {port} port",
                 key=f"ports.{port}")
         c = self.C[i]
-        return c @ self.A, np.array([c @ bu, c @ bF])
+        return c @ self.A, np.array([_dot(c, bu), _dot(c, bF)])
 
     def _open_block(self) -> Block:
         """The port block before the contact load: rows x3, v3, F, x5, v5."""
@@ -689,6 +689,17 @@ def as_device(value: Params | Device, order: int = 5, key: str = "device") -> De
 
 
 # --------------------------------------------------------------------------- helpers
+
+
+def _dot(c: Array, b: Array) -> float:
+    """``c · b``, zero where it is below the rounding of a realization, ``10 n ε ‖c‖ ‖b‖``:
+    a realized transfer function's position (orthogonal transformations mix every entry) has
+    ``C B`` of 1e-20 where the model's is exactly 0 (relative degree two), and the derivative
+    must not feed through from the inputs then."""
+    value = float(c @ b)
+    if abs(value) <= 10 * c.size * np.finfo(float).eps * float(np.linalg.norm(c) * np.linalg.norm(b)):
+        return 0.0
+    return value
 
 
 def _port_signals() -> tuple[Signal, ...]:
