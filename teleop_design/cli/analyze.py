@@ -11,6 +11,7 @@ from ..analysis.margins import margins
 from ..analysis.summaries import loop_stability
 from ..errors import RequestError
 from ..models.channel import Channel
+from ..models.device import Device, StateSpaceDevice, Table1Device
 from ..models.system import Effector, System
 from ..params import PARAM_INFO, PRESETS, Params
 from ..problem_file import Problem
@@ -26,7 +27,7 @@ from .output import (
 )
 from .problem import blame, load
 
-__all__ = ["analyze_report", "run", "system_summary"]
+__all__ = ["analyze_report", "device_notes", "run", "system_summary"]
 
 
 def _channel_summary(ch: Channel) -> dict[str, Any]:
@@ -44,35 +45,74 @@ def _param_changes(params: Params) -> dict[str, float]:
     return {k: v for k, v in params.as_dict().items() if v != ref[k]}
 
 
+def _side_summary(device: Device) -> dict[str, Any]:
+    """``order``, ``params``, ``params_changed`` and ``device`` of one side: a Table 1 side's
+    order and parameters; a state-space side's number of states and contact load (changed:
+    the nonzero ones)."""
+    if isinstance(device, Table1Device):
+        return {"order": device.order, "params": device.params.as_dict(),
+                "params_changed": _param_changes(device.params), "device": device.describe()}
+    params = {k: device.parameter(k) for k in device.parameter_names}
+    return {"order": device.n_states, "params": params,
+            "params_changed": {k: v for k, v in params.items() if v != 0},
+            "device": device.describe()}
+
+
 def system_summary(system: System) -> dict[str, Any]:
     """The structure of ``system`` as a JSON-ready dictionary.
 
     Keys: ``kind``; ``order`` (effector) or ``master_order``, ``slave_order`` and
     ``channel`` (teleoperator, each direction's ``model``, ``T`` in s and Padé ``order``);
     ``params`` (every Table 1 value, per side for a teleoperator) and ``params_changed``
-    (those differing from the ``paper`` preset).
+    (those differing from the ``paper`` preset); ``device`` (effector) or ``devices`` (per
+    side): the device's :meth:`~teleop_design.models.Device.describe`. A state-space side's
+    order is its number of states and its ``params`` its contact load ``Ke``, ``B6``, ``M6``
+    (changed: the nonzero ones).
     """
     if isinstance(system, Effector):
-        return {
-            "kind": "effector",
-            "order": system.order,
-            "params": system.params.as_dict(),
-            "params_changed": _param_changes(system.params),
-        }
+        return {"kind": "effector", **_side_summary(system.device)}
+    sides = {s: _side_summary(system.device(s)) for s in ("master", "slave")}
     return {
         "kind": "teleoperator",
-        "master_order": system.master_order,
-        "slave_order": system.slave_order,
+        "master_order": sides["master"]["order"],
+        "slave_order": sides["slave"]["order"],
         "channel": {
             "to_slave": _channel_summary(system.to_slave),
             "to_master": _channel_summary(system.to_master),
         },
-        "params": {"master": system.master.as_dict(), "slave": system.slave.as_dict()},
-        "params_changed": {
-            "master": _param_changes(system.master),
-            "slave": _param_changes(system.slave),
-        },
+        "params": {s: sides[s]["params"] for s in sides},
+        "params_changed": {s: sides[s]["params_changed"] for s in sides},
+        "devices": {s: sides[s]["device"] for s in sides},
     }
+
+
+def _complex_text(z: complex) -> str:
+    if z.imag == 0:
+        return f"{z.real:.6g}"
+    return f"{z.real:.6g} {'+' if z.imag > 0 else '-'} {abs(z.imag):.6g}j"
+
+
+def device_notes(system: System) -> list[str]:
+    """One note per side whose device has open-loop modes no gain can move
+    (:meth:`~teleop_design.models.StateSpaceDevice.unseen_modes`)."""
+    devices = ({"device": system.device} if isinstance(system, Effector) else
+               {s: system.device(s) for s in ("master", "slave")})
+    notes = []
+    for side, dev in devices.items():
+        modes = dev.unseen_modes() if isinstance(dev, StateSpaceDevice) else ()
+        if not modes:
+            continue
+        # a complex pair once, by its upper member
+        shown = [z for z in modes if z.imag >= 0]
+        where = ", ".join(_complex_text(z) + ("" if z.imag == 0 else " (and its conjugate)")
+                          for z in shown)
+        many = len(shown) > 1
+        notes.append(
+            f"{side}: open-loop mode{'s' if many else ''} at s = {where} rad/s "
+            f"{'are' if many else 'is'} not seen by the controller (unobservable from "
+            "position/velocity/force) or not moved by the command: no gain can stabilize "
+            f"{'them' if many else 'it'}")
+    return notes
 
 
 def analyze_report(problem: Problem) -> dict[str, Any]:
@@ -90,7 +130,8 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
     eigenvalue condition number), ``metrics``
     (:func:`teleop_design.analysis.criteria.criteria`; a criterion that is not applicable is
     ``null`` with its reason in ``metrics.not_applicable``), ``margins`` (:func:`margins_json`;
-    ``null`` when every gain is zero) and ``units``. With an exact delay (``delay: true``)
+    ``null`` when every gain is zero), ``notes`` (what the analysis cannot change, see
+    :func:`device_notes`) and ``units``. With an exact delay (``delay: true``)
     the poles are the ``order`` rightmost characteristic roots of the delay system and the
     spectral abscissa is that system's (:func:`teleop_design.analysis.summaries.loop_stability`).
 
@@ -111,6 +152,7 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
         "title": problem.title,
         "source": problem.source,
         "system": system_summary(problem.system),
+        "notes": device_notes(problem.system),
         "states": [{"name": s.name, "unit": s.unit} for s in loop.states[:n]],
         "algebraic": [{"name": s.name, "unit": s.unit} for s in loop.states[n:]],
         "gains": {k: float(v) for k, v in loop.gains.items()},
@@ -127,7 +169,7 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
         "metrics": json_ready(metrics),
         "margins": None if marg is None else margins_json(marg),
         "units": {
-            "gains": {k: gain_unit(k) for k in loop.gains},
+            "gains": {k: gain_unit(k, problem.system) for k in loop.gains},
             "poles": "rad/s",
             "natural_frequency": "rad/s",
             "damping": "1",

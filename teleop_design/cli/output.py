@@ -58,8 +58,26 @@ def finite_or_none(x: float) -> float | None:
 
 
 
-def gain_unit(name: str) -> str:
+def gain_unit(name: str, system: Any = None) -> str:
+    """The unit of gain ``name``: ``system.gain_unit(name)`` (the command's unit per metre,
+    newton or metre per second, ``"A/m"`` for a current command) where the system is given,
+    else Table 1's (``"V/m"``)."""
+    if system is not None:
+        return str(system.gain_unit(name))
     return GAIN_UNITS[name.rpartition(".")[2]]
+
+
+def device_text(device: Mapping[str, Any]) -> str:
+    """One side's device in words, from its ``describe()`` (``"Table 1, order 5"``, ``"state
+    space, 2 states, command u (A), velocity differentiated, no force sensor"``)."""
+    if device.get("model") != "statespace":
+        return f"Table 1, order {device.get('order')}"
+    ports = device["ports"]
+    n = device["states"]
+    cmd = ports["command"]
+    force = f"force sensor {ports['force']}" if device["force_sensor"] else "no force sensor"
+    return (f"state space, {n} state{'' if n == 1 else 's'}, command {cmd} "
+            f"({device['units'][cmd]}), velocity {device['velocity']}, {force}")
 
 
 
@@ -161,10 +179,6 @@ def hz(omega: float) -> str:
     return f"{omega / (2 * math.pi):.5g} Hz"
 
 
-def _format_params(changed: Mapping[str, float]) -> str:
-    return ", ".join(f"{k} = {num(v)} {PARAM_INFO[k][0]}" for k, v in changed.items())
-
-
 
 def _criteria_lines(report: Mapping[str, Any]) -> list[str]:
     """The criteria and margins of :func:`format_analyze`."""
@@ -214,19 +228,36 @@ def _criteria_lines(report: Mapping[str, Any]) -> list[str]:
     return lines
 
 
+def _side_lines(label: str, sysd: Mapping[str, Any], device: Mapping[str, Any] | None,
+                changed: Mapping[str, float]) -> list[str]:
+    """The parameter (Table 1) or device (state space) line of one side."""
+    text = ", ".join(f"{k} = {num(v)} {PARAM_INFO[k][0]}" for k, v in changed.items())
+    if device is not None and device.get("model") == "statespace":
+        load = text or "none"
+        return [f"device:      {label}{device_text(device)}; contact load {load}"]
+    return [f"parameters:  {label}Table 1 (paper preset){'; ' + text if text else ''}"]
+
+
 def format_analyze(report: Mapping[str, Any]) -> str:
     """The text form of :func:`analyze_report`."""
     sysd = report["system"]
     lines = [f"{report['title']}  ({report['source']})"]
     if sysd["kind"] == "effector":
-        lines.append(f"system:      effector, order {sysd['order']}")
-        changed = _format_params(sysd["params_changed"])
-        lines.append(f"parameters:  Table 1 (paper preset){'; ' + changed if changed else ''}")
+        device = sysd.get("device")
+        if device is not None and device.get("model") == "statespace":
+            lines.append("system:      effector, state space")
+        else:
+            lines.append(f"system:      effector, order {sysd['order']}")
+        lines += _side_lines("", sysd, device, sysd["params_changed"])
     else:
-        lines.append(
-            f"system:      teleoperator, master order {sysd['master_order']}, "
-            f"slave order {sysd['slave_order']}"
-        )
+        devices = sysd.get("devices", {})
+
+        def model(side: str) -> str:
+            if devices.get(side, {}).get("model") == "statespace":
+                return f"{side} state space"
+            return f"{side} order {sysd[side + '_order']}"
+
+        lines.append(f"system:      teleoperator, {model('master')}, {model('slave')}")
         for direction, label in (("to_slave", "master -> slave"), ("to_master", "slave -> master")):
             ch = sysd["channel"][direction]
             desc = ch["model"]
@@ -236,13 +267,13 @@ def format_analyze(report: Mapping[str, Any]) -> str:
                     desc += f", order {ch['order']}"
             lines.append(f"channel:     {label}: {desc}")
         for side in ("master", "slave"):
-            changed = _format_params(sysd["params_changed"][side])
-            lines.append(f"parameters:  {side}: Table 1 (paper preset){'; ' + changed if changed else ''}")
+            lines += _side_lines(f"{side}: ", sysd, devices.get(side),
+                                 sysd["params_changed"][side])
     units = report["units"]["gains"]
     lines.append(
         "gains:       " + ", ".join(f"{k} = {num(v)} {units[k]}" for k, v in report["gains"].items())
     )
-    states = ", ".join(f"{s['name']} [{s['unit']}]" for s in report["states"])
+    states = ", ".join(f"{s['name']} [{s['unit']}]" if s['unit'] else s['name'] for s in report["states"])
     lines.append(f"states:      {report['order']}: {states}")
     if report["algebraic"]:
         alg = ", ".join(f"{s['name']} [{s['unit']}]" for s in report["algebraic"])
@@ -262,6 +293,7 @@ def format_analyze(report: Mapping[str, Any]) -> str:
         lines.append(f"stable:      undecided at this conditioning: {report['stability_reason']}")
     else:
         lines.append(f"stable:      {'yes' if verdict == 'stable' else 'no'}")
+    lines += [f"note: {n}" for n in report.get("notes", [])]
     lines += _criteria_lines(report)
     return "\n".join(lines)
 
@@ -459,7 +491,9 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     if pts:
         names = list(pts[0]["gains"])
         head = [*names, "intersystem_stiffness", "drag", "active"]
-        units = [gain_unit(n) for n in names] + [u["intersystem_stiffness"], u["drag"], ""]
+        known = u.get("gains", {})
+        units = [known.get(n) or gain_unit(n) for n in names] + [u["intersystem_stiffness"],
+                                                                  u["drag"], ""]
         width = max(12, *(len(h) for h in head))
         lines.append("  " + "  ".join(f"{h:>{width}}" for h in head))
         lines.append("  " + "  ".join(f"{'(' + x + ')' if x else '':>{width}}" for x in units))
@@ -493,8 +527,9 @@ def csv_table(report: Mapping[str, Any]) -> list[list[str]]:
     cons = list(first["constraints"])
     searched = {c for c in cons if any(p["constraints"][c]["searched_to"] is not None for p in pts)}
     names = [*gains, "intersystem_stiffness", "drag"]
-    units = [gain_unit(g) for g in gains] + [OBJECTIVE_UNITS["intersystem_stiffness"],
-                                             OBJECTIVE_UNITS["drag"]]
+    known = report.get("units", {}).get("gains", {})
+    units = [known.get(g) or gain_unit(g) for g in gains] + [
+        OBJECTIVE_UNITS["intersystem_stiffness"], OBJECTIVE_UNITS["drag"]]
     for c in cons:
         unit = first["constraints"][c]["unit"]
         names.append(c)

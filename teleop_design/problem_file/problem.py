@@ -22,6 +22,7 @@ import numpy as np
 from ..analysis.path import vary_names
 from ..errors import ModelError, ParameterError, ProblemFileError
 from ..models.channel import CHANNEL_MODELS, Channel
+from ..models.device import LOAD_PARAMETERS, Device, StateSpaceDevice
 from ..models.effector import ORDERS
 from ..models.system import GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, PRESETS, Params, preset, suggest
@@ -37,9 +38,14 @@ MAX_FILE_BYTES = 1 << 20
 
 _TOP = ("title", "description", "system", "params", "gains", "channel", "locus", "design")
 _SYSTEM_KEYS = {
-    "effector": ("kind", "order"),
-    "teleoperator": ("kind", "master_order", "slave_order"),
+    "effector": ("kind", "order", "device"),
+    "teleoperator": ("kind", "master_order", "slave_order", "master", "slave"),
 }
+_MODELS = ("table1", "statespace")
+_TABLE1_KEYS = ("model", "order")
+_STATESPACE_KEYS = ("model", "A", "B", "C", "D", "inputs", "outputs", "units", "states", "ports")
+_DEVICE_FIELDS = ("A", "B", "C", "D", "inputs", "outputs", "units", "states", "ports")
+"""The fields of a state-space device an error's ``key`` may name (``"ports.force"``)."""
 _CHANNEL_KEYS = ("model", "T", "T_to_slave", "T_to_master", "order")
 _LOCUS_KEYS = ("vary", "from", "to")
 
@@ -102,6 +108,11 @@ def _map_key(keys: Mapping[str, str], tele: bool, name: str | None) -> str | Non
         return None
     if name in keys:
         return keys[name]
+    head = name
+    while "." in head:  # "slave.ports.force": the file key of "slave.ports", and the rest
+        head = head.rpartition(".")[0]
+        if keys.get(head, "").startswith("system."):
+            return keys[head] + name[len(head):]
     if name.startswith(("design.", "channel.", "params.", "gains.", "locus.", "system.")):
         return name
     side, _, base = name.rpartition(".")
@@ -263,6 +274,8 @@ def _plain(x: Any, source: str, key: str, depth: int = 0) -> Any:
                 raise ProblemFileError(source, key or None, f"keys must be strings, got {k!r}")
             out[k] = _plain(v, source, f"{key}.{k}" if key else k, depth + 1)
         return out
+    if isinstance(x, np.ndarray):  # a matrix of a state-space device
+        x = x.tolist()
     if isinstance(x, (list, tuple)):
         return [_plain(v, source, key, depth + 1) for v in x]
     if isinstance(x, (bool, np.bool_)):
@@ -343,7 +356,7 @@ def _effector(data: Mapping[str, Any], system_t: Mapping[str, Any], params_t: Ma
               gains_t: Mapping[str, Any], base: Params,
               err: _Err) -> tuple[System, dict[str, float], dict[str, str]]:
     """An effector problem's system, its gains, and its error keys mapped to file keys."""
-    order = _order(system_t, "order", err)
+    model, order, device_t = _side_model(system_t, "device", "order", "the device", err)
     if "channel" in data:
         raise err("channel", "applies to a teleoperator; an effector has no channel")
     for side in ("master", "slave"):
@@ -356,10 +369,16 @@ def _effector(data: Mapping[str, Any], system_t: Mapping[str, Any], params_t: Ma
     gains = {g: err.number(gains_t, g, "gains", rng=GAIN_RANGES[g]) for g in gains_t}
     keys = {k: f"params.{k}" for k in params_t if k in PARAM_INFO}
     keys.update({g: f"gains.{g}" for g in GAINS})
+    params: Params | Device = base
+    if model == "statespace":
+        _only_load(params_t, "params", "the device", err)
+        keys.update({f: f"system.device.{f}" for f in _DEVICE_FIELDS})
+        params = _statespace(device_t, "system.device", base, keys, err)
     try:
-        system = Effector(base, order)
+        system = Effector(params, order)
     except (ParameterError, ModelError) as exc:
         raise err(_map_key(keys, False, exc.key) or "params", str(exc)) from None
+    _check_force_sensors(system, gains, err)
     return system, gains, keys
 
 
@@ -367,13 +386,22 @@ def _teleoperator(system_t: Mapping[str, Any], params_t: Mapping[str, Any],
                   gains_t: Mapping[str, Any], channel_t: Mapping[str, Any], base: Params,
                   err: _Err) -> tuple[System, dict[str, float], dict[str, str]]:
     """A teleoperator problem's system, its gains, and its error keys mapped to file keys."""
-    m_order = _order(system_t, "master_order", err)
-    s_order = _order(system_t, "slave_order", err)
-    sides = {}
+    models, orders, tables = {}, {}, {}
+    for side in ("master", "slave"):
+        models[side], orders[side], tables[side] = _side_model(
+            system_t, side, f"{side}_order", f"the {side}", err)
+    sides: dict[str, Params | Device] = {}
     for side in ("master", "slave"):
         over = params_t.get(side, {})
         if not isinstance(over, dict):
-            raise err(f"params.{side}", "must be a table of Table 1 parameters")
+            what = "Table 1 parameters" if models[side] == "table1" else "Ke, B6, M6"
+            raise err(f"params.{side}", f"must be a table of {what}")
+        if models[side] == "statespace":
+            other = "slave" if side == "master" else "master"
+            hint = (f" (a value in [params] applies to both sides: put it in [params.{other}])"
+                    if models[other] == "table1" else "")
+            _only_load(params_t, "params", f"the {side}", err, hint)
+            _only_load(over, f"params.{side}", f"the {side}", err)
         sides[side] = _override(base, over, f"params.{side}", err)
     for g in GAINS:
         if g in gains_t:
@@ -402,13 +430,104 @@ def _teleoperator(system_t: Mapping[str, Any], params_t: Mapping[str, Any],
     for direction in ("to_slave", "to_master"):
         ch = f"channel.T_{direction}" if f"T_{direction}" in channel_t else "channel.T"
         keys[f"channel.T_{direction}"] = keys[f"{direction}.T"] = ch
+    for side in ("master", "slave"):
+        if models[side] == "statespace":
+            keys.update({f"{side}.{f}": f"system.{side}.{f}" for f in _DEVICE_FIELDS})
+            side_keys = {k.partition(".")[2]: v for k, v in keys.items()
+                         if k.startswith(side + ".")}
+            sides[side] = _statespace(tables[side], f"system.{side}", sides[side],  # type: ignore[arg-type]
+                                      side_keys, err)
     try:
         system = Teleoperator(
-            sides["master"], sides["slave"], m_order, s_order, to_slave, to_master
+            sides["master"], sides["slave"], orders["master"], orders["slave"], to_slave,
+            to_master,
         )
     except (ParameterError, ModelError) as exc:
         raise err(_map_key(keys, True, exc.key) or "params", str(exc)) from None
+    _check_force_sensors(system, gains, err)
     return system, gains, keys
+
+
+def _side_model(system_t: Mapping[str, Any], name: str, order_key: str, who: str,
+                err: _Err) -> tuple[str, int, dict[str, Any]]:
+    """``(model, order, table)`` of the device table ``[system.<name>]`` (absent: Table 1 of
+    ``system.<order_key>``, default 5); an order given twice must agree."""
+    prefix = f"system.{name}"
+    t = err.table(system_t, name, prefix="system")
+    model = t.get("model", "table1")
+    if not isinstance(model, str) or model not in _MODELS:
+        raise err(
+            f"{prefix}.model",
+            f"must be 'table1' or 'statespace', got {_short(model)}"
+            + (suggest(model, _MODELS) if isinstance(model, str) else ""),
+        )
+    if model == "table1":
+        err.keys(t, _TABLE1_KEYS, prefix)
+        order = _order(system_t, order_key, err)
+        if "order" in t:
+            own = _order(t, "order", err, prefix)
+            if order_key in system_t and own != order:
+                raise err(f"{prefix}.order", f"is {own}, but system.{order_key} is {order}: "
+                                             "give the order once")
+            order = own
+        return model, order, t
+    err.keys(t, _STATESPACE_KEYS, prefix)
+    if order_key in system_t:
+        raise err(f"system.{order_key}", f"applies to a Table 1 device; {who} is a statespace "
+                                         f"device ({prefix}.model), of its own order")
+    return model, 5, t
+
+
+def _only_load(table: Mapping[str, Any], prefix: str, who: str, err: _Err, hint: str = "") -> None:
+    """Refuse a Table 1 parameter other than the contact load for a state-space device."""
+    for k in table:
+        if k in PARAM_INFO and k not in LOAD_PARAMETERS:
+            raise err(f"{prefix}.{k}", f"{who} is a statespace device; its parameters are "
+                                       f"{', '.join(LOAD_PARAMETERS)}{hint}")
+
+
+def _statespace(t: Mapping[str, Any], prefix: str, params: Params, keys: Mapping[str, str],
+                err: _Err) -> StateSpaceDevice:
+    """The state-space device of table ``t`` (at ``prefix``) with the contact load of
+    ``params``; an error of the device names the file key (``keys`` maps ``Ke`` to it)."""
+    for k in ("A", "B", "C", "inputs", "outputs"):
+        if k not in t:
+            raise err(f"{prefix}.{k}", "is missing (a statespace device needs A, B, C, inputs, "
+                                       "outputs and a ports table)")
+    if "ports" not in t:
+        raise err(f"{prefix}.ports", f"is missing: a [{prefix}.ports] table naming the command, "
+                                     "position, interaction_force and interaction_position "
+                                     "signals")
+    for k in ("ports", "units"):
+        if k in t and not isinstance(t[k], dict):
+            raise err(f"{prefix}.{k}", f"must be a table of signal names, got {_short(t[k])}")
+    try:
+        return StateSpaceDevice(
+            t["A"], t["B"], t["C"], t.get("D"), inputs=t["inputs"], outputs=t["outputs"],
+            ports=t["ports"], units=t.get("units", {}), states=t.get("states"),
+            **{k: getattr(params, k) for k in LOAD_PARAMETERS},
+        )
+    except (ParameterError, ModelError) as exc:
+        if exc.key in LOAD_PARAMETERS:
+            key = keys.get(exc.key) or "params"
+        else:
+            key = f"{prefix}.{exc.key}" if exc.key else prefix
+        raise err(key, str(exc)) from None
+
+
+def _check_force_sensors(system: System, gains: Mapping[str, float], err: _Err) -> None:
+    """Refuse a nonzero ``Kf`` on a device that declares no force sensor."""
+    if isinstance(system, Effector):
+        sides = [("", system.device, "gains.Kf", "system.device")]
+    else:
+        sides = [(f"{s}.", system.device(s), f"gains.{s}.Kf", f"system.{s}") for s in
+                 ("master", "slave")]
+    for side, dev, key, table in sides:
+        value = gains.get(f"{side}Kf", 0.0)
+        if value and not dev.has_force_sensor:
+            who = f"the {side[:-1]}" if side else "the device"
+            raise err(key, f"= {value:g} needs a force sensor, and {who} declares no force "
+                           f"port ({table}.ports.force)")
 
 
 def _locus(lt: Mapping[str, Any], system: System, err: _Err) -> LocusRequest:
@@ -445,6 +564,16 @@ def vary_problem(system: System, vary: str) -> str | None:
     kind = "effector" if isinstance(system, Effector) else "teleoperator"
     if kind == "effector" and side in ("master", "slave") and base in names:
         return f"cannot vary {vary!r}: an effector has no master or slave side; use {base!r}"
+    devices = ({"": system.device} if isinstance(system, Effector) else
+               {s: system.device(s) for s in ("master", "slave")})
+    named = [side] if side in devices else (list(devices) if not side else [])
+    # a Table 1 name on a state-space side
+    for s in named:
+        dev = devices[s]
+        if base in PARAM_INFO and base not in dev.parameter_names:
+            who = f"the {s}" if s else "the device"
+            return (f"cannot vary {vary!r}: {who} is a {dev.kind} device; its parameters are "
+                    f"{', '.join(dev.parameter_names)}{suggest(vary, names)}")
     examples = "'master.Kp', 'slave.Ke', 'K4'" if kind == "teleoperator" else "'Kp', 'K4'"
     return (
         f"cannot vary {vary!r}: name a gain or a Table 1 parameter of this {kind} "
@@ -529,10 +658,10 @@ def _short(value: object) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _order(table: Mapping[str, Any], key: str, err: _Err) -> int:
+def _order(table: Mapping[str, Any], key: str, err: _Err, prefix: str = "system") -> int:
     value = table.get(key, 5)
     if isinstance(value, bool) or value not in ORDERS:
-        raise err(f"system.{key}", f"must be 5, 3 or 2, got {_short(value)}")
+        raise err(f"{prefix}.{key}", f"must be 5, 3 or 2, got {_short(value)}")
     return int(value)
 
 
