@@ -24,6 +24,36 @@ A problem file::
     from = 0.0
     to = 1e5
 
+Each side may instead be the user's own linear model, a *device table* (``[system.master]``,
+``[system.slave]``; an effector's is ``[system.device]``)::
+
+    [system.slave]
+    model = "statespace"                      # "table1" (the default) takes `order` instead
+    A = [[0.0, 1.0], [0.0, -2.0]]             # n x n, SI units
+    B = [[0.0, 0.0], [3.0, 0.5]]              # n x inputs, columns in the order of `inputs`
+    C = [[1.0, 0.0], [0.0, 1.0]]              # outputs x n, rows in the order of `outputs`
+    D = [[0.0, 0.0], [0.0, 0.0]]              # outputs x inputs; absent: zero
+    inputs = ["u", "F_port"]
+    outputs = ["x", "v"]
+    units = { u = "A" }                       # the command's unit (default V); ports are SI
+    states = ["x", "v"]                       # optional names
+    [system.slave.ports]
+    command = "u"                             # the controller's output drives this input
+    position = "x"                            # measured position (Kp)
+    velocity = "v"                            # optional: measured velocity (Kd), else the
+                                              # derivative of the position
+    force = "F"                               # optional: measured force; Kf needs it
+    interaction_force = "F_port"              # the operator's / environment's force, N
+    interaction_position = "x"                # the port's position, m
+    interaction_velocity = "v"                # optional
+
+(:class:`~teleop_design.models.StateSpaceDevice` checks the model; every error names the
+file key, ``system.slave.B``, ``system.slave.ports.force``, ``system.slave.units.x``.) A
+Table 1 side's table holds ``model = "table1"`` and ``order``, which must agree with
+``system.master_order`` where both are given; a state-space side takes no order. For a
+state-space side ``[params.<side>]`` (and the shared ``[params]``) hold only its contact load
+``Ke``, ``B6``, ``M6``; a nonzero ``Kf`` gain on a side without a force port is refused.
+
 Missing gains are 0; a missing order is 5. ``[locus] vary`` is checked against the system
 (see :func:`~teleop_design.analysis.path.vary_names`). Errors are
 :class:`~teleop_design.errors.ProblemFileError` naming the file and the key, with the closest

@@ -13,7 +13,7 @@ from typing import Any
 
 from ..errors import ModelError, ParameterError, ProblemFileError
 from ..models.system import GAINS, Effector, System, Teleoperator
-from ..params import PARAM_INFO, suggest
+from ..params import PARAM_INFO, Params, suggest
 from ..ranges import DESIGN_RANGES, GAIN_RANGES
 from ..synthesis.spec import METHODS, OBJECTIVES, Constraints, DesignSpec, Scenario, Variable
 
@@ -199,26 +199,53 @@ def _scenarios(table: Mapping[str, Any], system: System, err: _Err) -> list[Scen
 
 
 def _scenario_system(system: System, params: Any, key: str, err: _Err) -> System:
+    """The system of one scenario: its ``params`` over the problem's (Table 1 names on a
+    Table 1 side; only the contact load ``Ke``, ``B6``, ``M6`` on a state-space side)."""
     if not isinstance(params, dict):
-        raise err(f"{key}.params", "must be a table of Table 1 parameters")
+        raise err(f"{key}.params", "must be a table of device parameters")
     try:
         if isinstance(system, Effector):
-            _keys(params, tuple(PARAM_INFO), f"{key}.params", err)
-            return replace(system, params=system.params.replace({k: _num(params, k, f"{key}.params", err) for k in params}))
+            dev = system.device
+            names = dev.parameter_names
+            _device_keys(params, names, f"{key}.params", "the device", dev.kind, err)
+            values = {k: _num(params, k, f"{key}.params", err) for k in params}
+            if isinstance(system.params, Params):
+                return replace(system, params=system.params.replace(values))
+            return system.with_parameters(values)
         allowed = (*PARAM_INFO, "master", "slave")
         _keys(params, allowed, f"{key}.params", err)
         shared = {k: _num(params, k, f"{key}.params", err) for k in params if k in PARAM_INFO}
-        sides = {}
+        sides: dict[str, Any] = {}
         for side in ("master", "slave"):
+            dev = system.device(side)
+            _device_keys(shared, dev.parameter_names, f"{key}.params", f"the {side}", dev.kind,
+                         err)
             over = params.get(side, {})
             if not isinstance(over, dict):
-                raise err(f"{key}.params.{side}", "must be a table of Table 1 parameters")
-            _keys(over, tuple(PARAM_INFO), f"{key}.params.{side}", err)
+                raise err(f"{key}.params.{side}", "must be a table of device parameters")
+            _device_keys(over, dev.parameter_names, f"{key}.params.{side}", f"the {side}",
+                         dev.kind, err)
             vals = {**shared, **{k: _num(over, k, f"{key}.params.{side}", err) for k in over}}
-            sides[side] = system.side_params(side).replace(vals)
+            if isinstance(getattr(system, side), Params):
+                sides[side] = system.side_params(side).replace(vals)
+            else:
+                sides[side] = dev.with_parameters(vals)
         return replace(system, **sides)
     except (ParameterError, ModelError) as exc:
         raise err(f"{key}.params", str(exc)) from None
+
+
+def _device_keys(table: Mapping[str, Any], names: tuple[str, ...], prefix: str, who: str,
+                 kind: str, err: _Err) -> None:
+    """Refuse a name that is no parameter of the device (a Table 1 name on a state-space
+    side says so)."""
+    for k in table:
+        if k in names:
+            continue
+        if k in PARAM_INFO:
+            raise err(f"{prefix}.{k}", f"{who} is a {kind} device; its parameters are "
+                                       f"{', '.join(names)}")
+        raise err(f"{prefix}.{k}", f"unknown key{suggest(k, names)} (allowed: {', '.join(names)})")
 
 
 def _keys(table: Mapping[str, Any], allowed: tuple[str, ...], prefix: str, err: _Err) -> None:

@@ -471,6 +471,9 @@ def _side_model(system_t: Mapping[str, Any], name: str, order_key: str, who: str
                                              "give the order once")
             order = own
         return model, order, t
+    if "order" in t:
+        raise err(f"{prefix}.order", "applies to a Table 1 device; a statespace device has the "
+                                     "order of its A")
     err.keys(t, _STATESPACE_KEYS, prefix)
     if order_key in system_t:
         raise err(f"system.{order_key}", f"applies to a Table 1 device; {who} is a statespace "
@@ -526,8 +529,8 @@ def _check_force_sensors(system: System, gains: Mapping[str, float], err: _Err) 
         value = gains.get(f"{side}Kf", 0.0)
         if value and not dev.has_force_sensor:
             who = f"the {side[:-1]}" if side else "the device"
-            raise err(key, f"= {value:g} needs a force sensor, and {who} declares no force "
-                           f"port ({table}.ports.force)")
+            raise err(key, f"Kf = {value:g} needs a force sensor, and {who} declares no "
+                           f"force port ({table}.ports.force)")
 
 
 def _locus(lt: Mapping[str, Any], system: System, err: _Err) -> LocusRequest:
@@ -573,7 +576,7 @@ def vary_problem(system: System, vary: str) -> str | None:
         if base in PARAM_INFO and base not in dev.parameter_names:
             who = f"the {s}" if s else "the device"
             return (f"cannot vary {vary!r}: {who} is a {dev.kind} device; its parameters are "
-                    f"{', '.join(dev.parameter_names)}{suggest(vary, names)}")
+                    f"{', '.join(dev.parameter_names)}")
     examples = "'master.Kp', 'slave.Ke', 'K4'" if kind == "teleoperator" else "'Kp', 'K4'"
     return (
         f"cannot vary {vary!r}: name a gain or a Table 1 parameter of this {kind} "
