@@ -7,15 +7,26 @@ built) and Table 1 of the paper (``docs/model.md``, section 1) for the preset.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from teleop_design.errors import ProblemFileError
 from teleop_design.models.channel import Channel
+from teleop_design.models import effector_plant
+from teleop_design.models.device import StateSpaceDevice
 from teleop_design.models.system import Effector, Teleoperator
-from teleop_design.params import PARAM_INFO
-from teleop_design.problem_file import LocusRequest, Problem, load_problem, parse_problem
+from teleop_design.analysis.locus import root_locus
+from teleop_design.analysis.path import path_along
+from teleop_design.params import PARAM_INFO, Params
+from teleop_design.problem_file import (
+    LocusRequest,
+    Problem,
+    load_problem,
+    parse_problem,
+    problem_from_dict,
+)
 
 EFFECTOR = '[system]\nkind = "effector"\n'
 TELEOP = '[system]\nkind = "teleoperator"\n'
@@ -369,3 +380,203 @@ def test_deep_nesting_and_huge_integers_are_file_errors_naming_the_key() -> None
     ):
         err = _error(text)
         assert err.key == key and words in err.message, (err.key, err.message)
+
+
+# --------------------------------------------------------------------------- device tables
+
+PROBLEMS = Path(__file__).resolve().parent.parent / "teleop_design" / "problems"
+
+# A mass-damper slave (dx/dt = v, dv/dt = -2 v + 3 u + 0.5 F_port) commanded in A, without a
+# velocity or force sensor.
+SLAVE_SS = '''[system.slave]
+model = "statespace"
+A = [[0.0, 1.0], [0.0, -2.0]]
+B = [[0.0, 0.0], [3.0, 0.5]]
+C = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]
+inputs = ["u", "F_port"]
+outputs = ["x", "v", "x_port", "v_port"]
+units = { u = "A" }
+[system.slave.ports]
+command = "u"
+position = "x"
+interaction_force = "F_port"
+interaction_position = "x_port"
+interaction_velocity = "v_port"
+'''
+SS_TELEOP = TELEOP + SLAVE_SS + "[gains.slave]\nKp = 100.0\n"
+SS_EFFECTOR = EFFECTOR + SLAVE_SS.replace("system.slave", "system.device") + "[gains]\nKp = 100.0\n"
+
+
+def _slave_device(**load: float) -> StateSpaceDevice:
+    return StateSpaceDevice(
+        [[0.0, 1.0], [0.0, -2.0]], [[0.0, 0.0], [3.0, 0.5]],
+        [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]], None,
+        inputs=("u", "F_port"), outputs=("x", "v", "x_port", "v_port"),
+        ports={"command": "u", "position": "x", "interaction_force": "F_port",
+               "interaction_position": "x_port", "interaction_velocity": "v_port"},
+        units={"u": "A"}, **load)
+
+
+def test_statespace_side_equals_the_python_built_device() -> None:
+    pr = parse_problem(SS_TELEOP + "[params.slave]\nKe = 1000.0\nB6 = 2.0\n")
+    tel = pr.system
+    assert isinstance(tel, Teleoperator)
+    assert tel.master == Params() and tel.master_order == 5  # Table 1 stays the default
+    assert tel.slave == _slave_device(Ke=1000.0, B6=2.0)
+    assert tel.gain_unit("slave.Kp") == "A/m" and tel.gain_unit("master.Kp") == "V/m"
+    assert pr.file_key("slave.Ke") == "params.slave.Ke"
+    assert pr.file_key("slave.B") == "system.slave.B"
+    assert pr.file_key("slave.ports.force") == "system.slave.ports.force"
+    assert pr.file_key("slave.units.x") == "system.slave.units.x"
+
+
+def test_statespace_effector_and_shared_contact_load() -> None:
+    pr = parse_problem(SS_EFFECTOR + "[params]\nKe = 500.0\n")
+    assert isinstance(pr.system, Effector)
+    assert pr.system.device == _slave_device(Ke=500.0)
+    assert pr.gains == {"Kp": 100.0}
+    assert pr.file_key("Ke") == "params.Ke" and pr.file_key("A") == "system.device.A"
+    # the shared [params] contact load applies to both sides of a teleoperator
+    tel = parse_problem(SS_TELEOP + "[params]\nKe = 500.0\n").system
+    assert tel.slave.Ke == 500.0 and tel.master.Ke == 500.0
+
+
+def test_table1_device_table_and_orders() -> None:
+    tel = parse_problem(TELEOP + '[system.master]\nmodel = "table1"\norder = 3\n').system
+    assert tel.master_order == 3 and tel.slave_order == 5
+    # the same order in [system] and in the device table is accepted
+    tel = parse_problem(TELEOP.replace('"\n', '"\nmaster_order = 2\n', 1)
+                        + "[system.master]\norder = 2\n").system
+    assert tel.master_order == 2
+    assert parse_problem(EFFECTOR + "[system.device]\norder = 3\n").system.order == 3
+
+
+def test_docstring_example_device_table_parses() -> None:
+    import teleop_design.problem_file as pf
+
+    doc = pf.__doc__ or ""
+    start = doc.index("    [system.slave]\n    model")
+    block = doc[start:doc.index("\n\n", start)]
+    table = "\n".join(line[4:] for line in block.splitlines())
+    dev = parse_problem(TELEOP + table + "\n").system.slave
+    assert isinstance(dev, StateSpaceDevice) and dev.command_unit == "A"
+    assert dev.velocity_source == "measured" and dev.has_force_sensor
+
+
+@pytest.mark.parametrize("name", ["statespace_effector", "statespace_teleoperator"])
+def test_shipped_raw_state_spaces_are_table1_to_every_digit(name: str) -> None:
+    # The files' matrices are written with repr(): they read back exactly as the Table 1
+    # plant the library builds from Params() (model.md section 1).
+    system = load_problem(PROBLEMS / f"{name}.toml").system
+    ref = effector_plant(Params(), 5)
+    devices = [system.device] if isinstance(system, Effector) else [
+        system.device("master"), system.device("slave")]
+    for dev in devices:
+        assert isinstance(dev, StateSpaceDevice)
+        assert np.array_equal(dev.A, ref.A) and np.array_equal(dev.B, ref.B)
+        assert np.array_equal(dev.C, ref.C) and np.array_equal(dev.D, ref.D)
+        assert dev.plant().C.tolist() == ref.C.tolist()
+
+
+@pytest.mark.parametrize(("name", "table1", "paper"), [
+    ("statespace_effector", "fig4a", 32805.690),
+    ("statespace_teleoperator", "fig7a", 22805.690),
+])
+def test_shipped_raw_state_spaces_give_the_table1_stability_limits(name, table1, paper) -> None:
+    limits = []
+    for file in (name, table1):
+        pr = load_problem(PROBLEMS / f"{file}.toml")
+        path = path_along(pr.system, pr.gains, pr.locus.vary)
+        limits.append([c.gain for c in root_locus(path, 1e3, 5e4).limits.crossings])
+    ss, t1 = limits
+    assert len(ss) == len(t1) == 1
+    # The paper (section 4.1) gives the limits to 1e-3 V/m (32805.690, 22805.690).
+    assert ss[0] == pytest.approx(paper, abs=5e-4)
+    # The same matrices by another route: equal to the crossings' precision (1e-9 relative,
+    # the exact crossing's bisection tolerance, far above rounding at this conditioning).
+    assert ss[0] == pytest.approx(t1[0], rel=1e-9)
+
+
+_NO_PORT = SS_TELEOP.replace('position = "x"\n', "")
+
+
+@pytest.mark.parametrize(
+    ("text", "key", "words"),
+    [
+        (SS_TELEOP.replace("A = [[0.0, 1.0], [0.0, -2.0]]", "A = [[0.0, 1.0]]"),
+         "system.slave.A", "square"),
+        (SS_TELEOP.replace("B = [[0.0, 0.0], [3.0, 0.5]]", "B = [[0.0, 0.0]]"),
+         "system.slave.B", "B must be 2 x 2"),
+        (SS_TELEOP.replace("C = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]",
+                           "C = [[1.0], [0.0], [1.0], [0.0]]"), "system.slave.C", "C must be 4 x 2"),
+        (SS_TELEOP.replace("inputs =", "D = [[0.0]]\ninputs ="), "system.slave.D", "D must be 4 x 2"),
+        (SS_TELEOP.replace("-2.0", "nan"), "system.slave.A", "finite"),
+        (SS_TELEOP.replace("-2.0", "-inf"), "system.slave.A", "finite"),
+        (SS_TELEOP.replace("-2.0", '"fast"'), "system.slave.A", "real numbers"),
+        (SS_TELEOP.replace("-2.0", "true"), "system.slave.A", "real numbers"),
+        (SS_TELEOP.replace("[0.0, -2.0]", "[[0.0], [-2.0]]"), "system.slave.A", "real numbers"),
+        (SS_TELEOP.replace("[3.0, 0.5]", "[[[3.0]], 0.5]"), "system.slave.B", "real numbers"),
+        (SS_TELEOP.replace("[0.0, -2.0]", "[0.0]"), "system.slave.A", "rows of equal length"),
+        (SS_TELEOP.replace("-2.0", "1" + "0" * 400), "system.slave.A", "beyond float64"),
+        (SS_TELEOP.replace('position = "x"', 'position = "y"'), "system.slave.ports.position",
+         "no signal of the model"),
+        (SS_TELEOP.replace('command = "u"', 'command = "x"'), "system.slave.ports.command",
+         "must be an input; it is an output"),
+        (SS_TELEOP.replace('units = { u = "A" }', 'units = { u = "A", x = "mm" }'),
+         "system.slave.units.x", "position in m"),
+        (SS_TELEOP.replace('units = { u = "A" }', 'units = { u = "A", z = "m" }'),
+         "system.slave.units.z", "no signal"),
+        (SS_TELEOP.replace('command = "u"', 'command = "u"\ntorque = "u"'),
+         "system.slave.ports.torque", "unknown port"),
+        (_NO_PORT, "system.slave.ports.position", "must declare its position port"),
+        (SS_TELEOP.replace('[system.slave.ports]\ncommand = "u"\nposition = "x"\n'
+                           'interaction_force = "F_port"\ninteraction_position = "x_port"\n'
+                           'interaction_velocity = "v_port"\n', ""),
+         "system.slave.ports", "is missing"),
+        (SS_TELEOP.replace("A = [[0.0, 1.0], [0.0, -2.0]]\n", ""), "system.slave.A", "is missing"),
+        (SS_TELEOP.replace('inputs = ["u", "F_port"]', 'inputs = "u"'), "system.slave.inputs",
+         "list of signal names"),
+        (SS_TELEOP.replace('"statespace"', '"statespac"'), "system.slave.model",
+         "did you mean 'statespace'"),
+        (SS_TELEOP.replace('"statespace"', '"statespace"\norder = 2'), "system.slave.order",
+         "Table 1 device"),
+        (SS_TELEOP.replace('"statespace"', '"statespace"\nAA = 1'), "system.slave.AA",
+         "unknown key"),
+        (SS_TELEOP.replace('kind = "teleoperator"', 'kind = "teleoperator"\nslave_order = 3'),
+         "system.slave_order", "statespace device"),
+        (TELEOP.replace('"\n', '"\nmaster_order = 2\n', 1) + "[system.master]\norder = 3\n",
+         "system.master.order", "give the order once"),
+        (SS_TELEOP + "[params.slave]\nK4 = 1.0\n", "params.slave.K4",
+         "the slave is a statespace device; its parameters are Ke, B6, M6"),
+        (SS_TELEOP + "[params]\nK4 = 1.0\n", "params.K4", "put it in [params.master]"),
+        (SS_EFFECTOR + "[params]\nR = 1.0\n", "params.R", "the device is a statespace device"),
+        (SS_TELEOP + "[params.slave]\nKe = -1.0\n", "params.slave.Ke", "non-negative"),
+        (SS_TELEOP + "Kf = 0.5\n", "gains.slave.Kf", "needs a force sensor"),
+        (SS_EFFECTOR + "Kf = 0.5\n", "gains.Kf", "needs a force sensor"),
+        (SS_TELEOP + '[locus]\nvary = "slave.K4"\n', "locus.vary",
+         "the slave is a statespace device; its parameters are Ke, B6, M6"),
+        (SS_EFFECTOR + '[locus]\nvary = "K4"\n', "locus.vary", "the device is a statespace"),
+    ],
+)
+def test_bad_models_name_the_file_key(text: str, key: str, words: str) -> None:
+    err = _error(text)
+    assert err.key == key, str(err)
+    assert words in err.message, str(err)
+    assert str(err).startswith(f"p.toml: {key}: ") and "\n" not in str(err)
+
+
+def test_kf_zero_without_force_sensor_is_accepted() -> None:
+    assert parse_problem(SS_TELEOP + "Kf = 0.0\n").gains["slave.Kf"] == 0.0
+
+
+def test_problem_from_dict_takes_numpy_matrices() -> None:
+    data = {
+        "system": {"kind": "effector", "device": {
+            "model": "statespace", "A": np.array([[0.0, 1.0], [0.0, -2.0]]),
+            "B": np.array([[0.0, 0.0], [3.0, 0.5]]), "C": np.eye(4, 2) + np.eye(4, 2, -2),
+            "inputs": ["u", "F_port"], "outputs": ["x", "v", "x_port", "v_port"],
+            "units": {"u": "A"},
+            "ports": {"command": "u", "position": "x", "interaction_force": "F_port",
+                      "interaction_position": "x_port", "interaction_velocity": "v_port"}}},
+    }
+    assert problem_from_dict(data).system.device == _slave_device()

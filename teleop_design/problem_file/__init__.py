@@ -31,10 +31,10 @@ Each side may instead be the user's own linear model, a *device table* (``[syste
     model = "statespace"                      # "table1" (the default) takes `order` instead
     A = [[0.0, 1.0], [0.0, -2.0]]             # n x n, SI units
     B = [[0.0, 0.0], [3.0, 0.5]]              # n x inputs, columns in the order of `inputs`
-    C = [[1.0, 0.0], [0.0, 1.0]]              # outputs x n, rows in the order of `outputs`
-    D = [[0.0, 0.0], [0.0, 0.0]]              # outputs x inputs; absent: zero
+    C = [[1.0, 0.0], [0.0, 1.0], [0.0, 2.0]]  # outputs x n, rows in the order of `outputs`
+    D = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]  # outputs x inputs; absent: zero
     inputs = ["u", "F_port"]
-    outputs = ["x", "v"]
+    outputs = ["x", "v", "F"]                 # F: the damper's force, 2 v
     units = { u = "A" }                       # the command's unit (default V); ports are SI
     states = ["x", "v"]                       # optional names
     [system.slave.ports]
