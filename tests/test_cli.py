@@ -952,3 +952,161 @@ def test_a_full_disk_is_one_line_and_status_2() -> None:
         )
     assert r.returncode == 2, r.stderr
     assert r.stderr == "teleop-design: error: cannot write the output: No space left on device\n"
+
+
+# --------------------------------------------------------------------------- user devices
+
+PROBLEMS = ROOT / "teleop_design" / "problems"
+
+# A mass-damper slave (dx/dt = v, dv/dt = -2 v + 3 u + 0.5 F_port), commanded in A, without
+# a velocity or force sensor.
+SS_SLAVE = '''[system]
+kind = "teleoperator"
+[system.slave]
+model = "statespace"
+A = [[0.0, 1.0], [0.0, -2.0]]
+B = [[0.0, 0.0], [3.0, 0.5]]
+C = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]
+inputs = ["u", "F_port"]
+outputs = ["x", "v", "x_port", "v_port"]
+units = { u = "A" }
+[system.slave.ports]
+command = "u"
+position = "x"
+interaction_force = "F_port"
+interaction_position = "x_port"
+interaction_velocity = "v_port"
+[gains.slave]
+Kp = 100.0
+'''
+
+
+def _write(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_analyze_raw_state_space_effector_matches_hand_built_loop(capsys, tmp_path) -> None:
+    text = (PROBLEMS / "statespace_effector.toml").read_text().replace(
+        "[gains]\nKf = 0.0\n", "[gains]\nKp = 15000.0\nKf = 0.5\nKd = 40.0\n")
+    r = run_json(["analyze", _write(tmp_path, text)], capsys)
+    gains = {"Kp": 15000.0, "Kf": 0.5, "Kd": 40.0}
+    want = np.linalg.eigvals(effector5(gains))  # model.md section 1 by hand, Table 1 values
+    assert_same_poles(r["poles"], want)
+    assert r["units"]["gains"] == {"Kp": "V/m", "Kf": "V/N", "Kd": "V·s/m"}
+    dev = r["system"]["device"]
+    assert dev["model"] == "statespace" and dev["states"] == 5 and dev["force_sensor"] is True
+    assert dev["ports"]["command"] == "u" and dev["velocity"] == "measured"
+    assert r["system"]["params"] == {"Ke": 0.0, "B6": 0.0, "M6": 0.0}
+    assert r["notes"] == []
+
+
+@pytest.mark.parametrize(("name", "table1", "paper"), [
+    ("statespace_effector", DATA / "effector5.toml", PAPER_EFFECTOR_LIMIT),
+    ("statespace_teleoperator", DATA / "teleop.toml", PAPER_TELEOP_LIMIT),
+])
+def test_locus_of_the_raw_state_space_files_gives_the_paper_limits(name, table1, paper,
+                                                                  capsys) -> None:
+    extra = ["--vary", "master.Kp"] if "teleop" in name else []
+    (c,) = run_json(["locus", PROBLEMS / f"{name}.toml", *extra], capsys)["crossings"]
+    (ref,) = run_json(["locus", table1, *extra], capsys)["crossings"]
+    assert c["gain"] == pytest.approx(paper, abs=1.0)  # the paper gives them to 1 V/m
+    # The same matrices as the Table 1 plant: equal to the exact crossing's tolerance (1e-9).
+    assert c["gain"] == pytest.approx(ref["gain"], rel=1e-9)
+    assert c["method"] == "exact" and c["direction"] == "unstable"
+    k = c["gain"]
+    if "teleop" in name:  # independent: the hand-built loop changes stability at k
+        assert unstable(teleop5({"Kp": k * (1 - 1e-8)}, {"Kp": 1e4})) == 0
+        assert unstable(teleop5({"Kp": k * (1 + 1e-8)}, {"Kp": 1e4})) == 2
+    else:
+        assert unstable(effector5({"Kp": k * (1 - 1e-8)})) == 0
+        assert unstable(effector5({"Kp": k * (1 + 1e-8)})) == 2
+
+
+def test_analyze_describes_a_state_space_side_and_its_gain_units(capsys, tmp_path) -> None:
+    p = _write(tmp_path, SS_SLAVE)
+    rc, out, err = run(["analyze", p], capsys)
+    assert rc == 0 and err == ""
+    assert "system:      teleoperator, master order 5, slave state space" in out
+    assert ("device:      slave: state space, 2 states, command u (A), velocity "
+            "differentiated, no force sensor; contact load none") in out
+    assert "parameters:  master: Table 1 (paper preset)" in out
+    assert "slave.Kp = 100 A/m" in out and "master.Kp = 0 V/m" in out
+    r = run_json(["analyze", p], capsys)
+    assert r["units"]["gains"]["slave.Kd"] == "A·s/m"
+    assert r["units"]["gains"]["master.Kf"] == "V/N"
+    assert r["system"]["devices"]["slave"]["ports"] == {
+        "command": "u", "position": "x", "interaction_force": "F_port",
+        "interaction_position": "x_port", "interaction_velocity": "v_port"}
+    assert r["system"]["devices"]["master"]["model"] == "table1"
+    assert r["system"]["slave_order"] == 2 and r["system"]["master_order"] == 5
+
+
+def test_analyze_notes_a_mode_no_gain_can_move_and_still_analyses(capsys, tmp_path) -> None:
+    # A third state dz/dt = z, driven by nothing and read by nothing: a mode at s = 1 rad/s
+    # (by construction) that every gain leaves where it is.
+    text = SS_SLAVE.replace("A = [[0.0, 1.0], [0.0, -2.0]]",
+                            "A = [[0.0, 1.0, 0.0], [0.0, -2.0, 0.0], [0.0, 0.0, 1.0]]").replace(
+        "B = [[0.0, 0.0], [3.0, 0.5]]", "B = [[0.0, 0.0], [3.0, 0.5], [0.0, 0.0]]").replace(
+        "C = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]",
+        "C = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]")
+    p = _write(tmp_path, text)
+    rc, out, err = run(["analyze", p], capsys)
+    assert rc == 0 and err == ""
+    assert ("note: slave: open-loop mode at s = 1 rad/s is not seen by the controller "
+            "(unobservable from position/velocity/force) or not moved by the command: no gain "
+            "can stabilize it") in out
+    assert "stable:      no" in out
+    r = run_json(["analyze", p], capsys)
+    assert len(r["notes"]) == 1 and r["stable"] is False
+    assert any(abs(complex(*z) - 1.0) < 1e-9 for z in r["poles"])  # the mode stays at 1
+
+
+_SS_PORTS = ('[system.slave.ports]\ncommand = "u"\nposition = "x"\ninteraction_force = "F_port"\n'
+             'interaction_position = "x_port"\ninteraction_velocity = "v_port"\n')
+BAD_MODELS = [
+    ("A = [[0.0, 1.0], [0.0, -2.0]]", "A = [[0.0, 1.0]]", "system.slave.A", "square"),
+    ("B = [[0.0, 0.0], [3.0, 0.5]]", "B = [[0.0, 0.0]]", "system.slave.B", "B must be 2 x 2"),
+    ("C = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]", "C = [[1.0], [0.0], [1.0], [0.0]]",
+     "system.slave.C", "C must be 4 x 2"),
+    ("inputs =", "D = [[0.0, 0.0]]\ninputs =", "system.slave.D", "D must be 4 x 2"),
+    ("-2.0", "nan", "system.slave.A", "finite"),
+    ("-2.0", "inf", "system.slave.A", "finite"),
+    ("-2.0", '"x"', "system.slave.A", "real numbers"),
+    ("[0.0, -2.0]", "[[0.0], [-2.0]]", "system.slave.A", "real numbers"),
+    ('position = "x"', 'position = "y"', "system.slave.ports.position", "no signal"),
+    ('command = "u"', 'command = "x"', "system.slave.ports.command", "must be an input"),
+    ('units = { u = "A" }', 'units = { u = "A", x = "mm" }', "system.slave.units.x",
+     "position in m"),
+    ('command = "u"', 'command = "u"\ngrip = "u"', "system.slave.ports.grip", "unknown port"),
+    ('position = "x"\n', "", "system.slave.ports.position", "position port"),
+    (_SS_PORTS, "", "system.slave.ports", "is missing"),
+    ("[gains.slave]", "[params.slave]\nK4 = 1.0\n[gains.slave]", "params.slave.K4",
+     "the slave is a statespace device; its parameters are Ke, B6, M6"),
+    ("Kp = 100.0", "Kp = 100.0\nKf = 0.5", "gains.slave.Kf", "needs a force sensor"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "key", "words"), BAD_MODELS,
+                         ids=[f"{k}:{w}"[:50] for _, _, k, w in BAD_MODELS])
+def test_a_bad_model_is_one_line_naming_the_key_exit_2(old, new, key, words, capsys,
+                                                      tmp_path) -> None:
+    assert old in SS_SLAVE
+    p = _write(tmp_path, SS_SLAVE.replace(old, new, 1))
+    for command in ("analyze", "locus"):
+        rc, out, err = run([command, p, "--vary", "slave.Kp"][: 2 if command == "analyze" else 4],
+                           capsys)
+        assert rc == 2 and out == ""
+        assert err.startswith(f"teleop-design: error: {p}: {key}: ") and err.count("\n") == 1, err
+        assert words in err and "Traceback" not in err
+
+
+def test_vary_a_parameter_the_device_lacks_is_one_line(capsys, tmp_path) -> None:
+    p = _write(tmp_path, SS_SLAVE)
+    rc, out, err = run(["locus", p, "--vary", "slave.K4"], capsys)
+    assert rc == 2 and out == "" and err.count("\n") == 1
+    assert err == (f"teleop-design: error: {p}: --vary: cannot vary 'slave.K4': the slave is a "
+                   "statespace device; its parameters are Ke, B6, M6\n")
+    rc, out, err = run(["locus", p, "--vary", "slave.Ke", "--to", "1e4", "--json"], capsys)
+    assert rc == 0, err
