@@ -273,6 +273,13 @@ def test_mutated_problem_files_locus_cleanly(case, tmp_path_factory, capsys) -> 
     _run_mutated("locus", case, tmp_path_factory, capsys)
 
 
+@settings(max_examples=25, **SETTINGS)
+@given(case=mutations(("statespace_effector",)))
+def test_mutated_state_space_device_analyzes_cleanly(case, tmp_path_factory, capsys) -> None:
+    # the device table's matrices, signal names, units and ports mutated as any other key
+    _run_mutated("analyze", case, tmp_path_factory, capsys)
+
+
 def test_huge_integer_and_deep_nesting_name_the_file(tmp_path, capsys) -> None:
     for raw, words in ((HUGE_INT, "digits"), (DEEP, "nest")):
         f = tmp_path / "p.toml"
