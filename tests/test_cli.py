@@ -981,7 +981,7 @@ Kp = 100.0
 '''
 
 
-def _write(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
+def _write_problem(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
     p = tmp_path / name
     p.write_text(text)
     return p
@@ -990,7 +990,7 @@ def _write(tmp_path: Path, text: str, name: str = "p.toml") -> Path:
 def test_analyze_raw_state_space_effector_matches_hand_built_loop(capsys, tmp_path) -> None:
     text = (PROBLEMS / "statespace_effector.toml").read_text().replace(
         "[gains]\nKf = 0.0\n", "[gains]\nKp = 15000.0\nKf = 0.5\nKd = 40.0\n")
-    r = run_json(["analyze", _write(tmp_path, text)], capsys)
+    r = run_json(["analyze", _write_problem(tmp_path, text)], capsys)
     gains = {"Kp": 15000.0, "Kf": 0.5, "Kd": 40.0}
     want = np.linalg.eigvals(effector5(gains))  # model.md section 1 by hand, Table 1 values
     assert_same_poles(r["poles"], want)
@@ -1025,7 +1025,7 @@ def test_locus_of_the_raw_state_space_files_gives_the_paper_limits(name, table1,
 
 
 def test_analyze_describes_a_state_space_side_and_its_gain_units(capsys, tmp_path) -> None:
-    p = _write(tmp_path, SS_SLAVE)
+    p = _write_problem(tmp_path, SS_SLAVE)
     rc, out, err = run(["analyze", p], capsys)
     assert rc == 0 and err == ""
     assert "system:      teleoperator, master order 5, slave state space" in out
@@ -1051,7 +1051,7 @@ def test_analyze_notes_a_mode_no_gain_can_move_and_still_analyses(capsys, tmp_pa
         "B = [[0.0, 0.0], [3.0, 0.5]]", "B = [[0.0, 0.0], [3.0, 0.5], [0.0, 0.0]]").replace(
         "C = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]",
         "C = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]")
-    p = _write(tmp_path, text)
+    p = _write_problem(tmp_path, text)
     rc, out, err = run(["analyze", p], capsys)
     assert rc == 0 and err == ""
     assert ("note: slave: open-loop mode at s = 1 rad/s is not seen by the controller "
@@ -1093,7 +1093,7 @@ BAD_MODELS = [
 def test_a_bad_model_is_one_line_naming_the_key_exit_2(old, new, key, words, capsys,
                                                       tmp_path) -> None:
     assert old in SS_SLAVE
-    p = _write(tmp_path, SS_SLAVE.replace(old, new, 1))
+    p = _write_problem(tmp_path, SS_SLAVE.replace(old, new, 1))
     for command in ("analyze", "locus"):
         rc, out, err = run([command, p, "--vary", "slave.Kp"][: 2 if command == "analyze" else 4],
                            capsys)
@@ -1103,7 +1103,7 @@ def test_a_bad_model_is_one_line_naming_the_key_exit_2(old, new, key, words, cap
 
 
 def test_vary_a_parameter_the_device_lacks_is_one_line(capsys, tmp_path) -> None:
-    p = _write(tmp_path, SS_SLAVE)
+    p = _write_problem(tmp_path, SS_SLAVE)
     rc, out, err = run(["locus", p, "--vary", "slave.K4"], capsys)
     assert rc == 2 and out == "" and err.count("\n") == 1
     assert err == (f"teleop-design: error: {p}: --vary: cannot vary 'slave.K4': the slave is a "
