@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from teleop_design.errors import ProblemFileError
-from teleop_design.models.channel import Channel
-from teleop_design.models import effector_plant
-from teleop_design.models.device import StateSpaceDevice
-from teleop_design.models.system import Effector, Teleoperator
 from teleop_design.analysis.locus import root_locus
 from teleop_design.analysis.path import path_along
+from teleop_design.errors import ProblemFileError
+from teleop_design.models import effector_plant
+from teleop_design.models.channel import Channel
+from teleop_design.models.device import StateSpaceDevice
+from teleop_design.models.system import Effector, Teleoperator
 from teleop_design.params import PARAM_INFO, Params
 from teleop_design.problem_file import (
     LocusRequest,
