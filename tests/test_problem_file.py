@@ -580,3 +580,30 @@ def test_problem_from_dict_takes_numpy_matrices() -> None:
                       "interaction_position": "x_port", "interaction_velocity": "v_port"}}},
     }
     assert problem_from_dict(data).system.device == _slave_device()
+
+
+_DESIGN = '''[design]
+method = "nlp"
+objectives = ["intersystem_stiffness", "drag"]
+[design.variables]
+Kp = { low = 200.0, high = 20000.0, scale = "log", tied = true }
+[[design.scenarios]]
+name = "contact"
+'''
+
+
+def test_design_scenarios_of_a_state_space_side() -> None:
+    from teleop_design.problem_file import parse_design
+
+    pr = parse_problem(SS_TELEOP + _DESIGN + "params = { master = { M5 = 3.0 }, slave = { Ke = 100.0 } }\n")
+    spec = parse_design(pr.design, pr.system, pr.gains, "p.toml")
+    tel = spec.scenarios[1].system
+    assert tel.slave == _slave_device(Ke=100.0) and tel.master == Params().replace({"M5": 3.0})
+    for params, key, words in [
+        ("{ M5 = 3.0 }", "design.scenarios[0].params.M5", "the slave is a statespace device"),
+        ("{ slave = { K4 = 1.0 } }", "design.scenarios[0].params.slave.K4",
+         "its parameters are Ke, B6, M6"),
+        ("{ slave = { Ke = -1.0 } }", "design.scenarios[0].params.slave.Ke", "non-negative"),
+    ]:
+        err = _error(SS_TELEOP + _DESIGN + f"params = {params}\n")
+        assert err.key == key and words in err.message, str(err)

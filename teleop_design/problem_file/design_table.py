@@ -209,9 +209,13 @@ def _scenario_system(system: System, params: Any, key: str, err: _Err) -> System
             names = dev.parameter_names
             _device_keys(params, names, f"{key}.params", "the device", dev.kind, err)
             values = {k: _num(params, k, f"{key}.params", err) for k in params}
-            if isinstance(system.params, Params):
-                return replace(system, params=system.params.replace(values))
-            return system.with_parameters(values)
+            try:
+                if isinstance(system.params, Params):
+                    return replace(system, params=system.params.replace(values))
+                return system.with_parameters(values)
+            except (ParameterError, ModelError) as exc:
+                at = f"{key}.params.{exc.key}" if exc.key in params else f"{key}.params"
+                raise err(at, str(exc)) from None
         allowed = (*PARAM_INFO, "master", "slave")
         _keys(params, allowed, f"{key}.params", err)
         shared = {k: _num(params, k, f"{key}.params", err) for k in params if k in PARAM_INFO}
@@ -226,10 +230,15 @@ def _scenario_system(system: System, params: Any, key: str, err: _Err) -> System
             _device_keys(over, dev.parameter_names, f"{key}.params.{side}", f"the {side}",
                          dev.kind, err)
             vals = {**shared, **{k: _num(over, k, f"{key}.params.{side}", err) for k in over}}
-            if isinstance(getattr(system, side), Params):
-                sides[side] = system.side_params(side).replace(vals)
-            else:
-                sides[side] = dev.with_parameters(vals)
+            try:
+                if isinstance(getattr(system, side), Params):
+                    sides[side] = system.side_params(side).replace(vals)
+                else:
+                    sides[side] = dev.with_parameters(vals)
+            except (ParameterError, ModelError) as exc:
+                at = (f"{key}.params.{side}.{exc.key}" if exc.key in over else
+                      f"{key}.params.{exc.key}" if exc.key in shared else f"{key}.params")
+                raise err(at, str(exc)) from None
         return replace(system, **sides)
     except (ParameterError, ModelError) as exc:
         raise err(f"{key}.params", str(exc)) from None
