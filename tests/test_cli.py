@@ -1110,3 +1110,6 @@ def test_vary_a_parameter_the_device_lacks_is_one_line(capsys, tmp_path) -> None
                    "statespace device; its parameters are Ke, B6, M6\n")
     rc, out, err = run(["locus", p, "--vary", "slave.Ke", "--to", "1e4", "--json"], capsys)
     assert rc == 0, err
+    # the fixed gains in the units of each side's command
+    units = json.loads(out)["units"]["fixed_gains"]
+    assert units["slave.Kd"] == "A·s/m" and units["master.Kd"] == "V·s/m"

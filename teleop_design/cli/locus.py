@@ -76,7 +76,7 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
         "units": {
             "gain": lim.unit, "values": lim.unit, "omega": "rad/s", "poles": "rad/s",
             "branches": "rad/s",
-            "fixed_gains": {k: gain_unit(k) for k in fixed},
+            "fixed_gains": {k: gain_unit(k, problem.system) for k in fixed},
         },
     }
 
