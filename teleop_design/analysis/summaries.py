@@ -98,7 +98,8 @@ def delay_root_locus(system: System, gains: Mapping[str, float], vary: str, low:
     (``zeros`` ``None``; ``start`` the roots at ``low``).
 
     ``vary`` is a gain (``"master.Kp"``; ``"Kp"`` of a teleoperator ties both sides) or a
-    Table 1 parameter (``"slave.Ke"``), whose unit the locus carries.
+    parameter of a side's device (``"slave.Ke"``), whose unit (the gain's: its device's
+    command unit, ``"V/m"`` or ``"A/m"``) the locus carries.
 
     Raises
     ------
@@ -118,7 +119,7 @@ def delay_root_locus(system: System, gains: Mapping[str, float], vary: str, low:
         loop = parameter_loop(system, gains, vary)
         names = vary
     d = delay_locus(loop, names, low, high)
-    unit = GAIN_UNITS.get(base) or PARAM_INFO[base][0]
+    unit = system.gain_unit(vary) if base in GAIN_UNITS else PARAM_INFO[base][0]
     # named as asked, as the delay-free locus is ("Kp", tied on both sides)
-    limits = replace(d.limits, vary=vary, unit=d.limits.unit or unit)
+    limits = replace(d.limits, vary=vary, unit=unit)
     return RootLocus(vary, unit, d.gains, d.roots, d.roots[0].copy(), None, limits)

@@ -25,7 +25,6 @@ from .output import (
     bound,
     constraint_json,
     format_pareto,
-    gain_unit,
     json_ready,
     margins_json,
     pairs,
@@ -83,7 +82,8 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
         "evaluations": int(front.evaluations),
         "seconds": float(front.seconds),
         "units": {
-            "gains": {k: gain_unit(k) for k in spec.scenarios[0].system.gain_names},
+            "gains": {k: spec.scenarios[0].system.gain_unit(k)
+                      for k in spec.scenarios[0].system.gain_names},
             "intersystem_stiffness": "N/m",
             "drag": "N·s/m",
             "objectives": {o: OBJECTIVE_UNITS[o] for o in front.objectives},
@@ -238,7 +238,8 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
         out["simulations"] = json_ready({"slew": _slew_json(v.slew), "wall": _wall_json(v.wall)})
     out["front"] = pareto_report(dp.problem, dp.spec, result.front)
     out["units"] = {
-        "gains": {k: gain_unit(k) for k in dp.spec.scenarios[0].system.gain_names},
+        "gains": {k: dp.spec.scenarios[0].system.gain_unit(k)
+                  for k in dp.spec.scenarios[0].system.gain_names},
         "intersystem_stiffness": "N/m", "drag": "N·s/m", "mass": "kg", "free_stiffness": "N/m",
         "force_reflection_ratio": "1", "roots": "rad/s", "spectral_abscissa": "rad/s",
         "margins": MARGIN_UNITS, "contact_range": "N/m",

@@ -17,7 +17,7 @@ from ..errors import ProblemFileError, RequestError
 from ..models.system import GAIN_UNITS, Effector
 from ..problem_file import Problem, locus_end_problem, vary_problem
 from .files import check_plot_path, record_output
-from .output import finite_or_none, format_locus, gain_unit, json_ready, pairs, print_json
+from .output import finite_or_none, format_locus, json_ready, pairs, print_json
 from .problem import blame, load, number
 
 __all__ = ["locus_report", "run"]
@@ -47,6 +47,8 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
         for k, v in problem.system.closed_loop(problem.gains).gains.items()
         if not (k == locus.vary or (base in GAIN_UNITS and k.endswith("." + locus.vary)))
     }
+    # a gain's unit is its device's command unit per m, N, m/s (the loop does not carry it)
+    unit = problem.system.gain_unit(locus.vary) if base in GAIN_UNITS else lim.unit
     tied = None
     if base in GAIN_UNITS and "." not in locus.vary and not isinstance(problem.system, Effector):
         tied = [f"master.{base}", f"slave.{base}"]
@@ -55,7 +57,7 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
         "source": problem.source,
         "vary": lim.vary,
         "tied": tied,
-        "unit": lim.unit,
+        "unit": unit,
         "range": [finite_or_none(lim.low), finite_or_none(lim.high)],
         "fixed_gains": fixed,
         "crossings": [
@@ -74,9 +76,9 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
         "values": json_ready([float(x) for x in locus.gains]),
         "branches": json_ready([pairs(locus.poles[:, j]) for j in range(locus.poles.shape[1])]),
         "units": {
-            "gain": lim.unit, "values": lim.unit, "omega": "rad/s", "poles": "rad/s",
+            "gain": unit, "values": unit, "omega": "rad/s", "poles": "rad/s",
             "branches": "rad/s",
-            "fixed_gains": {k: gain_unit(k) for k in fixed},
+            "fixed_gains": {k: problem.system.gain_unit(k) for k in fixed},
         },
     }
 

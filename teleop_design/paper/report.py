@@ -15,7 +15,6 @@ from pathlib import Path
 from .. import __version__
 from .._markdown import table as _table
 from ..errors import RequestError
-from ..models.system import GAIN_UNITS
 from ..problem_file import Problem, load_problem
 from .reproduce import reproduce
 from .results import (
@@ -360,7 +359,7 @@ def _lag(rep: Reproduction) -> list[str]:
         f"The problem files use T = {_g(at.T * 1e3, 4)} ms, which gives {_g(at.gain, 7)} V/m at "
         f"{_g(at.omega, 6)} rad/s.")
     f9 = rep.figure("fig9a")
-    fixed = ", ".join(f"{k} = {_g(v)} {GAIN_UNITS[k.rpartition('.')[2]]}"
+    fixed = ", ".join(f"{k} = {_g(v)} {f9.problem.system.gain_unit(k)}"
                       for k, v in sorted(f9.problem.gains.items()))
     return [
         "## Figure 9's crossing: which lag?", "",

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..analysis.locus import RootLocus
-from ..models.system import GAIN_UNITS, Teleoperator
+from ..models.system import Teleoperator
 from .spec import DesignSpec, Variable
 
 if TYPE_CHECKING:
@@ -96,11 +96,12 @@ def design_loci(spec: DesignSpec, gains: Mapping[str, float], *, points: int = L
         value = float(gains[var.targets[0]])
         note = ""
         if spec.force_reflection is not None and "master.Kp" in var.targets:
-            note = f"slave.Kp held at {gains.get('slave.Kp', 0.0):.5g} V/m"
-        unit = GAIN_UNITS.get(var.targets[0].rpartition(".")[2], "")
+            note = (f"slave.Kp held at {gains.get('slave.Kp', 0.0):.5g} "
+                    f"{system.gain_unit('slave.Kp')}")
+        unit = system.gain_unit(var.targets[0])
         if loop.has_delay:
-            d = delay_locus(loop, list(var.targets), var.low, var.high, points=points,
-                            gains=_values(var, points, value))
+            d = delay_locus(system, list(var.targets), var.low, var.high, points=points,
+                            gains=_values(var, points, value), at=gains)
             locus = RootLocus(" = ".join(var.targets), unit, d.gains, d.roots,
                               d.roots[0].copy(), None, d.limits)
         else:

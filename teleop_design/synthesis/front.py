@@ -20,6 +20,8 @@ Sweeps (``placement`` and ``lmi``)
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from .._args import check_instance
@@ -100,15 +102,18 @@ def pareto_front(
     if method == "grid":
         from .grid import grid_front
 
-        return grid_front(spec, n, progress=progress)
-    if method == "nlp":
+        front = grid_front(spec, n, progress=progress)
+    elif method == "nlp":
         from .nlp import nlp_front
 
-        return nlp_front(spec, n, progress=progress, rng=rng, workers=int(workers))
-    if method == "placement":
+        front = nlp_front(spec, n, progress=progress, rng=rng, workers=int(workers))
+    elif method == "placement":
         from .placement import placement_front
 
-        return placement_front(spec, n, progress=progress, rng=rng)
-    from .lmi import lmi_front
+        front = placement_front(spec, n, progress=progress, rng=rng)
+    else:
+        from .lmi import lmi_front
 
-    return lmi_front(spec, n, progress=progress)
+        front = lmi_front(spec, n, progress=progress)
+    system = spec.scenarios[0].system
+    return replace(front, gain_units={g: system.gain_unit(g) for g in system.gain_names})

@@ -380,7 +380,8 @@ def refine_front(
     extra = {**front.extra, "refined": {"levels": tuple(run.levels), "added": run.added,
                                         "tolerance": tolerance}}
     return replace(out, seconds=front.seconds + time.perf_counter() - t0,
-                   evaluations=front.evaluations + run.evaluations, extra=extra)
+                   evaluations=front.evaluations + run.evaluations, extra=extra,
+                   gain_units=front.gain_units)
 
 
 def _knee_merit(front: Front, senses: list) -> tuple[Array, bool]:

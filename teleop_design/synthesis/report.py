@@ -20,8 +20,10 @@ import numpy as np
 
 from .. import __version__
 from .._markdown import table as _table
+from ..analysis.margins import gain_unit
 from ..errors import RequestError
-from ..models.system import GAIN_UNITS, System, Teleoperator
+from ..models.device import Table1Device
+from ..models.system import GAIN_UNITS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, PRESETS
 from .api import DesignResult
 from .figures import ReportData
@@ -60,8 +62,18 @@ def _g(x: float | None, digits: int = 5) -> str:
     return f"{x:.{digits}g}"
 
 
-def _unit(name: str) -> str:
-    return GAIN_UNITS.get(name.rpartition(".")[2], "")
+def _unit(system: System, name: str) -> str:
+    """The unit of gain ``name`` of ``system`` (its device's command unit per m, N, m/s)."""
+    return gain_unit(system, name)
+
+
+def _units_sentence(system: System) -> str:
+    """What the gains' units are: Table 1's where every side is commanded in volts."""
+    names = system.gain_names
+    units = {n: _unit(system, n) for n in names}
+    if all(units[n] == GAIN_UNITS[n.rpartition(".")[2]] for n in names):
+        return "gains Kp in V/m, Kf in V/N, Kd in V·s/m"
+    return "gains " + ", ".join(f"{n} in {u}" for n, u in units.items())
 
 
 def _channel_text(system: System) -> str:
@@ -80,20 +92,42 @@ def _channel_text(system: System) -> str:
     return "; ".join(parts)
 
 
+def _device_text(device: object) -> str:
+    """A state-space device in one phrase: its size, ports, sensors and contact load."""
+    d = device.describe()  # type: ignore[attr-defined]
+    ports = d["ports"]
+    sensors = [f"position {ports['position']}"]
+    sensors.append(f"velocity {ports['velocity']}" if "velocity" in ports
+                   else "velocity differentiated")
+    sensors.append(f"force {ports['force']}" if "force" in ports else "no force sensor")
+    text = (f"a state-space device of {d['states']} states commanded by {ports['command']} "
+            f"({d['units'][ports['command']]}); {', '.join(sensors)}")
+    load = {k: v for k, v in d["load"].items() if v}
+    if load:
+        text += "; contact load " + ", ".join(
+            f"{k} = {_g(v)} {PARAM_INFO[k][0]}" for k, v in load.items())
+    return text
+
+
 def _param_changes(system: System) -> str:
     ref = PRESETS["paper"].as_dict()
-    sides = ([("", system.params)] if not isinstance(system, Teleoperator)  # type: ignore[union-attr]
-             else [("master ", system.master), ("slave ", system.slave)])
+    sides = ([("", system.device)] if isinstance(system, Effector)
+             else [("master ", system.device("master")), ("slave ", system.device("slave"))])
     out = []
-    for label, p in sides:
-        ch = {k: v for k, v in p.as_dict().items() if v != ref[k]}
+    for label, dev in sides:
+        if not isinstance(dev, Table1Device):
+            out.append(label + _device_text(dev))
+            continue
+        ch = {k: v for k, v in dev.params.as_dict().items() if v != ref[k]}
         if ch:
             out.append(label + ", ".join(f"{k} = {_g(v)} {PARAM_INFO[k][0]}" for k, v in ch.items()))
-    return "; ".join(out) if out else "Table 1 of the paper on both sides"
+    if out:
+        return "; ".join(out)
+    return "Table 1 of the paper" + ("" if isinstance(system, Effector) else " on both sides")
 
 
-def _variable_text(v: Variable) -> str:
-    u = _unit(v.targets[0])
+def _variable_text(system: System, v: Variable) -> str:
+    u = _unit(system, v.targets[0])
     tied = f" (tied: {' = '.join(v.targets)})" if len(v.targets) > 1 else ""
     return f"{v.name} in [{_g(v.low)}, {_g(v.high)}] {u}, {v.scale} scale{tied}"
 
@@ -127,14 +161,14 @@ def describe_problem(spec: DesignSpec) -> list[str]:
         f"system: {'teleoperator' if isinstance(system, Teleoperator) else 'effector'}; "
         f"parameters: {_param_changes(system)}",
         f"channel: {_channel_text(system)}",
-        "variables: " + "; ".join(_variable_text(v) for v in spec.variables),
+        "variables: " + "; ".join(_variable_text(system, v) for v in spec.variables),
     ]
     if spec.force_reflection is not None:
         lines.append(f"force reflection: slave.Kp = {_g(spec.force_reflection)} × master.Kp")
     fixed = {k: v for k, v in spec.base_gains.items()
              if v and not any(k in var.targets for var in spec.variables)}
     if fixed:
-        lines.append("fixed gains: " + ", ".join(f"{k} = {_g(v)} {_unit(k)}" for k, v in fixed.items()))
+        lines.append("fixed gains: " + ", ".join(f"{k} = {_g(v)} {_unit(system, k)}" for k, v in fixed.items()))
     lines.append("objectives: " + ", ".join(
         f"{'maximize' if SENSE[o] == 'max' else 'minimize'} {o} ({OBJECTIVE_UNITS[o]})"
         for o in spec.objectives))
@@ -335,7 +369,8 @@ def format_design(
     if rec.point is None or v is None:
         return "\n".join(lines)
     lines.append("gains:")
-    lines += [f"  {k:<10} = {_g(x, 6)} {_unit(k)}" for k, x in _ordered(spec, v.gains)]
+    system = spec.scenarios[0].system
+    lines += [f"  {k:<10} = {_g(x, 6)} {_unit(system, k)}" for k, x in _ordered(spec, v.gains)]
     lines.append("achieved (nominal):")
     lines += [
         f"  intersystem_stiffness   {_g(v.intersystem_stiffness)} N/m",
@@ -382,8 +417,9 @@ def design_markdown(
     """
     files = dict(figures or {})
     front, rec, v = result.front, result.recommendation, result.verification
+    system = spec.scenarios[0].system
     L = [f"# Design: {title}", "", f"Problem: `{source}`. teleop-design {__version__}. SI units "
-         "throughout (gains Kp in V/m, Kf in V/N, Kd in V·s/m).", ""]
+         f"throughout ({_units_sentence(system)}).", ""]
     L += [f"> {x}" for x in note] + ([""] if note else [])
     L += ["## Problem", ""] + [f"- {x}" for x in describe_problem(spec)] + [""]
     L += ["## Verdict", ""]
@@ -398,7 +434,7 @@ def design_markdown(
         L += [f"![Pareto front]({files['front']})", ""]
     if front.points:
         names = [var.name for var in spec.variables]
-        header = ["#", *[f"{n} ({_unit(var.targets[0])})" for n, var in zip(names, spec.variables)],
+        header = ["#", *[f"{n} ({_unit(system, var.targets[0])})" for n, var in zip(names, spec.variables)],
                   *[f"{o} ({OBJECTIVE_UNITS[o]})" for o in front.objectives], "active"]
         rows = []
         for i, p in enumerate(front.points):
@@ -410,7 +446,7 @@ def design_markdown(
     L += ["## Recommendation", "", rec.message[0].upper() + rec.message[1:] + ".", ""]
     if v is None:
         return "\n".join(L)
-    L += _table(["gain", "value", "unit"], [[k, _g(x, 6), _unit(k)] for k, x in _ordered(spec, v.gains)])
+    L += _table(["gain", "value", "unit"], [[k, _g(x, 6), _unit(system, k)] for k, x in _ordered(spec, v.gains)])
     L += ["### Achieved (nominal system)", ""]
     L += _table(["criterion", "value", "unit"], [
         ["intersystem_stiffness", _g(v.intersystem_stiffness), "N/m"],

@@ -105,6 +105,9 @@ class Front:
     evaluations: int = 0
     seconds: float = 0.0
     extra: Mapping[str, object] = field(default_factory=dict)
+    gain_units: Mapping[str, str] = field(default_factory=dict)
+    """Gain name -> unit, from the system designed (its devices' command units:
+    ``"V/m"``, ``"A/m"``, …); a gain missing here takes the Table 1 unit."""
 
     @property
     def gain_names(self) -> tuple[str, ...]:
@@ -116,12 +119,14 @@ class Front:
 
     @property
     def units(self) -> dict[str, str]:
-        """The SI unit of every key of :meth:`to_records`: gains (V/m, V/N, V·s/m) and
-        objectives (N/m, N·s/m, kg, rad/s)."""
+        """The SI unit of every key of :meth:`to_records`: gains (their device's command unit
+        per m, N or m/s: V/m, V/N, V·s/m on a Table 1 side) and objectives (N/m, N·s/m, kg,
+        rad/s)."""
         from ..models.system import GAIN_UNITS
         from .spec import OBJECTIVE_UNITS
 
-        out = {g: GAIN_UNITS.get(g.rpartition(".")[2], "") for g in self.gain_names}
+        out = {g: self.gain_units.get(g) or GAIN_UNITS.get(g.rpartition(".")[2], "")
+               for g in self.gain_names}
         out.update({o: OBJECTIVE_UNITS.get(o, "") for o in self.objectives})
         return out
 

@@ -39,7 +39,8 @@ from typing import Any, Literal
 import numpy as np
 
 from ..errors import RequestError
-from ..models.system import System
+from ..models.device import Device
+from ..models.system import Effector, System, Teleoperator
 from ..params import suggest
 
 __all__ = [
@@ -113,7 +114,14 @@ class Scenario:
 
 @dataclass(frozen=True)
 class DesignSpec:
-    """A parsed design problem."""
+    """A parsed design problem.
+
+    Raises
+    ------
+    RequestError
+        A variable setting ``Kf`` on a side whose device has no force sensor, in any
+        scenario (``key="design.variables.<name>"``).
+    """
 
     method: Method
     points: int
@@ -124,6 +132,21 @@ class DesignSpec:
     base_gains: Mapping[str, float]
     force_reflection: float | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for var in self.variables:
+            for target in var.targets:
+                side, _, base = target.rpartition(".")
+                if base != "Kf":
+                    continue
+                for sc in self.scenarios:
+                    device = _device(sc.system, side)
+                    if device is not None and not device.has_force_sensor:
+                        where = f"the {side} device" if side else "the device"
+                        raise RequestError(
+                            f"design variable {var.name} sets {target}, a force gain, and "
+                            f"{where} has no force sensor (declare its force port, or leave "
+                            f"{target} out of the design)", key=f"design.variables.{var.name}")
 
     def gains(self, values: Mapping[str, float] | list[float] | tuple[float, ...]) -> dict[str, float]:
         """Full gain dictionary from variable values (by name, or in variable order).
@@ -172,3 +195,12 @@ class DesignSpec:
         if self.force_reflection is not None:
             g["slave.Kp"] = self.force_reflection * g.get("master.Kp", 0.0)
         return g
+
+
+def _device(system: object, side: str) -> Device | None:
+    """The device of ``side`` (``""``: an effector's), ``None`` where there is none."""
+    if isinstance(system, Effector):
+        return system.device if not side else None
+    if isinstance(system, Teleoperator) and side in ("master", "slave"):
+        return system.device(side)
+    return None

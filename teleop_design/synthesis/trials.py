@@ -18,7 +18,8 @@ at both levels): force on the slave
 ``F_e = −(Kw (x_e − x_wall) + Bw v_e)`` only while ``x_e > x_wall`` (a wall pushes, never
 pulls). The change of the steady wall force between the two levels over the change of the
 operator's force is the static force reflection ratio seen through a wall of stiffness
-``Kw`` (the springs to ground ``K5`` take part of the absolute forces, not of the change).
+``Kw`` (springs to ground at the ports, Table 1's ``K5``, take part of the absolute forces,
+not of the change).
 
 How long each run lasts follows from the design: the holds last six time constants of the
 slowest mode of the linear loop coupled to the hand (free space) or to the wall (contact),
@@ -379,8 +380,7 @@ def _bounded(sim: Simulation, width: int) -> bool:
 def slew_trial(
     system: Teleoperator, gains: Mapping[str, float], s: SlewSettings, k_fs: float, b_fs: float
 ) -> SlewResult:
-    hand = replace(system, master=system.master.replace(
-        K5=system.master.K5 + s.hand_stiffness, B5=system.master.B5 + s.hand_damping))
+    hand = system.with_port_load("master", s.hand_stiffness, s.hand_damping)
     auto = _auto_hold(_decay_rate(hand, gains))
     cruise = auto if s.cruise is None else s.cruise
     hold = cruise if s.hold is None else s.hold
@@ -480,8 +480,8 @@ def wall_trial(
     reach = travel * s.forces[1] / s.forces[0]
     if math.isfinite(travel) and reach > s.gap > _GAP_SHARE * travel:
         s = replace(s, gap=_GAP_SHARE * travel)
-    stiff = replace(system, slave=system.slave.replace(
-        Ke=system.slave.Ke + kw, B6=system.slave.B6 + bw))
+    slave = system.device("slave")
+    stiff = system.in_contact(slave.parameter("Ke") + kw, slave.parameter("B6") + bw)
     hold = _auto_hold(_decay_rate(stiff, gains)) if s.hold is None else s.hold
     s = replace(s, hold=hold)
     approach = _approach_time(s, fs.stiffness, fs.drag, fs.mass)

@@ -224,7 +224,8 @@ def verify(
     slew_res: SlewResult | None = None
     wall_res: WallResult | None = None
     outputs = {o.name for o in loop.outputs}
-    movable = isinstance(system, Teleoperator) and system.master_order != 3 and system.slave_order != 3
+    movable = isinstance(system, Teleoperator) and not any(
+        system.device(side).port_fixed for side in ("master", "slave"))
     if movable and {"x_h", "v_h", "x_e", "v_e"} <= outputs:
         slew_res = slew_trial(system, g, slew, fs.stiffness, fs.drag)  # type: ignore[arg-type]
         wall_res = wall_trial(system, g, wall, fs, float(ratio) if ratio is not None else math.nan,  # type: ignore[arg-type]

@@ -20,6 +20,7 @@ from ...models.system import GAIN_UNITS, System, as_loop
 from ...params import PARAM_INFO
 from ..crossings import Crossing, StabilityLimits
 from ..locus import sort_branches
+from ..margins import gain_unit
 from .roots import (
     _M,
     Array,
@@ -117,7 +118,7 @@ def delay_limits(
                 intervals.append((a, b))
     label = names[0] if len(names) == 1 else " = ".join(names)
     base = names[0].rpartition(".")[2]
-    unit = GAIN_UNITS.get(base) or PARAM_INFO.get(base, ("",))[0]
+    unit = gain_unit(system, names[0]) if base in GAIN_UNITS else PARAM_INFO.get(base, ("",))[0]
     return StabilityLimits(label, unit, float(low), float(high), tuple(found), tuple(intervals))
 
 
@@ -180,7 +181,8 @@ def delay_locus(
         Rightmost roots kept at each value.
     """
     loop = as_loop(system, at)
-    limits = delay_limits(loop, vary, low, high)
+    # the system, not the loop, names the gains' units (a loop does not carry its controls')
+    limits = delay_limits(system, vary, low, high, gains=at)
     names = _names(loop, vary)
     A0, A1, terms0, terms1 = _standard_affine(loop, names)
     if gains is None:

@@ -108,8 +108,9 @@ def prepare(
     if loop.descriptor:
         raise RequestError(
             "the loop has a feedthrough from the controls to the measurements (a second-order "
-            "effector's force sensor), so it is not affine in the gains in standard form; the "
-            "LMI design needs effectors of order 5 or 3"
+            "effector's force sensor, or a device whose measured outputs feed through from its "
+            "command), so it is not affine in the gains in standard form; the LMI design needs "
+            "effectors of order 5 or 3, or devices without that feedthrough"
         )
     if inputs is None or outputs is None:
         if not isinstance(system, Teleoperator):

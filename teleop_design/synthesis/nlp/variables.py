@@ -117,6 +117,6 @@ def _balance_vector(S: Array) -> Array:
 
 def _with_ke(system: System, ke: float) -> System | None:
     """The system in contact with stiffness ``ke`` (N/m), ``None`` where ``Ke`` does not enter."""
-    order = system.order if isinstance(system, Effector) else system.slave_order
-    return None if order == 3 else system.in_contact(float(ke))
+    device = system.device if isinstance(system, Effector) else system.device("slave")
+    return None if device.port_fixed else system.in_contact(float(ke))
 
