@@ -70,8 +70,14 @@ def is_interrupt(exc: BaseException) -> bool:
 
     An extension module whose initialisation is interrupted (scipy's pybind11 modules) raises
     ``ImportError: initialization failed`` from the ``KeyboardInterrupt``: the user pressed
-    Ctrl-C all the same. Follows ``__cause__`` and ``__context__``.
+    Ctrl-C all the same. Follows ``__cause__`` and ``__context__``. Some lose the interrupt
+    altogether (numpy's C core, interrupted while it imports ``datetime``, raises
+    ``ImportError: PyCapsule_Import could not import module "datetime"`` with no cause): for
+    the command, a SIGINT recorded while it loads (:func:`watch_interrupts_while_loading`)
+    counts too.
     """
+    if _SIGINT_SEEN:
+        return True
     seen: set[int] = set()
     cur: BaseException | None = exc
     while cur is not None and id(cur) not in seen:
@@ -82,6 +88,37 @@ def is_interrupt(exc: BaseException) -> bool:
     return False
 
 
+_SIGINT_SEEN: list[bool] = []
+
+
+def _running_as_command() -> bool:
+    argv0 = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+    orig = list(getattr(sys, "orig_argv", []))
+    as_module = any(a == "-m" and b == "teleop_design" for a, b in zip(orig, orig[1:]))
+    return argv0 == "teleop-design" or as_module
+
+
+def watch_interrupts_while_loading() -> None:
+    """For the ``teleop-design`` command only (never a user's program): record every SIGINT
+    (then raise ``KeyboardInterrupt`` as Python's own handler does), so that an interrupt an
+    extension module's initialisation turns into an unrelated ``ImportError`` is still known
+    (:func:`is_interrupt`). Installed where the package starts loading, before numpy, in the
+    main thread, and only over Python's default handler."""
+    import signal
+    import threading
+
+    if not _running_as_command() or threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        return
+
+    def record(signum: int, frame: object) -> None:
+        _SIGINT_SEEN.append(True)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, record)
+
+
 def interrupted_while_loading() -> None:
     """Ctrl-C while the modules load: end the ``teleop-design`` command with one line and
     status 130. In any other program (a library import) it returns, and the caller re-raises
@@ -90,9 +127,9 @@ def interrupted_while_loading() -> None:
     Called from the ``except KeyboardInterrupt`` around the imports of ``teleop_design`` and
     of its command module, which load numpy and scipy for most of a second.
     """
-    argv0 = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
-    orig = list(getattr(sys, "orig_argv", []))
-    as_module = any(a == "-m" and b == "teleop_design" for a, b in zip(orig, orig[1:]))
-    if argv0 == "teleop-design" or as_module:
+    if _running_as_command():
         sys.stderr.write("teleop-design: interrupted\n")
         raise SystemExit(130) from None
+
+
+watch_interrupts_while_loading()
