@@ -607,3 +607,36 @@ def test_design_scenarios_of_a_state_space_side() -> None:
     ]:
         err = _error(SS_TELEOP + _DESIGN + f"params = {params}\n")
         assert err.key == key and words in err.message, str(err)
+
+
+def test_a_force_gain_design_variable_without_a_force_sensor_names_its_file_key():
+    """A design variable Kf on a side whose device declares no force port is refused where the
+    [design] table is read, naming the variable's key (tied: the plain name)."""
+    side = """
+[system]
+kind = "teleoperator"
+[system.master]
+model = "statespace"
+A = [[0.0, 1.0], [0.0, -10.0]]
+B = [[0.0, 0.0], [50.0, 5.0]]
+C = [[1.0, 0.0]]
+inputs = ["i", "F_hand"]
+outputs = ["x"]
+units = { i = "A" }
+[system.master.ports]
+command = "i"
+position = "x"
+interaction_force = "F_hand"
+interaction_position = "x"
+[design]
+method = "nlp"
+points = 3
+objectives = ["intersystem_stiffness", "drag"]
+[design.variables]
+"""
+    exc = _error(side + '"master.Kf" = { low = 0.001, high = 0.1 }\n')
+    assert exc.key == "design.variables.master.Kf" and "force sensor" in str(exc)
+    exc = _error(side + "Kf = { low = 0.001, high = 0.1, tied = true }\n")
+    assert exc.key == "design.variables.Kf"
+    # the slave (Table 1) has one: its own Kf is a valid variable
+    parse_problem(side + '"slave.Kf" = { low = 0.001, high = 0.1 }\n', "p.toml")

@@ -11,7 +11,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import replace
 from typing import Any
 
-from ..errors import ModelError, ParameterError, ProblemFileError
+from ..errors import ModelError, ParameterError, ProblemFileError, RequestError
 from ..models.system import GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, Params, suggest
 from ..ranges import DESIGN_RANGES, GAIN_RANGES
@@ -78,8 +78,11 @@ def parse_design(
     ratio = _force_reflection(table, system, variables, err)
     constraints = _constraints(table, system, err)
     scenarios = _scenarios(table, system, err)
-    return DesignSpec(method, points, (objectives[0], objectives[1]), tuple(variables),
-                      constraints, tuple(scenarios), dict(base_gains), ratio)
+    try:
+        return DesignSpec(method, points, (objectives[0], objectives[1]), tuple(variables),
+                          constraints, tuple(scenarios), dict(base_gains), ratio)
+    except RequestError as exc:  # a check across tables (a force gain without a sensor)
+        raise err(exc.key or "design", str(exc)) from None
 
 
 def _variables(table: Mapping[str, Any], system: System, err: _Err) -> list[Variable]:
