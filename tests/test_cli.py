@@ -959,26 +959,10 @@ def test_a_full_disk_is_one_line_and_status_2() -> None:
 PROBLEMS = ROOT / "teleop_design" / "problems"
 
 # A mass-damper slave (dx/dt = v, dv/dt = -2 v + 3 u + 0.5 F_port), commanded in A, without
-# a velocity or force sensor.
-SS_SLAVE = '''[system]
-kind = "teleoperator"
-[system.slave]
-model = "statespace"
-A = [[0.0, 1.0], [0.0, -2.0]]
-B = [[0.0, 0.0], [3.0, 0.5]]
-C = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]
-inputs = ["u", "F_port"]
-outputs = ["x", "v", "x_port", "v_port"]
-units = { u = "A" }
-[system.slave.ports]
-command = "u"
-position = "x"
-interaction_force = "F_port"
-interaction_position = "x_port"
-interaction_velocity = "v_port"
-[gains.slave]
-Kp = 100.0
-'''
+# a velocity or force sensor (tests/data/statespace_slave.toml, shared with the file tests).
+SS_SLAVE = ('[system]\nkind = "teleoperator"\n'
+            + (Path(__file__).resolve().parent / "data" / "statespace_slave.toml").read_text()
+            + "[gains.slave]\nKp = 100.0\n")
 
 
 def _write_problem(tmp_path: Path, text: str, name: str = "p.toml") -> Path:

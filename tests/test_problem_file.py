@@ -386,23 +386,8 @@ def test_deep_nesting_and_huge_integers_are_file_errors_naming_the_key() -> None
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "teleop_design" / "problems"
 
-# A mass-damper slave (dx/dt = v, dv/dt = -2 v + 3 u + 0.5 F_port) commanded in A, without a
-# velocity or force sensor.
-SLAVE_SS = '''[system.slave]
-model = "statespace"
-A = [[0.0, 1.0], [0.0, -2.0]]
-B = [[0.0, 0.0], [3.0, 0.5]]
-C = [[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0]]
-inputs = ["u", "F_port"]
-outputs = ["x", "v", "x_port", "v_port"]
-units = { u = "A" }
-[system.slave.ports]
-command = "u"
-position = "x"
-interaction_force = "F_port"
-interaction_position = "x_port"
-interaction_velocity = "v_port"
-'''
+# A mass-damper slave commanded in A, without a velocity or force sensor (the shared table).
+SLAVE_SS = (Path(__file__).resolve().parent / "data" / "statespace_slave.toml").read_text()
 SS_TELEOP = TELEOP + SLAVE_SS + "[gains.slave]\nKp = 100.0\n"
 SS_EFFECTOR = EFFECTOR + SLAVE_SS.replace("system.slave", "system.device") + "[gains]\nKp = 100.0\n"
 
