@@ -29,7 +29,7 @@ from .._args import check_mapping, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
-from ..models.system import GAIN_UNITS, Effector, System, Teleoperator, as_loop
+from ..models.system import System, Teleoperator, as_loop, gain_unit
 from .crossings import StabilityLimits, stability_limits
 from .path import Path, path_along
 from .poles import damping, spectrum
@@ -45,27 +45,11 @@ __all__ = [
     "scale_path",
     "common_gain_margin",
     "margins",
-    "gain_unit",
 ]
 
 DELAY_SEARCH = 4.0
 """Default multiple of the nominal value up to which gain crossings are searched with exact
 delays (the search costs seconds per gain: its frequency bound grows with the range)."""
-
-
-def gain_unit(system: System | ClosedLoop, name: str) -> str:
-    """The unit of gain ``name`` (``"master.Kp"``, ``"Kp"``): its side's command unit per m,
-    N or m/s (``"V/m"`` for a Table 1 side, ``"A/m"`` for a current-commanded device).
-
-    A :class:`ClosedLoop` does not carry its controls' units: for one, the Table 1 units
-    (:data:`~teleop_design.models.GAIN_UNITS`). A name that is not a gain has no unit (``""``).
-    """
-    if isinstance(system, (Effector, Teleoperator)):
-        try:
-            return system.gain_unit(name)
-        except RequestError:
-            return ""
-    return GAIN_UNITS.get(name.rpartition(".")[2], "")
 
 
 def _poles(loop: ClosedLoop) -> tuple[np.ndarray, float]:

@@ -259,7 +259,6 @@ def _loop_path(loop: ClosedLoop, vary: str) -> Path:
             f"gains ({', '.join(known)}); a parameter is varied on the system",
             key="vary",
         )
-    base = vary.rpartition(".")[2]
     return _gain_path(loop, vary, names, loop.gain_unit(vary))
 
 

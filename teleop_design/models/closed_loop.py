@@ -212,9 +212,8 @@ class ClosedLoop:
         tied = f"master.{name}"
         if tied in self.gain_units:
             return self.gain_units[tied]
-        from .system import GAIN_UNITS
-
-        return GAIN_UNITS.get(name.rpartition(".")[2], "")
+        per = _PER.get(name.rpartition(".")[2])
+        return "V" + per if per else ""  # a loop built without its controls: Table 1's
 
     @property
     def gain_names(self) -> tuple[str, ...]:

@@ -27,7 +27,7 @@ from .closed_loop import ClosedLoop, DelayedTerm, LoopPlant, close_loop
 from .device import Device, Table1Device, as_device
 from .lti import Block, Signal
 
-__all__ = ["Effector", "Teleoperator", "System", "GAINS", "CHANNELS", "as_loop"]
+__all__ = ["Effector", "Teleoperator", "System", "GAINS", "CHANNELS", "as_loop", "gain_unit"]
 
 GAINS: tuple[str, ...] = ("Kp", "Kf", "Kd")
 """The gains of one side: position (V/m), force (V/N), velocity (V·s/m)."""
@@ -559,3 +559,16 @@ def as_loop(system: System | ClosedLoop, gains: Mapping[str, float] | None = Non
             key="gains",
         )
     return system.closed_loop(gains)
+
+
+def gain_unit(system: System | ClosedLoop, name: str) -> str:
+    """The unit of gain ``name`` (``"master.Kp"``, ``"Kp"``): its side's command unit per m,
+    N or m/s (``"V/m"`` for a Table 1 side, ``"A/m"`` for a current-commanded device), for a
+    system or a closed loop (which keeps its controls' units). A name that is not a gain has
+    no unit (``""``)."""
+    if isinstance(system, ClosedLoop):
+        return system.gain_unit(name)
+    try:
+        return system.gain_unit(name)
+    except RequestError:
+        return ""

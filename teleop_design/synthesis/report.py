@@ -20,10 +20,9 @@ import numpy as np
 
 from .. import __version__
 from .._markdown import table as _table
-from ..analysis.margins import gain_unit
 from ..errors import RequestError
 from ..models.device import Table1Device
-from ..models.system import GAIN_UNITS, Effector, System, Teleoperator
+from ..models.system import GAIN_UNITS, Effector, System, Teleoperator, gain_unit
 from ..params import PARAM_INFO, PRESETS
 from .api import DesignResult
 from .figures import ReportData

@@ -16,11 +16,10 @@ import numpy as np
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
 from ...models.closed_loop import ClosedLoop
-from ...models.system import GAIN_UNITS, System, as_loop
+from ...models.system import GAIN_UNITS, System, as_loop, gain_unit
 from ...params import PARAM_INFO
 from ..crossings import Crossing, StabilityLimits
 from ..locus import sort_branches
-from ..margins import gain_unit
 from .roots import (
     _M,
     Array,
