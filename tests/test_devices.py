@@ -772,3 +772,17 @@ def test_a_pair_with_no_spring_to_ground_has_one_named_drift_mode():
     held = tel.with_port_load("master", 200.0, 5.0)
     assert held.closed_loop(gains).drift_modes().shape[1] == 0
     assert spectrum(held, gains).stability == "stable"
+
+
+@pytest.mark.parametrize("channel", [Channel("pade", 1e-3, 10), Channel("delay", 2e-3),
+                                     Channel("lag", 1e-2)], ids=["pade10", "delay", "lag"])
+def test_drift_is_found_through_every_channel_and_never_invented(channel):
+    """The common displacement of a K5 = 0 pair stays a drift through any channel (at s = 0 a
+    delay factor is 1 and a Padé or lag channel passes a constant unchanged), and the paper's
+    pair (K5 = 113.2 N/m to ground on both sides) has none: a [10/10] Padé channel of 1 ms, whose
+    coefficients span tens of decades, once showed eight false drift directions."""
+    gains = {"master.Kp": 1000.0, "slave.Kp": 1000.0}
+    p = Params().replace({"K5": 0.0})
+    assert Teleoperator(master=p, slave=p).with_channels(channel).closed_loop(
+        gains).drift_modes().shape[1] == 1
+    assert Teleoperator().with_channels(channel).closed_loop(gains).drift_modes().shape[1] == 0

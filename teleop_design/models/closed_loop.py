@@ -232,37 +232,36 @@ class ClosedLoop:
 
     def drift_modes(self) -> Array:
         """An orthonormal basis (columns, in the realized states) of the loop's *free drift*:
-        the states ``r`` with ``A r = 0`` for every gain and every delay (``A_0``, each gain's
-        ``A_i`` and each delayed term annihilate it), so a pole at ``s = 0`` that no gain or
-        delay moves. A pair with no spring to ground on either side's port has one: master and
+        the states ``r`` with ``(A + Σ_τ A_τ) r = 0`` for every gain (the constant part and each
+        gain's term annihilate it; at ``s = 0`` every delay factor is 1), so a pole at ``s = 0``
+        that no gain or delay moves. A pair with no spring to ground on either side's port has one: master and
         slave displaced together meet no force. Empty (``n x 0``) when there is none, and for
         a loop without gains.
 
-        The rank decision is at ``100 n ε`` of the stacked matrix's norm after scaling its
-        columns to unit norm (the null vector is exact in the model, its singular value is
-        rounding).
+        The null space is that of the stacked matrices after two-sided equilibration (their
+        entries span tens of decades: a Padé channel's reach (1/T)^m), at ``100 n ε``
+        (:func:`_exact_null_space`): a drift is exact in the model, its singular value
+        rounding.
         """
         n = self.n_dynamic
         if not any(np.any(t) for t in self.A.terms.values()):
             return np.zeros((n, 0))  # no gain: "no gain moves it" says nothing
-        mats = [self.A.const, *self.A.terms.values()]
+        # at s = 0 every delay factor is 1: the drift annihilates A + Σ A_τ, term by term
+        total = self.A
         for d in self.delayed:
-            mats += [d.matrix.const, *d.matrix.terms.values()]
-        M = np.vstack(mats)
-        scale = np.linalg.norm(M, axis=0)
-        scale[scale == 0] = 1.0
-        Ms = M / scale
-        _, sv, vt = np.linalg.svd(Ms)
-        tol = 100 * M.shape[1] * np.finfo(float).eps * (sv[0] if sv.size else 1.0)
-        rank = int(np.sum(sv > tol))
-        null = (vt[rank:].T / scale[:, None])  # back to the loop's coordinates
+            total = total + d.matrix
+        M = np.vstack([total.const, *total.terms.values()])
+        M = M[np.any(M != 0, axis=1)]
+        null = _exact_null_space(M)
         if null.shape[1] == 0:
             return np.zeros((n, 0))
         # Drift lives in the differential states (an algebraic part would not be a pole).
-        if null.shape[0] > n and np.any(np.abs(null[n:]) > 1e-12 * np.abs(null).max()):
+        if null.shape[0] > n:
             keep = [j for j in range(null.shape[1])
                     if np.all(np.abs(null[n:, j]) <= 1e-12 * np.abs(null[:, j]).max())]
             null = null[:, keep]
+            if null.shape[1] == 0:
+                return np.zeros((n, 0))
         q, _ = np.linalg.qr(null[:n])
         return q
 
@@ -490,6 +489,32 @@ def close_loop(plant: LoopPlant, gains: Mapping[str, float]) -> ClosedLoop:
 
 
 _PER = {"Kp": "/m", "Kf": "/N", "Kd": "·s/m"}
+
+
+def _exact_null_space(M: Array) -> Array:
+    """Columns spanning the vectors ``r`` with ``M r = 0`` exactly in the model: the SVD of the
+    Ruiz-equilibrated ``M`` (rows and columns scaled to unit max norm), rank at ``100 n ε``.
+
+    Without the equilibration a [10/10] Padé channel of 1 ms (coefficients over tens of decades)
+    shows eight false null directions; with it its smallest singular value is 7e-5 of the
+    largest, while a true drift's is rounding (1e-16)."""
+    m, n = M.shape
+    if m == 0:
+        return np.eye(n)
+    r_scale, c_scale = np.ones(m), np.ones(n)
+    S = np.abs(M)
+    for _ in range(30):  # Ruiz: rows and columns to unit max norm
+        rows = np.sqrt(np.max(S * c_scale[None, :] * r_scale[:, None], axis=1))
+        rows[rows == 0] = 1.0
+        r_scale /= rows
+        cols = np.sqrt(np.max(S * c_scale[None, :] * r_scale[:, None], axis=0))
+        cols[cols == 0] = 1.0
+        c_scale /= cols
+    Ms = M * r_scale[:, None] * c_scale[None, :]
+    _, sv, vt = np.linalg.svd(Ms)
+    eps = np.finfo(float).eps
+    rank = int(np.sum(sv > 100 * n * eps * (sv[0] if sv.size else 1.0)))
+    return vt[rank:].T * c_scale[:, None]
 
 
 def _gain_units(plant: LoopPlant) -> dict[str, str]:
