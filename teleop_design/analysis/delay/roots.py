@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg as sla
@@ -24,7 +24,10 @@ from ...errors import RequestError
 from ...models.closed_loop import ClosedLoop
 from ...models.system import System, as_loop
 
-__all__ = ["DelayRoots", "characteristic_roots", "delay_spectrum", "MAX_NODES", "MAX_COUNT_PER_STATE"]
+__all__ = [
+    "DelayRoots", "characteristic_roots", "delay_spectrum", "MAX_NODES", "MAX_COUNT_PER_STATE",
+    "DEFAULT_MAX_NODES", "RT_LIMIT", "DENSE_ROWS",
+]
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
@@ -35,6 +38,18 @@ _NODE_EXTRA = 8
 _MIN_NODES = 10
 MAX_NODES = 2000
 """The most collocation nodes ``max_nodes`` may allow (an eigenvalue problem of n·N rows)."""
+DEFAULT_MAX_NODES = 800
+"""Default ``max_nodes``: the rightmost roots of the paper's teleoperator up to about 3.5 s."""
+RT_LIMIT = 2.0e4
+"""The stated limit: ``R(0) τ_max`` at most this (3.9 s at the paper's R ≈ 5165 rad/s).
+
+The completeness check follows ``det M(s)`` along a contour of height ``R``, sampled about
+every ``1/(2 τ_max)`` rad/s; beyond the limit it would take millions of samples."""
+DENSE_ROWS = 400
+"""Collocation matrices with more rows than this are solved by shift-and-invert Arnoldi."""
+_COUNT_BUDGET = 1_500_000  # samples of det M on the completeness contour
+Rule = Literal["rightmost", "full"]
+Solver = Literal["auto", "dense", "arnoldi"]
 
 
 @dataclass(frozen=True)
@@ -53,8 +68,13 @@ class DelayRoots:
     n_nodes
         Chebyshev nodes of the discretization used (0 when there is no delay).
     converged
-        Whether every root's Newton iteration converged and the node rule was met within
-        ``max_nodes``.
+        Whether every root's Newton iteration converged and the set was shown complete
+        within ``max_nodes`` (``check``).
+    check
+        How the set was shown complete: ``"count"`` (the argument principle on ``det M``
+        counts exactly the returned roots right of a line left of them), ``"nodes"``
+        (doubling the nodes gave the same roots, where the contour is too long), ``"rule"``
+        (the full node rule, ``rule="full"``), ``"no delay"``, or ``"unresolved"``.
     """
 
     roots: CArray
@@ -62,6 +82,7 @@ class DelayRoots:
     residuals: Array
     n_nodes: int
     converged: bool
+    check: str = "rule"
 
 
 @with_single_blas_thread
@@ -70,9 +91,11 @@ def characteristic_roots(
     delayed: Terms = (),
     *,
     count: int | None = None,
-    max_nodes: int = 200,
+    max_nodes: int = DEFAULT_MAX_NODES,
     min_nodes: int = _MIN_NODES,
     strict: bool = False,
+    rule: Rule = "rightmost",
+    solver: Solver = "auto",
 ) -> DelayRoots:
     """Rightmost roots of ``det(s I − A − Σ_k A_k e^(−s τ_k)) = 0``.
 
@@ -87,44 +110,107 @@ def characteristic_roots(
         so one more may be returned). Fewer come back where the system has fewer roots (a
         nilpotent delay coupling): when two refinements of the nodes find no new root.
     max_nodes
-        Upper bound on the Chebyshev nodes; beyond it the result says ``converged=False``.
+        Upper bound on the Chebyshev nodes (10 to 2000); beyond it the result says
+        ``converged=False``.
     min_nodes
-        Lower bound on the nodes (to check the node rule with more nodes than it asks for).
+        Lower bound on the nodes (to check the result with more nodes than it asks for).
     strict
-        Raise where the node rule for the roots right of the axis already needs more than
-        ``max_nodes`` (the delay is too long for the loop's rates: ``R(0) τ_max > (max_nodes
-        − 8) / 1.5``) instead of returning ``converged=False`` after the work.
+        Raise where the delay is beyond the method's stated limit (``R(0) τ_max`` above
+        :data:`RT_LIMIT`, ``docs/delay.md``), or where the rightmost roots still need more
+        than ``max_nodes`` nodes, instead of returning ``converged=False``.
+    rule
+        ``"rightmost"`` (default): nodes doubled from ``min_nodes`` until the roots found
+        are all the roots right of a line left of them (argument principle on the exact
+        ``det M(s)``; where that contour is too long, until two node counts give the same
+        roots); ``"full"``: the node rule ``N = ceil(1.5 R(α) τ_max) + 8`` that resolves
+        every root of modulus up to the bound ``R(α)`` (``docs/delay.md``).
+    solver
+        The eigensolver of the collocation matrix: ``"dense"`` (LAPACK), ``"arnoldi"``
+        (shift-and-invert Arnoldi, ARPACK, with shifts along the imaginary axis and the
+        structured inverse of ``docs/delay.md``), ``"auto"`` (dense up to
+        :data:`DENSE_ROWS` rows). The roots do not depend on it: each is refined by
+        Newton's method on the exact characteristic matrix.
+
+    Returns
+    -------
+    DelayRoots
+        ``check`` says how completeness was established.
 
     Raises
     ------
     RequestError
         Matrices of the wrong shape, non-finite entries, or a negative delay; ``count`` not
-        an integer from 1 to ``10 n`` (``key="count"``); with ``strict``, a delay beyond the
-        stated limit (``key="channel.T"``).
+        an integer from 1 to ``10 n`` (``key="count"``); a bad ``rule`` or ``solver``; with
+        ``strict``, a delay beyond the stated limit (``key="channel.T"``).
     """
     A, terms = _check_terms(A, delayed)
     n = A.shape[0]
     want, max_nodes = _check_counts(n, count, max_nodes, min_nodes)
+    if rule not in ("rightmost", "full"):
+        raise RequestError(f"rule must be 'rightmost' or 'full', got {rule!r}", key="rule")
+    if solver not in ("auto", "dense", "arnoldi"):
+        raise RequestError(
+            f"solver must be 'auto', 'dense' or 'arnoldi', got {solver!r}", key="solver"
+        )
     A0 = A + sum((M for t, M in terms if t == 0), np.zeros_like(A))
     terms = [(t, M) for t, M in terms if t > 0 and np.any(M)]
     if n == 0:
-        return DelayRoots(np.zeros(0, complex), -math.inf, np.zeros(0), 0, True)
+        return DelayRoots(np.zeros(0, complex), -math.inf, np.zeros(0), 0, True, "no delay")
     A0, terms, _ = _balance(A0, terms)
     if not terms:
         w = np.linalg.eigvals(A0)
         w = w[np.lexsort((-w.imag, -w.real))][: min(want, n)]
         w = _complete_pairs(w, np.linalg.eigvals(A0))
         res = np.array([_backward_error(A0, [], s, _null_vector(A0, [], s)) for s in w])
-        return DelayRoots(w, float(np.max(w.real)), res, 0, True)
+        return DelayRoots(w, float(np.max(w.real)), res, 0, True, "no delay")
     tau_max = max(t for t, _ in terms)
     R0 = _radius(A0, terms, 0.0)
     if strict:
         _check_resolvable(R0, tau_max, max_nodes, "the loop has")
+    if rule == "full":
+        return _full_rule(A0, terms, want, R0, tau_max, min_nodes, max_nodes, solver, strict)
+    N = max(min_nodes, _MIN_NODES)
+    previous: CArray | None = None
+    roots, res, ok, check = np.zeros(0, complex), np.zeros(0), False, "unresolved"
+    while True:
+        roots, res, ok, next_re = _roots_at(A0, terms, N, want, solver)
+        check = "unresolved"
+        if roots.size:
+            alpha = _count_line(roots, next_re)
+            got = _count_right(A0, terms, alpha, _radius(A0, terms, alpha))
+            if got is not None:
+                if got == int(np.sum(roots.real > alpha)):
+                    check = "count"
+                    break
+            elif previous is not None and _same(previous, roots):
+                check = "nodes"
+                break
+        previous = roots
+        if N >= max_nodes:
+            break
+        N = min(2 * N, max_nodes)
+    converged = ok and check != "unresolved" and roots.size > 0
+    if strict and not converged and N >= max_nodes:
+        raise RequestError(
+            f"the rightmost characteristic roots of this exact delay of {tau_max:.4g} s are not "
+            f"resolved with the limit of {max_nodes} collocation nodes; model the delay with a "
+            "'pade' channel",
+            key="channel.T",
+        )
+    sa = float(np.max(roots.real)) if roots.size else math.nan
+    return DelayRoots(roots, sa, res, N, bool(converged), check)
+
+
+def _full_rule(
+    A0: Array, terms: Terms, want: int, R0: float, tau_max: float, min_nodes: int,
+    max_nodes: int, solver: str, strict: bool,
+) -> DelayRoots:
+    """The node rule ``N = ceil(1.5 R(α) τ_max) + 8`` (every root up to ``R(α)`` resolved)."""
     N = min(max(_nodes(R0, tau_max), min_nodes), max_nodes)
     short = 0
     previous = -1
     while True:
-        roots, res, ok = _roots_at(A0, terms, N, want)
+        roots, res, ok, _ = _roots_at(A0, terms, N, want, solver)
         if roots.size >= want:
             needed = _nodes(_radius(A0, terms, min(float(np.min(roots.real)), 0.0)), tau_max)
         else:
@@ -141,7 +227,7 @@ def characteristic_roots(
         N = min(needed, max_nodes)
     converged = ok and needed <= N and roots.size > 0
     sa = float(np.max(roots.real)) if roots.size else math.nan
-    return DelayRoots(roots, sa, res, N, bool(converged))
+    return DelayRoots(roots, sa, res, N, bool(converged), "rule" if converged else "unresolved")
 
 
 @with_single_blas_thread
@@ -250,29 +336,24 @@ MAX_COUNT_PER_STATE = 10
 
 
 def _check_resolvable(R: float, tau_max: float, max_nodes: int, what: str) -> None:
-    """Refuse a delay system the collocation cannot resolve within ``max_nodes`` nodes.
+    """Refuse a delay system beyond the method's stated limit ``R(0) τ_max ≤ RT_LIMIT``.
 
-    Every root right of the imaginary axis lies in ``|s| ≤ R``; resolving them takes
-    ``N = ceil(1.5 R τ_max) + 8`` nodes (module docstring), so the method's stated limit is
-    ``R τ_max ≤ (max_nodes − 8) / 1.5`` (128 at the default 200 nodes). Beyond it the roots
-    would be guessed from an unresolved discretization, and every analysis built on them
-    would spend minutes on generators of size ``n (N + 1)``.
+    Every root right of the imaginary axis lies in ``|s| ≤ R``; showing that no root there
+    is missed follows ``det M(s)`` up to that height (``docs/delay.md``), about
+    ``4 R τ_max`` samples. ``max_nodes`` is kept for the message.
 
     Raises
     ------
     RequestError
         ``key="channel.T"``: the delay (with the loop's largest rates) is too long.
     """
-    need = _NODE_FACTOR * R * tau_max + _NODE_EXTRA
-    if math.isfinite(need) and _nodes(R, tau_max) <= max_nodes:
+    if math.isfinite(R * tau_max) and R * tau_max <= RT_LIMIT:
         return
-    limit = (max_nodes - _NODE_EXTRA) / _NODE_FACTOR
     raise RequestError(
         f"an exact delay of {tau_max:.4g} s is beyond what the characteristic roots can be "
-        f"resolved for: {what} rates up to R = {R:.4g} rad/s, and R·τ = {R * tau_max:.4g} would "
-        f"need {need:.3g} collocation nodes, more than the limit of {max_nodes} (R·τ at most "
-        f"{limit:.4g}, here a delay of at most {limit / R:.3g} s); model a longer delay with a "
-        "'pade' channel",
+        f"resolved for: {what} rates up to R = {R:.4g} rad/s, and R·τ = {R * tau_max:.4g} is "
+        f"beyond the stated limit of {RT_LIMIT:.4g} (here a delay of at most "
+        f"{RT_LIMIT / R:.3g} s); model a longer delay with a 'pade' channel",
         key="channel.T",
     )
 
@@ -395,23 +476,33 @@ def _complete_pairs(w: CArray, pool: CArray) -> CArray:
     return w
 
 
-def _roots_at(A: Array, terms: Terms, N: int, want: int) -> tuple[CArray, Array, bool]:
+def _roots_at(
+    A: Array, terms: Terms, N: int, want: int, solver: str = "auto"
+) -> tuple[CArray, Array, bool, float | None]:
     """Refined rightmost roots from the collocation with ``N`` nodes.
 
     The resolved eigenvalues (``|λ| τ_max ≤ 0.7 N``) of the upper half-plane are refined
     from the right until ``want`` roots (conjugates counted) are in hand and the next
     eigenvalue lies left of all of them; a Newton iteration that fails is dropped, one that
-    converges elsewhere still gives a true root.
+    converges elsewhere still gives a true root. Also returns the real part of the first
+    resolved eigenvalue left of the roots kept (``None`` if there is none): the count line
+    goes between them.
     """
-    lam = np.linalg.eigvals(_generator(A, terms, N))
     tau_max = max(t for t, _ in terms)
+    n = A.shape[0]
+    if solver == "dense" or (solver == "auto" and n * (N + 1) <= DENSE_ROWS):
+        lam = np.linalg.eigvals(_generator(A, terms, N))
+    else:
+        lam = _arnoldi_eigs(A, terms, N, want)
     keep = (np.abs(lam) * tau_max <= 0.7 * N) & (lam.imag >= -1e-9 * np.abs(lam))
     idx = np.flatnonzero(keep)
     idx = idx[np.lexsort((-lam[idx].imag, -lam[idx].real))]
     found: list[tuple[complex, CArray]] = []
     total = 0
+    next_re: float | None = None
     for i in idx:
         if total >= want and lam[i].real < min(z.real for z, _ in found) - 1e-9 * abs(lam[i]):
+            next_re = float(lam[i].real)
             break
         s0 = complex(lam[i])
         if abs(s0.imag) <= 1e-9 * abs(s0):
@@ -447,5 +538,157 @@ def _roots_at(A: Array, terms: Terms, N: int, want: int) -> tuple[CArray, Array,
     k = min(want, roots.size)
     if 0 < k < roots.size and roots[k - 1].imag > 0:
         k += 1  # keep the pair whole
+    if 0 < k < roots.size:
+        # a root refined from further left than the ones kept: the line goes right of it
+        cut = float(roots[k].real)
+        next_re = cut if next_re is None else max(next_re, cut)
     roots, resid = roots[:k], resid[:k]
-    return roots, resid, bool(np.all(resid <= 1e-10))
+    return roots, resid, bool(np.all(resid <= 1e-10)), next_re
+
+
+def _same(a: CArray, b: CArray) -> bool:
+    """The same roots, each to 1e-10 relative (both Newton-refined to about 1e-15)."""
+    if a.size != b.size:
+        return False
+    return all(np.min(np.abs(b - z)) <= 1e-10 * max(abs(z), 1.0) for z in a)
+
+
+def _count_line(roots: CArray, next_re: float | None) -> float:
+    """The line ``Re s = α`` of the completeness count: halfway between the leftmost root
+    kept and the next eigenvalue left of it (or a little left where there is none)."""
+    lo = float(np.min(roots.real))
+    gap = 1e-3 * max(1.0, float(np.max(np.abs(roots))))
+    if next_re is None or not next_re < lo:
+        return lo - gap
+    return 0.5 * (lo + max(next_re, lo - 10 * gap))
+
+
+def _det_phase(A: Array, terms: Terms, s: CArray) -> CArray:
+    """``det M(s) / |det M(s)|`` at every point of ``s`` (in chunks)."""
+    n = A.shape[0]
+    out = np.empty(s.size, complex)
+    eye = np.eye(n)
+    for a in range(0, s.size, 20000):
+        z = s[a:a + 20000]
+        M = z[:, None, None] * eye - A
+        for t, Ak in terms:
+            M = M - np.exp(-z * t)[:, None, None] * Ak
+        out[a:a + 20000] = np.linalg.slogdet(M)[0]
+    return out
+
+
+def _count_right(
+    A: Array, terms: Terms, alpha: float, R: float, budget: int = _COUNT_BUDGET
+) -> int | None:
+    """Roots of ``det M`` with ``Re s > α`` (the argument principle), or ``None`` where the
+    contour would take more than ``budget`` samples or cannot be followed.
+
+    Every such root lies in ``|s| ≤ R``; the contour is the rectangle
+    ``[α, R'] × [−R', R']`` (``R' = 1.02 R + 1``), and since ``det M(s̄)`` is the conjugate of
+    ``det M(s)`` the half from ``R'`` up, across and down to ``α`` turns by ``π`` per root.
+    Each side is sampled about every ``1/(2 τ_max)`` rad/s, and halved wherever the phase
+    turns by more than 0.5 rad between two samples (``docs/delay.md``).
+    """
+    tau_max = max(t for t, _ in terms)
+    H = 1.02 * R + 1.0
+    right = max(H, alpha + 1.0)
+    if not (math.isfinite(H) and math.isfinite(alpha)):
+        return None
+    h = 0.5 / tau_max
+    # (start, end, samples) of each side in order. Only the left side meets e^(−sτ) turning
+    # at full speed near the roots; on the others |e^(−sτ)| decays or is constant and
+    # |s| > R, so a coarse start is refined where needed.
+    sides = [
+        (complex(right, 0.0), complex(right, H), 256),
+        (complex(right, H), complex(alpha, H), 256),
+        (complex(alpha, H), complex(alpha, 0.0), max(256, math.ceil(H / h))),
+    ]
+    pieces = []
+    for a, b, m in sides:
+        pieces.append(np.linspace(0.0, 1.0, m + 1)[:-1] * (b - a) + a)
+    s = np.r_[np.concatenate(pieces), complex(alpha, 0.0)]
+    if s.size > budget:
+        return None
+    f = _det_phase(A, terms, s)
+    for _ in range(40):
+        if not np.all(np.isfinite(f)) or np.any(f == 0):
+            return None
+        step = np.angle(f[1:] / f[:-1])
+        bad = np.flatnonzero(np.abs(step) > 0.5)
+        if bad.size == 0:
+            return int(round(float(np.sum(step)) / math.pi))
+        if s.size + bad.size > budget:
+            return None
+        mid = 0.5 * (s[bad] + s[bad + 1])
+        fm = _det_phase(A, terms, mid)
+        s = np.insert(s, bad + 1, mid)
+        f = np.insert(f, bad + 1, fm)
+    return None
+
+
+def _arnoldi_eigs(A: Array, terms: Terms, N: int, want: int) -> CArray:
+    """Eigenvalues of the collocation matrix near the imaginary axis in the resolved band
+    ``|λ| ≤ 0.7 N / τ_max``, by shift-and-invert Arnoldi (ARPACK) at shifts ``σ = x₀ + jω``.
+
+    ``(G − σ I)⁻¹`` is applied with one ``N × N`` scalar LU and one ``n × n`` solve per shift:
+    the last ``N`` block rows of ``G − σ I`` are ``(c D₁ − σ) ⊗ I`` with ``c = 2/τ_max``
+    (``docs/delay.md``). Each shift finds the ``k`` eigenvalues nearest it, so every
+    eigenvalue within the ``k``-th one's distance; the next shift is placed that far up.
+    """
+    from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
+
+    n = A.shape[0]
+    tau_max = max(t for t, _ in terms)
+    x, D = _cheb(N)
+    c = 2.0 / tau_max
+    top = np.zeros((N + 1, n, n))
+    top[0] += A
+    for t, M in terms:
+        ell = _lagrange(x, 1.0 - 2.0 * t / tau_max)
+        top += ell[:, None, None] * M[None]
+    size = n * (N + 1)
+    band = 0.7 * N / tau_max
+    k = min(max(2 * want + 8, 24), size - 2)
+    D1 = c * D[1:]
+
+    def matvec(v: CArray) -> CArray:
+        X = v.reshape(N + 1, n)
+        out = np.empty_like(X, dtype=complex)
+        out[0] = np.einsum("jab,jb->a", top, X)
+        out[1:] = D1 @ X
+        return out.ravel()
+
+    # x0: right of the rightmost eigenvalue of A + Σ A_k (the roots with low |s| τ) and 0
+    x0 = 0.0
+    found: list[CArray] = []
+    omega = 0.0
+    v0 = np.ones(size, complex) / math.sqrt(size)
+    while omega <= band:
+        sigma = complex(x0, omega)
+        E = D1[:, 1:] - sigma * np.eye(N)
+        lu = sla.lu_factor(E)
+        g = sla.lu_solve(lu, D1[:, 0])
+        K = top[0] - sigma * np.eye(n) - np.einsum("j,jab->ab", g, top[1:])
+        Klu = sla.lu_factor(K)
+
+        def solve(y: CArray, lu=lu, g=g, Klu=Klu, sigma=sigma) -> CArray:
+            Y = y.reshape(N + 1, n)
+            Z = sla.lu_solve(lu, Y[1:], check_finite=False)
+            x0v = sla.lu_solve(Klu, Y[0] - np.einsum("jab,jb->a", top[1:], Z), check_finite=False)
+            out = np.empty((N + 1, n), complex)
+            out[0] = x0v
+            out[1:] = Z - g[:, None] * x0v[None, :]
+            return out.ravel()
+
+        Gop = LinearOperator((size, size), matvec=matvec, dtype=complex)
+        Sop = LinearOperator((size, size), matvec=solve, dtype=complex)
+        try:
+            lam = eigs(Gop, k=k, sigma=sigma, OPinv=Sop, which="LM", v0=v0,
+                       return_eigenvectors=False, tol=1e-8, maxiter=2000)
+        except ArpackNoConvergence as e:
+            lam = e.eigenvalues
+        lam = np.asarray(lam, complex)
+        found.append(lam)
+        r = float(np.max(np.abs(lam - sigma))) if lam.size else 0.0
+        omega += max(r, 1e-3 * band, 1e-12)
+    return np.concatenate(found) if found else np.zeros(0, complex)
