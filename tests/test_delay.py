@@ -518,28 +518,27 @@ def test_unknown_or_non_finite_gains_are_refused():
 
 def test_stated_limit_of_the_collocation_on_a_closed_form():
     """dx/dt = −a x(t − τ): R(0) = a bounds the roots right of the axis, and the stated limit
-    is R(0)·τ ≤ (200 − 8)/1.5 = 128. At aτ = 100 (inside) the rightmost roots are the
-    Lambert-W closed form s = W_0(−aτ)/τ (Newton-refined to a backward error below 1e-10,
-    so 1e-8 relative is safe for this well-separated simple root); at aτ = 200 (outside) a
-    strict call refuses with the delay named, instead of spending minutes on a generator
-    it cannot resolve, and a non-strict call says converged=False."""
+    is R(0)·τ ≤ RT_LIMIT = 2e4 (the completeness contour's length). At aτ = 100 and 200
+    (inside; the old full node rule refused 200) the rightmost roots are the Lambert-W closed
+    form s = W_0(−aτ)/τ (Newton-refined to a backward error below 1e-10, so 1e-8 relative is
+    safe for this well-separated simple root); at aτ = 3e4 (outside) a strict call refuses
+    with the delay named."""
     a = 1.0
-    r = characteristic_roots(np.array([[0.0]]), [(100.0, np.array([[-a]]))], count=2, strict=True)
-    w = complex(lambertw(-a * 100.0, 0)) / 100.0
-    assert r.converged
-    assert r.roots[0] == pytest.approx(complex(w.real, abs(w.imag)), rel=1e-8)
-    with pytest.raises(RequestError, match="limit of 200") as e:
-        characteristic_roots(np.array([[0.0]]), [(200.0, np.array([[-a]]))], strict=True)
+    for tau in (100.0, 200.0):
+        r = characteristic_roots(np.array([[0.0]]), [(tau, np.array([[-a]]))], count=2, strict=True)
+        w = complex(lambertw(-a * tau, 0)) / tau
+        assert r.converged and r.check == "count"
+        assert r.roots[0] == pytest.approx(complex(w.real, abs(w.imag)), rel=1e-8)
+    with pytest.raises(RequestError, match="stated limit of 2e") as e:
+        characteristic_roots(np.array([[0.0]]), [(3e4, np.array([[-a]]))], strict=True)
     assert e.value.key == "channel.T"
-    assert not characteristic_roots(
-        np.array([[0.0]]), [(200.0, np.array([[-a]]))], count=1, max_nodes=60).converged
 
 
 @pytest.mark.parametrize("T", [10.0, 1e6, 1e300])
 def test_long_exact_delays_stop_at_the_stated_limit(T):
     """An exact delay of 10 s (and 1e6, 1e300 s: OverflowError before) on the paper's
-    teleoperator: its rates reach R ≈ 5165 rad/s, so the limit is about 24.8 ms; every
-    analysis of the delay system refuses at once, naming the delay.
+    teleoperator: its rates reach R ≈ 5165 rad/s, so the limit R·τ ≤ 2e4 is about 3.87 s;
+    every analysis of the delay system refuses at once, naming the delay.
     Beyond the channel range (1e4 s, ranges.py) the channel itself refuses; past it
     (beyond_ranges), the analyses still do."""
     from teleop_design.errors import ModelError
@@ -552,7 +551,7 @@ def test_long_exact_delays_stop_at_the_stated_limit(T):
     with beyond_ranges():
         t = _delay_tele(T)
         g = {"master.Kp": 2000.0, "slave.Kp": 2000.0}
-        with pytest.raises(RequestError, match="at most 0.0248 s") as e:
+        with pytest.raises(RequestError, match="at most 3.87 s") as e:
             delay_spectrum(t.closed_loop(g))
         assert e.value.key == "channel.T"
         with pytest.raises(RequestError) as e:
@@ -563,19 +562,92 @@ def test_long_exact_delays_stop_at_the_stated_limit(T):
         assert e.value.key == "channel.T"
 
 
-def test_gains_that_raise_the_rates_past_the_limit_are_refused():
+def test_gains_that_raise_the_rates_are_refused():
     """slave Kp = 1e12 V/m (rates near 4e5 rad/s) or master Kf = −1e4 V/N with a 2 ms delay
-    used to run for minutes; the roots cannot be resolved within 200 nodes there. 1e12 V/m
-    is now outside the gain range (ranges.py): refused naming the gain; the range's end,
-    1e10 V/m, still raises the rates past the delay's limit."""
+    used to run for minutes. 1e12 V/m is outside the gain range (ranges.py): refused naming
+    the gain. At the range's end, 1e10 V/m, R·τ ≈ 800 is inside the stated limit, but the
+    rightmost roots need more nodes than allowed: refused naming the delay."""
     t = _delay_tele(0.002)
     with pytest.raises(RequestError) as e:
         delay_spectrum(t.closed_loop({"slave.Kp": 1e12}))
     assert e.value.key == "slave.Kp"
     for g in ({"slave.Kp": 1e10}, {"master.Kp": 2000.0, "master.Kf": -1e4}):
-        with pytest.raises(RequestError) as e:
-            delay_spectrum(t.closed_loop(g))
+        with pytest.raises(RequestError) as e:  # their rightmost roots need far more nodes
+            delay_spectrum(t.closed_loop(g), count=1, max_nodes=40)
         assert e.value.key == "channel.T"
+
+
+# --------------------------------------------------------------------------- issue 11
+
+
+def _lambert(a: complex, b: float, tau: float, ks=range(-6, 7)) -> np.ndarray:
+    """Roots of s = a + b e^(−sτ) (a scalar x' = a x + b x(t − τ), or one eigen-direction of
+    commuting A, A_d): (s − a) τ e^((s − a)τ) = b τ e^(−aτ), so s = a + W_k(b τ e^(−aτ))/τ,
+    one root per branch k (Corless et al., Adv. Comput. Math. 5, 1996)."""
+    z = b * tau * np.exp(-a * tau)
+    return np.array([a + lambertw(z, k) / tau for k in ks])
+
+
+def _oscillator_system(w: float, eps: float, tau: float) -> tuple[np.ndarray, list]:
+    """Block diagonal: the scalar x' = −x(t − τ) and the 2 x 2 oscillator
+    x' = [[0, w], [−w, 0]] x + ε x(t − τ); A_d = diag(−1, ε, ε) commutes with the block of
+    A, so the roots are the Lambert-W roots of each eigenvalue λ ∈ {0, ±jw}: b = −1 for 0,
+    b = ε for ±jw."""
+    A = np.zeros((3, 3))
+    A[1, 2], A[2, 1] = w, -w
+    return A, [(tau, np.diag([-1.0, eps, eps]))]
+
+
+def _nearest_rel(found: np.ndarray, exact: np.ndarray) -> float:
+    return float(max(np.min(np.abs(exact - z)) / abs(z) for z in found))
+
+
+def test_rightmost_roots_at_a_long_delay_are_the_lambert_w_roots():
+    # x' = a x + b x(t − 1 s): the 9 rightmost roots against the closed form. 1e-10: each
+    # root is Newton-refined on the exact equation to a backward error below 1e-10, and
+    # these simple roots are well conditioned (|M'(s)| ≥ 1), so the forward error is
+    # about 1e-14 relative.
+    for a, b in ((0.0, -1.0), (-0.5, 2.0), (-3.0, -2.5)):
+        r = characteristic_roots(np.array([[a]]), [(1.0, np.array([[b]]))], count=9)
+        assert r.converged and r.check == "count"
+        exact = _lambert(a, b, 1.0, range(-10, 11))
+        assert _nearest_rel(r.roots, exact) <= 1e-10
+        # and they are the rightmost: no branch of the closed form right of the leftmost
+        assert np.sum(exact.real > r.roots.real.min() + 1e-9) <= r.roots.size
+
+
+def test_two_by_two_oscillator_roots_and_the_safeguard():
+    # The oscillator's roots at ±100j + W_0(ε τ e^(∓100jτ))/τ are the rightmost ones
+    # (|ε| < 1: the other branches lie left), at |s| τ = 100: a collocation of 10 nodes
+    # resolves only |s| τ ≤ 7, so the coarse rule alone misses them; the count on det M
+    # catches it and the nodes are doubled until they are found.
+    from teleop_design.analysis.delay.roots import _roots_at
+
+    A, terms = _oscillator_system(100.0, 0.5, 1.0)
+    coarse, _, _, _ = _roots_at(A, terms, 10, 3)
+    assert np.all(np.abs(coarse) < 10.0)  # the coarse rule's roots are all near the origin
+    r = characteristic_roots(A, terms, count=3)
+    exact = np.r_[_lambert(100j, 0.5, 1.0), _lambert(-100j, 0.5, 1.0), _lambert(0.0, -1.0, 1.0)]
+    assert r.converged and r.check == "count" and r.n_nodes > 10
+    assert _nearest_rel(r.roots, exact) <= 1e-10  # as in the test above
+    top = exact[np.argsort(-exact.real)][:2]
+    assert np.all(np.abs(r.roots[:2] - top[np.argsort(-top.imag)]) <= 1e-10 * 100)
+
+
+def test_dense_and_arnoldi_give_the_same_rightmost_roots():
+    # The eigensolver only seeds Newton's method on the exact equation: both paths must
+    # give the same refined roots (1e-10 relative, as above), on the oscillator (a matrix
+    # of 3·161 rows) and on the paper's teleoperator at 100 ms.
+    A, terms = _oscillator_system(100.0, 0.5, 1.0)
+    d = characteristic_roots(A, terms, count=5, solver="dense")
+    a = characteristic_roots(A, terms, count=5, solver="arnoldi")
+    assert d.converged and a.converged
+    assert d.roots.size == a.roots.size and _nearest_rel(d.roots, a.roots) <= 1e-10
+    r = _tele("delay", 0.1).closed_loop(GAINS).realize()
+    d = characteristic_roots(r.A, r.delayed, count=4, solver="dense", max_nodes=200)
+    a = characteristic_roots(r.A, r.delayed, count=4, solver="arnoldi", max_nodes=200)
+    assert d.converged and a.converged
+    assert d.roots.size == a.roots.size and _nearest_rel(d.roots, a.roots) <= 1e-10
 
 
 def test_order_two_slave_with_an_exact_delay_has_a_contact_range():

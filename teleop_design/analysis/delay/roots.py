@@ -171,18 +171,22 @@ def characteristic_roots(
         return _full_rule(A0, terms, want, R0, tau_max, min_nodes, max_nodes, solver, strict)
     N = max(min_nodes, _MIN_NODES)
     previous: CArray | None = None
+    short = 0
     roots, res, ok, check = np.zeros(0, complex), np.zeros(0), False, "unresolved"
     while True:
         roots, res, ok, next_re = _roots_at(A0, terms, N, want, solver)
         check = "unresolved"
-        if roots.size:
+        # Fewer roots than wanted are accepted only once two doublings found no new one (a
+        # nilpotent delay coupling leaves finitely many roots).
+        short = short + 1 if previous is not None and _same(previous, roots) else 0
+        if roots.size and (roots.size >= want or short >= 2):
             alpha = _count_line(roots, next_re)
             got = _count_right(A0, terms, alpha, _radius(A0, terms, alpha))
             if got is not None:
                 if got == int(np.sum(roots.real > alpha)):
                     check = "count"
                     break
-            elif previous is not None and _same(previous, roots):
+            elif short >= 1:
                 check = "nodes"
                 break
         previous = roots
@@ -236,7 +240,7 @@ def delay_spectrum(
     gains: Mapping[str, float] | None = None,
     *,
     count: int | None = None,
-    max_nodes: int = 200,
+    max_nodes: int = DEFAULT_MAX_NODES,
 ) -> DelayRoots:
     """Rightmost characteristic roots of a closed loop with its exact delays.
 
