@@ -2,9 +2,10 @@
 generator, every eigenvalue refined by Newton's method on the exact characteristic equation.
 
 ``dx/dt = A x(t) + Σ_k A_k x(t − τ_k)`` has the characteristic matrix
-``M(s) = s I − A − Σ_k A_k e^(−s τ_k)``; the number of collocation nodes follows the node rule
-``N = ceil(1.5 R(α) τ_max) + 8`` that resolves every root right of ``Re s = α``. The method,
-the node rule and its stated limit: ``docs/delay.md``.
+``M(s) = s I − A − Σ_k A_k e^(−s τ_k)``; the nodes are doubled until the argument principle
+on ``det M`` shows the roots found are all those right of a line left of them (the rightmost
+rule), the eigensolver is dense or shift-and-invert Arnoldi with a structured inverse. The
+method and its stated limit: ``docs/delay.md``.
 """
 
 from __future__ import annotations

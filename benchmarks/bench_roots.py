@@ -1,0 +1,93 @@
+"""Rightmost exact-delay roots against tdcpy and a Padé model, side by side in one process.
+
+The loop: the default problem's teleoperator (problems/design_default.toml: the paper's
+Table 1 on both sides, Kp = 2000 V/m tied) with ``Channel("delay", T)`` both ways, at
+T = 0.5 / 2 / 10 / 100 / 1000 ms. For each delay:
+
+- this library: ``characteristic_roots(A, delayed, count=n)`` (the rightmost rule);
+- tdcpy (``tdcpy.roots(RDDE, r=α)``, every root right of ``Re s = α``, α the count line
+  left of this library's roots), in the same process;
+- Padé: the eigenvalues of the rational model with ``Channel("pade", T, order)`` for the
+  order 6 (a typical design model).
+
+Accuracy is against a reference: each root Newton-refined on the exact characteristic
+matrix (``_newton``, a backward error of about 1e-16). "missed" counts the roots right of α
+that one method has and the other lacks. Times are the best of a few repeats; ratios are
+tdcpy / this library and Padé / this library. Run:
+
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=. /tmp/venv/bin/python benchmarks/bench_roots.py
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from teleop_design.analysis.delay import characteristic_roots
+from teleop_design.analysis.delay.roots import _balance, _newton, _null_vector
+from teleop_design.models import Channel, Teleoperator
+from teleop_design.params import preset
+
+GAINS = {"master.Kp": 2000.0, "slave.Kp": 2000.0}  # V/m, problems/design_default.toml
+DELAYS = (0.5e-3, 2e-3, 10e-3, 100e-3, 1.0)
+
+
+def best(f: Callable[[], object], repeats: int) -> tuple[float, object]:
+    out, t = None, []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = f()
+        t.append(time.perf_counter() - t0)
+    return min(t), out
+
+
+def refined(A, terms, s) -> complex:
+    z, _, ok = _newton(A, terms, complex(s), _null_vector(A, terms, complex(s)))
+    return z if ok else complex("nan")
+
+
+def missing(a: np.ndarray, b: np.ndarray, alpha: float) -> int:
+    """Roots of ``b`` right of α with no root of ``a`` within 1e-8 relative."""
+    b = b[b.real > alpha]
+    return int(sum(not np.any(np.abs(a - z) <= 1e-8 * max(abs(z), 1.0)) for z in b))
+
+
+def row(T: float) -> str:
+    import tdcpy
+
+    p = preset("paper")
+    loop = Teleoperator(p, p).with_channels(Channel("delay", T)).closed_loop(GAINS)
+    r = loop.realize()
+    n = r.A.shape[0]
+    reps = 3 if T < 0.05 else 1
+    t_own, own = best(lambda: characteristic_roots(r.A, r.delayed, count=n), reps)
+    A0, terms, _ = _balance(r.A, [(t, M) for t, M in r.delayed])
+    lo = float(np.min(own.roots.real))
+    alpha = lo - 1e-3 * max(1.0, abs(lo))
+    mats = np.stack([r.A] + [M for _, M in r.delayed], axis=2)
+    tds = tdcpy.RDDE(A=mats, hA=np.array([0.0] + [t for t, _ in r.delayed]))
+    try:
+        t_tdc, (tdc, _) = best(lambda: tdcpy.roots(tds, r=alpha), reps)
+        tdc = np.asarray(tdc, complex)
+        tdc = np.r_[tdc, tdc[tdc.imag > 0].conj()]
+        tdc_txt = f"{t_tdc * 1e3:9.1f} ms ({t_tdc / t_own:6.2f}x)"
+    except Exception as e:  # noqa: BLE001 - a benchmark row says what tdcpy did
+        tdc, t_tdc = np.zeros(0, complex), float("nan")
+        tdc_txt = f"failed: {type(e).__name__}"
+    ref = np.array([refined(A0, terms, s) for s in own.roots])
+    err = float(np.max(np.abs(ref - own.roots) / np.abs(ref)))
+    pade = Teleoperator(p, p).with_channels(Channel("pade", T, 6)).closed_loop(GAINS).realize().A
+    t_pade, w = best(lambda: np.linalg.eigvals(pade), 20)
+    perr = float(max(np.min(np.abs(w - s)) / abs(s) for s in ref))
+    return (
+        f"{T * 1e3:7.1f} ms | N={own.n_nodes:4d} {own.check:6s} {t_own * 1e3:9.1f} ms  err {err:.0e}"
+        f" | tdcpy {tdc_txt}  missed by tdcpy {missing(tdc, own.roots, alpha)}, by us "
+        f"{missing(own.roots, tdc, alpha)} | Padé-6 {t_pade * 1e3:.2f} ms err {perr:.0e}"
+    )
+
+
+if __name__ == "__main__":
+    for T in DELAYS:
+        print(row(T), flush=True)
