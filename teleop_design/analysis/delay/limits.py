@@ -280,8 +280,8 @@ def _gain_crossings(
 
     cands = [0.0] + _zeros(eigs, key, _grid(omega_max, tau_max, feats))
     seen: list[tuple[float, float]] = []
-    for w in cands:
-        mu = _loop_eigs(A0b, terms0b, U, Cs, np.array([w]))[0]
+    mus = _loop_eigs(A0b, terms0b, U, Cs, np.array(cands))
+    for w, mu in zip(cands, mus):
         for m in mu:
             if m == 0 or abs(m.imag) > 1e-7 * abs(m):
                 continue

@@ -103,13 +103,112 @@ def _zeros(
     xs, mus = xs[o], sort_branches(mus[o])
     keys = key(mus)
     out: list[float] = []
+    brackets: list[tuple[float, float, CArray, int]] = []
     for i in range(keys.shape[1]):
         y = keys[:, i]
         out += [float(x) for x in xs[y == 0]]
-        for j in np.flatnonzero(y[:-1] * y[1:] < 0):
-            root = _refine_zero(eigs, key, float(xs[j]), float(xs[j + 1]), mus[j], i)
-            if root is not None:
-                out.append(root)
+        brackets += [(float(xs[j]), float(xs[j + 1]), mus[j], i)
+                     for j in np.flatnonzero(y[:-1] * y[1:] < 0)]
+    out += [r for r in _refine_zeros(eigs, key, brackets) if r is not None]
+    return out
+
+
+def _refine_zeros(
+    eigs: Callable[[Array], CArray],
+    key: Callable[[CArray], Array],
+    brackets: Sequence[tuple[float, float, CArray, int]],
+    chunk: int = 4096,
+) -> list[float | None]:
+    """:func:`_refine_zero` of every bracket ``(a, b, start, branch)`` at once.
+
+    The same steps (the bracket cut into 32 pieces along which the branches are matched, the
+    piece where the branch's key changes sign, the nearest eigenvalue to the branch's value
+    there), with every bracket's evaluations of ``eigs`` in one call; the piece is then
+    bisected to ``1e-14`` relative (the tolerance :func:`_refine_zero` gives Brent's method)
+    instead of Brent's one-at-a-time iteration. A piece whose ends do not change sign goes to
+    :func:`_refine_zero` (cut again).
+    """
+    out: list[float | None] = [None] * len(brackets)
+    for c0 in range(0, len(brackets), chunk):
+        part = brackets[c0:c0 + chunk]
+        a = np.array([p[0] for p in part])
+        b = np.array([p[1] for p in part])
+        # one branch cannot be confused with another: no cut (the bracket is the piece)
+        cuts = 33 if part[0][2].size > 1 else 2
+        xs = a[:, None] + (b - a)[:, None] * np.linspace(0.0, 1.0, cuts)[None, :]
+        mus = eigs(xs.ravel())
+        mus = mus.reshape(len(part), cuts, -1)
+        idx, lo, hi, ref, piece = [], [], [], [], []
+        for q, (_, _, start, branch) in enumerate(part):
+            m = mus[q]
+            if not np.all(np.isfinite(m)):
+                continue
+            m = sort_branches(np.vstack([start[None, :], m]))[1:]
+            y = key(m)[:, branch]
+            hits = np.flatnonzero(y[:-1] * y[1:] <= 0)
+            if hits.size == 0:
+                continue
+            k = int(hits[0])
+            if y[k] == 0:
+                out[c0 + q] = float(xs[q, k])
+                continue
+            idx.append(q)
+            lo.append(xs[q, k])
+            hi.append(xs[q, k + 1])
+            ref.append(m[k, branch])
+            piece.append(m[k])
+        if not idx:
+            continue
+        lo_a, hi_a, ref_a = np.array(lo), np.array(hi), np.array(ref)
+
+        def g(x: Array, ref_a: CArray = ref_a) -> Array:
+            m = eigs(x)
+            j = np.argmin(np.abs(m - ref_a[:, None]), axis=1)
+            v = m[np.arange(x.size), j]
+            return key(v[:, None])[:, 0]
+
+        ga, gb = g(lo_a), g(hi_a)
+        live = (ga * gb < 0) & np.isfinite(ga) & np.isfinite(gb)
+        for t, q in enumerate(idx):
+            if live[t]:
+                continue
+            if ga[t] == 0 or gb[t] == 0:
+                out[c0 + q] = float(lo_a[t] if ga[t] == 0 else hi_a[t])
+            else:
+                out[c0 + q] = _refine_zero(eigs, key, float(lo_a[t]), float(hi_a[t]),
+                                           piece[t], part[q][3], 1)
+        # Illinois (regula falsi with the stale end's value halved): the bracket is kept, the
+        # convergence superlinear; stopped at 1e-14 relative or an exact zero.
+        side = np.zeros(lo_a.size)
+        est = 0.5 * (lo_a + hi_a)
+        for _ in range(100):
+            act = live & (hi_a - lo_a > 1e-14 * np.maximum(np.abs(hi_a), 1e-300))
+            if not np.any(act):
+                break
+            ia = np.flatnonzero(act)
+            a_, b_, fa, fb = lo_a[ia], hi_a[ia], ga[ia], gb[ia]
+            c = (a_ * fb - b_ * fa) / (fb - fa)
+            bad = ~((c > a_) & (c < b_))
+            c[bad] = 0.5 * (a_[bad] + b_[bad])
+            fc = g(c, ref_a[ia])
+            est[ia] = c
+            zero = (fc == 0) | ~np.isfinite(fc)
+            right = ~zero & (np.sign(fc) == np.sign(fb))
+            left = ~zero & ~right
+            # c replaces the end of its sign; the other end's value is halved if it stayed twice
+            j = ia[right]
+            hi_a[j], gb[j] = c[right], fc[right]
+            ga[j[side[j] == -1]] *= 0.5
+            side[j] = -1
+            j = ia[left]
+            lo_a[j], ga[j] = c[left], fc[left]
+            gb[j[side[j] == 1]] *= 0.5
+            side[j] = 1
+            j = ia[zero]
+            lo_a[j] = hi_a[j] = c[zero]
+        for t, q in enumerate(idx):
+            if live[t]:
+                out[c0 + q] = float(est[t] if lo_a[t] == hi_a[t] else 0.5 * (lo_a[t] + hi_a[t]))
     return out
 
 
