@@ -565,16 +565,33 @@ def test_long_exact_delays_stop_at_the_stated_limit(T):
 def test_gains_that_raise_the_rates_are_refused():
     """slave Kp = 1e12 V/m (rates near 4e5 rad/s) or master Kf = −1e4 V/N with a 2 ms delay
     used to run for minutes. 1e12 V/m is outside the gain range (ranges.py): refused naming
-    the gain. At the range's end, 1e10 V/m, R·τ ≈ 800 is inside the stated limit, but the
-    rightmost roots need more nodes than allowed: refused naming the delay."""
+    the gain. At the range's end, 1e10 V/m (with the master's Kp zero), and with master
+    Kf = −1e4 V/N, the delayed signal drives nothing that feeds back through the other
+    channel: the delay does not enter det M, and the roots are the eigenvalues of the
+    undelayed matrix, found at once (they took 68 s at 800 nodes before a refusal). With the
+    master's Kp at 2000 V/m the loop closes through the delay, R·τ ≈ 180 is inside the stated
+    limit, but the rightmost roots need more nodes than allowed: refused naming the delay."""
     t = _delay_tele(0.002)
     with pytest.raises(RequestError) as e:
         delay_spectrum(t.closed_loop({"slave.Kp": 1e12}))
     assert e.value.key == "slave.Kp"
     for g in ({"slave.Kp": 1e10}, {"master.Kp": 2000.0, "master.Kf": -1e4}):
-        with pytest.raises(RequestError) as e:  # their rightmost roots need far more nodes
-            delay_spectrum(t.closed_loop(g), count=1, max_nodes=40)
-        assert e.value.key == "channel.T"
+        r = delay_spectrum(t.closed_loop(g))
+        A = t.closed_loop(g).realize().A
+        want = np.linalg.eigvals(A)
+        assert r.check == "no delay" and r.converged and r.n_nodes == 0
+        # independent: numpy's eigenvalues of the undelayed matrix, and a Padé-10 model of
+        # the channel (its own poles are stable, near −order/T), whose spectral abscissa is
+        # the loop's unstable root: 1e-8 relative covers LAPACK's backward error at rates
+        # near 1e5 rad/s (condition ~1e2)
+        assert r.spectral_abscissa == pytest.approx(float(np.max(want.real)), rel=1e-8)
+        assert _pade_abscissa(t, g) == pytest.approx(r.spectral_abscissa, rel=1e-8)
+        for z in r.roots:
+            assert np.min(np.abs(want - z)) <= 1e-8 * max(abs(z), 1.0)
+    g = {"master.Kp": 2000.0, "slave.Kp": 1e10}
+    with pytest.raises(RequestError) as e:  # its rightmost roots need far more nodes
+        delay_spectrum(t.closed_loop(g), count=1, max_nodes=40)
+    assert e.value.key == "channel.T"
 
 
 # --------------------------------------------------------------------------- issue 11
@@ -665,3 +682,22 @@ def test_order_two_slave_with_an_exact_delay_has_a_contact_range():
         sa = delay_spectrum(t.in_contact(ke), g).spectral_abscissa
         inside = any(a <= ke < b for a, b in cr.stable_intervals)
         assert inside == (sa < 0), (ke, sa, cr.stable_intervals)
+
+
+def test_a_delay_on_no_cycle_leaves_the_polynomial_roots():
+    """x1' = −x1 + 5 x2(t − τ), x2' = −2 x2: the delayed entry couples x2 into x1 but nothing
+    feeds back, so det M(s) = (s + 1)(s + 2) for every τ (the matrix is triangular): exactly
+    the roots −1 and −2, with no collocation (n_nodes 0), even at R·τ far beyond the stated
+    limit (τ = 1e6 s). A feedback x2' = −2 x2 + x1 closes the loop through the delay and the
+    collocation runs (n_nodes > 0)."""
+    A = np.array([[-1.0, 0.0], [0.0, -2.0]])
+    Ad = np.array([[0.0, 5.0], [0.0, 0.0]])
+    for tau in (0.01, 1e6):
+        r = characteristic_roots(A, [(tau, Ad)], count=2, strict=True)
+        assert r.check == "no delay" and r.n_nodes == 0
+        # the closed form (s + 1)(s + 2): LAPACK's eigenvalues of a triangular matrix are its
+        # diagonal to rounding, so 1e-12 relative
+        assert sorted(r.roots.real) == pytest.approx([-2.0, -1.0], rel=1e-12)
+    A[1, 0] = 1.0
+    r = characteristic_roots(A, [(0.01, Ad)], count=2)
+    assert r.n_nodes > 0 and r.check == "count"

@@ -75,7 +75,9 @@ class DelayRoots:
         How the set was shown complete: ``"count"`` (the argument principle on ``det M``
         counts exactly the returned roots right of a line left of them), ``"nodes"``
         (doubling the nodes gave the same roots, where the contour is too long), ``"rule"``
-        (the full node rule, ``rule="full"``), ``"no delay"``, or ``"unresolved"``.
+        (the full node rule, ``rule="full"``), ``"no delay"`` (no delay, or none that enters
+        ``det M``: no delayed entry lies on a cycle of the loop's graph, so the roots are the
+        eigenvalues of the undelayed matrix), or ``"unresolved"``.
     """
 
     roots: CArray
@@ -154,7 +156,7 @@ def characteristic_roots(
             f"solver must be 'auto', 'dense' or 'arnoldi', got {solver!r}", key="solver"
         )
     A0 = A + sum((M for t, M in terms if t == 0), np.zeros_like(A))
-    terms = [(t, M) for t, M in terms if t > 0 and np.any(M)]
+    terms = _on_cycles(A0, [(t, M) for t, M in terms if t > 0 and np.any(M)])
     if n == 0:
         return DelayRoots(np.zeros(0, complex), -math.inf, np.zeros(0), 0, True, "no delay")
     A0, terms, _ = _balance(A0, terms)
@@ -174,6 +176,7 @@ def characteristic_roots(
     previous: CArray | None = None
     short = 0
     roots, res, ok, check = np.zeros(0, complex), np.zeros(0), False, "unresolved"
+    ceiling = max_nodes  # lowered to the full rule's nodes once a count says roots are missing
     while True:
         roots, res, ok, next_re = _roots_at(A0, terms, N, want, solver)
         check = "unresolved"
@@ -187,19 +190,24 @@ def characteristic_roots(
                 if got == int(np.sum(roots.real > alpha)):
                     check = "count"
                     break
+                # Every root right of α has |s| ≤ R(α), which the full rule's nodes resolve:
+                # beyond them more nodes only repeat the eigensolver's miss (issue 7's hangs).
+                ceiling = min(max_nodes, max(N, _nodes(_radius(A0, terms, alpha), tau_max)))
             elif short >= 1:
                 check = "nodes"
                 break
         previous = roots
-        if N >= max_nodes:
+        if N >= ceiling:
             break
-        N = min(2 * N, max_nodes)
+        N = min(2 * N, ceiling)
     converged = ok and check != "unresolved" and roots.size > 0
-    if strict and not converged and N >= max_nodes:
+    if strict and not converged and N >= ceiling:
         raise RequestError(
             f"the rightmost characteristic roots of this exact delay of {tau_max:.4g} s are not "
-            f"resolved with the limit of {max_nodes} collocation nodes; model the delay with a "
-            "'pade' channel",
+            f"resolved with the limit of {N} collocation nodes"
+            + ("" if N >= max_nodes else " (the argument principle counts roots the eigensolver "
+               "does not find)")
+            + "; model the delay with a 'pade' channel",
             key="channel.T",
         )
     sa = float(np.max(roots.real)) if roots.size else math.nan
@@ -311,6 +319,30 @@ def _check_terms(A: Any, delayed: Any) -> tuple[Array, list[tuple[float, Array]]
             )
         out.append((tau, M))
     return A, out
+
+
+def _on_cycles(A0: Array, terms: Terms) -> list[tuple[float, Array]]:
+    """The delay terms with only their entries that lie on a cycle of the loop's graph.
+
+    ``det M(s)`` is a sum over permutations, and a permutation's term holds the entry
+    ``(i, j)`` only where its cycles pass the edge ``j → i`` of the graph of nonzeros of
+    ``A0 + Σ A_k`` (the diagonal ``s`` a loop at every state): an off-diagonal entry whose
+    ends lie in different strongly connected components enters no term, so zeroing it leaves
+    ``det M(s)`` and every root unchanged exactly. Where no delayed entry is left, the delays
+    do not enter the characteristic equation (the delayed signal drives nothing that feeds
+    back: a zero force gain) and the roots are the eigenvalues of ``A0``.
+    """
+    if not terms:
+        return []
+    from scipy.sparse.csgraph import connected_components
+
+    P = A0 != 0
+    for _, M in terms:
+        P = P | (M != 0)
+    _, comp = connected_components(P.astype(np.int8), directed=True, connection="strong")
+    same = comp[:, None] == comp[None, :]
+    out = [(t, np.where(same, M, 0.0)) for t, M in terms]
+    return [(t, M) for t, M in out if np.any(M)]
 
 
 def _balance(A: Array, terms: Terms) -> tuple[Array, list[tuple[float, Array]], Array]:
