@@ -107,7 +107,7 @@ def _zeros(
     for i in range(keys.shape[1]):
         y = keys[:, i]
         out += [float(x) for x in xs[y == 0]]
-        brackets += [(float(xs[j]), float(xs[j + 1]), mus[j], i)
+        brackets += [(float(xs[j]), float(xs[j + 1]), mus[j], i, mus[j + 1])
                      for j in np.flatnonzero(y[:-1] * y[1:] < 0)]
     out += [r for r in _refine_zeros(eigs, key, brackets) if r is not None]
     return out
@@ -116,14 +116,18 @@ def _zeros(
 def _refine_zeros(
     eigs: Callable[[Array], CArray],
     key: Callable[[CArray], Array],
-    brackets: Sequence[tuple[float, float, CArray, int]],
+    brackets: Sequence[tuple[float, float, CArray, int, CArray]],
     chunk: int = 4096,
 ) -> list[float | None]:
-    """:func:`_refine_zero` of every bracket ``(a, b, start, branch)`` at once.
+    """:func:`_refine_zero` of every bracket ``(a, b, start, branch, end)`` at once
+    (``start``, ``end``: the eigenvalues at ``a`` and ``b``, matched into branches).
 
     The same steps (the bracket cut into 32 pieces along which the branches are matched, the
     piece where the branch's key changes sign, the nearest eigenvalue to the branch's value
-    there), with every bracket's evaluations of ``eigs`` in one call; the piece is then
+    there), with every bracket's evaluations of ``eigs`` in one call. A bracket is not cut
+    where no other branch can be confused with it: one branch, or the branch moves across the
+    bracket by less than a quarter of its distance to every other eigenvalue at both ends
+    (then the nearest eigenvalue to its value at ``a`` is the branch). The piece is then
     bisected to ``1e-14`` relative (the tolerance :func:`_refine_zero` gives Brent's method)
     instead of Brent's one-at-a-time iteration. A piece whose ends do not change sign goes to
     :func:`_refine_zero` (cut again).
@@ -133,13 +137,20 @@ def _refine_zeros(
         part = brackets[c0:c0 + chunk]
         a = np.array([p[0] for p in part])
         b = np.array([p[1] for p in part])
-        # one branch cannot be confused with another: no cut (the bracket is the piece)
-        cuts = 33 if part[0][2].size > 1 else 2
-        xs = a[:, None] + (b - a)[:, None] * np.linspace(0.0, 1.0, cuts)[None, :]
-        mus = eigs(xs.ravel())
-        mus = mus.reshape(len(part), cuts, -1)
+        cut = np.array([_confusable(p[2], p[4], p[3]) for p in part], bool)
+        xs = a[:, None] + (b - a)[:, None] * np.linspace(0.0, 1.0, 33)[None, :]
+        mus = np.full((len(part), 33, part[0][2].size), np.nan, complex)
+        if np.any(cut):
+            mus[cut] = eigs(xs[cut].ravel()).reshape(int(np.sum(cut)), 33, -1)
         idx, lo, hi, ref, piece = [], [], [], [], []
-        for q, (_, _, start, branch) in enumerate(part):
+        for q, (_, _, start, branch, end) in enumerate(part):
+            if not cut[q]:
+                idx.append(q)
+                lo.append(a[q])
+                hi.append(b[q])
+                ref.append(start[branch])
+                piece.append(start)
+                continue
             m = mus[q]
             if not np.all(np.isfinite(m)):
                 continue
@@ -210,6 +221,18 @@ def _refine_zeros(
             if live[t]:
                 out[c0 + q] = float(est[t] if lo_a[t] == hi_a[t] else 0.5 * (lo_a[t] + hi_a[t]))
     return out
+
+
+def _confusable(start: CArray, end: CArray, branch: int) -> bool:
+    """Whether branch ``branch`` could be mistaken for another inside its bracket."""
+    if start.size < 2:
+        return False
+    if not (np.all(np.isfinite(start)) and np.all(np.isfinite(end))):
+        return True
+    others = np.arange(start.size) != branch
+    sep = min(float(np.min(np.abs(start[others] - start[branch]))),
+              float(np.min(np.abs(end[others] - end[branch]))))
+    return bool(abs(end[branch] - start[branch]) >= 0.25 * sep)
 
 
 def _refine_zero(
