@@ -330,7 +330,8 @@ def _on_cycles(A0: Array, terms: Terms) -> list[tuple[float, Array]]:
     ends lie in different strongly connected components enters no term, so zeroing it leaves
     ``det M(s)`` and every root unchanged exactly. Where no delayed entry is left, the delays
     do not enter the characteristic equation (the delayed signal drives nothing that feeds
-    back: a zero force gain) and the roots are the eigenvalues of ``A0``.
+    back: in free space, one side's position gain zero) and the roots are the eigenvalues of
+    ``A0``.
     """
     if not terms:
         return []
