@@ -605,12 +605,16 @@ def _det_phase(A: Array, terms: Terms, s: CArray) -> CArray:
     """``det M(s) / |det M(s)|`` at every point of ``s`` (in chunks)."""
     n = A.shape[0]
     out = np.empty(s.size, complex)
-    eye = np.eye(n)
+    d = np.arange(n)
+    nz = [(t, np.nonzero(Ak), Ak[np.nonzero(Ak)]) for t, Ak in terms]
     for a in range(0, s.size, 20000):
         z = s[a:a + 20000]
-        M = z[:, None, None] * eye - A
-        for t, Ak in terms:
-            M = M - np.exp(-z * t)[:, None, None] * Ak
+        # built in place: −A, then s on the diagonal and −e^(−sτ) A_k on A_k's nonzeros only
+        M = np.empty((z.size, n, n), complex)
+        M[:] = -A
+        M[:, d, d] += z[:, None]
+        for t, (i, j), v in nz:
+            M[:, i, j] -= np.exp(-z * t)[:, None] * v[None, :]
         out[a:a + 20000] = np.linalg.slogdet(M)[0]
     return out
 
