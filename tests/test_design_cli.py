@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from teleop_design import cli
+from teleop_design.synthesis.study import available_cores
 
 PAPER_SUM_LIMIT = 32805.0  # V/m, paper section 4.1
 
@@ -372,8 +373,8 @@ def test_workers_reach_the_library(small, capsys, monkeypatch) -> None:
     # the front, then the refinement's fronts near the knee: every one with the workers asked
     assert rc == 0 and seen[0] == 3 and len(seen) > 2 and set(seen[1:]) == {2}
     n = len(seen)
-    rc, _, _ = run(["pareto", small], capsys)  # the default: this process
-    assert rc == 0 and seen[n:] == [1]
+    rc, _, _ = run(["pareto", small], capsys)  # the default: the cores available
+    assert rc == 0 and seen[n:] == [available_cores()]
 
 
 @pytest.mark.parametrize("value, words", [

@@ -33,8 +33,8 @@ from .output import (
 )
 from .problem import DesignProblem, blame, design_options, load_design, positive_number
 
-__all__ = ["EXIT_METHOD_FAILED", "MethodFailedError", "design_report", "pareto_report",
-           "run_design", "run_pareto"]
+__all__ = ["EXIT_METHOD_FAILED", "MethodFailedError", "cli_workers", "design_report",
+           "pareto_report", "run_design", "run_pareto"]
 
 
 def _gains_json(gains: Mapping[str, float]) -> dict[str, float]:
@@ -135,6 +135,15 @@ def _front_failure(dp: DesignProblem, front: Any, args: argparse.Namespace) -> N
     raise MethodFailedError(dp.problem.source, key, msg)
 
 
+def cli_workers(args: argparse.Namespace, fallback: int) -> int:
+    """``--workers``, else the cores available
+    (:func:`~teleop_design.synthesis.study.available_cores`); ``fallback`` is what
+    :func:`~teleop_design.cli.problem.design_options` gave (1 without the option)."""
+    from ..synthesis.study import available_cores
+
+    return available_cores() if getattr(args, "workers", None) is None else fallback
+
+
 def run_pareto(args: argparse.Namespace, out: TextIO) -> int:
     """``teleop-design pareto``."""
     from ..synthesis.front import pareto_front
@@ -143,6 +152,7 @@ def run_pareto(args: argparse.Namespace, out: TextIO) -> int:
     csv_path = check_file_path(args.csv, "--csv", args) if args.csv is not None else None
     dp = load_design(args.problem)
     method, points, workers = design_options(dp, args)
+    workers = cli_workers(args, workers)
     bar = progress_bar(args, f"pareto ({method})")
     try:
         front = pareto_front(dp.spec, method=method, points=points, progress=bar, workers=workers)
@@ -309,6 +319,7 @@ def run_design(args: argparse.Namespace, out: TextIO) -> int:
     src = dp.problem.source
     max_drag = positive_number(args.max_drag, src, "--max-drag", "N·s/m")
     method, points, workers = design_options(dp, args)
+    workers = cli_workers(args, workers)
     report_dir = Path(args.report) if args.report is not None else None
     if report_dir is not None:
         refuse_foreign(report_dir, report_files(dp.spec), "--report")

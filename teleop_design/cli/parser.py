@@ -55,8 +55,8 @@ def _design_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--points", type=_int_arg, metavar="N",
                    help="points on the front, 2 to 500 (default: the file's design.points)")
     p.add_argument("--workers", type=_int_arg, metavar="N",
-                   help="evaluate candidates in N processes, 1 to 256 (default 1; the nlp "
-                   "method's checker)")
+                   help="evaluate candidates in N processes, 1 to 256 (default: the cores "
+                   "available; the nlp method's checker; the front does not depend on it)")
     _json_option(p)
 
 
