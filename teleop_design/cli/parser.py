@@ -7,7 +7,7 @@ import textwrap
 from typing import Any, NoReturn
 
 from .. import __version__
-from . import analyze, design, impedance, locus, reproduce
+from . import analyze, design, impedance, locus, reproduce, study
 from .files import MANIFEST, PLOT_SUFFIXES
 from .output import PROG
 from .problem import DEFAULT_DESIGN
@@ -24,6 +24,7 @@ examples:
   teleop-design pareto problems/design_default.toml --method grid --points 9 --plot front.png
   teleop-design design
   teleop-design design problems/design_default.toml --max-drag 120 --report design-out
+  teleop-design study problems/study_delay.toml --workers 2
   teleop-design reproduce --out reproduce-out
 
 Units are SI: gains Kp in V/m, Kf in V/N, Kd in V·s/m; poles in rad/s.
@@ -99,6 +100,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_impedance(sub)
     _add_pareto(sub)
     _add_design(sub)
+    study.add_parser(sub, _json_option, _int_arg, _wrap)
     _add_reproduce(sub)
     return parser
 

@@ -4,8 +4,8 @@ A study file::
 
     title = "Stiffness against delay and payload"   # optional
     problem = "design_default.toml"   # the design problem, relative to this file (required)
-    out = "study-out"                 # output directory, relative to this file
-                                      # (default: "<study file stem>-out" beside it)
+    out = "study-out"                 # output directory, relative to the working directory
+                                      # (default: "<study file stem>-out")
     method = "nlp"                    # optional: overrides the problem's design.method
     points = 9                        # optional: overrides design.points (2 to 500)
     max_drag = 150.0                  # optional, N·s/m: also the stiffest design with a slew
@@ -152,8 +152,8 @@ def load_study(path: str | os.PathLike[str]) -> StudySpec:
 
 def study_from_dict(table: Mapping[str, Any], source: str = "<dict>", *,
                     base: Path | None = None, stem: str = "study") -> StudySpec:
-    """A study from a dict with the structure of the TOML; ``problem`` and ``out`` relative
-    to ``base`` (default: the working directory). ``problem`` may also be a loaded
+    """A study from a dict with the structure of the TOML; ``problem`` relative to ``base``
+    (default: the working directory), ``out`` to the working directory. ``problem`` may also be a loaded
     :class:`~teleop_design.problem_file.Problem`.
 
     Raises
@@ -225,7 +225,7 @@ def study_from_dict(table: Mapping[str, Any], source: str = "<dict>", *,
     out = table.get("out")
     if out is not None and (not isinstance(out, str) or not out):
         raise err("out", f"must be a directory path, got {out!r}")
-    out_dir = base / (out if out is not None else f"{stem}-out")
+    out_dir = Path(out if out is not None else f"{stem}-out")
 
     sets = table.get("scenario_sets", {})
     if not isinstance(sets, Mapping):
