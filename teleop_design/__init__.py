@@ -45,6 +45,7 @@ _API = {
     "pareto_front": ".synthesis.front", "evaluate": ".synthesis.evaluate",
     "Recommendation": ".synthesis.recommend", "recommend": ".synthesis.recommend",
     "Verification": ".synthesis.verification", "verify": ".synthesis.verification",
+    "StudyResult": ".synthesis.study", "study": ".synthesis.study",
     # analyses
     "spectrum": ".analysis.poles", "damping": ".analysis.poles",
     "path_along": ".analysis.path", "root_locus": ".analysis.locus",
