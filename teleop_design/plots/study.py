@@ -63,8 +63,8 @@ def plot_study(result: StudyResult, *, x: str | None = None, fig: Figure | None 
     for i, (label, pts) in enumerate(lines.items()):
         pts.sort(key=lambda p: order[p[0]])
         xs = [(p[0] * scale if x != "scenarios" else order[p[0]]) for p in pts]
-        text = ", ".join(f"{n} = {v:g}" if isinstance(v, float) else f"{n} = {v}"
-                         for n, v in label) or "k_is"
+        text = ", ".join(f"{n} = {v:g} {_unit(n)}".rstrip() if isinstance(v, float)
+                         else f"{n} = {v}" for n, v in label) or "k_is"
         ax.plot(xs, [p[1] for p in pts], "o-", color=f"C{i % 10}", label=text)
     if x == "scenarios":
         vals = dict(spec.axes)[x]
@@ -82,3 +82,12 @@ def plot_study(result: StudyResult, *, x: str | None = None, fig: Figure | None 
                 transform=ax.transAxes)
     ax.set_title(title if title is not None else spec.title)
     return fig
+
+
+def _unit(name: str) -> str:
+    from ..params import PARAM_INFO
+
+    if name == "delay":
+        return "s"
+    info = PARAM_INFO.get(name.rpartition(".")[2])
+    return info[0] if info else ""
