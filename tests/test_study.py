@@ -152,6 +152,23 @@ def test_a_second_run_computes_nothing_and_an_interrupted_one_resumes(files, ser
     assert json.loads((out / "map.json").read_text())["conditions"] == _map(serial)
 
 
+def test_a_study_stopped_after_one_condition_resumes(files, serial, tmp_path) -> None:
+    """Ctrl-C (KeyboardInterrupt) as the first condition is kept, two workers running: the
+    study stops at once with that condition kept and no map; the next run computes the rest."""
+    out = tmp_path / "out"
+
+    def stop(rec) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        study(files / "study.toml", workers=2, out=out, on_condition=stop)
+    kept = sorted(p.name for p in (out / "conditions").iterdir())
+    assert len(kept) == 1 and not (out / "map.json").exists()
+    resumed = study(files / "study.toml", workers=2, out=out)
+    assert len(resumed.computed) == 3 and len(resumed.reused) == 1
+    assert _map(resumed) == _map(serial)
+
+
 def test_nothing_of_another_study_or_the_users_is_overwritten(files, serial, tmp_path) -> None:
     from teleop_design.errors import ProblemFileError
 

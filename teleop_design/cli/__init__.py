@@ -9,6 +9,8 @@ Subcommands::
                          [--csv FILE] [--plot FILE]
     teleop-design design [PROBLEM.toml] [--max-drag B] [--method M] [--points N] [--workers N]
                          [--json] [--report DIR]
+    teleop-design study STUDY.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--fresh]
+                        [--json]
     teleop-design reproduce [--out DIR]
 
 The package: :mod:`~teleop_design.cli.parser` (the options), one module per command or family

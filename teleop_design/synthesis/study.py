@@ -29,6 +29,7 @@ Resuming
 
 from __future__ import annotations
 
+import contextlib
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -191,6 +192,9 @@ def study(
         Called with the fraction of the conditions done (0 to 1), kept ones included.
     on_condition
         Called with each record as it is kept (in the order the conditions finish).
+    _crash_once
+        Tests only: ``(marker file, condition index)``: that condition's worker dies
+        (``os._exit``) on its first attempt, the marker recording that it did.
 
     Returns
     -------
@@ -230,6 +234,8 @@ def study(
         raise RequestError(f"scheduler must be an address or a distributed.Client, got "
                            f"{type(scheduler).__name__}", key="scheduler")
 
+    if out is not None and out is not False and not isinstance(out, (str, os.PathLike)):
+        raise RequestError(f"out must be a directory path or False, got {out!r}", key="out")
     from .study_files import StudyDirectory
 
     where = sspec.out if out is None else (None if out is False else Path(out))  # type: ignore[arg-type]
@@ -419,7 +425,8 @@ def _run_local(tasks: list[dict[str, Any]], workers: int, retries: int,
     pending = list(tasks)
     while pending:
         broken = False
-        with ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(pending)), mp_context=ctx)
+        try:
             futures = {pool.submit(run_condition, t): t for t in pending}
             left = set(futures)
             while left:
@@ -435,6 +442,10 @@ def _run_local(tasks: list[dict[str, Any]], workers: int, retries: int,
                     pending.remove(futures[f])
                 if broken:
                     break
+        except BaseException:  # Ctrl-C, or an error keeping a record: stop the workers now
+            _stop(pool)
+            raise
+        pool.shutdown(wait=True, cancel_futures=True)
         if broken:
             for t in pending:
                 i = t["condition"].index
@@ -443,6 +454,19 @@ def _run_local(tasks: list[dict[str, Any]], workers: int, retries: int,
                     raise StudyError(
                         f"condition {i} ({_describe(t['condition'])}): its worker died "
                         f"{attempts[i]} times (retries={retries})")
+
+
+def _stop(pool: Any) -> None:
+    """Shut ``pool`` down without waiting for the conditions it is running (they are not kept:
+    a resumed run computes them)."""
+    procs = list(getattr(pool, "_processes", {}).values())  # no public way before 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.terminate()
+    for p in procs:
+        with contextlib.suppress(Exception):
+            p.join(5)
 
 
 def _run_dask(tasks: list[dict[str, Any]], scheduler: Any, retries: int,
@@ -458,7 +482,7 @@ def _run_dask(tasks: list[dict[str, Any]], scheduler: Any, retries: int,
     own = isinstance(scheduler, str)
     try:
         client = Client(scheduler, timeout=30) if own else scheduler
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError, ValueError) as exc:
         raise RequestError(f"cannot reach the Dask scheduler at {scheduler}: {exc}",
                            key="scheduler") from None
     try:
@@ -466,15 +490,21 @@ def _run_dask(tasks: list[dict[str, Any]], scheduler: Any, retries: int,
                                  key=f"teleop-design-study-{t['spec'].fingerprint()}-"
                                      f"{t['condition'].key}-{os.getpid()}")
                    for t in tasks]
-        for fut in as_completed(futures):
-            try:
-                rec = fut.result()
-            except Exception as exc:  # KilledWorker, or a task that failed every retry
-                if type(exc).__name__ == "KilledWorker":
-                    raise StudyError(f"a condition's worker died on every try: {exc}") from None
-                raise
-            rec["attempt"] = None
-            keep(rec)
+        try:
+            for fut in as_completed(futures):
+                try:
+                    rec = fut.result()
+                except Exception as exc:  # KilledWorker, or a task that failed every retry
+                    if type(exc).__name__ == "KilledWorker":
+                        raise StudyError(
+                            f"a condition's worker died on every try: {exc}") from None
+                    raise
+                rec["attempt"] = None
+                keep(rec)
+        except BaseException:  # Ctrl-C or an error: the cluster stops this study's tasks
+            with contextlib.suppress(Exception):
+                client.cancel(futures)
+            raise
     finally:
         if own:
             client.close()
