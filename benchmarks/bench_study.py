@@ -71,6 +71,7 @@ def main() -> None:
             times[w] = (time.perf_counter() - t0, time.process_time() - c0,
                         sum(r["seconds"] for r in res.records))
             maps[w] = [without_timing(r) for r in res.records]
+            print(f"  {w} worker(s): {times[w][0]:.1f} s wall", flush=True)
     print(f"{'workers':>8} {'wall s':>9} {'CPU s here':>11} {'CPU s conditions':>17} "
           f"{'s/condition':>12}")
     for w, (wall, cpu, inside) in times.items():
