@@ -606,7 +606,11 @@ def test_ctrl_c_at_any_moment_is_an_interruption(delay) -> None:
     code = _SIGNAL_AFTER.format(delay=delay)
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          timeout=120, cwd=ROOT)
-    assert (res.returncode, res.stdout, res.stderr) == (130, "", "teleop-design: interrupted\n"), \
+    # a run past LINES_AFTER_S of wall time (a loaded machine) has written its progress lines
+    # to stderr before the interrupt: they are the run's, not the interrupt's
+    err = "".join(line for line in res.stderr.splitlines(keepends=True)
+                  if not line.startswith("design (nlp): "))
+    assert (res.returncode, res.stdout, err) == (130, "", "teleop-design: interrupted\n"), \
         res.stderr[-2000:]
 
 
