@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from teleop_design import Channel, RequestError, Teleoperator
-from teleop_design.analysis.simulate import simulate
+from teleop_design.analysis.simulate import PiecewiseAffineInputs, simulate
 
 GAINS = {"master.Kp": 3000.0, "slave.Kp": 3000.0, "master.Kf": 0.01, "slave.Kf": 0.01}
 
@@ -87,3 +87,100 @@ def test_input_law_of_the_wrong_size() -> None:
     loop = Teleoperator().closed_loop(GAINS)
     with pytest.raises(RequestError, match="must return 2 values"):
         simulate(loop, lambda t, z: np.zeros(3), 0.01, step=1e-3)
+
+
+# ----------------------------------------------------------------- block stepping
+
+def _wall_law(loop, K: int, fh: np.ndarray, kw: float, bw: float, x_wall: float):
+    """A unilateral wall as a two-mode PiecewiseAffineInputs, and the same law as a callable."""
+    names = [o.name for o in loop.outputs]
+    ie, iv = names.index("x_e"), names.index("v_e")
+    contact = np.zeros((2, len(names)))
+    contact[1, ie], contact[1, iv] = -kw, -bw
+
+    def mode(z: np.ndarray) -> np.ndarray:
+        d = z[:, ie] - x_wall
+        return ((d > 0) & (kw * d + bw * z[:, iv] > 0)).astype(int)
+
+    law = PiecewiseAffineInputs(np.c_[fh, np.zeros(K)], (np.zeros((2, len(names))), contact),
+                                (np.zeros(2), np.array([0.0, kw * x_wall])), mode)
+
+    def by_step(t: float, z: np.ndarray, h: float) -> np.ndarray:
+        k = min(int(t / h + 0.5), K - 1)
+        d = z[ie] - x_wall
+        fw = kw * d + bw * z[iv] if d > 0 else 0.0
+        return np.array([fh[k], -fw if fw > 0 else 0.0])
+
+    return law, by_step
+
+
+@pytest.mark.parametrize(("T", "h"), [(0.002, 2e-5), (0.00113, 3e-5), (0.0, 1e-4)])
+def test_block_stepping_matches_the_step_by_step_recurrence(T: float, h: float) -> None:
+    # The blocks rearrange the same recurrence (zero-order hold, the delayed state read by
+    # linear interpolation): every sample must agree with the step-by-step loop (the
+    # callable law, one Python step each) to rounding. A delay of 1.13 ms on a 30 µs step
+    # is 37.67 steps (interpolated, blocks of 37); a wall that the slave strikes, leaves
+    # and presses switches the law's mode inside blocks. 1e-9 relative: rounding only
+    # (the products are summed in another order), amplified by at most the run's growth.
+    chans = {"to_slave": Channel("delay", T), "to_master": Channel("delay", T)} if T else {}
+    loop = Teleoperator(**chans).closed_loop(GAINS)
+    duration = 0.4
+    K = int(np.ceil(duration / h)) + 1
+    t = np.arange(K) * h
+    fh = 10.0 * np.clip(t / 0.05, 0.0, 1.0) + 10.0 * (t > 0.25)
+    law, by_step = _wall_law(loop, K, fh, 1e5, 5.0, 0.002)
+    blocks = simulate(loop, law, duration, step=h)
+    steps = simulate(loop, lambda tk, z: by_step(tk, z, h), duration, step=h)
+    touching = blocks.input("F_e") < 0
+    assert touching.any() and (~touching[np.argmax(touching):]).any()  # struck and bounced
+    for a, b in ((blocks.x, steps.x), (blocks.z, steps.z), (blocks.w, steps.w)):
+        assert np.max(np.abs(a - b)) <= 1e-9 * np.max(np.abs(b))
+
+
+def test_block_stepping_constant_input_matches_python_control() -> None:
+    # An independent integrator: with no delay and a constant input the exact discretisation
+    # is exact, so the blocks must agree with python-control to rounding (as the
+    # step-by-step loop does above).
+    loop = Teleoperator().closed_loop(GAINS)
+    h, duration = 1e-4, 0.3
+    K = int(np.ceil(duration / h)) + 1
+    law = PiecewiseAffineInputs(np.tile([1.0, 0.0], (K, 1)), (np.zeros((2, 8)),), (np.zeros(2),))
+    sim = simulate(loop, law, duration, step=h)
+    ref = control.forced_response(loop.to_statespace(), T=sim.t, U=sim.w.T)
+    want = ref.outputs[0]
+    assert np.max(np.abs(sim.output("x_h") - want)) <= 1e-8 * np.max(np.abs(want))
+
+
+def test_bad_piecewise_law() -> None:
+    loop = Teleoperator().closed_loop(GAINS)
+    with pytest.raises(RequestError, match="reference must have shape"):
+        simulate(loop, PiecewiseAffineInputs(np.zeros((5, 2)), (np.zeros((2, 8)),), (np.zeros(2),)),
+                 0.01, step=1e-3)
+
+
+def test_slew_drag_matches_b_fs_in_blocks() -> None:
+    # The verification's slew, now stepped in blocks: its time-domain drag must still match
+    # the Taylor-series b_fs (free_space_impedance, a frequency-domain computation) within
+    # 1 % (the hold adds about step/2 of delay: well under 1 %, CONSISTENCY's reasoning),
+    # and its samples must be the step-by-step recurrence's (1e-9, rounding).
+    from teleop_design.analysis.criteria import free_space_impedance
+    from teleop_design.synthesis import trials
+
+    system = Teleoperator(to_slave=Channel("delay", 0.002), to_master=Channel("delay", 0.002))
+    fs = free_space_impedance(system, GAINS)
+    s = trials.SlewSettings(cruise=0.4, hold=0.3)
+    res = trials.slew_trial(system, GAINS, s, fs.stiffness, fs.drag)
+    assert res.drag_error <= 0.01
+    assert res.bounded and res.settled
+    sim = res.simulation
+    names = list(sim.output_names)
+    ih, iv = names.index("x_h"), names.index("v_h")
+    F = sim.input("F_h")
+    # the hand's force recomputed from the outputs as the step-by-step law would
+    ref_force = F + s.hand_stiffness * sim.z[:, ih] + s.hand_damping * sim.z[:, iv]
+    steps = simulate(system.closed_loop(GAINS),
+                     lambda t, z: np.array([ref_force[min(int(t / sim.step + 0.5), sim.t.size - 1)]
+                                            - s.hand_stiffness * z[ih] - s.hand_damping * z[iv], 0.0]),
+                     float(sim.t[-1]) - 0.5 * sim.step, step=sim.step)
+    assert steps.t.size == sim.t.size
+    assert np.max(np.abs(steps.x - sim.x)) <= 1e-9 * np.max(np.abs(sim.x))

@@ -10,6 +10,16 @@ delayed history, which is read by linear interpolation between stored samples.
 The exogenous inputs may depend on the outputs (an operator's hand as a spring–damper, a
 wall that pushes only when touched): ``inputs(t, z) -> w`` is called once per step with the
 outputs at the start of the step.
+
+Where the inputs are a known sequence plus an affine law of the outputs, chosen among a few
+modes by the outputs (:class:`PiecewiseAffineInputs`: a hand spring–damper, a unilateral
+wall), the same recurrence is advanced in blocks: within ``L ≤ τ/h`` steps every delayed
+state the block reads was computed before it, so the block's states follow from its first
+state and those known values by one matrix product (the recurrence unrolled,
+``x_{k+j} = Φ_m^j x_k + Σ_i Φ_m^{j−1−i} (Γ B r_{k+i} + Γ A_τ x_{k+i−τ/h})``), with ``Φ_m`` the
+step with the mode's law closed. A step whose outputs call for another mode ends the block
+there. This is the step-by-step recurrence rearranged (the same samples to rounding), about
+a hundred times fewer Python steps.
 """
 
 from __future__ import annotations
@@ -26,10 +36,47 @@ from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..models.system import System, as_loop
 
-__all__ = ["Simulation", "simulate"]
+__all__ = ["Simulation", "simulate", "PiecewiseAffineInputs", "BLOCK_STEPS"]
 
 Array = NDArray[np.float64]
 InputLaw = Callable[[float, Array], Array]
+
+BLOCK_STEPS = 64
+"""Most steps advanced by one block product (fewer where the shortest delay is shorter): a
+block costs ``(L n)·(L q)`` multiply-adds, so its cost per step grows with ``L`` while the
+Python overhead per step falls as ``1/L``; 64 is near the least total at ``n = 10``."""
+
+
+@dataclass(frozen=True)
+class PiecewiseAffineInputs:
+    """Inputs ``w_k = reference[k] + gains[m] @ z_k + offsets[m]`` in the mode ``m = mode(z_k)``.
+
+    ``z_k`` is the outputs at the start of step ``k`` as :func:`simulate` gives them to a
+    callable law (the states' part ``C x_k`` plus ``D w_{k−1}``).
+
+    Attributes
+    ----------
+    reference
+        The known part of the inputs at every sample, shape ``(K, m)`` with ``K =
+        ceil(duration / step) + 1``.
+    gains
+        One ``(m, p)`` matrix per mode: the inputs' dependence on the outputs.
+    offsets
+        One ``(m,)`` vector per mode.
+    mode
+        ``mode(Z) -> modes``: the mode at each row of the outputs ``Z`` (shape ``(j, p)``),
+        integers indexing ``gains`` (``None``: one mode).
+    """
+
+    reference: Array
+    gains: tuple[Array, ...]
+    offsets: tuple[Array, ...]
+    mode: Callable[[Array], NDArray[np.int_]] | None = None
+
+    def at(self, k: int, z: Array) -> Array:
+        """The inputs at step ``k`` given the outputs ``z`` (the step-by-step law)."""
+        m = 0 if self.mode is None else int(self.mode(z[None, :])[0])
+        return self.reference[k] + self.gains[m] @ z + self.offsets[m]
 
 
 @dataclass(frozen=True)
@@ -72,7 +119,7 @@ class Simulation:
 @with_single_blas_thread
 def simulate(
     system: System | ClosedLoop,
-    inputs: InputLaw,
+    inputs: InputLaw | PiecewiseAffineInputs,
     duration: float,
     *,
     step: float = 2e-5,
@@ -87,7 +134,9 @@ def simulate(
         An :class:`Effector` or :class:`Teleoperator` (closed with ``gains``), or a
         :class:`ClosedLoop` (delays exact); see :func:`~teleop_design.models.as_loop`.
     inputs
-        ``inputs(t, z) -> w``: the exogenous inputs at time ``t`` given the outputs ``z``.
+        ``inputs(t, z) -> w``: the exogenous inputs at time ``t`` given the outputs ``z``,
+        called once per step; or a :class:`PiecewiseAffineInputs`, stepped in blocks (the
+        same recurrence).
     duration
         Length of the run, s.
     step
@@ -128,6 +177,16 @@ def simulate(
     z = np.zeros((K, r.C.shape[0]))
     w = np.zeros((K, m))
     x[0] = np.zeros(n) if x0 is None else np.asarray(x0, float)
+    if isinstance(inputs, PiecewiseAffineInputs):
+        law = inputs
+        _check_law(law, K, m, r.C.shape[0])
+        if not np.any(r.D):  # (a feedthrough: the outputs a law reads lag its inputs a step)
+            _blocks(law, Phi, GB, Gam, r, lags, x, z, w)
+            return Simulation(
+                t, x, z, w,
+                tuple(s.name for s in loop.outputs), tuple(s.name for s in loop.inputs), step,
+            )
+        inputs = lambda tk, zk: law.at(min(int(tk / step + 0.5), K - 1), zk)  # noqa: E731
     for k in range(K):
         zk_free = r.C @ x[k]
         wk = np.asarray(inputs(t[k], zk_free + r.D @ w[k - 1] if k else zk_free), float)
@@ -152,3 +211,94 @@ def simulate(
         t, x, z, w,
         tuple(s.name for s in loop.outputs), tuple(s.name for s in loop.inputs), step,
     )
+
+
+def _check_law(law: PiecewiseAffineInputs, K: int, m: int, p: int) -> None:
+    if np.shape(law.reference) != (K, m):
+        raise RequestError(f"the reference must have shape ({K}, {m}), got {np.shape(law.reference)}")
+    if not law.gains or len(law.gains) != len(law.offsets):
+        raise RequestError("one gain matrix and one offset per mode are needed")
+    for F, c in zip(law.gains, law.offsets):
+        if np.shape(F) != (m, p) or np.shape(c) != (m,):
+            raise RequestError(f"each mode needs an ({m}, {p}) gain and an ({m},) offset")
+
+
+def _blocks(law: PiecewiseAffineInputs, Phi: Array, GB: Array, Gam: Array, r,  # type: ignore[no-untyped-def]
+            lags: list[float], x: Array, z: Array, w: Array) -> None:
+    """Fill ``x``, ``z``, ``w`` (``x[0]`` set) by blocks of the recurrence of :func:`simulate`.
+
+    The delayed terms enter through their column space: ``Γ A_τ = U_τ V_τᵀ`` (rank ``r_τ``,
+    singular values below ``1e-14`` of the largest dropped), so a block is driven by
+    ``q = m + Σ r_τ`` known values per step.
+    """
+    K, n = x.shape
+    C = r.C
+    cols, rows = [GB], []
+    for (_, Ad) in r.delayed:
+        U, S, Vt = np.linalg.svd(Gam @ Ad)
+        k = int(np.sum(S > 1e-14 * S[0])) if S.size and S[0] > 0 else 0
+        cols.append(U[:, :k] * S[:k])
+        rows.append(Vt[:k])
+    Bu = np.hstack(cols)
+    q, mdim = Bu.shape[1], GB.shape[1]
+    L = max(1, min(BLOCK_STEPS, min((int(np.floor(lag)) for lag in lags), default=BLOCK_STEPS), K - 1))
+    # history of each delayed term's projection V_τᵀ x, read by linear interpolation
+    hist = [x @ V.T for V in rows]  # filled as the blocks advance
+    mats: dict[int, tuple[Array, Array]] = {}
+
+    def block_mats(mode: int) -> tuple[Array, Array]:
+        if mode not in mats:
+            Pm = Phi + GB @ law.gains[mode] @ C
+            P = np.empty((L, n, n))
+            H = np.empty((L, n, q))
+            Pk, Hk = np.eye(n), Bu
+            for j in range(L):
+                H[j] = Hk
+                Pk = Pm @ Pk
+                P[j] = Pk
+                Hk = Pm @ Hk
+            T = np.zeros((L, n, L, q))
+            for j in range(L):
+                for i in range(j + 1):
+                    T[j, :, i, :] = H[j - i]
+            mats[mode] = (P.reshape(L * n, n), T.reshape(L * n, L * q))
+        return mats[mode]
+
+    steps = np.arange(L)
+    k0 = 0
+    while True:
+        zk = C @ x[k0]
+        mode = 0 if law.mode is None else int(law.mode(zk[None, :])[0])
+        j = min(L, K - 1 - k0)
+        if j == 0:
+            w[k0] = law.reference[k0] + law.gains[mode] @ zk + law.offsets[mode]
+            z[k0] = C @ x[k0]
+            return
+        ks = k0 + steps[:j]
+        v = np.empty((j, q))
+        v[:, :mdim] = law.reference[ks] + law.offsets[mode]
+        col = mdim
+        for lag, h in zip(lags, hist):
+            pos = ks - lag
+            i = np.floor(np.maximum(pos, 0.0)).astype(int)
+            f = np.where(pos <= 0, 0.0, pos - i)
+            past = (1.0 - f)[:, None] * h[i] + f[:, None] * h[np.minimum(i + 1, ks)]
+            v[:, col:col + h.shape[1]] = past
+            col += h.shape[1]
+        P, T = block_mats(mode)
+        X = (P[:j * n] @ x[k0] + T[:j * n, :j * q] @ v.ravel()).reshape(j, n)
+        xs = np.vstack((x[k0][None, :], X[:-1]))  # states at the block's steps
+        zs = xs @ C.T
+        if law.mode is not None and j > 1:
+            # the law's mode at each step of the block, its outputs computed as above
+            wrong = np.flatnonzero(law.mode(zs[1:]) != mode)
+            if wrong.size:
+                j = int(wrong[0]) + 1  # steps k0..k0+j-1 keep the mode; restart at k0+j
+                X, xs, zs = X[:j], xs[:j], zs[:j]
+        ws = law.reference[k0:k0 + j] + zs @ law.gains[mode].T + law.offsets[mode]
+        w[k0:k0 + j] = ws
+        z[k0:k0 + j] = zs
+        x[k0 + 1:k0 + j + 1] = X
+        for V, h in zip(rows, hist):
+            h[k0 + 1:k0 + j + 1] = X @ V.T
+        k0 += j

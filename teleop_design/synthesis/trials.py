@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from ..analysis.criteria import ContactRange
 from ..analysis.poles import spectrum
-from ..analysis.simulate import Simulation, simulate
+from ..analysis.simulate import PiecewiseAffineInputs, Simulation, simulate
 from ..errors import RequestError
 from ..models.channel import Channel
 from ..models.system import System, Teleoperator
@@ -396,12 +396,12 @@ def slew_trial(
     names = [o.name for o in loop.outputs]
     ih, iv = names.index("x_h"), names.index("v_h")
     kh, bh = s.hand_stiffness, s.hand_damping
-    last = K - 1
-
-    def hand_force(tk: float, z: Array) -> Array:
-        k = min(int(tk / step + 0.5), last)
-        return np.array([kh * (x_ref[k] - z[ih]) + bh * (v_ref[k] - z[iv]), 0.0])
-
+    # F_h = kh (x_ref − x_h) + bh (v_ref − v_h): one affine law, stepped in blocks
+    gain = np.zeros((2, len(names)))
+    gain[0, ih], gain[0, iv] = -kh, -bh
+    ref = np.zeros((K, 2))
+    ref[:, 0] = kh * x_ref + bh * v_ref
+    hand_force = PiecewiseAffineInputs(ref, (gain,), (np.zeros(2),))
     sim = simulate(loop, hand_force, duration, step=step)
     F = sim.input("F_h")
     xh, vh, xe = sim.output("x_h"), sim.output("v_h"), sim.output("x_e")
@@ -498,14 +498,17 @@ def wall_trial(
     names = [o.name for o in loop.outputs]
     ie, iv = names.index("x_e"), names.index("v_e")
     x_wall = s.gap
-    last = K - 1
 
-    def push(tk: float, z: Array) -> Array:
-        k = min(int(tk / step + 0.5), last)
-        d = z[ie] - x_wall
-        fw = kw * d + bw * z[iv] if d > 0.0 else 0.0
-        return np.array([fh[k], -fw if fw > 0.0 else 0.0])
+    def touching(z: Array) -> NDArray[np.int_]:
+        # the wall pushes (mode 1) where the slave is past it and the push is positive:
+        # F_e = −(kw (x_e − x_wall) + bw v_e) then, else 0 (mode 0)
+        d = z[:, ie] - x_wall
+        return ((d > 0.0) & (kw * d + bw * z[:, iv] > 0.0)).astype(int)
 
+    wall_gain = np.zeros((2, len(names)))
+    wall_gain[1, ie], wall_gain[1, iv] = -kw, -bw
+    push = PiecewiseAffineInputs(np.c_[fh, np.zeros(K)], (np.zeros((2, len(names))), wall_gain),
+                                 (np.zeros(2), np.array([0.0, kw * x_wall])), touching)
     sim = simulate(loop, push, duration, step=step)
     Fw = -sim.input("F_e")
     n = sim.t.size
