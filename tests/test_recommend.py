@@ -556,3 +556,34 @@ def test_a_dict_is_read_as_its_toml() -> None:
     from_dict, prob = design_spec(tomllib.loads(text))
     assert from_dict == from_text and prob.source == "<dict>"
     assert [s.name for s in from_dict.scenarios] == ["nominal", "light slave"]
+
+
+# --------------------------------------------------------------------------- the memo
+
+
+def test_evaluation_memo_gives_the_same_results() -> None:
+    # evaluate() remembers its last evaluations and verify() reads the first scenario's roots
+    # and contact range from there: with the memo cleared before each call the results must
+    # be the same, value for value (every quantity a deterministic function of spec and gains;
+    # compared exactly).
+    from teleop_design.synthesis import evaluate as ev_mod
+
+    spec = _spec(Channel("delay", 0.002),
+                 {"Kp": {"low": 200.0, "high": 2e4, "scale": "log"}, "Kf": {"low": 0.0, "high": 0.08}},
+                 {"common_gain_margin": 1.5, "min_damping": 0.02, "Ke_max": 1e5})
+    gains = spec.gains([2000.0, 0.01])
+    ev_mod.clear_memo()
+    cold = verify(spec, gains, simulate_s=0.3, with_margins=False)
+    assert ev_mod.first_scenario_analyses(spec, gains)  # remembered now
+    warm = verify(spec, gains, simulate_s=0.3, with_margins=False)  # roots, contact, evaluation reused
+    assert warm.evaluation == cold.evaluation
+    assert np.array_equal(warm.roots, cold.roots) and warm.contact == cold.contact
+    assert warm.issues == cold.issues
+    ev_mod.clear_memo()
+    again = evaluate(spec, gains)
+    assert again == cold.evaluation and again is not cold.evaluation
+    # a different problem object with the same content is not confused with this one
+    other = _spec(Channel("delay", 0.002),
+                  {"Kp": {"low": 200.0, "high": 2e4, "scale": "log"}, "Kf": {"low": 0.0, "high": 0.08}},
+                  {"common_gain_margin": 1.5, "min_damping": 0.02, "Ke_max": 1e5})
+    assert ev_mod.first_scenario_analyses(other, gains) == {}

@@ -16,7 +16,9 @@ tending to zero and are not modes of the mechanism.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Mapping
+from typing import Any
 from dataclasses import replace
 
 import numpy as np
@@ -81,8 +83,14 @@ def evaluate(spec: DesignSpec, gains: Mapping[str, float]) -> Evaluation:
     want = tuple(spec.objectives) + tuple(
         n for n, lim in (("drag", c.max_drag), ("mass", c.max_mass)) if lim is not None
     )
-    for sc in spec.scenarios:
-        values = _scenario(spec, sc.system, gains, want)
+    key = _memo_key(spec, gains)
+    hit = _MEMO.get(key)
+    if hit is not None and hit[0] is spec:
+        _MEMO.move_to_end(key)
+        return hit[1]
+    first: dict[str, Any] = {}
+    for i, sc in enumerate(spec.scenarios):
+        values = _scenario(spec, sc.system, gains, want, first if i == 0 else None)
         for cv in values:
             cv = replace(cv, scenario=sc.name)
             prev = worst.get(cv.name)
@@ -95,7 +103,38 @@ def evaluate(spec: DesignSpec, gains: Mapping[str, float]) -> Evaluation:
                 objs = {n: math.nan for n in spec.objectives}
     cons = tuple(worst.values())
     feasible = all(cv.satisfied for cv in cons) and all(math.isfinite(v) for v in objs.values())
-    return Evaluation(dict(gains), objs, cons, feasible)
+    out = Evaluation(dict(gains), objs, cons, feasible)
+    _MEMO[key] = (spec, out, first)
+    while len(_MEMO) > _MEMO_SIZE:
+        _MEMO.popitem(last=False)
+    return out
+
+
+# The last evaluations, keyed by the problem (its identity: the entry holds it, so the id
+# cannot be reused while the entry lives) and the gains: the verification asks again for the
+# point a front has just evaluated, and reads the first scenario's roots and contact range
+# from here instead of computing them a second time. Every value is a deterministic function
+# of (spec, gains), so a hit returns what a new call would.
+_MEMO_SIZE = 64
+_MEMO: OrderedDict[tuple[int, tuple[tuple[str, float], ...]],
+                   tuple[DesignSpec, Evaluation, dict[str, Any]]] = OrderedDict()
+
+
+def _memo_key(spec: DesignSpec, gains: Mapping[str, float]) -> tuple[int, tuple[tuple[str, float], ...]]:
+    return id(spec), tuple(sorted((str(k), float(v)) for k, v in gains.items()))
+
+
+def first_scenario_analyses(spec: DesignSpec, gains: Mapping[str, float]) -> dict[str, Any]:
+    """What :func:`evaluate` computed on the first scenario at ``gains``, if it is still
+    remembered: ``"roots"`` (the :func:`delay_spectrum` of ``n_dynamic`` roots) and
+    ``"contact"`` (``(Ke_max searched, ContactRange)``); empty otherwise."""
+    hit = _MEMO.get(_memo_key(spec, gains))
+    return dict(hit[2]) if hit is not None and hit[0] is spec else {}
+
+
+def clear_memo() -> None:
+    """Forget every remembered evaluation (tests: the same results without it)."""
+    _MEMO.clear()
 
 
 def _worse(a: ConstraintValue, b: ConstraintValue) -> bool:
@@ -114,12 +153,15 @@ def _cv(name: str, value: float, limit: float, sense: str, unit: str,
 
 
 def _scenario(
-    spec: DesignSpec, system: System, gains: Mapping[str, float], want: tuple[str, ...]
+    spec: DesignSpec, system: System, gains: Mapping[str, float], want: tuple[str, ...],
+    keep: dict[str, Any] | None = None,
 ) -> list[ConstraintValue]:
     c = spec.constraints
     loop = system.closed_loop(gains)
     out: list[ConstraintValue] = []
     roots = delay_spectrum(loop, count=loop.n_dynamic)
+    if keep is not None:
+        keep["roots"] = roots
     sa = float(roots.spectral_abscissa)
     out.append(_cv("stable", -sa, 0.0, ">=", "rad/s"))
     if c.spectral_abscissa is not None:
@@ -137,7 +179,7 @@ def _scenario(
         out.append(_cv("delay_max", _delay_range(system, gains, c.delay_max) if stable else 0.0,
                        c.delay_max, ">=", "s"))
     if c.Ke_max is not None:
-        out.append(_cv("Ke_max", _contact(system, gains, c.Ke_max) if stable else 0.0,
+        out.append(_cv("Ke_max", _contact(system, gains, c.Ke_max, keep) if stable else 0.0,
                        c.Ke_max, ">=", "N/m", searched_to=_CONTACT_SEARCH * c.Ke_max))
     if c.max_drag is not None or c.max_mass is not None:
         z = free_space_impedance(system, gains)
@@ -240,7 +282,10 @@ def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float)
     return last  # stable at every sample, up to twice t_max: no more is known
 
 
-def _contact(system: System, gains: Mapping[str, float], ke_max: float) -> float:
+def _contact(system: System, gains: Mapping[str, float], ke_max: float,
+             keep: dict[str, Any] | None = None) -> float:
     """The smallest destabilizing Ke (N/m), searched to twice ``ke_max`` (``inf`` beyond)."""
     cr = contact_range(system, gains, Ke_max=_CONTACT_SEARCH * ke_max)
+    if keep is not None:
+        keep["contact"] = (_CONTACT_SEARCH * ke_max, cr)
     return math.inf if cr.critical_Ke is None else float(cr.critical_Ke)

@@ -42,7 +42,7 @@ from ..analysis.delay import delay_spectrum
 from ..analysis.margins import Margins, margins
 from ..errors import RequestError
 from ..models.system import Teleoperator
-from .evaluate import evaluate
+from .evaluate import evaluate, first_scenario_analyses
 from .pareto import to_minimization
 from .recommend import Recommendation, RecommendationStatus, stiffness_drag
 from .result import Evaluation, Front
@@ -197,7 +197,8 @@ def verify(
     if not all(math.isfinite(v) for v in ev.objectives.values()):
         issues.append("an objective could not be computed at these gains")
 
-    roots = delay_spectrum(loop, count=loop.n_dynamic)
+    known = first_scenario_analyses(spec, g)  # what evaluate() just computed on this loop
+    roots = known["roots"] if "roots" in known else delay_spectrum(loop, count=loop.n_dynamic)
     sa = float(roots.spectral_abscissa)
     if not roots.converged:
         issues.append("the characteristic roots did not converge to the required accuracy")
@@ -213,7 +214,10 @@ def verify(
             # checked by evaluate() anyway
             marg = None
     ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))  # type: ignore[arg-type]
-    contact = contact_range(system, g, Ke_max=ke_top)
+    if "contact" in known and known["contact"][0] == ke_top:
+        contact = known["contact"][1]
+    else:
+        contact = contact_range(system, g, Ke_max=ke_top)
     fs = free_space_impedance(system, g)
     try:
         sc = static_contact(system, g)
