@@ -54,10 +54,8 @@ try:  # the imports take most of a second (numpy, scipy): Ctrl-C then is an inte
     from .._threads import single_blas_thread
     from ..errors import ProblemFileError, TeleopError, is_interrupt
     from ..ranges import beyond_ranges
-    from .design import EXIT_METHOD_FAILED
-    from .output import PROG
+    from .names import EXIT_METHOD_FAILED, PROG
     from .parser import UsageError, build_parser
-    from .problem import blame, loaded
 except (KeyboardInterrupt, ImportError) as _exc:  # ImportError: an interrupted module init
     from ..errors import interrupted_while_loading, is_interrupt
 
@@ -82,6 +80,8 @@ def _one_line(text: str) -> str:
 def _error_line(exc: TeleopError) -> str:
     """The one line a :class:`TeleopError` is reported as (its file key where a problem file
     was loaded)."""
+    from .problem import blame, loaded
+
     problem = loaded().get()
     if problem is not None and not isinstance(exc, ProblemFileError):
         exc = blame(problem, exc, None)
@@ -149,14 +149,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = _wants_debug(argv)
     stderr = sys.stderr
-    token = loaded().set(None)
     LAST_CAPTURED.clear()
+    token = None
     try:
-        parser = build_parser()
+        parser = build_parser()  # imports no numerics: --help and --version stay fast
         try:
             args = parser.parse_args(argv)
         except SystemExit as exc:  # --help, --version
             return exc.code if isinstance(exc.code, int) else 0
+        from .problem import loaded
+
+        token = loaded().set(None)
         args.stderr = stderr
         # every value from the user is checked as it is loaded (_load); what the analyses
         # build from it (a locus along a parameter to infinity) may leave the ranges
@@ -203,7 +206,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_STATUS["interrupted"]
         return _internal_error(exc, debug)
     finally:
-        loaded().reset(token)
+        if token is not None:
+            from .problem import loaded
+
+            loaded().reset(token)
 
 
 
+
+
+def __getattr__(name: str) -> object:
+    """The command modules (``cli.design``, ``cli.output``, ...) on first use: importing the
+    package for ``--help`` loads none of them."""
+    if name in ("analyze", "design", "files", "impedance", "locus", "output", "problem",
+                "reproduce"):
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

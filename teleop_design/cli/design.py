@@ -109,10 +109,7 @@ def _binding_key(spec: Any, front: Any) -> str:
     return "design"
 
 
-EXIT_METHOD_FAILED = 4
-"""Exit status of ``pareto`` and ``design`` when the design method failed (front status
-``failed``): the problem may have feasible designs that another method finds. 2 is kept for
-bad input and for requests that cannot be met (an infeasible problem)."""
+from .names import EXIT_METHOD_FAILED  # noqa: E402  (defined where cli.main reads it)
 
 
 class MethodFailedError(ProblemFileError):

@@ -25,10 +25,7 @@ __all__ = ["MANIFEST", "PLOT_SUFFIXES", "check_file_path", "check_out_dir", "che
            "check_plot_path", "read_manifest", "record_output", "refuse_foreign", "write_csv",
            "write_manifest", "write_outputs"]
 
-PLOT_SUFFIXES: tuple[str, ...] = (".png", ".pdf", ".svg")
-"""File types ``locus --plot`` writes."""
-MANIFEST = ".teleop-design-outputs"
-"""File in a ``reproduce --out`` directory listing the files teleop-design wrote there."""
+from .names import MANIFEST, PLOT_SUFFIXES  # noqa: E402, F401  (defined where --help reads them)
 
 
 def check_plot_path(text: str, args: argparse.Namespace | None = None, key: str = "--plot") -> Path:

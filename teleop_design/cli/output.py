@@ -22,7 +22,7 @@ import numpy as np
 from ..models.system import GAIN_UNITS
 from ..params import PARAM_INFO
 
-PROG = "teleop-design"
+from .names import PROG  # noqa: E402  (defined where --help reads it)
 SCHEMA_VERSION = 2
 """The version of the JSON documents' layout (``"schema_version"``, the first key of each);
 raised when a key is renamed or its meaning changes. Version 1 was the unversioned layout."""

@@ -7,10 +7,7 @@ import textwrap
 from typing import Any, NoReturn
 
 from .. import __version__
-from . import analyze, design, impedance, locus, reproduce
-from .files import MANIFEST, PLOT_SUFFIXES
-from .output import PROG
-from .problem import DEFAULT_DESIGN
+from .names import DEFAULT_DESIGN, MANIFEST, PLOT_SUFFIXES, PROG
 
 __all__ = ["UsageError", "build_parser"]
 
@@ -43,12 +40,25 @@ class _Parser(argparse.ArgumentParser):
 
 
 
+def _command(module: str, name: str) -> Any:
+    """The function ``name`` of the command module ``module``, imported when the command runs
+    (building the parser, for ``--help``, imports no numerics)."""
+
+    def run(args: argparse.Namespace, out: Any) -> int:
+        import importlib
+
+        return int(getattr(importlib.import_module(f"{__package__}.{module}"), name)(args, out))
+
+    run.__name__ = run.__qualname__ = f"{module}.{name}"
+    return run
+
+
 def _wrap(text: str) -> str:
     return textwrap.fill(text, 88)
 
 
 def _design_arguments(p: argparse.ArgumentParser) -> None:
-    from ..synthesis.spec import METHODS
+    from ..synthesis.methods import METHODS
 
     p.add_argument("--method", choices=METHODS,
                    help="design method (default: the file's design.method)")
@@ -130,7 +140,7 @@ def _add_analyze(sub: Any) -> None:
     )
     p.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
     _json_option(p)
-    p.set_defaults(func=analyze.run)
+    p.set_defaults(func=_command("analyze", "run"))
 
 
 def _add_locus(sub: Any) -> None:
@@ -163,7 +173,7 @@ def _add_locus(sub: Any) -> None:
     p.add_argument("--to", dest="high", metavar="B", help="end of the range, or 'inf' (default inf)")
     _plot_option(p, "also draw the locus")
     _json_option(p)
-    p.set_defaults(func=locus.run)
+    p.set_defaults(func=_command("locus", "run"))
 
 
 def _add_impedance(sub: Any) -> None:
@@ -188,7 +198,7 @@ def _add_impedance(sub: Any) -> None:
                    "a hundredth of its slowest pole to a hundred times its fastest)")
     _plot_option(p, "draw the Bode plots")
     _json_option(p)
-    p.set_defaults(func=impedance.run)
+    p.set_defaults(func=_command("impedance", "run"))
 
 
 def _add_pareto(sub: Any) -> None:
@@ -219,7 +229,7 @@ def _add_pareto(sub: Any) -> None:
     p.add_argument("--csv", metavar="FILE", help="also write the front as CSV: names in the first row, units in the second (an "
                    "existing file only if teleop-design wrote it)")
     _plot_option(p, "also draw the front")
-    p.set_defaults(func=design.run_pareto)
+    p.set_defaults(func=_command("design", "run_pareto"))
 
 
 def _add_design(sub: Any) -> None:
@@ -259,7 +269,7 @@ def _add_design(sub: Any) -> None:
     _design_arguments(p)
     p.add_argument("--report", metavar="DIR",
                    help="write report.md and its figures (PNG) to DIR (created if needed)")
-    p.set_defaults(func=design.run_design)
+    p.set_defaults(func=_command("design", "run_design"))
 
 
 def _add_reproduce(sub: Any) -> None:
@@ -279,4 +289,4 @@ def _add_reproduce(sub: Any) -> None:
     )
     p.add_argument("--out", metavar="DIR", default="reproduce-out",
                    help="output directory (default: reproduce-out)")
-    p.set_defaults(func=reproduce.run)
+    p.set_defaults(func=_command("reproduce", "run"))

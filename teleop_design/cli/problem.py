@@ -16,8 +16,7 @@ from ..ranges import within_ranges
 __all__ = ["DEFAULT_DESIGN", "DesignProblem", "blame", "default_design_path", "design_options",
            "inputs", "load", "load_design", "loaded", "number", "positive_number"]
 
-DEFAULT_DESIGN = "design_default.toml"
-"""The problem ``teleop-design design`` designs without a file (in ``teleop_design/problems``)."""
+from .names import DEFAULT_DESIGN  # noqa: E402  (defined where --help reads it)
 
 _OPTION_RANGES = {"--max-drag": "max_drag"}
 """Options that set a ``[design]`` quantity: their range is that entry's (ranges.py)."""

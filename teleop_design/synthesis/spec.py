@@ -49,8 +49,7 @@ __all__ = [
 ]
 
 Method = Literal["grid", "nlp", "placement", "lmi"]
-METHODS: tuple[str, ...] = ("grid", "nlp", "placement", "lmi")
-"""Design methods: batch grid, CasADi/IPOPT, pole placement, H∞-like LMI iteration."""
+from .methods import METHODS  # noqa: E402  (the names alone, for the light command-line parser)
 OBJECTIVES: tuple[str, ...] = ("intersystem_stiffness", "drag", "mass", "force_bandwidth")
 """Objectives a front may trade: k_is (N/m), slew drag (N·s/m), apparent mass (kg), rad/s."""
 SENSE: dict[str, Literal["max", "min"]] = {
