@@ -442,3 +442,52 @@ def test_settings_of_another_type_are_refused(default_spec):
     with pytest.raises(RequestError, match="NlpSettings") as err:
         nlp_front(default_spec, 3, settings={"starts": 2})  # type: ignore[arg-type]
     assert err.value.key == "settings"
+
+
+# --------------------------------------------------------------------------- the root memo
+
+
+def test_remembered_starting_roots_are_bitwise_those_of_a_fresh_computation(default_spec):
+    """The starting roots are remembered by the loop's matrices (formulation._cached_roots):
+    a second formulation of the same spec (the knee's refinement) finds them without a new
+    root computation, and they are bitwise those of characteristic_roots called afresh on the
+    same loop (the reference: the delay package's own call, no memo)."""
+    from teleop_design.analysis.delay import characteristic_roots
+    from teleop_design.synthesis.nlp import formulation as fm
+
+    t = np.full(len(default_spec.variables), 0.5)
+    fm.clear_root_cache()
+    cold = _Formulation(default_spec).initial_state(t)
+    size = len(fm._ROOT_CACHE)
+    assert size > 0
+    warm = _Formulation(default_spec).initial_state(t)
+    assert len(fm._ROOT_CACHE) == size  # nothing computed again
+    for a, b in zip(cold.roots, warm.roots, strict=True):
+        assert [r.s for r in a] == [r.s for r in b]
+        for ra, rb in zip(a, b):
+            assert np.array_equal(ra.v, rb.v)
+    form = _Formulation(default_spec)
+    phi = form.phi(t)
+    case = form.cases[0]
+    got = form.exact_roots(case, phi, form.settings.track, form.settings.seed_nodes)
+    got[...] = 0.0  # a caller changing its copy does not change the memo
+    again = form.exact_roots(case, phi, form.settings.track, form.settings.seed_nodes)
+    r = case.loop.realize({k: case.gain_scale * v for k, v in default_spec.gains(list(phi)).items()})
+    fresh = characteristic_roots(r.A, r.delayed, count=form.settings.track,
+                                 max_nodes=form.settings.seed_nodes).roots
+    assert np.array_equal(again, fresh[fresh.imag >= 0])
+
+
+def test_a_front_is_the_same_with_the_root_memo_cleared(default_spec):
+    """A front computed after clearing the memo equals one computed with it full of the
+    same loops' roots: gains, objectives and the evaluation count (a remembered root still
+    counts, so the count does not depend on what ran before)."""
+    from teleop_design.synthesis.nlp import formulation as fm
+
+    fm.clear_root_cache()
+    cold = nlp_front(default_spec, 3, rng=np.random.default_rng(3))
+    warm = nlp_front(default_spec, 3, rng=np.random.default_rng(3))
+    assert cold.status is FrontStatus.OK
+    assert [p.gains for p in cold.points] == [p.gains for p in warm.points]
+    assert [p.objectives for p in cold.points] == [p.objectives for p in warm.points]
+    assert cold.evaluations == warm.evaluations

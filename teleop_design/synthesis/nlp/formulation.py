@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,34 @@ from .variables import _phi_num, _start_vector, _with_ke
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]
+
+
+_ROOT_CACHE: OrderedDict[tuple[Any, ...], CArray] = OrderedDict()
+_ROOT_CACHE_SIZE = 512  # loops remembered; a front's seeds and checks need a few hundred
+
+
+def _cached_roots(A: Array, delayed: Any, count: int, max_nodes: int) -> CArray:
+    """The rightmost roots of a loop (:func:`characteristic_roots`), remembered by the
+    loop's matrices (their bytes), ``count`` and ``max_nodes``: the same loop gives the same
+    roots, so the starting roots of the base gains (every sweep, the knee's refinement) are
+    found once. A copy is returned; the result is bitwise that of a fresh call."""
+    key = (A.shape, A.tobytes(),
+           tuple((float(tau), np.shape(M), np.asarray(M, float).tobytes()) for tau, M in delayed),
+           count, max_nodes)
+    hit = _ROOT_CACHE.get(key)
+    if hit is None:
+        hit = characteristic_roots(A, delayed, count=count, max_nodes=max_nodes).roots.copy()
+        _ROOT_CACHE[key] = hit
+        if len(_ROOT_CACHE) > _ROOT_CACHE_SIZE:
+            _ROOT_CACHE.popitem(last=False)
+    else:
+        _ROOT_CACHE.move_to_end(key)
+    return hit.copy()
+
+
+def clear_root_cache() -> None:
+    """Forget the remembered roots (:func:`_cached_roots`); for tests and benchmarks."""
+    _ROOT_CACHE.clear()
 
 
 class _Formulation:
@@ -90,11 +119,13 @@ class _Formulation:
         return case
 
     def exact_roots(self, case: _Case, phi: Array, count: int, max_nodes: int = 200) -> CArray:
-        """Rightmost roots of a case (upper half-plane and real ones), rad/s."""
+        """Rightmost roots of a case (upper half-plane and real ones), rad/s; remembered by
+        the loop (:func:`_cached_roots`). Each call counts as an evaluation, remembered or
+        not, so the count does not depend on what ran before in the process."""
         g = {k: case.gain_scale * v for k, v in self.spec.gains(list(phi)).items()}
         r = case.loop.realize(g)
         self.evaluations += 1
-        roots = characteristic_roots(r.A, r.delayed, count=count, max_nodes=max_nodes).roots
+        roots = _cached_roots(r.A, r.delayed, count, max_nodes)
         return roots[roots.imag >= 0]
 
     def initial_state(self, t: Array) -> _State:
