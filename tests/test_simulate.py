@@ -184,3 +184,50 @@ def test_slew_drag_matches_b_fs_in_blocks() -> None:
                      float(sim.t[-1]) - 0.5 * sim.step, step=sim.step)
     assert steps.t.size == sim.t.size
     assert np.max(np.abs(steps.x - sim.x)) <= 1e-9 * np.max(np.abs(sim.x))
+
+
+# --------------------------------------------------------------------------- Padé realisation
+
+
+@pytest.mark.parametrize("order", range(1, 11))
+def test_pade_realisation_is_bitwise_scipys_controller_form(order: int) -> None:
+    """Channel.realization builds the Padé approximant's controller canonical form itself
+    (no scipy.signal import: about 1 s the slew and wall trials' decay rate paid): it must
+    be bitwise what scipy.signal.tf2ss gives for the same coefficients (the reference), and
+    the coefficients those of the closed form (Golub & Van Loan, Matrix Computations, 3rd
+    ed., §11.3.1: a_k = (2n−k)! n! / ((2n)! k! (n−k)!)), computed here in exact rationals."""
+    from fractions import Fraction
+    from math import factorial
+
+    from scipy.signal import tf2ss
+
+    from teleop_design.models.channel import pade_coefficients
+
+    n = order
+    exact = [Fraction(factorial(2 * n - k) * factorial(n), factorial(2 * n) * factorial(k) * factorial(n - k))
+             for k in range(n + 1)]
+    num, den = pade_coefficients(n)
+    # one rounding of an exact rational: within half an ulp (1.2e-16 relative)
+    assert np.allclose(den[::-1], [float(a) for a in exact], rtol=2.3e-16, atol=0.0)
+    assert np.allclose(num[::-1], [float(a) * (-1) ** k for k, a in enumerate(exact)],
+                       rtol=2.3e-16, atol=0.0)
+    T = 0.004
+    r = Channel("pade", T, n).realization()
+    a, b, c, d = tf2ss(num, den)
+    assert np.array_equal(r.A, a / T) and np.array_equal(r.B, b / T)
+    assert np.array_equal(r.C, c) and r.D == float(d[0, 0])
+
+
+def test_the_trials_decay_rate_needs_no_scipy_signal() -> None:
+    """The surrogate Padé loop of the trials' decay rate is built without importing
+    scipy.signal (run in a fresh interpreter: other tests import it)."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from teleop_design import Channel, Teleoperator; "
+            "from teleop_design.synthesis.trials import _decay_rate; "
+            "t = Teleoperator(to_slave=Channel('delay', 0.002), to_master=Channel('delay', 0.002)); "
+            f"r = _decay_rate(t, {GAINS!r}); assert r > 0, r; "
+            "print('scipy.signal' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

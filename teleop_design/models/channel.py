@@ -120,12 +120,9 @@ class Channel:
             return Realization(
                 np.array([[-1.0 / self.T]]), np.array([[1.0 / self.T]]), np.array([[1.0]]), 0.0
             )
-        num, den = pade_coefficients(self.order)
-        from scipy.signal import tf2ss
-
-        a, b, c, d = tf2ss(num, den)
+        a, b, c, d = _controller_form(*pade_coefficients(self.order))
         # Normalised time: e^(−s') with s' = sT, so A scales by 1/T and B with it.
-        return Realization(a / self.T, b / self.T, c, float(d[0, 0]))
+        return Realization(a / self.T, b / self.T, c, d)
 
     def frequency_response(self, omega: NDArray[np.float64]) -> NDArray[np.complex128]:
         """The channel's transfer function at ``s = jω`` (ω in rad/s)."""
@@ -146,7 +143,8 @@ def pade_coefficients(order: int) -> tuple[NDArray[np.float64], NDArray[np.float
     """Numerator and denominator (highest power first) of the [n/n] Padé approximant of e^(−x).
 
     The closed form: ``a_k = (2n − k)! n! / ((2n)! k! (n − k)!)``, numerator ``Σ a_k (−x)^k``,
-    denominator ``Σ a_k x^k``.
+    denominator ``Σ a_k x^k`` (the diagonal case p = q = n of the Padé approximant of the
+    exponential, Golub & Van Loan, *Matrix Computations*, 3rd ed., §11.3.1).
     """
     n = order
     a = np.array(
@@ -158,3 +156,22 @@ def pade_coefficients(order: int) -> tuple[NDArray[np.float64], NDArray[np.float
     )
     num = a * (-1.0) ** np.arange(n + 1)
     return num[::-1].copy(), a[::-1].copy()
+
+
+def _controller_form(
+    num: NDArray[np.float64], den: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
+    """Controller canonical form of ``num/den`` (equal degrees ``n ≥ 1``, highest power
+    first): the one ``scipy.signal.tf2ss`` gives, with the same floating-point operations
+    (so bitwise the same matrices), without importing ``scipy.signal`` (about 1 s).
+
+    Both are divided by ``den[0]``; ``A`` has ``−den[1:]`` as its first row and ones below
+    the diagonal, ``B = e₁``, ``C = num[1:] − num[0] den[1:]``, ``D = num[0]``.
+    """
+    num = np.asarray(num, float) / den[0]
+    den = np.asarray(den, float) / den[0]
+    k = len(den)
+    a = np.vstack([-den[1:][None, :], np.eye(k - 2, k - 1)])
+    b = np.eye(k - 1, 1)
+    c = (num[1:] - num[0] * den[1:])[None, :]
+    return a, b, c, float(num[0])
