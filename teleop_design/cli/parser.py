@@ -7,10 +7,7 @@ import textwrap
 from typing import Any, NoReturn
 
 from .. import __version__
-from . import analyze, design, impedance, locus, reproduce, study
-from .files import MANIFEST, PLOT_SUFFIXES
-from .output import PROG
-from .problem import DEFAULT_DESIGN
+from .names import DEFAULT_DESIGN, MANIFEST, PLOT_SUFFIXES, PROG
 
 __all__ = ["UsageError", "build_parser"]
 
@@ -44,12 +41,25 @@ class _Parser(argparse.ArgumentParser):
 
 
 
+def _command(module: str, name: str) -> Any:
+    """The function ``name`` of the command module ``module``, imported when the command runs
+    (building the parser, for ``--help``, imports no numerics)."""
+
+    def run(args: argparse.Namespace, out: Any) -> int:
+        import importlib
+
+        return int(getattr(importlib.import_module(f"{__package__}.{module}"), name)(args, out))
+
+    run.__name__ = run.__qualname__ = f"{module}.{name}"
+    return run
+
+
 def _wrap(text: str) -> str:
     return textwrap.fill(text, 88)
 
 
 def _design_arguments(p: argparse.ArgumentParser) -> None:
-    from ..synthesis.spec import METHODS
+    from ..synthesis.methods import METHODS
 
     p.add_argument("--method", choices=METHODS,
                    help="design method (default: the file's design.method)")
@@ -100,10 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_impedance(sub)
     _add_pareto(sub)
     _add_design(sub)
-    study.add_parser(sub, _json_option, _int_arg, _wrap)
+    _add_study(sub)
     _add_reproduce(sub)
     return parser
-
 
 
 def _json_option(p: argparse.ArgumentParser) -> None:
@@ -132,7 +141,7 @@ def _add_analyze(sub: Any) -> None:
     )
     p.add_argument("problem", metavar="PROBLEM.toml", help="problem file")
     _json_option(p)
-    p.set_defaults(func=analyze.run)
+    p.set_defaults(func=_command("analyze", "run"))
 
 
 def _add_locus(sub: Any) -> None:
@@ -165,7 +174,7 @@ def _add_locus(sub: Any) -> None:
     p.add_argument("--to", dest="high", metavar="B", help="end of the range, or 'inf' (default inf)")
     _plot_option(p, "also draw the locus")
     _json_option(p)
-    p.set_defaults(func=locus.run)
+    p.set_defaults(func=_command("locus", "run"))
 
 
 def _add_impedance(sub: Any) -> None:
@@ -190,7 +199,7 @@ def _add_impedance(sub: Any) -> None:
                    "a hundredth of its slowest pole to a hundred times its fastest)")
     _plot_option(p, "draw the Bode plots")
     _json_option(p)
-    p.set_defaults(func=impedance.run)
+    p.set_defaults(func=_command("impedance", "run"))
 
 
 def _add_pareto(sub: Any) -> None:
@@ -221,7 +230,7 @@ def _add_pareto(sub: Any) -> None:
     p.add_argument("--csv", metavar="FILE", help="also write the front as CSV: names in the first row, units in the second (an "
                    "existing file only if teleop-design wrote it)")
     _plot_option(p, "also draw the front")
-    p.set_defaults(func=design.run_pareto)
+    p.set_defaults(func=_command("design", "run_pareto"))
 
 
 def _add_design(sub: Any) -> None:
@@ -261,7 +270,7 @@ def _add_design(sub: Any) -> None:
     _design_arguments(p)
     p.add_argument("--report", metavar="DIR",
                    help="write report.md and its figures (PNG) to DIR (created if needed)")
-    p.set_defaults(func=design.run_design)
+    p.set_defaults(func=_command("design", "run_design"))
 
 
 def _add_reproduce(sub: Any) -> None:
@@ -281,4 +290,43 @@ def _add_reproduce(sub: Any) -> None:
     )
     p.add_argument("--out", metavar="DIR", default="reproduce-out",
                    help="output directory (default: reproduce-out)")
-    p.set_defaults(func=reproduce.run)
+    p.set_defaults(func=_command("reproduce", "run"))
+
+
+def _add_study(sub: Any) -> None:
+    """The ``study`` subcommand."""
+    p = sub.add_parser(
+        "study",
+        help="one design problem over a grid of delays, parameters and scenario sets",
+        description=_wrap(
+            "Run the design problem a study file names over every combination of its "
+            "[conditions] (the channel delay, any parameter of either side, scenario sets) and "
+            "write the design map into the output directory: per condition the Pareto front, "
+            "its knee and the stiffest design under the study's max_drag, as JSON "
+            "(conditions/*.json, map.json), CSV (map.csv) and a plot of the achievable "
+            "stiffness against the delay (map.png). Each finished condition is kept as it "
+            "arrives: a second run of the same study computes only what is missing (resume "
+            "after Ctrl-C or a crash); a directory of another study or of other files is "
+            "never written into. Conditions run on --workers local processes, or on a Dask "
+            "cluster with --scheduler (pip install \"teleop-design[cluster]\"); a condition "
+            "whose worker dies is run again. Exit status: 0 done; 2 bad input (one line: "
+            "FILE: KEY: message); 4 a condition's worker died on every try."
+        ),
+        epilog="examples:\n"
+        "  teleop-design study problems/study_delay.toml\n"
+        "  teleop-design study problems/study_delay.toml --workers 2 --out study-out\n"
+        "  teleop-design study problems/study_delay.toml --scheduler tcp://10.0.0.5:8786",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("study", metavar="STUDY.toml", help="study file")
+    p.add_argument("--out", metavar="DIR",
+                   help="output directory (default: the study file's out, else "
+                   "STUDY-out beside it)")
+    p.add_argument("--workers", type=_int_arg, metavar="N",
+                   help="local processes, 1 to 256 (default: the cores available)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run on the Dask cluster of this scheduler (tcp://host:8786)")
+    p.add_argument("--fresh", action="store_true",
+                   help="recompute every condition, replacing this study's kept results")
+    _json_option(p)
+    p.set_defaults(func=_command("study", "run"))

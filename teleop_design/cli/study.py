@@ -9,49 +9,10 @@ from typing import Any, TextIO
 from ..errors import ProblemFileError, RequestError
 from .output import num, print_json, progress_bar
 
-__all__ = ["add_parser", "run", "study_report"]
+__all__ = ["run", "study_report"]
 
 PLOT_NAME = "map.png"
 """The plot ``study`` writes into the output directory."""
-
-
-def add_parser(sub: Any, json_option: Any, int_arg: Any, wrap: Any) -> None:
-    """The ``study`` subcommand."""
-    p = sub.add_parser(
-        "study",
-        help="one design problem over a grid of delays, parameters and scenario sets",
-        description=wrap(
-            "Run the design problem a study file names over every combination of its "
-            "[conditions] (the channel delay, any parameter of either side, scenario sets) and "
-            "write the design map into the output directory: per condition the Pareto front, "
-            "its knee and the stiffest design under the study's max_drag, as JSON "
-            "(conditions/*.json, map.json), CSV (map.csv) and a plot of the achievable "
-            "stiffness against the delay (map.png). Each finished condition is kept as it "
-            "arrives: a second run of the same study computes only what is missing (resume "
-            "after Ctrl-C or a crash); a directory of another study or of other files is "
-            "never written into. Conditions run on --workers local processes, or on a Dask "
-            "cluster with --scheduler (pip install \"teleop-design[cluster]\"); a condition "
-            "whose worker dies is run again. Exit status: 0 done; 2 bad input (one line: "
-            "FILE: KEY: message); 4 a condition's worker died on every try."
-        ),
-        epilog="examples:\n"
-        "  teleop-design study problems/study_delay.toml\n"
-        "  teleop-design study problems/study_delay.toml --workers 2 --out study-out\n"
-        "  teleop-design study problems/study_delay.toml --scheduler tcp://10.0.0.5:8786",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    p.add_argument("study", metavar="STUDY.toml", help="study file")
-    p.add_argument("--out", metavar="DIR",
-                   help="output directory (default: the study file's out, else "
-                   "STUDY-out beside it)")
-    p.add_argument("--workers", type=int_arg, metavar="N",
-                   help="local processes, 1 to 256 (default: the cores available)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="run on the Dask cluster of this scheduler (tcp://host:8786)")
-    p.add_argument("--fresh", action="store_true",
-                   help="recompute every condition, replacing this study's kept results")
-    json_option(p)
-    p.set_defaults(func=run)
 
 
 def study_report(result: Any) -> dict[str, Any]:
