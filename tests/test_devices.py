@@ -28,10 +28,13 @@ import scipy.linalg as sla
 import scipy.signal as ssig
 
 from teleop_design.analysis.criteria import (
-    contact_range, criteria, free_space_impedance, static_contact,
+    contact_range,
+    criteria,
+    free_space_impedance,
+    static_contact,
 )
 from teleop_design.analysis.crossings import crossings, stability_limits
-from teleop_design.analysis.delay import characteristic_roots, delay_margin, delay_spectrum
+from teleop_design.analysis.delay import delay_margin, delay_spectrum
 from teleop_design.analysis.lmi.loops import loop_decay_rate, loop_hinf_norm
 from teleop_design.analysis.margins import gain_margin, margins
 from teleop_design.analysis.path import path_along
@@ -341,7 +344,7 @@ def test_link_gain_margins_match_python_control_and_bisection(ref) -> None:
         top = gm.upper_ratio * GL[name]
         others = {k: v for k, v in GL.items() if k != name}
         # bisection of numpy eigenvalues of the hand-built loop from the nominal gain up
-        bis = _first_loss(ref, lambda k: effector_by_hand(*mats, {**others, name: k}).A,
+        bis = _first_loss(ref, lambda k, others=others, name=name: effector_by_hand(*mats, {**others, name: k}).A,
                           GL[name], 1e3 * GL[name])
         assert top == pytest.approx(bis, rel=1e-9)  # bisection to 1e-13, crossing exact
         # python-control's stability_margins on the loop broken at that gain

@@ -50,6 +50,7 @@ __all__ = [
 
 Method = Literal["grid", "nlp", "placement", "lmi"]
 from .methods import METHODS  # noqa: E402  (the names alone, for the light command-line parser)
+
 OBJECTIVES: tuple[str, ...] = ("intersystem_stiffness", "drag", "mass", "force_bandwidth")
 """Objectives a front may trade: k_is (N/m), slew drag (N·s/m), apparent mass (kg), rad/s."""
 SENSE: dict[str, Literal["max", "min"]] = {

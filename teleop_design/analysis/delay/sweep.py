@@ -143,7 +143,7 @@ def _refine_zeros(
         if np.any(cut):
             mus[cut] = eigs(xs[cut].ravel()).reshape(int(np.sum(cut)), 33, -1)
         idx, lo, hi, ref, piece = [], [], [], [], []
-        for q, (_, _, start, branch, end) in enumerate(part):
+        for q, (_, _, start, branch, _end) in enumerate(part):
             if not cut[q]:
                 idx.append(q)
                 lo.append(a[q])
