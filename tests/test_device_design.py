@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from teleop_design import load_problem
-from teleop_design.errors import RequestError
+from teleop_design.errors import ProblemFileError
 from teleop_design.models import Channel, StateSpaceDevice, effector_plant
 from teleop_design.params import Params
 from teleop_design.synthesis.api import design, design_spec
@@ -263,7 +263,8 @@ def test_force_gain_refused_without_force_sensor(name, key):
     variables = {"Kp": {"low": 10.0, "high": 3000.0, "scale": "log", "tied": True},
                  name: {"low": 0.0, "high": 0.08, "tied": name == "Kf"}}
     prob = arm_problem("nlp", slave=arm(force_sensor=False), variables=variables)
-    with pytest.raises(RequestError) as info:
+    # read from a problem's [design] table: the file's error naming the key
+    with pytest.raises(ProblemFileError) as info:
         design_spec(prob)
     assert info.value.key == key
     assert "force sensor" in str(info.value)
