@@ -51,19 +51,15 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
     (product of the objectives' units) against ``reference``, ``evaluations`` (model
     evaluations), ``seconds`` and ``units``.
     """
-    from ..synthesis.evaluate import objectives
+    from ..synthesis.evaluate import stiffness_and_drag
 
-    nominal = spec.scenarios[0].system
     points = []
     for p in front.points:
-        obj = dict(p.objectives)
-        missing = tuple(n for n in ("intersystem_stiffness", "drag") if n not in obj)
-        if missing:
-            obj.update(objectives(nominal, p.gains, missing))
+        k_is, drag = stiffness_and_drag(spec, p)
         points.append(json_ready({
             "gains": _gains_json(p.gains),
-            "intersystem_stiffness": float(obj["intersystem_stiffness"]),
-            "drag": float(obj["drag"]),
+            "intersystem_stiffness": k_is,
+            "drag": drag,
             "objectives": {k: float(v) for k, v in p.objectives.items()},
             "constraints": {c.name: constraint_json(c) for c in p.constraints},
             "active": list(p.active),

@@ -42,7 +42,7 @@ from ..models.system import System, Teleoperator
 from .result import ConstraintValue, Evaluation
 from .spec import OBJECTIVE_UNITS, DesignSpec
 
-__all__ = ["evaluate", "objectives", "force_reflection"]
+__all__ = ["evaluate", "objectives", "stiffness_and_drag", "force_reflection"]
 
 _ACTIVE_RTOL = 1e-3  # a constraint within 0.1 % of its bound counts as active
 
@@ -62,6 +62,17 @@ def objectives(system: System, gains: Mapping[str, float], names: tuple[str, ...
     if "force_bandwidth" in names:
         out["force_bandwidth"] = float(force_bandwidth(system, gains).omega)
     return out
+
+
+def stiffness_and_drag(spec: DesignSpec, point: Any) -> tuple[float, float]:
+    """A front point's intersystem stiffness (N/m) and slew drag (N·s/m) in the nominal
+    scenario: from its objectives where the problem optimises them, else computed (a front of
+    stiffness against mass still shows both)."""
+    obj = dict(point.objectives)
+    missing = tuple(n for n in ("intersystem_stiffness", "drag") if n not in obj)
+    if missing:
+        obj.update(objectives(spec.scenarios[0].system, point.gains, missing))
+    return float(obj["intersystem_stiffness"]), float(obj["drag"])
 
 
 @with_single_blas_thread

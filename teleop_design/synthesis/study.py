@@ -340,18 +340,13 @@ def run_condition(task: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _front_json(front: Any, dspec: Any) -> dict[str, Any]:
-    from .evaluate import objectives
+    from .evaluate import stiffness_and_drag
 
-    nominal = dspec.scenarios[0].system
     points = []
     for p in front.points:
-        obj = dict(p.objectives)
-        missing = tuple(n for n in ("intersystem_stiffness", "drag") if n not in obj)
-        if missing:
-            obj.update(objectives(nominal, p.gains, missing))
+        k_is, drag = stiffness_and_drag(dspec, p)
         points.append({"gains": {k: float(v) for k, v in p.gains.items()},
-                       "intersystem_stiffness": _num(obj["intersystem_stiffness"]),
-                       "drag": _num(obj["drag"])})
+                       "intersystem_stiffness": _num(k_is), "drag": _num(drag)})
     return {"status": front.status.value, "message": front.message, "method": front.method,
             "hypervolume": _num(front.hypervolume),
             "reference": [_num(x) for x in front.reference], "points": points}
