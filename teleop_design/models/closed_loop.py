@@ -212,7 +212,7 @@ class ClosedLoop:
         tied = f"master.{name}"
         if tied in self.gain_units:
             return self.gain_units[tied]
-        per = _PER.get(name.rpartition(".")[2])
+        per = GAIN_PER.get(name.rpartition(".")[2])
         return "V" + per if per else ""  # a loop built without its controls: Table 1's
 
     @property
@@ -488,7 +488,9 @@ def close_loop(plant: LoopPlant, gains: Mapping[str, float]) -> ClosedLoop:
                       _gain_units(plant))
 
 
-_PER = {"Kp": "/m", "Kf": "/N", "Kd": "·s/m"}
+GAIN_PER = {"Kp": "/m", "Kf": "/N", "Kd": "·s/m"}
+"""What each gain reads, as the unit its command is divided by: a gain's unit is the
+command's unit followed by this (``V`` and ``Kp``: ``V/m``)."""
 
 
 def _exact_null_space(M: Array) -> Array:
@@ -523,7 +525,7 @@ def _gain_units(plant: LoopPlant) -> dict[str, str]:
     out = {}
     for k, K in plant.structure.items():
         rows = np.flatnonzero(np.any(K != 0, axis=1))
-        per = _PER.get(k.rpartition(".")[2])
+        per = GAIN_PER.get(k.rpartition(".")[2])
         if rows.size and per:
             out[k] = plant.controls[int(rows[0])].unit + per
     return out

@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import ModelError, ParameterError, RequestError
 from ..params import Params
 from .channel import Channel
-from .closed_loop import ClosedLoop, DelayedTerm, LoopPlant, close_loop
+from .closed_loop import GAIN_PER, ClosedLoop, DelayedTerm, LoopPlant, close_loop
 from .device import Device, Table1Device, as_device
 from .lti import Block, Signal
 
@@ -48,11 +48,10 @@ def _stored(old: Params | Device, new: Device) -> Params | Device:
 
 
 def _gain_unit(device: Device, name: str) -> str:
-    base = name.rpartition(".")[2]
-    per = {"Kp": "/m", "Kf": "/N", "Kd": "·s/m"}
-    if base not in per:
+    per = GAIN_PER.get(name.rpartition(".")[2])
+    if per is None:
         raise RequestError(f"{name!r} is not a gain", key=name)
-    return device.command_unit + per[base]
+    return device.command_unit + per
 
 
 def _check_sensors(devices: Mapping[str, Device], gains: Mapping[str, float]) -> None:
