@@ -31,7 +31,7 @@ _API = {
     "Affine": ".models", "Channel": ".models", "ClosedLoop": ".models", "Effector": ".models",
     "System": ".models", "Teleoperator": ".models", "as_loop": ".models",
     "Device": ".models", "Ports": ".models", "StateSpaceDevice": ".models",
-    "Table1Device": ".models",
+    "Table1Device": ".models", "DigitalController": ".models", "SampledLoop": ".models",
     # problem files
     "Problem": ".problem_file", "load_problem": ".problem_file",
     "parse_design": ".problem_file", "parse_problem": ".problem_file",

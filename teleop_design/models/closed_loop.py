@@ -159,6 +159,9 @@ class LoopPlant:
     controls: tuple[Signal, ...]
     inputs: tuple[Signal, ...]
     outputs: tuple[Signal, ...]
+    velocity_rows: Mapping[int, int] = field(default_factory=dict)
+    """Measurement row of a velocity -> row of the position it is the derivative of (what a
+    digital controller's velocity estimate differences; :mod:`~teleop_design.models.digital`)."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Cy_delayed", _terms(self.Cy_delayed))

@@ -25,6 +25,7 @@ from ..params import Params
 from .channel import Channel
 from .closed_loop import GAIN_PER, ClosedLoop, DelayedTerm, LoopPlant, close_loop
 from .device import Device, Table1Device, as_device
+from .digital import DigitalController, SampledLoop, sample_loop
 from .lti import Block, Signal
 
 __all__ = ["Effector", "Teleoperator", "System", "GAINS", "CHANNELS", "as_loop", "gain_unit"]
@@ -81,6 +82,10 @@ class Effector:
     order
         5, 3 or 2 for Table 1 parameters; a device has its own model (``order`` stays 5).
 
+    controller
+        A :class:`~teleop_design.models.DigitalController` running the law at its sample
+        period, or ``None`` (the default) for the continuous controller.
+
     Exogenous inputs: ``x_d`` (m), ``v_d`` (m/s), ``F_ext`` (N, on the interaction port).
     Outputs: ``x3``, ``v3`` (measured position and velocity), ``F`` (measured force), ``x5``,
     ``v5`` (interaction port).
@@ -88,12 +93,34 @@ class Effector:
 
     params: Params | Device = field(default_factory=Params)
     order: int = 5
+    controller: DigitalController | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.params, Device) and self.order != 5:
             raise ModelError(
                 "order applies to Table 1 parameters; a device has its own model", key="order")
         as_device(self.params, self.order, key="params")  # validate early
+        _check_controller(self.controller)
+
+    @property
+    def digital(self) -> bool:
+        """Whether a digital controller runs the law."""
+        return self.controller is not None
+
+    def with_controller(self, controller: DigitalController | None) -> Effector:
+        """The effector with its law run by ``controller`` (``None``: continuous)."""
+        return replace(self, controller=controller)
+
+    def sampled_loop(self, gains: Mapping[str, float] | None = None) -> SampledLoop:
+        """The sampled-data loop under the digital controller (:mod:`~teleop_design.models.digital`).
+
+        Raises
+        ------
+        RequestError
+            The effector has no digital controller (``key="controller"``), or a bad gain.
+        """
+        _check_sensors({"": self.device}, gains or {})
+        return sample_loop(self.loop_plant(), _needs_controller(self.controller), gains or {})
 
     @property
     def device(self) -> Device:
@@ -145,6 +172,7 @@ class Effector:
             controls=(Signal("u", dev.command_unit),),
             inputs=(Signal("x_d", "m"), Signal("v_d", "m/s"), Signal("F_ext", "N")),
             outputs=P.outputs,
+            velocity_rows={3: 2},  # v3 from x3; v_d is the reference's own
         )
 
     def closed_loop(self, gains: Mapping[str, float] | None = None) -> ClosedLoop:
@@ -196,6 +224,10 @@ class Teleoperator:
         Effector orders (5, 3 or 2) of a side given as Table 1 parameters.
     to_slave, to_master
         The channel from master to slave (carrying the master's position) and back.
+    controller
+        A :class:`~teleop_design.models.DigitalController` running both sides' law at its
+        sample period (a channel's exact delay then delays the part of a command made from
+        the other side's samples), or ``None`` (the default) for the continuous controller.
 
     Exogenous inputs: ``F_h`` (operator force on the master's interaction port, the handle,
     N) and ``F_e`` (external force on the slave's interaction port, N). Outputs: ``x_h``,
@@ -209,8 +241,10 @@ class Teleoperator:
     slave_order: int = 5
     to_slave: Channel = field(default_factory=Channel)
     to_master: Channel = field(default_factory=Channel)
+    controller: DigitalController | None = None
 
     def __post_init__(self) -> None:
+        _check_controller(self.controller)
         for side, order in (("master", self.master_order), ("slave", self.slave_order)):
             value = getattr(self, side)
             if isinstance(value, Device) and order != 5:
@@ -421,6 +455,7 @@ class Teleoperator:
             controls=(Signal("master.u", Dm.command_unit), Signal("slave.u", Ds.command_unit)),
             inputs=(Signal("F_h", "N"), Signal("F_e", "N")),
             outputs=_TELEOP_OUTPUTS,
+            velocity_rows={1: 0, 3: 2, 6: 5, 8: 7},  # per side: v_d from x_d, v3 from x3
         )
 
     def _measurements(
@@ -472,6 +507,26 @@ class Teleoperator:
         )
         return Cy, Dyu, Dyw, terms
 
+    @property
+    def digital(self) -> bool:
+        """Whether a digital controller runs the law."""
+        return self.controller is not None
+
+    def with_controller(self, controller: DigitalController | None) -> Teleoperator:
+        """The teleoperator with its law run by ``controller`` (``None``: continuous)."""
+        return replace(self, controller=controller)
+
+    def sampled_loop(self, gains: Mapping[str, float] | None = None) -> SampledLoop:
+        """The sampled-data loop under the digital controller (:mod:`~teleop_design.models.digital`).
+
+        Raises
+        ------
+        RequestError
+            The teleoperator has no digital controller (``key="controller"``), or a bad gain.
+        """
+        _check_sensors({s: self.device(s) for s in ("master", "slave")}, gains or {})
+        return sample_loop(self.loop_plant(), _needs_controller(self.controller), gains or {})
+
     def closed_loop(
         self, gains: Mapping[str, float] | None = None, *, delay_terms: Sequence[str] = ()
     ) -> ClosedLoop:
@@ -497,6 +552,21 @@ _TELEOP_OUTPUTS = (
     Signal("master.x3", "m"), Signal("slave.x3", "m"),
     Signal("master.F", "N"), Signal("slave.F", "N"),
 )
+
+
+def _check_controller(controller: object) -> None:
+    if controller is not None and not isinstance(controller, DigitalController):
+        raise ModelError(
+            f"controller must be a DigitalController or None, got {type(controller).__name__}",
+            key="controller")
+
+
+def _needs_controller(controller: DigitalController | None) -> DigitalController:
+    if controller is None:
+        raise RequestError(
+            "this system has no digital controller (with_controller(DigitalController(Ts=...)))",
+            key="controller")
+    return controller
 
 
 def _row(P: Block, sl: slice, name: str, n: int) -> tuple[np.ndarray, np.ndarray]:
