@@ -611,7 +611,9 @@ def as_loop(system: System | ClosedLoop, gains: Mapping[str, float] | None = Non
     Raises
     ------
     RequestError
-        ``system`` is neither (``key="system"``), or an unknown or bad gain (``key`` names it).
+        ``system`` is neither (``key="system"``), has a digital controller (an analysis that
+        takes one dispatches to :mod:`teleop_design.analysis.sampled` before this; ``key=
+        "controller"``), or an unknown or bad gain (``key`` names it).
     """
     if isinstance(system, ClosedLoop):
         return system.with_gains(gains) if gains else system
@@ -627,6 +629,11 @@ def as_loop(system: System | ClosedLoop, gains: Mapping[str, float] | None = Non
             f"gains must be a mapping of gain names to values, got {type(gains).__name__}",
             key="gains",
         )
+    if system.controller is not None:
+        raise RequestError(
+            "this analysis takes a continuous controller; the system's digital controller "
+            "has no continuous closed loop (system.with_controller(None) for the continuous "
+            "counterpart)", key="controller")
     return system.closed_loop(gains)
 
 

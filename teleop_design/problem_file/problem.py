@@ -20,9 +20,10 @@ from typing import Any
 import numpy as np
 
 from ..analysis.path import vary_names
-from ..errors import ModelError, ParameterError, ProblemFileError
+from ..errors import ModelError, ParameterError, ProblemFileError, RequestError
 from ..models.channel import CHANNEL_MODELS, Channel
 from ..models.device import LOAD_PARAMETERS, Device, StateSpaceDevice
+from ..models.digital import CONTROLLER_RANGES, VELOCITY_ESTIMATES, DigitalController
 from ..models.effector import ORDERS
 from ..models.system import GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, PRESETS, Params, preset, suggest
@@ -36,7 +37,9 @@ __all__ = [
 MAX_FILE_BYTES = 1 << 20
 """The largest problem file read, 1 MiB (a problem file is a few hundred bytes)."""
 
-_TOP = ("title", "description", "system", "params", "gains", "channel", "locus", "design")
+_TOP = ("title", "description", "system", "params", "gains", "channel", "controller", "locus",
+        "design")
+_CONTROLLER_KEYS = ("Ts", "compute_delay", "compute_delay_samples", "velocity", "velocity_cutoff")
 _SYSTEM_KEYS = {
     "effector": ("kind", "order", "device"),
     "teleoperator": ("kind", "master_order", "slave_order", "master", "slave"),
@@ -113,7 +116,8 @@ def _map_key(keys: Mapping[str, str], tele: bool, name: str | None) -> str | Non
         head = head.rpartition(".")[0]
         if keys.get(head, "").startswith("system."):
             return keys[head] + name[len(head):]
-    if name.startswith(("design.", "channel.", "params.", "gains.", "locus.", "system.")):
+    if name == "controller" or name.startswith(
+            ("design.", "channel.", "params.", "gains.", "locus.", "system.", "controller.")):
         return name
     side, _, base = name.rpartition(".")
     if side in ("to_slave", "to_master") and tele:
@@ -321,6 +325,8 @@ def _problem(data: dict[str, Any], source: str, default_title: str) -> Problem:
         system, gains, keys = _effector(data, system_t, params_t, gains_t, base, err)
     else:
         system, gains, keys = _teleoperator(system_t, params_t, gains_t, channel_t, base, err)
+    if "controller" in data:
+        system = system.with_controller(_controller(err.table(data, "controller"), err))
     locus = _locus(err.table(data, "locus"), system, err) if "locus" in data else None
     design = data.get("design")
     if design is not None and not isinstance(design, dict):
@@ -692,6 +698,43 @@ def _override(base: Params, table: Mapping[str, Any], prefix: str, err: _Err) ->
         except ParameterError as exc:
             raise err(f"{prefix}.{key}", str(exc)) from None
     return base
+
+
+def _controller(table: Mapping[str, Any], err: _Err) -> DigitalController:
+    """The ``[controller]`` table: a digital controller (``docs/digital.md``)."""
+    err.keys(table, _CONTROLLER_KEYS, "controller")
+    if "Ts" not in table:
+        raise err("controller.Ts", "is missing (the sample period, s)")
+    Ts = err.number(table, "Ts", "controller", rng=CONTROLLER_RANGES["Ts"])
+    if "compute_delay" in table and "compute_delay_samples" in table:
+        raise err("controller.compute_delay_samples",
+                  "give the computation delay once: compute_delay (s) or compute_delay_samples")
+    tc = 0.0
+    if "compute_delay" in table:
+        tc = err.number(table, "compute_delay", "controller",
+                        rng=Range(0.0, Ts, "s"))
+    elif "compute_delay_samples" in table:
+        tc = err.number(table, "compute_delay_samples", "controller",
+                        rng=Range(0.0, 1.0, "samples")) * Ts
+    velocity = table.get("velocity", "difference")
+    if not isinstance(velocity, str) or velocity not in VELOCITY_ESTIMATES:
+        raise err("controller.velocity",
+                  f"must be one of {', '.join(VELOCITY_ESTIMATES)}, got {_short(velocity)}"
+                  + (suggest(velocity, VELOCITY_ESTIMATES) if isinstance(velocity, str) else ""))
+    cutoff = None
+    if "velocity_cutoff" in table:
+        if velocity != "filtered":
+            raise err("controller.velocity_cutoff",
+                      f"applies to velocity = 'filtered', not {velocity!r}")
+        cutoff = err.number(table, "velocity_cutoff", "controller",
+                            rng=CONTROLLER_RANGES["velocity_cutoff"])
+    elif velocity == "filtered":
+        raise err("controller.velocity_cutoff",
+                  "is missing: velocity = 'filtered' needs the filter's cutoff (rad/s)")
+    try:
+        return DigitalController(Ts, tc, velocity, cutoff)  # type: ignore[arg-type]
+    except RequestError as exc:  # pragma: no cover - every value was checked above
+        raise err(exc.key or "controller", str(exc)) from None
 
 
 def _channels(table: Mapping[str, Any], err: _Err) -> tuple[Channel, Channel]:

@@ -1,0 +1,59 @@
+"""The [controller] table of a problem file: a digital controller, every bad value one line
+naming its key, exit status 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from teleop_design import DigitalController, load_problem
+from teleop_design.errors import ProblemFileError
+
+BASE = """
+[system]
+kind = "teleoperator"
+[gains.master]
+Kp = 10000
+[gains.slave]
+Kp = 10000
+[channel]
+model = "delay"
+T = 0.002
+"""
+
+
+def _write(tmp_path, controller: str):
+    p = tmp_path / "p.toml"
+    p.write_text(BASE + "[controller]\n" + controller + "\n")
+    return p
+
+
+def test_controller_table_gives_the_digital_controller(tmp_path):
+    prob = load_problem(_write(tmp_path, 'Ts = 1e-3\ncompute_delay_samples = 0.5\n'
+                                         'velocity = "filtered"\nvelocity_cutoff = 600.0'))
+    assert prob.system.controller == DigitalController(1e-3, 5e-4, "filtered", 600.0)
+
+
+def test_no_controller_table_keeps_the_continuous_controller(tmp_path):
+    p = tmp_path / "p.toml"
+    p.write_text(BASE)
+    assert load_problem(p).system.controller is None
+
+
+@pytest.mark.parametrize("text, key", [
+    ("compute_delay = 0.0", "controller.Ts"),
+    ("Ts = 0", "controller.Ts"),
+    ("Ts = 'fast'", "controller.Ts"),
+    ("Ts = 1e-3\ncompute_delay = 2e-3", "controller.compute_delay"),
+    ("Ts = 1e-3\ncompute_delay_samples = 1.5", "controller.compute_delay_samples"),
+    ("Ts = 1e-3\ncompute_delay = 1e-4\ncompute_delay_samples = 0.1",
+     "controller.compute_delay_samples"),
+    ("Ts = 1e-3\nvelocity = 'tacho'", "controller.velocity"),
+    ("Ts = 1e-3\nvelocity = 'filtered'", "controller.velocity_cutoff"),
+    ("Ts = 1e-3\nvelocity_cutoff = 100.0", "controller.velocity_cutoff"),
+    ("Ts = 1e-3\nvelocity = 'filtered'\nvelocity_cutoff = -1.0", "controller.velocity_cutoff"),
+    ("Ts = 1e-3\nrate = 1000", "controller.rate"),
+])
+def test_bad_controller_value_names_its_key(tmp_path, text, key):
+    with pytest.raises(ProblemFileError) as info:
+        load_problem(_write(tmp_path, text))
+    assert info.value.key == key
