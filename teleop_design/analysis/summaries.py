@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..models.closed_loop import ClosedLoop
+from ..models.digital import SampledLoop
 from ..models.system import GAIN_UNITS, Effector, System
 from ..params import PARAM_INFO
 from .locus import RootLocus
@@ -48,6 +49,9 @@ class LoopStability:
         Why undecided, else ``None``.
     delay
         Whether the loop has an exact delay.
+    spectral_radius
+        Under a digital controller, the largest ``|z|`` of the sampled-data loop (below 1:
+        stable); ``None`` for a continuous one.
     """
 
     poles: NDArray[np.complex128]
@@ -59,16 +63,31 @@ class LoopStability:
     stability: str
     reason: str | None
     delay: bool
+    spectral_radius: float | None = None
 
 
-def loop_stability(loop: ClosedLoop) -> LoopStability:
+def loop_stability(loop: ClosedLoop | SampledLoop) -> LoopStability:
     """The poles and stability verdict of ``loop`` at its gains (see :class:`LoopStability`).
+
+    A :class:`~teleop_design.models.SampledLoop` (a digital controller) gives its poles mapped
+    back to ``s``, the rightmost ``n_plant`` of them, and its spectral radius; a channel's
+    delay is then part of the loop's memory (``delay`` is whether one is).
 
     Raises
     ------
     RequestError
         The loop's algebraic part is singular at these gains.
     """
+    if isinstance(loop, SampledLoop):
+        spec = spectrum(loop)
+        poles = np.asarray(spec.poles, dtype=complex)
+        poles = poles[np.isfinite(poles)]
+        poles = poles[np.lexsort((poles.imag, -poles.real))][: loop.n_plant]
+        has_delay = any(p.name != "local" for p in loop.parts)
+        return LoopStability(poles, np.abs(poles), np.asarray(damping(poles), dtype=float),
+                             float(spec.spectral_abscissa), float(spec.condition),
+                             bool(spec.stable), spec.stability, spec.reason, has_delay,
+                             float(spec.spectral_radius))
     if loop.has_delay:
         from .delay import delay_spectrum
 

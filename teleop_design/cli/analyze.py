@@ -58,6 +58,25 @@ def _side_summary(device: Device) -> dict[str, Any]:
             "device": device.describe()}
 
 
+def controller_summary(system: System) -> dict[str, Any] | None:
+    """The digital controller of ``system`` as a JSON-ready dictionary, or ``None`` for the
+    continuous controller: ``Ts`` (s), ``rate`` (Hz), ``nyquist`` (rad/s), ``compute_delay``
+    (s), ``velocity``, ``velocity_cutoff`` (rad/s or ``null``), ``parts`` (each command part:
+    ``name``, ``delay`` in s from sampling to the actuator, ``samples`` and ``fraction`` in s,
+    ``delay = samples · Ts + fraction``) and ``text`` (a sentence)."""
+    c = system.controller
+    if c is None:
+        return None
+    loop = system.sampled_loop({})
+    return {
+        "Ts": c.Ts, "rate": c.rate, "nyquist": c.nyquist, "compute_delay": c.compute_delay,
+        "velocity": c.velocity, "velocity_cutoff": c.velocity_cutoff,
+        "parts": [{"name": p.name, "delay": p.delay, "samples": p.samples,
+                   "fraction": p.fraction} for p in loop.parts],
+        "text": loop.describe(),
+    }
+
+
 def system_summary(system: System) -> dict[str, Any]:
     """The structure of ``system`` as a JSON-ready dictionary.
 
@@ -67,13 +86,16 @@ def system_summary(system: System) -> dict[str, Any]:
     (those differing from the ``paper`` preset); ``device`` (effector) or ``devices`` (per
     side): the device's :meth:`~teleop_design.models.Device.describe`. A state-space side's
     order is its number of states and its ``params`` its contact load ``Ke``, ``B6``, ``M6``
-    (changed: the nonzero ones).
+    (changed: the nonzero ones). ``controller``: :func:`controller_summary` (``null`` for
+    the continuous controller).
     """
     if isinstance(system, Effector):
-        return {"kind": "effector", **_side_summary(system.device)}
+        return {"kind": "effector", **_side_summary(system.device),
+                "controller": controller_summary(system)}
     sides = {s: _side_summary(system.device(s)) for s in ("master", "slave")}
     return {
         "kind": "teleoperator",
+        "controller": controller_summary(system),
         "master_order": sides["master"]["order"],
         "slave_order": sides["slave"]["order"],
         "channel": {
@@ -134,29 +156,39 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
     :func:`device_notes`) and ``units``. With an exact delay (``delay: true``)
     the poles are the ``order`` rightmost characteristic roots of the delay system and the
     spectral abscissa is that system's (:func:`teleop_design.analysis.summaries.loop_stability`).
+    Under a digital controller (``system.controller``) the poles are the sampled-data loop's
+    (``z`` mapped back to ``s = ln z / Ts``; the rightmost ``order`` of them, ``memory``
+    naming the controller's states besides the plant's), ``spectral_radius`` is the largest
+    ``|z|`` (below 1 is stable; ``null`` for a continuous controller).
 
     Raises
     ------
     ProblemFileError
         The loop's algebraic part is singular at these gains, or an analysis cannot be posed.
     """
-    loop = problem.system.closed_loop(problem.gains)
+    digital = problem.system.digital
+    loop = (problem.system.sampled_loop(problem.gains) if digital
+            else problem.system.closed_loop(problem.gains))
     try:
         st = loop_stability(loop)
         metrics = criteria(problem.system, problem.gains).as_dict()
         marg = margins(problem.system, problem.gains) if any(loop.gains.values()) else None
     except RequestError as exc:
         raise blame(problem, exc, "gains") from None
-    n = loop.n_dynamic
+    n = loop.n_plant if digital else loop.n_dynamic
     return {
         "title": problem.title,
         "source": problem.source,
         "system": system_summary(problem.system),
         "notes": device_notes(problem.system),
         "states": [{"name": s.name, "unit": s.unit} for s in loop.states[:n]],
-        "algebraic": [{"name": s.name, "unit": s.unit} for s in loop.states[n:]],
+        "algebraic": ([] if digital else
+                      [{"name": s.name, "unit": s.unit} for s in loop.states[n:]]),
         "gains": {k: float(v) for k, v in loop.gains.items()},
         "order": n,
+        "memory": ([{"name": s.name, "unit": s.unit} for s in loop.states[n:]]
+                   if digital else []),
+        "spectral_radius": st.spectral_radius,
         "delay": st.delay,
         "stable": st.stable,
         "stability": st.stability,

@@ -268,6 +268,9 @@ def format_analyze(report: Mapping[str, Any]) -> str:
         for side in ("master", "slave"):
             lines += _side_lines(f"{side}: ", sysd, devices.get(side),
                                  sysd["params_changed"][side])
+    ctrl = sysd.get("controller")
+    if ctrl is not None:
+        lines.append(f"controller:  digital, {ctrl['text']}")
     units = report["units"]["gains"]
     lines.append(
         "gains:       " + ", ".join(f"{k} = {num(v)} {units[k]}" for k, v in report["gains"].items())
@@ -277,7 +280,13 @@ def format_analyze(report: Mapping[str, Any]) -> str:
     if report["algebraic"]:
         alg = ", ".join(f"{s['name']} [{s['unit']}]" for s in report["algebraic"])
         lines.append(f"algebraic:   {alg} (descriptor form)")
-    if report.get("delay"):
+    if report.get("memory"):
+        lines.append(f"controller memory: {len(report['memory'])} states (past samples and "
+                     "commands)")
+    if ctrl is not None:
+        lines.append(f"rightmost poles of the sampled-data loop ({report['order']}, "
+                     "z mapped to s = ln z / Ts):")
+    elif report.get("delay"):
         lines.append(f"rightmost characteristic roots of the delay system ({report['order']}):")
     else:
         lines.append(f"poles ({report['order']}):")
@@ -287,6 +296,9 @@ def format_analyze(report: Mapping[str, Any]) -> str:
             f"  {re:>14.6g}  {im:>14.6g}  {wn:>12.6g}  {wn / (2 * math.pi):>10.5g}  {z:>8.4f}"
         )
     lines.append(f"spectral abscissa: {num(report['spectral_abscissa'])} rad/s")
+    if report.get("spectral_radius") is not None:
+        lines.append(f"spectral radius:   {report['spectral_radius']:.9g} (|z|, below 1 is "
+                     "stable)")
     verdict = report.get("stability", "stable" if report["stable"] else "unstable")
     if verdict == "undecided":
         lines.append(f"stable:      undecided at this conditioning: {report['stability_reason']}")
