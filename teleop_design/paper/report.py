@@ -22,6 +22,7 @@ from .results import (
     FIGURES,
     JITTER_BAND,
     Claim,
+    DigitalLimits,
     FigureLocus,
     LagFit,
     Measure,
@@ -214,6 +215,8 @@ def reproduction_markdown(rep: Reproduction, figure_files: Mapping[str, str] | N
     L += _lag(rep)
     if rep.true_delay is not None:
         L += _true_delay(rep.true_delay)
+    if rep.digital is not None:
+        L += _digital(rep.digital)
     L += ["## The paper's statements, checked", ""]
     for c in rep.claims:
         L += _claim(c)
@@ -221,6 +224,33 @@ def reproduction_markdown(rep: Reproduction, figure_files: Mapping[str, str] | N
     for fl in rep.figures:
         L += _figure(fl, files.get(fl.key))
     return "\n".join(L).rstrip() + "\n"
+
+
+def _digital(d: DigitalLimits) -> list[str]:
+    c = d.continuous
+    rows = [f"| continuous | {_g(c.effector_limit)} | {_g(c.effector_omega)} | 1 | "
+            f"{_g(c.teleop_limit)} | {_g(c.teleop_omega)} | 1 |"]
+    for r in d.rows:
+        rate = f"{(r.rate or 0.0) / 1e3:g} kHz (Nyquist {_g(math.pi * (r.rate or 0.0))} rad/s)"
+        rows.append(
+            f"| {rate} | {_g(r.effector_limit)} | {_g(r.effector_omega)} | "
+            f"{r.effector_limit / c.effector_limit:.4f} | {_g(r.teleop_limit)} | "
+            f"{_g(r.teleop_omega)} | {r.teleop_limit / c.teleop_limit:.4f} |")
+    return [
+        "## A digital controller (section 5's \"digital control system\")",
+        "",
+        "The same limits with the law run by a computer at 1, 5 and 20 kHz: every measurement "
+        "sampled, the command held (zero-order hold) with no computation delay, the exact "
+        "sampled-data loop (`docs/digital.md`) and its exact unit-circle crossings. Figure 4(A)'s "
+        "effector along Kp and Figure 7(A)'s teleoperator along Kp,master (Kp,slave as in the "
+        "file).",
+        "",
+        "| controller | effector Kp limit (V/m) | crossing (rad/s) | of continuous | "
+        "teleoperator Kp,master limit (V/m) | crossing (rad/s) | of continuous |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+        *rows,
+        "",
+    ]
 
 
 def _numbers(rep: Reproduction) -> list[str]:

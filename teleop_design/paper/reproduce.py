@@ -28,6 +28,7 @@ from .claims import (
     _sum_rule,
     _triad_claims,
 )
+from .digital import digital_limits
 from .lag import fit_lag, true_delay
 from .locus import _effector, _first_unstable, _teleoperator, band_crossing, figure_locus
 from .results import (
@@ -133,4 +134,5 @@ def reproduce(problems: Mapping[str, Problem]) -> Reproduction:
     return Reproduction(
         tuple(figs[k] for k in FIGURES), tuple(numbers), stiff, lag, claims,
         _fig5a_body(eff5.params), true_delay(problems["fig9a"]),
+        digital_limits(problems["fig4a"], problems["fig7a"]),
     )

@@ -22,7 +22,7 @@ from ..problem_file import Problem
 __all__ = [
     "ACTUATOR_LOAD_BAND", "JITTER_BAND", "FIGURES", "PAPER_EFFECTOR_LIMIT", "PAPER_TELEOP_LIMIT",
     "PAPER_LAG_GAIN", "PAPER_LAG_OMEGA", "LAG_COMPARISON_GAINS", "Verdict", "Measure", "Claim",
-    "PaperNumber", "FigureLocus", "StiffnessComparison", "LagPoint", "LagFit", "Reproduction",
+    "PaperNumber", "FigureLocus", "StiffnessComparison", "DigitalRow", "DigitalLimits", "LagPoint", "LagFit", "Reproduction",
     "DelayRow", "TrueDelay",
 ]
 
@@ -190,6 +190,35 @@ class StiffnessComparison:
 
 
 @dataclass(frozen=True)
+class DigitalRow:
+    """The stability limits at one sample rate (``rate`` ``None``: the continuous controller).
+
+    Attributes
+    ----------
+    rate
+        Sample rate, Hz.
+    effector_limit, effector_omega
+        Largest stable Kp of the effector (V/m) and its crossing frequency (rad/s).
+    teleop_limit, teleop_omega
+        Largest stable Kp,master of the teleoperator (V/m) and its crossing frequency.
+    """
+
+    rate: float | None
+    effector_limit: float
+    effector_omega: float
+    teleop_limit: float
+    teleop_omega: float
+
+
+@dataclass(frozen=True)
+class DigitalLimits:
+    """The paper's limits under a digital controller beside the continuous ones."""
+
+    continuous: DigitalRow
+    rows: tuple[DigitalRow, ...]
+
+
+@dataclass(frozen=True)
 class LagPoint:
     """The actuator/load crossing of the Figure 9(A) path at one lag ``T``.
 
@@ -278,6 +307,8 @@ class Reproduction:
     complex poles at several Kp, which the caption's reading replaces."""
     true_delay: TrueDelay | None = None
     """Section 5 redone with a pure delay instead of the lag."""
+    digital: DigitalLimits | None = None
+    """The limits at 1, 5 and 20 kHz beside the continuous ones (:mod:`.digital`)."""
 
     def figure(self, key: str) -> FigureLocus:
         """The figure part ``key`` (``"fig4a"``, …)."""
