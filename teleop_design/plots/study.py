@@ -62,15 +62,21 @@ def plot_study(result: StudyResult, *, x: str | None = None, fig: Figure | None 
     scale = 1e3 if x == "delay" else 1.0
     for i, (label, pts) in enumerate(lines.items()):
         pts.sort(key=lambda p: order[p[0]])
-        xs = [(p[0] * scale if x != "scenarios" else order[p[0]]) for p in pts]
+        if x == "Ts":  # a sample period reads as the rate it gives
+            xs = [1e-3 / p[0] for p in pts]
+        else:
+            xs = [(p[0] * scale if x != "scenarios" else order[p[0]]) for p in pts]
         text = ", ".join(f"{n} = {v:g} {_unit(n)}".rstrip() if isinstance(v, float)
                          else f"{n} = {v}" for n, v in label) or "k_is"
         ax.plot(xs, [p[1] for p in pts], "o-", color=f"C{i % 10}", label=text)
     if x == "scenarios":
         vals = dict(spec.axes)[x]
         ax.set_xticks(range(len(vals)), [str(v) for v in vals])
-    unit = {"delay": "ms"}.get(x, "")
-    ax.set_xlabel(f"{'channel delay T' if x == 'delay' else x}" + (f" ({unit})" if unit else ""))
+    unit = {"delay": "ms", "Ts": "kHz"}.get(x, "")
+    label = {"delay": "channel delay T", "Ts": "sample rate 1/Ts"}.get(x, x)
+    ax.set_xlabel(label + (f" ({unit})" if unit else ""))
+    if x == "Ts":
+        ax.set_xscale("log")
     limit = f" with slew drag ≤ {spec.max_drag:g} N·s/m" if spec.max_drag is not None else \
         " (the knee)"
     ax.set_ylabel(f"achievable k_is (N/m){limit}")
@@ -87,7 +93,7 @@ def plot_study(result: StudyResult, *, x: str | None = None, fig: Figure | None 
 def _unit(name: str) -> str:
     from ..params import PARAM_INFO
 
-    if name == "delay":
+    if name in ("delay", "Ts"):
         return "s"
     info = PARAM_INFO.get(name.rpartition(".")[2])
     return info[0] if info else ""

@@ -15,6 +15,10 @@ A study file::
                                       # (default true)
     [conditions]                      # the grid: every combination of these values
     delay = [0.001, 0.002, 0.005]     # s, both channels (Teleoperator.with_delay)
+    Ts = [1e-3, 2e-4, 5e-5]           # s, the digital controller's sample period (the
+                                      # problem's [controller], its computation delay kept
+                                      # as a fraction of the period; without one, a
+                                      # controller with none and a differenced velocity)
     "slave.M5" = [2.65, 5.0]          # any parameter of either side (master.*, slave.*; a
                                       # bare name sets both sides, an effector's its device)
     scenarios = ["problem", "light"]  # scenario sets: "problem" is the problem's own
@@ -291,7 +295,9 @@ def study_from_dict(table: Mapping[str, Any], source: str = "<dict>", *,
 def condition_spec(spec: StudySpec, condition: Condition) -> Any:
     """The design problem (:class:`~teleop_design.synthesis.spec.DesignSpec`) of one condition.
 
-    The condition changes the problem's system through its verbs: ``delay`` is
+    The condition changes the problem's system through its verbs: ``Ts`` is the digital
+    controller's sample period (:meth:`~teleop_design.models.system.Teleoperator.with_controller`),
+    ``delay`` is
     :meth:`~teleop_design.models.system.Teleoperator.with_delay`, a parameter
     :meth:`~teleop_design.models.system.Teleoperator.with_parameters` (a bare name on both
     sides); the problem's ``[design]`` table is then parsed on that system, so that its
@@ -311,7 +317,9 @@ def condition_spec(spec: StudySpec, condition: Condition) -> Any:
     system = problem.system
     table = dict(problem.design)
     for name, value in condition.values:
-        if name == "delay":
+        if name == "Ts":
+            system = system.with_controller(_with_period(system.controller, value))
+        elif name == "delay":
             if not isinstance(system, Teleoperator):
                 raise ModelError("an effector has no channel: a delay condition needs a "
                                  "teleoperator", key="delay")
@@ -326,6 +334,20 @@ def condition_spec(spec: StudySpec, condition: Condition) -> Any:
     design = parse_design(table, system, problem.gains, problem.source)
     over = {k: v for k, v in (("method", spec.method), ("points", spec.points)) if v is not None}
     return replace(design, **over) if over else design
+
+
+def _with_period(controller: Any, Ts: float) -> Any:
+    """``controller`` at sample period ``Ts`` (its computation delay the same fraction of the
+    period), or a plain one (no computation delay, differenced velocity) for ``None``."""
+    from ..models.digital import DigitalController
+
+    try:
+        if controller is None:
+            return DigitalController(Ts)
+        return replace(controller, Ts=Ts,
+                       compute_delay=controller.compute_delay / controller.Ts * Ts)
+    except TeleopError as exc:
+        raise ModelError(str(exc), key="Ts") from None
 
 
 def _with_parameter(system: Any, name: str, value: float) -> Any:

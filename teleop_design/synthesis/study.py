@@ -115,7 +115,7 @@ class StudyResult:
             "conditions": [without_timing(r) for r in self.records],
             "timing": {"seconds": [r.get("seconds") for r in self.records],
                        "units": "s (CPU of the worker)"},
-            "units": {"delay": "s", "intersystem_stiffness": "N/m", "drag": "N·s/m",
+            "units": {"delay": "s", "Ts": "s", "intersystem_stiffness": "N/m", "drag": "N·s/m",
                       "max_drag": "N·s/m", "hypervolume": "(N/m)·(N·s/m)",
                       "parameters": "SI (PARAM_INFO)"},
         }
@@ -129,7 +129,7 @@ class StudyResult:
                         for g in ((r.get(d) or {}).get("gains") or {})})
         designs = ["knee"] + (["stiffest"] if self.spec.max_drag is not None else [])
         head = [*axes, "front_status", "front_points", "hypervolume"]
-        units = [("s" if a == "delay" else "" if a == "scenarios" else _param_unit(a))
+        units = [("s" if a in ("delay", "Ts") else "" if a == "scenarios" else _param_unit(a))
                  for a in axes] + ["", "1", "(N/m)·(N·s/m)"]
         for d in designs:
             head += [f"{d}.status", f"{d}.intersystem_stiffness", f"{d}.drag", f"{d}.verified",
