@@ -43,7 +43,8 @@ def impedance_report(problem: Problem, omega: tuple[float, float] | None = None,
 
     Keys: ``omega`` (rad/s), ``Z`` (N/m), ``h11`` (N·s/m), ``h12`` (1), ``h21`` (1), ``h22``
     (m/(N·s)), each a list of ``[real, imag]``; ``ideal`` (the ideal values: h11 = h22 = 0,
-    h12 = 1, h21 = −1); ``llewellyn``: ``holds``, ``worst_condition`` (``"eta"``, Llewellyn's
+    h12 = 1, h21 = −1); ``nyquist`` (a digital controller's ``π / Ts``, rad/s, else
+    ``null``); ``llewellyn``: ``holds``, ``worst_condition`` (``"eta"``, Llewellyn's
     parameter, needing ``>= 1``; ``"product"`` where ``h12 h21`` vanishes on the whole range,
     needing ``>= 0``), ``worst_value`` and ``worst_omega`` (rad/s) where it is smallest,
     ``omega_range`` (the tested range, rad/s), ``borderline`` (``true`` where the verdict is
@@ -67,6 +68,8 @@ def impedance_report(problem: Problem, omega: tuple[float, float] | None = None,
         "Z": pairs(resp.Z), "h11": pairs(resp.h11), "h12": pairs(resp.h12),
         "h21": pairs(resp.h21), "h22": pairs(resp.h22),
         "ideal": {"h11": 0.0, "h12": 1.0, "h21": -1.0, "h22": 0.0},
+        "nyquist": (None if problem.system.controller is None
+                    else problem.system.controller.nyquist),
         "llewellyn": json_ready({
             "holds": bool(ll.holds),
             "worst_condition": "product" if ll.eta is None else "eta",
@@ -76,7 +79,7 @@ def impedance_report(problem: Problem, omega: tuple[float, float] | None = None,
             "borderline": bool(ll.borderline),
             "borderline_reasons": list(ll.borderline),
         }),
-        "units": {"omega": "rad/s", "Z": "N/m", "h11": "N·s/m", "h12": "1", "h21": "1",
+        "units": {"omega": "rad/s", "nyquist": "rad/s", "Z": "N/m", "h11": "N·s/m", "h12": "1", "h21": "1",
                   "h22": "m/(N·s)", "llewellyn": {"worst_omega": "rad/s", "worst_value": "1",
                                                   "omega_range": "rad/s"}},
     }
@@ -91,7 +94,8 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     if plot is not None:
         from ..plots.bode import plot_impedance
 
-        fig = plot_impedance(resp)
+        ctrl = problem.system.controller
+        fig = plot_impedance(resp, nyquist=None if ctrl is None else ctrl.nyquist)
         fig.suptitle(f"{problem.title}: free-space impedance and hybrid parameters")
         save_figure(fig, plot)
         report["plot"] = str(plot)

@@ -36,7 +36,8 @@ _PANELS = (
 
 
 def plot_impedance(response: HybridResponse, fig: Figure | None = None, *,
-                   delays: Mapping[str, float] | None = None) -> Figure:
+                   delays: Mapping[str, float] | None = None,
+                   nyquist: float | None = None) -> Figure:
     """Draw the Bode plots of ``response`` on ``fig`` (a new figure if ``None``).
 
     Parameters
@@ -51,6 +52,10 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None, *,
         :func:`~teleop_design.analysis.twoport.hybrid_response` records from the loop
         (:func:`teleop_design.analysis.phase.hybrid_delays`). Without them the phase of a
         delayed channel aliases where the samples are further apart than ``π/T``.
+    nyquist
+        A digital controller's Nyquist frequency ``π / Ts`` (rad/s), drawn as a vertical line
+        in every panel (the response above it is the fundamental only; the sampled law sees
+        it aliased); ``None`` for a continuous controller.
 
     Returns
     -------
@@ -87,4 +92,9 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None, *,
         ph.set_xlabel("ω (rad/s)")
         mag.grid(True, which="both", lw=0.3)
         ph.grid(True, which="both", lw=0.3)
+        if nyquist is not None:
+            for ax in (mag, ph):
+                ax.axvline(nyquist, color="C3", ls=":", lw=1.0,
+                           label=f"Nyquist π/Ts = {nyquist:.4g} rad/s" if ax is mag else None)
+            mag.legend(fontsize=8, loc="best")
     return fig
