@@ -363,6 +363,10 @@ def print_json(report: Mapping[str, Any], out: TextIO) -> None:
 def format_impedance(report: Mapping[str, Any]) -> str:
     """The text form of :func:`impedance_report`: one row a decade."""
     lines = [f"{report['title']}  ({report['source']})"]
+    if report.get("nyquist") is not None:
+        lines.append(f"digital controller: Nyquist frequency π/Ts = {num(report['nyquist'])} "
+                     "rad/s (the response is the fundamental: what the operator feels on "
+                     "average)")
     lines.append(
         f"  {'omega (rad/s)':>13}  {'|Z| (N/m)':>11}  {'|h11| (N·s/m)':>13}  {'|h12|':>8}  "
         f"{'|h21|':>8}  {'|h22| (m/(N·s))':>15}"
