@@ -191,7 +191,7 @@ def run(args: argparse.Namespace, out: TextIO) -> int:
     plot = check_plot_path(args.plot, args) if args.plot is not None else None
     problem = load(args.problem)
     req = _locus_request(problem, args)
-    if problem.system.closed_loop(problem.gains).has_delay:
+    if not problem.system.digital and problem.system.closed_loop(problem.gains).has_delay:
         locus = _delay_locus(problem, req)
     else:
         path = _path_for(problem, req)
