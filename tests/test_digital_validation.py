@@ -216,3 +216,28 @@ def test_refusals() -> None:
     with pytest.raises(RequestError) as e:
         port_passivity(effector(m, b, Ts), {"Kp": 1.0}, omega=np.array([2 * math.pi / Ts]))
     assert e.value.key == "omega"
+
+
+@pytest.mark.parametrize("m, B, Ts", [(0.5, 2.0, 1e-3), (0.1, 5.0, 1e-3), (2.0, 0.3, 1e-4)])
+def test_undamped_mass_stability_limit_closed_form(m: float, B: float, Ts: float) -> None:
+    """``b = 0``: the largest stable K of the library's loop against Jury's test by hand.
+
+    ZOH of ``1/(m s²)`` is ``T² (z + 1) / (2m (z − 1)²)``; with the wall
+    ``u = −(K + B (1 − z⁻¹)/T) x`` the characteristic polynomial is
+    ``z³ + (αK + β − 2) z² + (1 + αK) z − β``, ``α = T²/(2m)``, ``β = B T/(2m)``. Jury's
+    conditions for a cubic (Jury's criterion: Åström and Wittenmark, Computer-Controlled Systems,
+    3rd ed., chapter 3) reduce, for ``0 < β < 1`` and ``K > 0``, to ``1 − a0² > a1 − a0 a2``:
+    ``K < (2B/T) (1 − β)/(1 + β)``. No passivity for any K (``b = 0 < K T/2 + |B|``), yet a
+    stable range.
+    """
+    beta = B * Ts / (2 * m)
+    K_jury = (2 * B / Ts) * (1 - beta) / (1 + beta)
+    e = effector(m, 0.0, Ts)
+    loop = e.sampled_loop({"Kp": 0.0, "Kd": B})
+
+    def lib(K: float) -> bool:
+        return float(np.max(np.abs(loop.poles_z({"Kp": K, "Kd": B})))) < 1.0
+
+    # bisection to 1e-10 relative; the closed form is exact
+    assert _bisect(lib, 1e-6 * K_jury, 2 * K_jury) == pytest.approx(K_jury, rel=3e-10)
+    assert not port_passivity(e, {"Kp": 0.5 * K_jury, "Kd": B}).passive
