@@ -54,6 +54,7 @@ _API = {
     "free_space_impedance": ".analysis.criteria", "static_contact": ".analysis.criteria",
     "force_bandwidth": ".analysis.criteria", "contact_range": ".analysis.criteria",
     "hybrid_response": ".analysis.twoport", "llewellyn": ".analysis.twoport",
+    "port_passivity": ".analysis.sampled.passivity",
     "margins": ".analysis.margins", "gain_margins": ".analysis.margins",
     "common_gain_margin": ".analysis.margins",
     "characteristic_roots": ".analysis.delay", "delay_spectrum": ".analysis.delay",
