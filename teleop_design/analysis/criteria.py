@@ -37,9 +37,11 @@ from .._args import check_instance, check_mapping
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
+from ..models.digital import SampledLoop
 from ..models.system import Effector, System, Teleoperator, as_loop
 from .crossings import Crossing, stability_limits
 from .path import parameter_loop, path_along
+from .sampled import response as _sampled
 from .twoport import _hybrid_problem, frequency_range, port_problem
 
 __all__ = [
@@ -133,6 +135,8 @@ def static_contact(
         The handle (the master's load, or the effector's load) cannot move (order 3), or the
         static problem is singular.
     """
+    if _sampled.is_sampled(system):  # a digital controller: the sampled-data loop at DC
+        return _sampled.static_contact(system, gains)
     loop = as_loop(system, gains)
     if _kind(loop) == "effector":
         if _row_is_zero(loop, "x5"):
@@ -244,6 +248,8 @@ def free_space_impedance(
     RequestError
         ``terms < 3``, a fixed handle (order 3), or a singular ``K(0)``.
     """
+    if _sampled.is_sampled(system):  # a digital controller: the fundamental, sampled data
+        return _sampled.free_space_impedance(system, gains, terms)
     if isinstance(terms, bool) or not isinstance(terms, int) or terms < 3:
         raise RequestError(f"terms must be an integer of at least 3, got {terms!r}")
     loop = as_loop(system, gains)
@@ -307,6 +313,8 @@ def force_bandwidth(
     RequestError
         Not a teleoperator.
     """
+    if _sampled.is_sampled(system):  # a digital controller: up to the Nyquist frequency
+        return _sampled.force_bandwidth(system, gains, points_per_decade=points_per_decade)
     loop = as_loop(system, gains)
     if _kind(loop) != "teleoperator":
         raise NotApplicable("the force-reflection bandwidth needs a teleoperator")
@@ -510,11 +518,14 @@ def criteria(system: System | ClosedLoop, gains: Mapping[str, float] | None = No
     RequestError
         Bad input (an unknown or non-finite gain, ``key`` naming it).
     """
-    check_instance(system, (Effector, Teleoperator, ClosedLoop), "system",
-                   "an Effector, a Teleoperator or a ClosedLoop")
+    check_instance(system, (Effector, Teleoperator, ClosedLoop, SampledLoop), "system",
+                   "an Effector, a Teleoperator, a ClosedLoop or a SampledLoop")
     check_mapping(gains, "gains")
-    loop = as_loop(system, gains)  # bad gains are errors, not inapplicable criteria
-    teleop = _kind(loop) == "teleoperator"
+    if _sampled.is_sampled(system):  # a digital controller: the sampled-data criteria
+        teleop = _sampled._kind(_sampled.as_sampled(system, gains)) == "teleoperator"
+    else:
+        loop = as_loop(system, gains)  # bad gains are errors, not inapplicable criteria
+        teleop = _kind(loop) == "teleoperator"
     skipped: dict[str, str] = {}
 
     def attempt(names: tuple[str, ...], compute: Any) -> Any:

@@ -512,6 +512,10 @@ def hybrid_response(
         Not a teleoperator, non-positive frequencies, or a frequency at a pole of the
         clamped-master system.
     """
+    from .sampled import response as _sampled
+
+    if _sampled.is_sampled(system):  # a digital controller: the fundamental, to Nyquist
+        return _sampled.hybrid_response(system, gains, omega)
     loop = _teleop_loop(system, gains)
     prob = _hybrid_problem(loop)
     if omega is None:
