@@ -55,8 +55,7 @@ bounded there by ``M``, the rule's error is ``Σ_{l≥1} c_{k+lN} r^{lN} ≤ (M 
 (r/R)^N / (1 − (r/R)^N)`` (aliasing), and rounding adds about ``ε κ max_{|s|=r} |Z| / r^k``
 (``κ`` the balanced solve's error growth). ``R`` (the nearest zero of the fundamental
 admittance) is not known in advance: ``r`` starts at a quarter of the smallest nonzero pole
-magnitude of the loop (discrete poles mapped to ``s``, and the continuous counterpart's
-constrained poles where it has no delay), at most a quarter of the Nyquist frequency, and
+magnitude of the loop (its discrete poles mapped to ``s``), at most a quarter of the Nyquist frequency, and
 is accepted when the coefficients at ``r`` and ``r/2`` agree to ``1e-9`` relative (plus the
 rounding floor above); the ``r/2`` rule's aliasing is ``2^{−N}`` = 2e-10 of the ``r`` rule's,
 so agreement bounds the error of the result by about the tolerance. Otherwise ``r`` is
@@ -322,8 +321,8 @@ def _cauchy(prob: SampledPortProblem, terms: int, r: float) -> tuple[Array, Arra
 
 
 def _initial_radius(loop: SampledLoop) -> float:
-    """A quarter of the smallest nonzero pole magnitude (the loop's, and its continuous
-    counterpart's delay-free poles), at most a quarter of the Nyquist frequency."""
+    """A quarter of the smallest nonzero pole magnitude of the loop (discrete poles mapped to
+    ``s``), at most a quarter of the Nyquist frequency."""
     mags = [abs(p) for p in loop.poles() if np.isfinite(p)]
     top = max(mags, default=1.0)
     mags = [v for v in mags if v > 1e-8 * top]
