@@ -549,7 +549,14 @@ def sample_loop(
         contrib.append((c, cw))
 
     # -- the held command on each piece of the period --------------------------------------
-    cuts = sorted({0.0, Ts} | {grp.fraction for grp in groups})
+    canon: list[float] = [0.0]  # fractions within rounding of each other are one cut
+    for grp in sorted(groups, key=lambda g: g.fraction):
+        near = next((c for c in canon if abs(grp.fraction - c) <= _SNAP * Ts), None)
+        if near is None:
+            canon.append(grp.fraction)
+        else:
+            grp.fraction = near
+    cuts = sorted(set(canon) | {Ts})
     segments = []
     for lo, hi in zip(cuts[:-1], cuts[1:]):
         U = Affine(np.zeros((m, N)), {k: np.zeros((m, N)) for k in names})
