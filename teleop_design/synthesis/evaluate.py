@@ -33,7 +33,7 @@ from ..analysis.criteria import (
     static_contact,
 )
 from ..analysis.crossings import stability_limits
-from ..analysis.delay import delay_limits, delay_margin, delay_spectrum
+from ..analysis.delay import delay_margin, delay_spectrum, gain_crossings
 from ..analysis.margins import scale_path, scaled_loop
 from ..analysis.twoport import llewellyn
 from ..errors import RequestError
@@ -240,13 +240,16 @@ def _common_margin(loop, need: float) -> float:  # type: ignore[no-untyped-def]
     """
     top = _margin_top(need)
     if loop.has_delay:
+        # the crossings alone (not the stable intervals, each a rightmost-root computation):
+        # the loop is stable at scale 1 (the caller's certified roots), and the margin is
+        # the first crossing above it that destabilizes
         try:
-            lim = delay_limits(scaled_loop(loop), "scale", 1.0, top)
+            crossings = gain_crossings(scaled_loop(loop), "scale", 1.0, top)
         except RequestError:
             return _sampled_margin(loop, top)
     else:
-        lim = stability_limits(scale_path(loop), 1.0, np.inf)
-    ups = [x.gain for x in lim.crossings if x.gain > 1.0 and x.direction == "unstable"]
+        crossings = stability_limits(scale_path(loop), 1.0, np.inf).crossings
+    ups = [x.gain for x in crossings if x.gain > 1.0 and x.direction == "unstable"]
     return float(min(ups)) if ups else math.inf
 
 

@@ -35,7 +35,7 @@ from .roots import (
 )
 from .sweep import _grid, _loop_eigs, _low_rank, _zeros
 
-__all__ = ["DelayLocus", "delay_limits", "delay_locus", "resolvable_top"]
+__all__ = ["DelayLocus", "delay_limits", "delay_locus", "gain_crossings", "resolvable_top"]
 
 
 @dataclass(frozen=True)
@@ -92,17 +92,7 @@ def delay_limits(
         An unknown gain, an empty or unbounded range, or a gain that changes the loop's
         algebraic part (the second-order effector's force gain).
     """
-    loop = as_loop(system, gains)
-    names = _names(loop, vary)
-    if not (np.isfinite(low) and np.isfinite(high) and low < high):
-        raise RequestError(
-            f"the range must be finite with low < high, got [{low}, {high}] "
-            "(with an exact delay the crossings go on without bound as the gain grows)"
-        )
-    A0, A1, terms0, terms1 = _standard_affine(loop, names)
-    for k in (low, high):
-        _check_at(A0, A1, terms0, terms1, k, f"at {' = '.join(names)} = {k:.4g} the loop has")
-    found = _gain_crossings(A0, A1, terms0, terms1, low, high)
+    names, (A0, A1, terms0, terms1), found = _crossings(system, vary, low, high, gains)
     bounds = sorted({low, high, *(c.gain for c in found)})
     intervals: list[tuple[float, float]] = []
     for a, b in zip(bounds[:-1], bounds[1:]):
@@ -119,6 +109,56 @@ def delay_limits(
     base = names[0].rpartition(".")[2]
     unit = gain_unit(system, names[0]) if base in GAIN_UNITS else PARAM_INFO.get(base, ("",))[0]
     return StabilityLimits(label, unit, float(low), float(high), tuple(found), tuple(intervals))
+
+
+@with_single_blas_thread
+def gain_crossings(
+    system: System | ClosedLoop,
+    vary: str | Sequence[str],
+    low: float,
+    high: float,
+    *,
+    gains: Mapping[str, float] | None = None,
+) -> tuple[Crossing, ...]:
+    """The exact crossings of :func:`delay_limits` alone, without the stable intervals.
+
+    The same crossings, computed the same way (sorted by gain, then frequency); what is left
+    out is the rightmost root at the middle of each interval between them, which decides
+    the intervals' stability. A caller that knows the loop stable at one gain of the range
+    and needs only the first crossing beyond it that destabilizes (a gain margin) has its
+    answer here.
+
+    Parameters
+    ----------
+    system, vary, low, high, gains
+        As :func:`delay_limits`.
+
+    Raises
+    ------
+    RequestError
+        As :func:`delay_limits`.
+    """
+    return tuple(_crossings(system, vary, low, high, gains)[2])
+
+
+def _crossings(
+    system: System | ClosedLoop, vary: str | Sequence[str], low: float, high: float,
+    gains: Mapping[str, float] | None,
+) -> tuple[list[str], tuple[Array, Array, list[tuple[float, Array]], list[tuple[float, Array]]],
+           list[Crossing]]:
+    """The checks of :func:`delay_limits`, the loop in standard affine form and its
+    crossings in ``[low, high]``."""
+    loop = as_loop(system, gains)
+    names = _names(loop, vary)
+    if not (np.isfinite(low) and np.isfinite(high) and low < high):
+        raise RequestError(
+            f"the range must be finite with low < high, got [{low}, {high}] "
+            "(with an exact delay the crossings go on without bound as the gain grows)"
+        )
+    affine = _standard_affine(loop, names)
+    for k in (low, high):
+        _check_at(*affine, k, f"at {' = '.join(names)} = {k:.4g} the loop has")
+    return names, affine, _gain_crossings(*affine, low, high)
 
 
 def _check_at(A0: Array, A1: Array, terms0: Terms, terms1: Terms, k: float, what: str) -> None:

@@ -161,13 +161,25 @@ class _Formulation:
         phi = self.phi(state.t)
         out = []
         for ci, (case, roots) in enumerate(zip(self.cases, state.roots)):
-            _, dl = case.matrices(phi)
-            for ri, r in enumerate(roots):
-                U, _, Vh = np.linalg.svd(case.char_matrix(phi, r.s))
-                w, v = U[:, -1], Vh[-1].conj()
-                dM = case.E + sum((tau * np.exp(-r.s * tau) * D for tau, D in dl),
-                                  np.zeros_like(case.E, dtype=complex))
-                if abs(w.conj() @ dM @ v) <= BRANCH * np.linalg.norm(dM, 2):
+            if not roots:
+                continue
+            A, dl = case.matrices(phi)
+            # every root's M(s) and M'(s) at once (the arithmetic of case.char_matrix), the
+            # SVDs batched: each matrix gets the same LAPACK call as alone
+            Ms, dMs = [], []
+            for r in roots:
+                M = r.s * case.E - A
+                for tau, D in dl:
+                    M = M - np.exp(-r.s * tau) * D
+                Ms.append(M)
+                dMs.append(case.E + sum((tau * np.exp(-r.s * tau) * D for tau, D in dl),
+                                        np.zeros_like(case.E, dtype=complex)))
+            U, _, Vh = np.linalg.svd(np.array(Ms))
+            dM = np.array(dMs)
+            top = np.linalg.svd(dM, compute_uv=False)[:, 0]  # ‖M'(s)‖₂
+            for ri in range(len(roots)):
+                w, v = U[ri][:, -1], Vh[ri][-1].conj()
+                if abs(w.conj() @ dM[ri] @ v) <= BRANCH * top[ri]:
                     out.append((ci, ri))
         return out
 

@@ -307,19 +307,24 @@ def _read_constraints(kinds: list[Kind], gv: Array, lbg: list[float], ubg: list[
                       lam: Array) -> tuple[float, set[str], dict[tuple[int, int], float]]:
     """The largest violation, the constraints found binding, and the largest multiplier of
     each root's equations."""
-    viol = 0.0
-    active: set[str] = set()
+    lo, hi = np.asarray(lbg, float), np.asarray(ubg, float)
+    gv, mu = np.asarray(gv, float), np.abs(np.asarray(lam, float))
+    with np.errstate(invalid="ignore"):
+        # a NaN value (IPOPT's invalid number) adds no violation
+        under = np.where(np.isfinite(lo), lo - gv, 0.0)
+        over = np.where(np.isfinite(hi), gv - hi, 0.0)
+    viol = float(np.fmax.reduce(np.r_[0.0, under, over]))
+    kind = np.array([k[0] for k in kinds])
+    whats = [k[3] for k in kinds]
     pull: dict[tuple[int, int], float] = {}
-    for (kind, ci, ri, what), val, lo, hi, mu in zip(kinds, gv, lbg, ubg, lam):
-        viol = max(viol, lo - val if np.isfinite(lo) else 0.0,
-                   val - hi if np.isfinite(hi) else 0.0)
-        if kind == "eq":
-            pull[(ci, ri)] = max(pull.get((ci, ri), 0.0), abs(float(mu)))
-        if kind in ("stable", "abscissa", "damping", "smooth") and abs(mu) > 1e-8 \
-                and abs(val - hi) <= 1e-6 * max(1.0, abs(hi)):
-            active.add(what)
-        if kind == "ratio" and abs(mu) > 1e-8 and abs(val - lo) <= 1e-6:
-            active.add(what)
+    for j in np.flatnonzero(kind == "eq"):
+        key = (kinds[j][1], kinds[j][2])
+        pull[key] = max(pull.get(key, 0.0), float(mu[j]))  # max() keeps 0.0 over a NaN
+    with np.errstate(invalid="ignore"):
+        upper = (np.isin(kind, ("stable", "abscissa", "damping", "smooth")) & (mu > 1e-8)
+                 & (np.abs(gv - hi) <= 1e-6 * np.maximum(1.0, np.abs(hi))))
+        lower = (kind == "ratio") & (mu > 1e-8) & (np.abs(gv - lo) <= 1e-6)
+    active = {whats[j] for j in np.flatnonzero(upper | lower)}
     return viol, active, pull
 
 
