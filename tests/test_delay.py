@@ -34,6 +34,7 @@ from teleop_design.analysis.delay import (
     delay_locus,
     delay_margin,
     delay_spectrum,
+    gain_crossings,
     matrix_delay_margin,
 )
 from teleop_design.analysis.poles import spectrum
@@ -376,6 +377,30 @@ def test_delay_limits_requests() -> None:
     reduced = Teleoperator(p, p, 2, 3, Channel("delay", 1e-3), Channel("delay", 1e-3))
     with pytest.raises(RequestError, match="algebraic part"):
         delay_limits(reduced.closed_loop(GAINS), "master.Kf", 0.0, 1.0)
+
+
+def test_gain_crossings_alone_are_delay_limits_crossings() -> None:
+    # gain_crossings leaves out only the intervals' midpoint roots: the same crossings (bit
+    # for bit: the same computation), each bracketed by a Padé model of the delay (order 10
+    # at 1 ms: its poles near the axis agree to 1e-5 relative, as the test above), and the
+    # same refusals
+    T = 1e-3
+    loop = _tele("delay", T).closed_loop(GAINS)
+    found = gain_crossings(loop, "master.Kp", 0.0, 1e5)
+    assert found and found == delay_limits(loop, "master.Kp", 0.0, 1e5).crossings
+    pade = _tele("pade", T, 10)
+    for c in found:
+        def near(k: float, c=c) -> complex:
+            poles = spectrum(pade.closed_loop({**GAINS, "master.Kp": k})).poles
+            return poles[np.argmin(np.abs(poles - 1j * c.omega))]
+
+        b, a = near(c.gain * (1 - 1e-6)), near(c.gain * (1 + 1e-6))
+        assert abs(b.imag - c.omega) <= 1e-5 * c.omega
+        assert (b.real < 0 < a.real) if c.direction == "unstable" else (a.real < 0 < b.real)
+    with pytest.raises(RequestError, match="finite"):
+        gain_crossings(loop, "master.Kp", 0.0, math.inf)
+    with pytest.raises(RequestError, match="unknown gain"):
+        gain_crossings(loop, "master.Kq", 0.0, 1.0)
 
 
 def test_tied_gains_cross_like_pade() -> None:
