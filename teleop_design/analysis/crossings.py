@@ -94,6 +94,10 @@ def crossings(path: Path, low: float = 0.0, high: float = np.inf) -> tuple[Cross
         ``low >= high`` or a bound is not a number.
     """
     check_instance(path, Path, "path", "a Path (teleop_design.analysis.path.path_along)")
+    if _sampled(path):  # a digital loop: unit-circle crossings (analysis.sampled.stability)
+        from .sampled.stability import sampled_crossings
+
+        return sampled_crossings(path, low, high)
     _check_range(low, high)
     low = max(low, path.lower)
     if path.A0 is not None and path.A1 is not None:
@@ -119,8 +123,13 @@ def stability_limits(path: Path, low: float = 0.0, high: float = np.inf) -> Stab
 
     Stability inside each interval between consecutive crossings is decided from the
     eigenvalues at one interior point, so an interval is reported stable only where the
-    poles were seen to be in the open left half-plane.
+    poles were seen to be in the open left half-plane. A digital loop's path (its poles the
+    discrete ones mapped to ``s``) gives its unit-circle limits.
     """
+    if _sampled(path):
+        from .sampled.stability import sampled_limits
+
+        return sampled_limits(path, low, high)
     cs = crossings(path, low, high)
     low = max(low, path.lower)
     bounds = sorted({low, high, *(c.gain for c in cs)})
@@ -136,6 +145,13 @@ def stability_limits(path: Path, low: float = 0.0, high: float = np.inf) -> Stab
 
 
 # --------------------------------------------------------------------------- internals
+
+
+def _sampled(path: Path) -> bool:
+    """Whether ``path`` is a sampled-data loop's (its matrix a transition ``F``)."""
+    from .sampled.stability import SampledPath  # the package imports this module
+
+    return isinstance(path, SampledPath)
 
 
 def _check_range(low: float, high: float) -> None:

@@ -12,7 +12,7 @@ from scipy.optimize import linear_sum_assignment
 from .._args import check_count, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
-from .crossings import StabilityLimits, _rank_one, stability_limits
+from .crossings import StabilityLimits, _rank_one, _sampled, stability_limits
 from .path import Path
 from .poles import finite_eigvals
 
@@ -61,6 +61,10 @@ def locus_poles(path: Path, gains: Array) -> CArray:
     The matrices of an affine path are formed in one batch and their eigenvalues computed by
     LAPACK's balancing eigensolver in one vectorised call.
     """
+    if _sampled(path):  # the discrete poles mapped to s
+        from .sampled.stability import log_poles, sampled_locus_poles
+
+        return log_poles(sampled_locus_poles(path, gains), path.Ts)  # type: ignore[attr-defined]
     gains = np.asarray(gains, dtype=float)
     n = path.n_dynamic
     if path.A0 is not None and path.A1 is not None and n == path.E.shape[0]:
@@ -96,6 +100,10 @@ def sort_branches(poles: CArray) -> CArray:
 @with_single_blas_thread
 def locus_zeros(path: Path) -> CArray | None:
     """Finite zeros of the rank-one loop ``cᵀ (sE − A0)⁻¹ b`` (where the branches end)."""
+    if _sampled(path):
+        from .sampled.stability import sampled_locus_zeros
+
+        return sampled_locus_zeros(path)  # type: ignore[arg-type]
     if path.A0 is None or path.A1 is None:
         return None
     rank, b, c = _rank_one(path.A1)
@@ -140,6 +148,11 @@ def root_locus(
     RequestError
         An empty or non-numeric range, or bad explicit gains.
     """
+    if _sampled(path):  # a digital loop: branches followed in the z-plane
+        from .sampled.stability import sampled_root_locus
+
+        return sampled_root_locus(path, low, high, gains=gains,  # type: ignore[arg-type]
+                                  max_points=max_points, max_step=max_step)
     max_points = check_count(max_points, "max_points", 2, MAX_POINTS)
     max_step = check_real(max_step, "max_step", 0.0, 1.0, open_low=True)
     limits = stability_limits(path, low, high)

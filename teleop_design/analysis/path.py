@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from .._args import check_instance, check_mapping
 from ..errors import ParameterError, RequestError
 from ..models.closed_loop import Affine, ClosedLoop
+from ..models.digital import SampledLoop
 from ..models.system import GAINS, Effector, System, Teleoperator, as_loop
 from ..params import PARAM_INFO, POSITIVE, suggest
 from ..ranges import beyond_ranges
@@ -153,7 +154,7 @@ def _parameter_value(system: System, sides: list[str], base: str) -> float:
     return system.device(sides[0]).parameter(base)
 
 
-def path_along(system: System | ClosedLoop, gains: Mapping[str, float] | None, vary: str) -> Path:
+def path_along(system: System | ClosedLoop | SampledLoop, gains: Mapping[str, float] | None, vary: str) -> Path:
     """The path along ``vary`` with every other gain and parameter as given.
 
     Parameters
@@ -176,6 +177,10 @@ def path_along(system: System | ClosedLoop, gains: Mapping[str, float] | None, v
     """
     check_mapping(gains, "gains")
     check_instance(vary, str, "vary", "the name of a gain or a parameter")
+    if isinstance(system, SampledLoop) or getattr(system, "digital", False):
+        from .sampled.stability import sampled_path
+
+        return sampled_path(system, gains, vary)
     if isinstance(system, ClosedLoop):
         return _loop_path(as_loop(system, gains), vary)
     check_instance(system, (Effector, Teleoperator), "system",

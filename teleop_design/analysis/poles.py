@@ -14,6 +14,7 @@ from scipy.optimize import minimize_scalar
 
 from .._threads import with_single_blas_thread
 from ..models.closed_loop import ClosedLoop
+from ..models.digital import SampledLoop
 from ..models.system import System, as_loop
 
 __all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping", "finite_eigvals", "distance_to_axis"]
@@ -54,6 +55,19 @@ class Spectrum:
     """Number of free drift modes (:meth:`~teleop_design.models.ClosedLoop.drift_modes`):
     poles at ``s = 0`` that no gain moves. The loop is then not asymptotically stable for any
     gains (``"undecided"`` where the rest is stable, ``"unstable"`` where it is not)."""
+    sample_period: float | None = None
+    """``Ts`` (s) of a digital controller's loop (:mod:`teleop_design.analysis.sampled`), else
+    ``None``. Its ``poles`` are then the discrete poles mapped to ``s = ln z / Ts``, ``tol``
+    and ``distance`` the z-plane ``δ`` and ``β`` (to the unit circle) divided by ``Ts``."""
+    poles_z: NDArray[np.complex128] | None = None
+    """The discrete poles ``z`` (eigenvalues of the transition ``F``), sorted by modulus, of a
+    digital loop; ``None`` for a continuous one."""
+    spectral_radius: float | None = None
+    """``ρ = max |z|`` of a digital loop (stable: ``ρ < 1``); ``None`` for a continuous one."""
+    tol_z: float | None = None
+    """``δ`` in the z-plane (dimensionless) of a digital loop."""
+    distance_z: float | None = None
+    """``β = min_θ σ_min(F_b − e^{jθ} I)`` (dimensionless) of a digital loop."""
 
     @property
     def reason(self) -> str | None:
@@ -68,6 +82,12 @@ class Spectrum:
                 "operator's grasp on the master (Teleoperator.with_port_load)"
             )
         i = int(np.argmax(self.poles.real))
+        if self.sample_period is not None:
+            return (
+                f"a change of {self.distance_z:.3g} in the transition matrix, below twice the "
+                f"eigenvalues' backward error {self.tol_z:.3g}, puts a discrete pole on the "
+                f"unit circle (the largest |z| is {self.spectral_radius:.9g})"
+            )
         return (
             f"a change of {self.distance:.3g} rad/s, below twice the eigenvalues' backward "
             f"error {self.tol:.3g} rad/s, puts a pole on the imaginary axis (the rightmost is "
@@ -133,8 +153,13 @@ def eigvals_scaled(A: NDArray[np.float64]) -> NDArray[np.complex128]:
 
 
 @with_single_blas_thread
-def spectrum(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> Spectrum:
+def spectrum(system: System | ClosedLoop | SampledLoop,
+             gains: Mapping[str, float] | None = None) -> Spectrum:
     """Poles, spectral abscissa and stability of the loop without delay.
+
+    A system with a digital controller, or a :class:`~teleop_design.models.SampledLoop`, gives
+    its sampled-data spectrum (:func:`teleop_design.analysis.sampled.stability.sampled_spectrum`:
+    the discrete poles mapped to ``s``, stability on the unit circle).
 
     Parameters
     ----------
@@ -146,6 +171,10 @@ def spectrum(system: System | ClosedLoop, gains: Mapping[str, float] | None = No
     gains
         Gain values.
     """
+    if isinstance(system, SampledLoop) or getattr(system, "digital", False):
+        from .sampled.stability import sampled_spectrum
+
+        return sampled_spectrum(system, gains)
     loop = as_loop(system, gains)
     r = loop.realize()
     A = r.A + sum((M for _, M in r.delayed), np.zeros_like(r.A))
