@@ -193,7 +193,7 @@ def sampled_spectrum(system: object, gains: Mapping[str, float] | None = None) -
         verdict = "undecided"
     sa = float(np.max(s.real))
     zsorted = z[np.lexsort((z.imag, np.abs(z)))]
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):
         bounds = kappa * delta / (np.maximum(np.abs(z), 1e-300) * Ts)
     return Spectrum(
         s, sa, verdict == "stable", delta / Ts, float(np.max(kappa)), bounds=bounds,
@@ -457,7 +457,8 @@ def _exact_rank_one(F0: Array, b: Array, c: Array, Ts: float) -> list[Crossing]:
     F0, b, c = _balance(F0, b, c)
     M, N = _circle_pencil(F0, b, c)
     z = finite_eigvals(M, N)
-    near = np.abs(np.abs(z) - 1.0) <= 1e-5
+    near_end = np.minimum(np.abs(z - 1.0), np.abs(z + 1.0)) <= 1e-2  # seeds (see _low_rank)
+    near = np.abs(np.abs(z) - 1.0) <= np.where(near_end, 1e-4, 1e-5)
     theta = np.abs(np.angle(z[near]))
     theta = np.sort(theta[(theta > 1e-12) & (theta < np.pi - 1e-12)])
     if theta.size:
@@ -466,6 +467,7 @@ def _exact_rank_one(F0: Array, b: Array, c: Array, Ts: float) -> list[Crossing]:
     # Newton on Im G(e^{jθ}) = 0: d/dθ G(e^{jθ}) = j z G'(z), so d/dθ Im G = Re(z G'(z)).
     t = cand.copy()
     active = np.ones(t.size, dtype=bool)
+    last = np.full(t.size, np.inf)
     g = np.zeros(t.size, complex)
     dg = np.zeros(t.size, complex)
     for _ in range(8):
@@ -482,11 +484,16 @@ def _exact_rank_one(F0: Array, b: Array, c: Array, Ts: float) -> list[Crossing]:
         slope = (zz * dg[idx]).real
         with np.errstate(divide="ignore", invalid="ignore"):
             step = np.where(slope != 0, g[idx].imag / slope, 0.0)
-        done = np.abs(step) <= 1e-13 * np.maximum(np.abs(t[idx]), 1e-3)
+        last[idx] = np.abs(step)
+        # θ is resolved to about ε (z = e^{jθ} in float64): stop there or at 1e-12 relative
+        done = np.abs(step) <= np.maximum(1e-12 * np.abs(t[idx]), 4 * _EPS)
         t[idx[~done]] -= step[~done]
         active[idx[done]] = False
-    ok = (~active & np.isfinite(t) & (t > 1e-9) & (t < np.pi - 1e-9)
-          & (np.abs(t - cand) <= 1e-3 * np.maximum(cand, 1e-3)))
+    # a step still above that after 8 (rounding in Im G near a cluster at z = 1) is accepted
+    # at 1e-9 relative: the crossing's k comes from G there and is checked below
+    conv = ~active | (last <= 1e-9 * np.abs(t))
+    ok = (conv & np.isfinite(t) & (t > 1e-9) & (t < np.pi - 1e-9)
+          & (np.abs(t - cand) <= 0.5 * np.maximum(cand, 1e-3)))
     # z = ±1: G(z) = G(1/z) there for every loop; a real pole crosses where k = 1 / G(±1).
     ends = []
     for t0 in (0.0, np.pi):
