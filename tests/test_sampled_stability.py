@@ -391,3 +391,21 @@ def test_margins_loci_and_bad_input():
         path_along(dig, TABLE1_GAINS, "nope")
     with pytest.raises(RequestError):
         sampled_crossings(path_along(dig, TABLE1_GAINS, "Kp"), 1.0, 0.0)
+
+
+def test_teleoperator_limit_is_the_effector_limit_minus_the_slave_gain_at_every_rate():
+    # paper, section 4.1 (continuous): with Kf = 0 and Kp,slave = 10000 V/m the sum
+    # Kp,master + Kp,slave at the crossing equals the effector's limit (32805 V/m): the
+    # coupled pair's actuator/structure mode is the effector's with the summed stiffness.
+    # The same algebra holds for the sampled law (both sides sample at once, no channel
+    # delay): measured 10267 = 266.9 + 10000 at 1 kHz, 21971 at 5 kHz, 29159 at 20 kHz
+    for Ts in (1e-3, 2e-4, 5e-5):
+        ctrl = DigitalController(Ts)
+        eff = stability_limits(path_along(Effector().with_controller(ctrl), {}, "Kp"), 0.0,
+                               np.inf).crossings[0]
+        tele = stability_limits(path_along(Teleoperator().with_controller(ctrl),
+                                           {"slave.Kp": 1e4}, "master.Kp"), 0.0,
+                                np.inf).crossings[0]
+        # both exact to 1e-12: 1e-9 relative on the sum
+        assert tele.gain + 1e4 == pytest.approx(eff.gain, rel=1e-9)
+        assert tele.omega == pytest.approx(eff.omega, rel=1e-9)

@@ -8,9 +8,8 @@ The counterparts of :mod:`teleop_design.analysis.margins` and
   is left out);
 - gain margins: the stable interval around each nominal gain from the exact unit-circle
   crossings along it (:mod:`~teleop_design.analysis.sampled.stability`), over the whole line;
-- the common gain margin along ``F(α) = F_0 + α Σ g_i F_i`` (Stein method for a loop of at
-  most :data:`~teleop_design.analysis.sampled.stability.KRONECKER_MAX` states, else
-  continuation up to ``1e3`` and ``searched_ratio`` says so);
+- the common gain margin along ``F(α) = F_0 + α Σ g_i F_i`` (the low-rank unit-circle pencil;
+  a loop too large for it by continuation up to ``α = 1e3``, and ``searched_ratio`` says so);
 - the delay margin in time: an extra channel delay ``Δ`` adds to each delayed command part's
   ``m Ts + φ``, and its whole samples and fraction change ``F`` non-affinely, so ``Δ`` is
   scanned from 0 in steps of ``Ts / resolution`` (default ``Ts / 16``) and the first change
@@ -39,8 +38,8 @@ from ..criteria import ContactRange
 from ..delay.margin import DIRECTIONS, DelayMargin
 from ..margins import DELAY_SEARCH, GainMargin, Margins, _margin_from, _min_damping
 from .stability import (
-    KRONECKER_MAX,
     as_sampled,
+    exact_over_the_line,
     sampled_limits,
     sampled_path,
     sampled_spectrum,
@@ -102,9 +101,10 @@ def gain_margins_sampled(system: object, gains: Mapping[str, float] | None = Non
 @with_single_blas_thread
 def common_gain_margin_sampled(system: object, gains: Mapping[str, float] | None = None) -> GainMargin:
     """The factor by which all gains together can grow and keep the digital loop stable
-    (:func:`~teleop_design.analysis.margins.common_gain_margin`). A loop of more than
-    :data:`~teleop_design.analysis.sampled.stability.KRONECKER_MAX` states is followed by
-    continuation over ``α`` in ``[0, 1e3]``: ``searched_ratio`` is then 1e3.
+    (:func:`~teleop_design.analysis.margins.common_gain_margin`). Exact over ``α >= 0``
+    where a pencil method applies; a loop too large for them
+    (:func:`~teleop_design.analysis.sampled.stability.exact_over_the_line`) is followed by
+    continuation over ``α`` in ``[0, 1e3]``, and ``searched_ratio`` is then 1e3.
 
     Raises
     ------
@@ -115,7 +115,7 @@ def common_gain_margin_sampled(system: object, gains: Mapping[str, float] | None
     if not any(loop.gains.values()):
         raise RequestError("every gain is zero: there is no common gain margin")
     path = scale_path_sampled(loop)
-    if path.A0 is not None and path.A0.shape[0] > KRONECKER_MAX:
+    if not exact_over_the_line(path):
         top = 1e3
         lim = sampled_limits(path, 0.0, top)
         return _margin_from("scale", "1", 1.0, lim, top)

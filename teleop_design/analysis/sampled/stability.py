@@ -61,7 +61,7 @@ from ..poles import Spectrum, finite_eigvals
 __all__ = [
     "SampledPath", "as_sampled", "sampled_spectrum", "sampled_path", "sampled_crossings",
     "sampled_limits", "sampled_root_locus", "sampled_locus_poles", "sampled_locus_zeros",
-    "scale_path_sampled", "distance_to_circle", "log_poles", "KRONECKER_MAX",
+    "scale_path_sampled", "exact_over_the_line", "distance_to_circle", "log_poles", "KRONECKER_MAX",
 ]
 
 Array = NDArray[np.float64]
@@ -329,6 +329,15 @@ def scale_path_sampled(loop: SampledLoop) -> SampledPath:
 
 
 # --------------------------------------------------------------------------- crossings
+
+
+def exact_over_the_line(path: SampledPath) -> bool:
+    """Whether :func:`sampled_crossings` (``method="auto"``) finds every crossing of an
+    unbounded range (a pencil method), rather than following a grid (continuation)."""
+    if path.A0 is None or path.A1 is None:
+        return False
+    N, r = path.A0.shape[0], _rank(path.A1)
+    return r <= 1 or 2 * N * r + r * r <= LOW_RANK_MAX or N <= KRONECKER_MAX
 
 
 def _count(path: SampledPath, k: float) -> int:
