@@ -408,6 +408,10 @@ def contact_range(
         )
     if not isinstance(system, (Teleoperator, Effector)):
         raise RequestError("contact_range needs an Effector or a Teleoperator")
+    if system.digital:
+        from .sampled.margins import contact_range_sampled
+
+        return contact_range_sampled(system, gains, Ke_max=Ke_max)
     vary = "slave.Ke" if isinstance(system, Teleoperator) else "Ke"
     loop = system.closed_loop(gains)
     if loop.has_delay:

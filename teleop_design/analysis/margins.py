@@ -52,6 +52,13 @@ DELAY_SEARCH = 4.0
 delays (the search costs seconds per gain: its frequency bound grows with the range)."""
 
 
+def _digital(system: object) -> bool:
+    """Whether ``system`` runs a digital controller (or is a sampled-data loop)."""
+    from ..models.digital import SampledLoop
+
+    return isinstance(system, SampledLoop) or bool(getattr(system, "digital", False))
+
+
 def _poles(loop: ClosedLoop) -> tuple[np.ndarray, float]:
     """The poles (rightmost roots with delays) and the spectral abscissa, rad/s."""
     if loop.has_delay:
@@ -67,6 +74,10 @@ def _poles(loop: ClosedLoop) -> tuple[np.ndarray, float]:
 def spectral_abscissa(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> float:
     """Largest real part of the closed-loop poles, rad/s (the exact delay system's roots
     where a channel is a pure delay)."""
+    if _digital(system):
+        from .poles import spectrum
+
+        return float(spectrum(system, gains).spectral_abscissa)
     return _poles(as_loop(system, gains))[1]
 
 
@@ -77,6 +88,10 @@ def min_damping(system: System | ClosedLoop, gains: Mapping[str, float] | None =
     A pole counts as complex when ``|Im s| > 1e-9 |s|``. With exact delays, the rightmost
     ``n`` characteristic roots (``n`` the model order) are the ones considered.
     """
+    if _digital(system):
+        from .sampled.margins import min_damping_sampled
+
+        return min_damping_sampled(system, gains)
     return _min_damping(_poles(as_loop(system, gains))[0])
 
 
@@ -163,6 +178,10 @@ def gain_margin(
     RequestError
         An unknown gain.
     """
+    if _digital(system):
+        from .sampled.margins import gain_margin_sampled
+
+        return gain_margin_sampled(system, gains, name)
     loop = as_loop(system, gains)
     loop.check_gain(name)
     nominal = float(loop.gains[name])
@@ -193,6 +212,10 @@ def gain_margins(
     delay_search: float = DELAY_SEARCH,
 ) -> dict[str, GainMargin]:
     """:func:`gain_margin` of every nonzero gain, keyed like ``"master.Kp"``."""
+    if _digital(system):
+        from .sampled.margins import gain_margins_sampled
+
+        return gain_margins_sampled(system, gains)
     loop = as_loop(system, gains)
     return {
         n: gain_margin(system, gains, n, delay_search=delay_search)
@@ -249,6 +272,10 @@ def common_gain_margin(
     RequestError
         Every gain is zero (nothing to scale).
     """
+    if _digital(system):
+        from .sampled.margins import common_gain_margin_sampled
+
+        return common_gain_margin_sampled(system, gains)
     loop = as_loop(system, gains)
     if not any(loop.gains.values()):
         raise RequestError("every gain is zero: there is no common gain margin")
@@ -344,6 +371,10 @@ def margins(
         Not a system or a loop (``key="system"``), or an unknown gain.
     """
     check_mapping(gains, "gains")
+    if _digital(system):
+        from .sampled.margins import margins_sampled
+
+        return margins_sampled(system, gains, delay_search=delay_search)
     loop = as_loop(system, gains)
     delay_search = check_real(delay_search, "delay_search", 1.0, 1e3, open_low=True)
     g = dict(gains or {})

@@ -167,6 +167,10 @@ def _scenario(
     spec: DesignSpec, system: System, gains: Mapping[str, float], want: tuple[str, ...],
     keep: dict[str, Any] | None = None,
 ) -> list[ConstraintValue]:
+    if getattr(system, "digital", False):
+        from .digital import scenario_constraints
+
+        return scenario_constraints(spec, system, gains, _cv, keep)
     c = spec.constraints
     loop = system.closed_loop(gains)
     out: list[ConstraintValue] = []

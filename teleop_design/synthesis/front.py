@@ -68,6 +68,10 @@ def pareto_front(
         this process). ``grid``, ``placement`` and ``lmi`` compute in this process. The front
         does not depend on it.
 
+    Under a digital controller (``docs/digital.md``) the method proposes designs on the
+    continuous counterpart and each is evaluated, and pulled back where it fails, in the
+    sampled-data loop (:func:`~teleop_design.synthesis.digital.digital_front`).
+
     Returns
     -------
     Front
@@ -99,6 +103,12 @@ def pareto_front(
         raise RequestError(f"workers must be an integer from 1 to 256, got {workers!r}",
                            key="workers")
     rng = np.random.default_rng(0) if rng is None else rng
+    system = spec.scenarios[0].system
+    if getattr(system, "digital", False):
+        from .digital import digital_front
+
+        front = digital_front(spec, method, n, progress=progress, rng=rng, workers=int(workers))
+        return replace(front, gain_units={g: system.gain_unit(g) for g in system.gain_names})
     if method == "grid":
         from .grid import grid_front
 

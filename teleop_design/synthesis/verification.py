@@ -187,6 +187,10 @@ def verify(
     if wall.stiffness is None:
         kw = spec.constraints.Ke_max if spec.constraints.Ke_max else _DEFAULT_KW
         wall = replace(wall, stiffness=float(kw))
+    if system.digital:
+        from .digital import verify_digital
+
+        return verify_digital(spec, g, slew=slew, wall=wall, with_margins=with_margins)
     issues: list[str] = []
 
     ev = evaluate(spec, g)

@@ -38,7 +38,7 @@ __all__ = ["DelayCrossing", "delay_crossings", "DelayMargin", "matrix_delay_marg
 
 Directions = Literal["both", "to_slave", "to_master"]
 DIRECTIONS: tuple[str, ...] = ("both", "to_slave", "to_master")
-MarginMethod = Literal["kronecker", "sweep", "spectrum"]
+MarginMethod = Literal["kronecker", "sweep", "spectrum", "scan"]
 _KRONECKER_MAX = 16  # states; the unit-circle problem has size 2n², beyond this the sweep is faster
 
 
@@ -240,6 +240,10 @@ def delay_margin(
             f"directions must be one of {', '.join(DIRECTIONS)}, got {directions!r}",
             key="directions",
         )
+    if system.digital:
+        from ..sampled.margins import delay_margin_sampled
+
+        return delay_margin_sampled(system, gains, directions=directions)
     chosen = CHANNELS if directions == "both" else (directions,)
     r = system.closed_loop(gains, delay_terms=chosen).realize()
     shifted: list[tuple[float, Array]] = []
