@@ -163,6 +163,15 @@ def gain_margin(
     RequestError
         An unknown gain.
     """
+    return _gain_margin(system, gains, name, delay_search, None)
+
+
+def _gain_margin(
+    system: System | ClosedLoop, gains: Mapping[str, float] | None, name: str,
+    delay_search: float, stable: bool | None,
+) -> GainMargin:
+    """:func:`gain_margin`; ``stable``: the loop's certified stability at its nominal gains
+    where the caller has it (then no root computation repeats it)."""
     loop = as_loop(system, gains)
     loop.check_gain(name)
     nominal = float(loop.gains[name])
@@ -179,7 +188,8 @@ def gain_margin(
             if top is not None and top < ends[1]:
                 ends[1] = top
                 delay_search = top / nominal
-        lim = delay_limits(loop, name, ends[0], ends[1])
+        known = None if stable is None else (nominal, stable)
+        lim = delay_limits(loop, name, ends[0], ends[1], known=known)
         return _margin_from(name, unit, nominal, lim, delay_search)
     lim = stability_limits(path_along(system, gains, name), -np.inf, np.inf)
     return _margin_from(name, unit, nominal, lim, None)
@@ -193,9 +203,16 @@ def gain_margins(
     delay_search: float = DELAY_SEARCH,
 ) -> dict[str, GainMargin]:
     """:func:`gain_margin` of every nonzero gain, keyed like ``"master.Kp"``."""
+    return _gain_margins(system, gains, delay_search, None)
+
+
+def _gain_margins(
+    system: System | ClosedLoop, gains: Mapping[str, float] | None, delay_search: float,
+    stable: bool | None,
+) -> dict[str, GainMargin]:
     loop = as_loop(system, gains)
     return {
-        n: gain_margin(system, gains, n, delay_search=delay_search)
+        n: _gain_margin(system, gains, n, delay_search, stable)
         for n, v in loop.gains.items() if v != 0
     }
 
@@ -249,7 +266,11 @@ def common_gain_margin(
     RequestError
         Every gain is zero (nothing to scale).
     """
-    loop = as_loop(system, gains)
+    return _common_gain_margin(as_loop(system, gains), delay_search, None)
+
+
+def _common_gain_margin(loop: ClosedLoop, delay_search: float, stable: bool | None) -> GainMargin:
+    """:func:`common_gain_margin` of a loop; ``stable`` as :func:`_gain_margin`."""
     if not any(loop.gains.values()):
         raise RequestError("every gain is zero: there is no common gain margin")
     if loop.has_delay:
@@ -259,7 +280,8 @@ def common_gain_margin(
         top = resolvable_top(scaled_loop(loop), "scale", 1.0, float(delay_search))
         if top is not None:  # the exact-delay roots resolve only to a stated limit
             delay_search = top
-        lim = delay_limits(scaled_loop(loop), "scale", 0.0, float(delay_search))
+        known = None if stable is None else (1.0, stable)
+        lim = delay_limits(scaled_loop(loop), "scale", 0.0, float(delay_search), known=known)
         return _margin_from("scale", "1", 1.0, lim, delay_search)
     lim = stability_limits(scale_path(loop), 0.0, np.inf)
     return _margin_from("scale", "1", 1.0, lim, None)
@@ -351,10 +373,11 @@ def margins(
     # delay-free: the decision of spectrum(), which refuses a pole within its error bound
     stable = bool(sa < 0) if loop.has_delay else spectrum(loop).stable
     if stable:
-        gm = gain_margins(system, g, delay_search=delay_search)
+        # the nominal gains' stability is the certified one just computed: the margins'
+        # searches take it for the interval around them instead of computing it again
+        gm = _gain_margins(system, g, delay_search, True)
         common = (
-            common_gain_margin(loop, delay_search=delay_search)
-            if any(loop.gains.values()) else None
+            _common_gain_margin(loop, delay_search, True) if any(loop.gains.values()) else None
         )
     else:  # no stable interval contains the nominal gains
         gm = {

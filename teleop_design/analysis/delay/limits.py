@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -69,9 +70,16 @@ def delay_limits(
     high: float,
     *,
     gains: Mapping[str, float] | None = None,
+    known: tuple[float, bool] | None = None,
 ) -> StabilityLimits:
     """Exact crossings of the delay system along a gain in ``[low, high]``, and the stable
     intervals between them.
+
+    The count of roots right of the axis is constant between two consecutive crossings, so
+    each interval is decided once: unstable where a crossing at one of its ends moves a root
+    into it (a simple root crossing the axis transversally: ``"unstable"`` at its lower end,
+    ``"stable"`` at its upper end), else by ``known``, else by the rightmost root at its
+    middle (:func:`characteristic_roots`, its argument-principle count).
 
     Parameters
     ----------
@@ -85,6 +93,10 @@ def delay_limits(
         A finite range of the gain.
     gains
         Gain values.
+    known
+        ``(k, stable)``: the loop's stability at one gain ``k``, established by the caller
+        from its own certified roots (the margins: the nominal gains); the interval that
+        holds ``k`` strictly inside takes it instead of a root computation.
 
     Raises
     ------
@@ -92,15 +104,24 @@ def delay_limits(
         An unknown gain, an empty or unbounded range, or a gain that changes the loop's
         algebraic part (the second-order effector's force gain).
     """
-    names, (A0, A1, terms0, terms1), found = _crossings(system, vary, low, high, gains)
+    names, (A0, A1, terms0, terms1), rated = _crossings(system, vary, low, high, gains, True)
+    found = [c for c, _ in rated]
     bounds = sorted({low, high, *(c.gain for c in found)})
+    into_above = {c.gain for c, sure in rated if sure and c.direction == "unstable"}
+    into_below = {c.gain for c, sure in rated if sure and c.direction == "stable"}
     intervals: list[tuple[float, float]] = []
     for a, b in zip(bounds[:-1], bounds[1:]):
-        k = 0.5 * (a + b)
-        sa = characteristic_roots(
-            A0 + k * A1, [(t, M0 + k * M1) for (t, M0), (_, M1) in zip(terms0, terms1)], count=1
-        ).spectral_abscissa
-        if sa < 0:
+        if a in into_above or b in into_below:
+            continue  # a root just crossed into the right half-plane: unstable throughout
+        if known is not None and a < known[0] < b:
+            stable = bool(known[1])
+        else:
+            k = 0.5 * (a + b)
+            stable = bool(characteristic_roots(
+                A0 + k * A1, [(t, M0 + k * M1) for (t, M0), (_, M1) in zip(terms0, terms1)],
+                count=1,
+            ).spectral_abscissa < 0)
+        if stable:
             if intervals and intervals[-1][1] == a:
                 intervals[-1] = (intervals[-1][0], b)
             else:
@@ -143,11 +164,12 @@ def gain_crossings(
 
 def _crossings(
     system: System | ClosedLoop, vary: str | Sequence[str], low: float, high: float,
-    gains: Mapping[str, float] | None,
+    gains: Mapping[str, float] | None, rated: bool = False,
 ) -> tuple[list[str], tuple[Array, Array, list[tuple[float, Array]], list[tuple[float, Array]]],
-           list[Crossing]]:
+           list[Any]]:
     """The checks of :func:`delay_limits`, the loop in standard affine form and its
-    crossings in ``[low, high]``."""
+    crossings in ``[low, high]`` (with ``rated``, ``(crossing, transversal)`` pairs: see
+    :func:`_gain_crossings`)."""
     loop = as_loop(system, gains)
     names = _names(loop, vary)
     if not (np.isfinite(low) and np.isfinite(high) and low < high):
@@ -158,7 +180,8 @@ def _crossings(
     affine = _standard_affine(loop, names)
     for k in (low, high):
         _check_at(*affine, k, f"at {' = '.join(names)} = {k:.4g} the loop has")
-    return names, affine, _gain_crossings(*affine, low, high)
+    found = _gain_crossings(*affine, low, high)
+    return names, affine, found if rated else [c for c, _ in found]
 
 
 def _check_at(A0: Array, A1: Array, terms0: Terms, terms1: Terms, k: float, what: str) -> None:
@@ -285,7 +308,11 @@ def _standard_affine(
 
 def _gain_crossings(
     A0: Array, A1: Array, terms0: Terms, terms1: Terms, low: float, high: float
-) -> list[Crossing]:
+) -> list[tuple[Crossing, bool]]:
+    """The crossings in ``[low, high]``, sorted by gain then frequency, each with whether it
+    is transversal: a simple root (the second smallest singular value of ``M(jω)`` above
+    ``1e-6`` of the largest) whose real part moves with the gain at a rate of at least
+    ``1e-6`` of the rate of the root itself, so that its direction is decided."""
     K = max(abs(low), abs(high))
     A0b, tb, _ = _balance(A0, list(terms0) + [(0.0, A1)] + list(terms1))
     nt = len(terms0)
@@ -294,7 +321,7 @@ def _gain_crossings(
     terms1b = tb[nt + 1 :]
     mats = [A1b] + [M for _, M in terms1b]
     U, Cl = _low_rank(mats)
-    out: list[Crossing] = []
+    out: list[tuple[Crossing, bool]] = []
     if U.shape[1] == 0:
         return out
     Cs = [(0.0, Cl[0])] + [(t, C) for (t, _), C in zip(terms1b, Cl[1:])]
@@ -317,7 +344,14 @@ def _gain_crossings(
     def key(mu: CArray) -> Array:
         return mu.imag / np.maximum(np.abs(mu), 1e-300)
 
-    cands = [0.0] + _zeros(eigs, key, _grid(omega_max, tau_max, feats))
+    def wanted(mu: CArray) -> Array:
+        # a crossing at |k| ≤ K needs the real eigenvalue μ = 1/k, |μ| ≥ 1/K: a zero of the key
+        # where the branch is four times smaller at both ends of its grid interval is no
+        # crossing in the range (nor its refinement worth the cost: at 3 s of delay, 9935
+        # brackets of which 15 are crossings)
+        return ~(np.abs(mu) < 0.25 / K)
+
+    cands = [0.0] + _zeros(eigs, key, _grid(omega_max, tau_max, feats), wanted=wanted)
     seen: list[tuple[float, float]] = []
     mus = _loop_eigs(A0b, terms0b, U, Cs, np.array(cands))
     for w, mu in zip(cands, mus):
@@ -337,10 +371,15 @@ def _gain_crossings(
                 continue
             seen.append((k, w))
             M, dM = _M(Ak, tk, s)
-            Uv, _, Vh = np.linalg.svd(M)
+            Uv, sv, Vh = np.linalg.svd(M)
             wl, vr = Uv[:, -1], Vh[-1].conj()
             N1 = A1b + sum((np.exp(-s * t) * M1 for t, M1 in terms1b), np.zeros_like(M))
             dsk = (wl.conj() @ N1 @ vr) / (wl.conj() @ dM @ vr)
-            out.append(Crossing(float(k), float(w), "unstable" if dsk.real > 0 else "stable", "delay"))
-    out.sort(key=lambda c: (c.gain, c.omega))
+            # 1e-6: the crossing is refined to a backward error of 1e-9 or better, so a rate
+            # (and a second singular value) this far above rounding has a trustworthy sign
+            simple = sv.size < 2 or sv[-2] > 1e-6 * sv[0]
+            sure = bool(simple and np.isfinite(dsk) and abs(dsk.real) >= 1e-6 * abs(dsk))
+            out.append((Crossing(float(k), float(w), "unstable" if dsk.real > 0 else "stable",
+                                 "delay"), sure))
+    out.sort(key=lambda c: (c[0].gain, c[0].omega))
     return out

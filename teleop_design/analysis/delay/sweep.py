@@ -66,6 +66,7 @@ def _zeros(
     key: Callable[[CArray], Array],
     grid: Array,
     max_points: int = 60000,
+    wanted: Callable[[CArray], Array] | None = None,
 ) -> list[float]:
     """Frequencies where ``key`` of a branch of ``eigs(ω)`` (shape ``(K, r)``) is zero.
 
@@ -75,21 +76,33 @@ def _zeros(
     The eigenvalues are then joined into continuous branches (nearest-neighbour matching),
     each sign change of a branch's key is a bracket, and Brent's method refines it on the
     eigenvalue that continues the branch.
+
+    ``wanted`` (optional) marks the eigenvalues a zero could matter at (a boolean array of
+    ``eigs``' shape): a grid interval where no eigenvalue at either end is wanted is not
+    halved, and a bracket whose branch is wanted at neither end is not refined. The caller
+    chooses it with a margin (the gain crossings: ``|μ| ≥ 1/(4K)`` where a crossing needs
+    ``|μ| = 1/|k| ≥ 1/K``), so only a branch that grows fourfold inside one interval of the
+    grid could hide a zero that matters.
     """
-    def sk(w: Array) -> tuple[CArray, Array]:
+    def sk(w: Array) -> tuple[CArray, Array, Array]:
         mu = eigs(w)
-        return mu, np.sort(key(mu), axis=1)
+        live = (np.ones(mu.shape[0], bool) if wanted is None
+                else np.any(wanted(mu), axis=1) | ~np.all(np.isfinite(mu), axis=1))
+        return mu, np.sort(key(mu), axis=1), live
 
     xs = np.unique(grid)
-    mus, ys = sk(xs)
+    mus, ys, ws = sk(xs)
     good = np.all(np.isfinite(ys), axis=1)
-    xs, mus, ys = xs[good], mus[good], ys[good]
+    xs, mus, ys, ws = xs[good], mus[good], ys[good], ws[good]
     lo, hi, ylo, yhi = xs[:-1], xs[1:], ys[:-1], ys[1:]
+    wlo, whi = ws[:-1], ws[1:]
     for _ in range(16):
+        live = wlo | whi
+        lo, hi, ylo, yhi, wlo, whi = lo[live], hi[live], ylo[live], yhi[live], wlo[live], whi[live]
         if lo.size == 0 or xs.size + lo.size > max_points:
             break
         mid = 0.5 * (lo + hi)
-        mm, ym = sk(mid)
+        mm, ym, wm = sk(mid)
         fin = np.all(np.isfinite(ym), axis=1)
         miss = np.abs(ym - 0.5 * (ylo + yhi)) > 0.05
         twice = (np.sign(ym) != np.sign(ylo)) & (np.sign(ym) != np.sign(yhi))
@@ -97,18 +110,22 @@ def _zeros(
         bad &= (hi - lo) > 1e-12 * np.maximum(hi, 1.0)
         xs, mus, ys = np.r_[xs, mid[fin]], np.r_[mus, mm[fin]], np.r_[ys, ym[fin]]
         lo, hi, ylo, yhi, mid, ym = lo[bad], hi[bad], ylo[bad], yhi[bad], mid[bad], ym[bad]
+        wlo, whi, wm = wlo[bad], whi[bad], wm[bad]
         lo, hi = np.r_[lo, mid], np.r_[mid, hi]
         ylo, yhi = np.r_[ylo, ym], np.r_[ym, yhi]
+        wlo, whi = np.r_[wlo, wm], np.r_[wm, whi]
     o = np.argsort(xs)
     xs, mus = xs[o], sort_branches(mus[o])
     keys = key(mus)
+    mark = np.ones(mus.shape, bool) if wanted is None else wanted(mus)
     out: list[float] = []
     brackets: list[tuple[float, float, CArray, int]] = []
     for i in range(keys.shape[1]):
         y = keys[:, i]
         out += [float(x) for x in xs[y == 0]]
         brackets += [(float(xs[j]), float(xs[j + 1]), mus[j], i, mus[j + 1])
-                     for j in np.flatnonzero(y[:-1] * y[1:] < 0)]
+                     for j in np.flatnonzero((y[:-1] * y[1:] < 0)
+                                             & (mark[:-1, i] | mark[1:, i]))]
     out += [r for r in _refine_zeros(eigs, key, brackets) if r is not None]
     return out
 
