@@ -62,7 +62,13 @@ def roots_row(T: float) -> list[str]:
         *_realized(loop), count=COUNT, min_nodes=2 * exact.n_nodes, max_nodes=400
     )
     own_err = rel_err(ref.roots, exact.roots)
-    t_exact = best_time(lambda: delay_spectrum(loop, count=COUNT))
+    from teleop_design.analysis.delay.roots import _CACHE
+
+    def fresh():  # each repeat computes (characteristic_roots keeps its last results)
+        _CACHE.clear()
+        return delay_spectrum(loop, count=COUNT)
+
+    t_exact = best_time(fresh)
     errs = {}
     mats = {}
     for n in range(1, 11):

@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 
 from teleop_design.analysis.delay import characteristic_roots
-from teleop_design.analysis.delay.roots import _balance, _newton, _null_vector
+from teleop_design.analysis.delay.roots import _CACHE, _balance, _newton, _null_vector
 from teleop_design.models import Channel, Teleoperator
 from teleop_design.params import preset
 
@@ -62,7 +62,12 @@ def row(T: float) -> str:
     r = loop.realize()
     n = r.A.shape[0]
     reps = 3 if T < 0.05 else 1
-    t_own, own = best(lambda: characteristic_roots(r.A, r.delayed, count=n), reps)
+
+    def own_roots():  # each repeat computes (characteristic_roots keeps its last results)
+        _CACHE.clear()
+        return characteristic_roots(r.A, r.delayed, count=n)
+
+    t_own, own = best(own_roots, reps)
     A0, terms, _ = _balance(r.A, [(t, M) for t, M in r.delayed])
     lo = float(np.min(own.roots.real))
     alpha = lo - 1e-3 * max(1.0, abs(lo))
@@ -89,5 +94,7 @@ def row(T: float) -> str:
 
 
 if __name__ == "__main__":
-    for T in DELAYS:
+    import sys
+
+    for T in [float(a) * 1e-3 for a in sys.argv[1:]] or DELAYS:
         print(row(T), flush=True)

@@ -155,6 +155,32 @@ def characteristic_roots(
         raise RequestError(
             f"solver must be 'auto', 'dense' or 'arnoldi', got {solver!r}", key="solver"
         )
+    key = (A.shape, A.tobytes(), tuple((t, M.tobytes()) for t, M in terms), want, max_nodes,
+           min_nodes, strict, rule, solver)
+    hit = _CACHE.get(key)
+    if hit is None:
+        hit = _characteristic_roots(A, terms, want, max_nodes, min_nodes, strict, rule, solver)
+        if len(_CACHE) >= _CACHE_SIZE:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = hit
+    return DelayRoots(hit.roots.copy(), hit.spectral_abscissa, hit.residuals.copy(),
+                      hit.n_nodes, hit.converged, hit.check)
+
+
+_CACHE: dict[tuple[Any, ...], DelayRoots] = {}
+_CACHE_SIZE = 32
+"""The last results of :func:`characteristic_roots`, keyed by its exact inputs (the bytes of
+every matrix): an analysis asks for the same loop's roots several times (its stability, the
+margins, a crossing sweep's grid). The computation is deterministic, so a hit is the result
+a recomputation gives, bit for bit."""
+
+
+def _characteristic_roots(
+    A: Array, terms: list[tuple[float, Array]], want: int, max_nodes: int, min_nodes: int,
+    strict: bool, rule: Rule, solver: Solver,
+) -> DelayRoots:
+    """:func:`characteristic_roots` on checked arguments."""
+    n = A.shape[0]
     A0 = A + sum((M for t, M in terms if t == 0), np.zeros_like(A))
     terms = _on_cycles(A0, [(t, M) for t, M in terms if t > 0 and np.any(M)])
     if n == 0:
