@@ -13,7 +13,7 @@ Every design method works on a problem whose system has a
    free-space impedance at ``s = 0``): nothing of the continuous counterpart is kept.
 3. **Pull-back.** A design the sampled loop does not accept is moved along the ray of its
    variables toward zero (each variable at least its lower bound) to the largest scale that
-   meets every constraint, found by halving and then bisection to 1e-3 of the scale; a
+   meets every constraint, found by halving and then bisection to 0.5 % of the scale; a
    design no scale down to 2^-10 rescues is dropped.
 
 The front is the non-dominated set of the accepted designs, each with its exact sampled-data
@@ -53,14 +53,14 @@ from ..analysis.twoport import llewellyn
 from ..errors import RequestError
 from ..models.channel import Channel
 from ..models.system import System, Teleoperator
-from .result import ConstraintValue, Evaluation, Front, FrontStatus
+from .result import ConstraintValue, Evaluation, Front
 from .spec import OBJECTIVE_UNITS, DesignSpec, Scenario
 
-__all__ = ["continuous_counterpart", "digital_front", "is_digital", "scenario_constraints",
-           "verify_digital"]
+__all__ = ["continuous_counterpart", "digital_front", "feasible", "is_digital",
+           "scenario_constraints", "verify_digital"]
 
 _PULL_HALVINGS = 10  # the smallest scale tried is 2^-10
-_PULL_RTOL = 1e-3  # bisection of the scale to 1e-3 of it
+_PULL_RTOL = 5e-3  # bisection of the scale to 0.5 % of it
 _CONTACT_SEARCH = 2.0  # as evaluate: the critical Ke searched to twice Ke_max
 
 
@@ -78,9 +78,14 @@ def continuous_counterpart(spec: DesignSpec) -> DesignSpec:
 # --------------------------------------------------------------------------- evaluation
 
 
+class _Violated(Exception):
+    """A constraint failed where only feasibility was asked (:func:`feasible`)."""
+
+
 def scenario_constraints(
     spec: DesignSpec, system: System, gains: Mapping[str, float],
     cv: Callable[..., ConstraintValue], keep: dict[str, Any] | None = None,
+    *, first_failure: bool = False,
 ) -> list[ConstraintValue]:
     """Every constraint of ``spec`` in one digital scenario at ``gains`` (the counterpart of
     :func:`~teleop_design.synthesis.evaluate.evaluate`'s continuous scenario).
@@ -92,8 +97,20 @@ def scenario_constraints(
     margin from the exact unit-circle crossings of the common scale, the delay range from the
     sampled delay margin of the system without its channel delay, the contact range by
     continuation in ``Ke``, drag and mass from the fundamental free-space impedance.
+
+    With ``first_failure`` the constraints are computed cheapest first and the first one that
+    fails raises :class:`_Violated` (what :func:`feasible` asks).
     """
     c = spec.constraints
+    if first_failure:
+        inner = cv
+
+        def cv(*args: Any, **kw: Any) -> ConstraintValue:  # type: ignore[no-redef]
+            value = inner(*args, **kw)
+            if not value.satisfied:
+                raise _Violated(value.name)
+            return value
+
     sp = sampled_spectrum(system, gains)
     if keep is not None:
         keep["spectrum"] = sp
@@ -106,6 +123,12 @@ def scenario_constraints(
     if c.min_damping is not None:
         out.append(cv("min_damping", _min_damping(sp.poles, _order(system)), c.min_damping,
                       ">=", "1"))
+    if c.max_drag is not None or c.max_mass is not None:
+        z = free_space_impedance(system, gains)
+        if c.max_drag is not None:
+            out.append(cv("max_drag", z.drag, c.max_drag, "<=", OBJECTIVE_UNITS["drag"]))
+        if c.max_mass is not None:
+            out.append(cv("max_mass", z.mass, c.max_mass, "<=", OBJECTIVE_UNITS["mass"]))
     if c.common_gain_margin is not None:
         top = max(2.0 * c.common_gain_margin, 2.0)
         value = 0.0
@@ -132,12 +155,6 @@ def scenario_constraints(
             value = math.inf if cr.critical_Ke is None else float(cr.critical_Ke)
         out.append(cv("Ke_max", value, c.Ke_max, ">=", "N/m",
                       searched_to=_CONTACT_SEARCH * c.Ke_max))
-    if c.max_drag is not None or c.max_mass is not None:
-        z = free_space_impedance(system, gains)
-        if c.max_drag is not None:
-            out.append(cv("max_drag", z.drag, c.max_drag, "<=", OBJECTIVE_UNITS["drag"]))
-        if c.max_mass is not None:
-            out.append(cv("max_mass", z.mass, c.max_mass, "<=", OBJECTIVE_UNITS["mass"]))
     if c.min_force_reflection is not None or c.max_force_reflection is not None:
         try:
             ratio = static_contact(system, gains).force_reflection_ratio
@@ -153,6 +170,20 @@ def scenario_constraints(
         out.append(ConstraintValue("llewellyn", float(ll.worst_value), 1.0, ">=", bool(ll.holds),
                                    False, "1"))
     return out
+
+
+def feasible(spec: DesignSpec, gains: Mapping[str, float]) -> bool:
+    """Whether ``gains`` meet every constraint in every scenario (and give finite
+    objectives), stopping at the first that fails: what the pull-back asks of each scale."""
+    from .evaluate import _cv, objectives
+
+    try:
+        for sc in spec.scenarios:
+            scenario_constraints(spec, sc.system, gains, _cv, first_failure=True)
+        objs = objectives(spec.scenarios[0].system, gains, tuple(spec.objectives))
+    except (_Violated, RequestError):
+        return False
+    return all(math.isfinite(v) for v in objs.values())
 
 
 def _order(system: System) -> int:
@@ -199,10 +230,13 @@ def digital_front(spec: DesignSpec, method: str, points: int, *,
     count = 0
     pulled = 0
     for i, p in enumerate(proposed.points):
-        ev = evaluate(spec, dict(p.gains))
+        g = dict(p.gains)
         count += 1
-        if not ev.feasible:
-            ev, used = _pull_back(spec, dict(p.gains), evaluate)
+        if feasible(spec, g):
+            ev: Evaluation | None = evaluate(spec, g)
+            count += 1
+        else:
+            ev, used = _pull_back(spec, g, evaluate)
             count += used
             pulled += ev is not None
         if ev is not None:
@@ -213,49 +247,46 @@ def digital_front(spec: DesignSpec, method: str, points: int, *,
         f"{len(proposed.points)} designs proposed on the continuous counterpart, each "
         f"evaluated in the sampled-data loop; {pulled} pulled back along their ray to meet "
         f"every constraint, {len(proposed.points) - len(evaluations)} dropped")
-    front = assemble_front(spec, method, evaluations, points=points,
-                           count=proposed.evaluations + count,
-                           seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
-    if front.status is FrontStatus.OK or not evaluations:
-        return front
-    return front
+    return assemble_front(spec, method, evaluations, points=points,
+                          count=proposed.evaluations + count,
+                          seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
 
 
 def _pull_back(spec: DesignSpec, gains: Mapping[str, float],
                evaluate: Callable[[DesignSpec, Mapping[str, float]], Evaluation]
                ) -> tuple[Evaluation | None, int]:
     """The design on the ray of ``gains``' variables at the largest scale in ``(0, 1)`` that
-    meets every constraint, and the evaluations it took; ``None`` where no scale down to
-    ``2^-10`` does."""
+    meets every constraint, and the feasibility checks it took; ``None`` where no scale down
+    to ``2^-10`` does. Each scale is checked by :func:`feasible` (the first failing constraint
+    ends it); the one kept is evaluated in full."""
     values = {v.name: float(gains[v.targets[0]]) for v in spec.variables}
 
-    def at(scale: float) -> Evaluation:
+    def at(scale: float) -> dict[str, float]:
         vals = {v.name: max(v.low, min(v.high, scale * values[v.name]))
                 for v in spec.variables}
-        return evaluate(spec, spec.gains(vals))
+        return spec.gains(vals)
 
     used = 0
-    hi, lo, best = 1.0, None, None
+    hi, lo = 1.0, None
     scale = 1.0
     for _ in range(_PULL_HALVINGS):
         scale *= 0.5
-        ev = at(scale)
         used += 1
-        if ev.feasible:
-            lo, best = scale, ev
+        if feasible(spec, at(scale)):
+            lo = scale
             break
         hi = scale
     if lo is None:
         return None, used
     while hi - lo > _PULL_RTOL * lo:
         mid = 0.5 * (lo + hi)
-        ev = at(mid)
         used += 1
-        if ev.feasible:
-            lo, best = mid, ev
+        if feasible(spec, at(mid)):
+            lo = mid
         else:
             hi = mid
-    return best, used
+    ev = evaluate(spec, at(lo))
+    return (ev if ev.feasible else None), used + 1
 
 
 # --------------------------------------------------------------------------- verification
