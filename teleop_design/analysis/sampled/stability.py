@@ -39,8 +39,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import Literal
+from dataclasses import dataclass, replace
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg as sla
@@ -50,7 +50,7 @@ from scipy.optimize import minimize_scalar
 from ..._args import check_count, check_instance, check_mapping, check_real
 from ..._threads import with_single_blas_thread
 from ...errors import ParameterError, RequestError
-from ...models.digital import SampledLoop
+from ...models.digital import SampledLoop, sample_loop
 from ...models.system import GAINS, Effector, Teleoperator
 from ...params import PARAM_INFO, POSITIVE, suggest
 from ..crossings import Crossing, StabilityLimits, _check_range, _dedupe, _interior, _rank_one
@@ -291,8 +291,10 @@ def sampled_path(system: object, gains: Mapping[str, float] | None, vary: str) -
     sides, base = _parameter_sides(system, vary)
     g = dict(gains or {})
 
-    def build(k: float) -> Array:
+    def rebuild(k: float) -> Array:
         return _with_parameter(system, sides, base, k).sampled_loop(g).transition()
+
+    build = _plant_affine_build(system, sides, base, g, loop) or rebuild
 
     nominal = _parameter_value(system, sides, base)
     F_nom = build(nominal)
@@ -306,6 +308,51 @@ def sampled_path(system: object, gains: Mapping[str, float] | None, vary: str) -
         lower = max(lower, 1e-6 * (nominal if nominal > 0 else 1.0))
     return SampledPath(vary, PARAM_INFO[base][0], nominal, np.eye(n), None, None, build, n,
                        lower, Ts=loop.Ts)
+
+
+_PLANT_FIELDS = ("A", "Bu", "Bw", "Cy", "Dyu", "Dyw", "Cz", "Dzu", "Dzw")
+
+
+def _plant_affine_build(system: Any, sides: list[str], base: str, gains: Mapping[str, float],
+                        loop: SampledLoop) -> Callable[[float], Array] | None:
+    """``k -> F(k)`` from the continuous plant's matrices where they are affine in the
+    parameter (a contact stiffness or damping: checked at three points to 1e-11 of their
+    size), so that each value re-discretizes the plant without rebuilding the devices; ``None``
+    where they are not (a mass, a reducer ratio), and the path rebuilds the system."""
+    def plant(k: float) -> Any:
+        return _with_parameter(system, sides, base, k).loop_plant()
+
+    try:
+        nominal = _parameter_value(system, sides, base)
+        h = nominal if nominal > 0 else 1.0
+        pa, pb, pc = plant(h), plant(2 * h), plant(3 * h)
+    except (ParameterError, RequestError, ValueError):
+        return None
+    fits: dict[str, tuple[Array, Array]] = {}
+    for name in _PLANT_FIELDS:
+        Ma, Mb, Mc = (np.asarray(getattr(p, name), float) for p in (pa, pb, pc))
+        if Ma.shape != Mb.shape or Ma.shape != Mc.shape:
+            return None
+        M1 = (Mb - Ma) / h
+        scale = max(float(np.max(np.abs(Ma), initial=0.0)),
+                    float(np.max(np.abs(Mc), initial=0.0)), 1e-300)
+        if np.max(np.abs(Mc - Ma - 2 * h * M1), initial=0.0) > 1e-11 * scale:
+            return None
+        fits[name] = (Ma - h * M1, M1)
+    for da, db, dc in zip(pa.Cy_delayed, pb.Cy_delayed, pc.Cy_delayed):
+        if not (np.array_equal(da.matrix, db.matrix) and np.array_equal(da.matrix, dc.matrix)):
+            return None
+    controller = loop.controller
+    # the law at these gains as one structure matrix: F is then built with one term
+    law = sum((float(gains.get(n, 0.0)) * K for n, K in pa.structure.items()),
+              np.zeros_like(next(iter(pa.structure.values()))))
+    one = {"law": law}
+
+    def build(k: float) -> Array:
+        at = replace(pa, structure=one, **{n: M0 + k * M1 for n, (M0, M1) in fits.items()})
+        return sample_loop(at, controller, {"law": 1.0}).transition()
+
+    return build
 
 
 def _gain_path(loop: SampledLoop, vary: str, names: list[str]) -> SampledPath:
