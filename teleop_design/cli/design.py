@@ -49,7 +49,10 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
     ``intersystem_stiffness`` N/m, ``drag`` N·s/m, ``objectives``, ``constraints``: name ->
     :func:`~teleop_design.cli.output.constraint_json`, ``active``), ``hypervolume``
     (product of the objectives' units) against ``reference``, ``evaluations`` (model
-    evaluations), ``seconds`` and ``units``.
+    evaluations), ``seconds``, ``controller`` (a digital controller's rate and each command
+    part's delay in samples, :func:`~teleop_design.cli.analyze.controller_summary`; ``null``
+    for a continuous one), ``digital`` (under a digital controller, how the designs proposed on
+    the continuous counterpart fared in the sampled-data loop; else ``null``) and ``units``.
     """
     from ..synthesis.evaluate import stiffness_and_drag
 
@@ -64,10 +67,14 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
             "constraints": {c.name: constraint_json(c) for c in p.constraints},
             "active": list(p.active),
         }))
+    from .analyze import controller_summary
+
     o1, o2 = front.objectives
     return {
         "title": problem.title,
         "source": problem.source,
+        "controller": controller_summary(problem.system),
+        "digital": front.extra.get("digital"),
         "method": front.method,
         "status": front.status.value,
         "message": front.message,

@@ -494,6 +494,8 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     point, the names in a first header row and their units in a second, as in the CSV; gains
     below the rounding of the front's largest are 0 (:func:`zero_below_rounding`)."""
     lines = [f"{report['title']}  ({report['source']})"]
+    if report.get("controller"):
+        lines.append(f"controller: digital, {report['controller']['text']}")
     u = report["units"]
     lines.append(
         f"front: method {report['method']}, status {report['status']}, "
@@ -502,6 +504,8 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     )
     if report["message"]:
         lines.append(f"  {report['message']}")
+    if report.get("digital"):
+        lines.append(f"  {report['digital']}")
     pts = report["points"]
     if pts:
         names = list(pts[0]["gains"])

@@ -252,6 +252,23 @@ def digital_front(spec: DesignSpec, method: str, points: int, *,
                           seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
 
 
+def _margin_guess(spec: DesignSpec, gains: Mapping[str, float]) -> float | None:
+    """``0.98 · margin / need`` where the nominal common gain margin falls short of the
+    requirement (scaling every gain by it would just meet it), else ``None``."""
+    need = spec.constraints.common_gain_margin
+    if need is None:
+        return None
+    try:
+        if not sampled_spectrum(spec.scenarios[0].system, gains).stable:
+            return None
+        gm = common_gain_margin_sampled(spec.scenarios[0].system, gains).upper_ratio
+    except RequestError:
+        return None
+    if gm is None or not math.isfinite(gm) or gm >= need:
+        return None
+    return float(np.clip(0.98 * gm / need, 2.0 ** -_PULL_HALVINGS, 0.99))
+
+
 def _pull_back(spec: DesignSpec, gains: Mapping[str, float],
                evaluate: Callable[[DesignSpec, Mapping[str, float]], Evaluation]
                ) -> tuple[Evaluation | None, int]:
@@ -268,8 +285,16 @@ def _pull_back(spec: DesignSpec, gains: Mapping[str, float],
 
     used = 0
     hi, lo = 1.0, None
-    scale = 1.0
-    for _ in range(_PULL_HALVINGS):
+    # a first guess where the common gain margin binds: the gains scaled by margin / need
+    first = _margin_guess(spec, gains)
+    if first is not None:
+        used += 1
+        if feasible(spec, at(first)):
+            lo = first
+        else:
+            hi = first
+    scale = hi
+    for _ in range(_PULL_HALVINGS if lo is None else 0):
         scale *= 0.5
         used += 1
         if feasible(spec, at(scale)):
@@ -400,7 +425,7 @@ def slew_trial_digital(system: Teleoperator, gains: Mapping[str, float], s: Any,
     xh, vh, xe = sim.output("x_h"), sim.output("v_h"), sim.output("x_e")
     F = kh * (x_ref(t) - xh) + bh * (v_ref(t) - vh)
     w = np.array(sim.w, copy=True)
-    w[:, [i.name for i in sim.inputs].index("F_h")] = F
+    w[:, list(sim.input_names).index("F_h")] = F
     sim = replace(sim, w=w)
     window = (t >= r + 0.6 * cruise) & (t <= r + cruise)
     if not np.any(window):
@@ -438,7 +463,7 @@ def wall_trial_digital(system: Teleoperator, gains: Mapping[str, float], s: Any,
     stiff = system.in_contact(slave.parameter("Ke") + kw, slave.parameter("B6") + bw)
     hold = _auto_hold(-float(sampled_spectrum(stiff, gains).spectral_abscissa)) \
         if s.hold is None else s.hold
-    s = replace(s, hold=hold, gap=0.0)
+    s = replace(s, hold=hold)  # the gap is not used: the slave starts on the wall
     t2 = s.rise + hold
     duration = t2 + s.rise + hold
     f1, f2 = s.forces
@@ -454,7 +479,7 @@ def wall_trial_digital(system: Teleoperator, gains: Mapping[str, float], s: Any,
     t = sim.t
     Fw = kw * sim.output("x_e") + bw * sim.output("v_e")
     w = np.array(sim.w, copy=True)
-    w[:, [i.name for i in sim.inputs].index("F_e")] = -Fw
+    w[:, list(sim.input_names).index("F_e")] = -Fw
     sim = replace(sim, w=w)
     n = t.size
     width = max(int(np.sum(t >= t[-1] - 0.25 * hold)), 2)

@@ -359,9 +359,14 @@ def format_design(
     if title or source:
         lines.append(f"{title or ''}{f'  ({source})' if source else ''}".strip())
     lines += list(note)
+    system = spec.scenarios[0].system
+    if getattr(system, "digital", False):
+        lines.append(f"controller: digital, {system.sampled_loop({}).describe()}")
     lines.append(_front_line(result.front))
     if result.front.message:
         lines.append(f"  {result.front.message}")
+    if result.front.extra.get("digital"):
+        lines.append(f"  {result.front.extra['digital']}")
     rec = result.recommendation
     lines.append(f"recommendation: {rec.message}")
     v = result.verification
