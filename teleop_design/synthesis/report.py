@@ -291,9 +291,14 @@ def _wall_lines(v: Verification) -> list[str]:
     if w is None:
         return ["wall strike: not simulated (no slave load that moves)"]
     st = w.settings
-    head = (f"wall strike ({_g(st.stiffness)} N/m, {_g(st.damping)} N·s/m, "
-            f"{_g(1e3 * w.wall_position)} mm away; operator {_g(st.forces[0])} N then "
-            f"{_g(st.forces[1])} N, hold {_g(st.hold, 3)} s):")
+    if w.wall_position == 0.0 and w.contact_time == 0.0:  # a digital law: held on the wall
+        head = (f"wall contact ({_g(st.stiffness)} N/m, {_g(st.damping)} N·s/m, the slave "
+                f"held on it from the start; operator {_g(st.forces[0])} N then "
+                f"{_g(st.forces[1])} N, hold {_g(st.hold, 3)} s):")
+    else:
+        head = (f"wall strike ({_g(st.stiffness)} N/m, {_g(st.damping)} N·s/m, "
+                f"{_g(1e3 * w.wall_position)} mm away; operator {_g(st.forces[0])} N then "
+                f"{_g(st.forces[1])} N, hold {_g(st.hold, 3)} s):")
     if not w.contact:
         return [head, "  the slave never reached the wall"]
     settle = "does not settle" if w.settling_time is None else f"settles in {_g(w.settling_time, 3)} s"
@@ -316,6 +321,10 @@ def _has_delay(spec: DesignSpec) -> bool:
 
 
 def _sim_heading(spec: DesignSpec) -> str:
+    system = spec.scenarios[0].system
+    if getattr(system, "digital", False):
+        return (f"nominal system, the continuous plant with the law at Ts = "
+                f"{_g(system.controller.Ts)} s")
     return "nominal system, " + ("exact delays" if _has_delay(spec) else "no pure delay")
 
 
@@ -390,7 +399,9 @@ def format_design(
         lines.append(f"  {text}: {value} ({limit}) {verdict}{where}")
     lines.append("margins:")
     lines += [f"  {x}" for x in _margin_lines(v)]
-    lines.append(f"rightmost roots (rad/s): {_roots_text(v.roots)}")
+    what = ("rightmost poles of the sampled-data loop, z mapped to s = ln z / Ts" if getattr(
+        spec.scenarios[0].system, "digital", False) else "rightmost roots")
+    lines.append(f"{what} (rad/s): {_roots_text(v.roots)}")
     lines.append(f"simulations ({_sim_heading(spec)}):")
     lines += [f"  {x}" for x in _slew_lines(v) + _wall_lines(v)]
     lines += _verdict(v)
