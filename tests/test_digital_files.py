@@ -57,3 +57,60 @@ def test_bad_controller_value_names_its_key(tmp_path, text, key):
     with pytest.raises(ProblemFileError) as info:
         load_problem(_write(tmp_path, text))
     assert info.value.key == key
+
+
+def test_a_study_over_the_sample_period_keeps_the_controllers_settings(tmp_path):
+    from teleop_design.problem_file.study_file import Condition, condition_spec, study_from_dict
+
+    problem = tmp_path / "p.toml"
+    problem.write_text(BASE + """
+[controller]
+Ts = 1e-3
+compute_delay = 5e-4
+velocity = "filtered"
+velocity_cutoff = 300.0
+[design]
+points = 3
+objectives = ["intersystem_stiffness", "drag"]
+[design.variables]
+Kp = { low = 200.0, high = 20000.0, scale = "log", tied = true }
+""")
+    spec = study_from_dict({"problem": str(problem), "conditions": {"Ts": [1e-3, 2e-4]}},
+                           base=tmp_path)
+    for i, Ts in enumerate((1e-3, 2e-4)):
+        c = condition_spec(spec, Condition(i, (("Ts", Ts),))).scenarios[0].system.controller
+        # the period set, the computation delay the same half period, the filter kept
+        assert c == DigitalController(Ts, 0.5 * Ts, "filtered", 300.0)
+
+
+def test_a_study_over_the_sample_period_of_a_continuous_problem_adds_a_plain_controller(tmp_path):
+    from teleop_design.problem_file.study_file import Condition, condition_spec, study_from_dict
+
+    problem = tmp_path / "p.toml"
+    problem.write_text(BASE + """
+[design]
+points = 3
+objectives = ["intersystem_stiffness", "drag"]
+[design.variables]
+Kp = { low = 200.0, high = 20000.0, scale = "log", tied = true }
+""")
+    spec = study_from_dict({"problem": str(problem), "conditions": {"Ts": [5e-4]}}, base=tmp_path)
+    c = condition_spec(spec, Condition(0, (("Ts", 5e-4),))).scenarios[0].system.controller
+    assert c == DigitalController(5e-4)
+
+
+def test_a_bad_sample_period_in_a_study_names_its_value(tmp_path):
+    from teleop_design.problem_file.study_file import study_from_dict
+
+    problem = tmp_path / "p.toml"
+    problem.write_text(BASE + """
+[design]
+points = 3
+objectives = ["intersystem_stiffness", "drag"]
+[design.variables]
+Kp = { low = 200.0, high = 20000.0, scale = "log", tied = true }
+""")
+    with pytest.raises(ProblemFileError) as info:
+        study_from_dict({"problem": str(problem), "conditions": {"Ts": [1e-3, 0.0]}},
+                        base=tmp_path)
+    assert info.value.key == "conditions.Ts[1]"
