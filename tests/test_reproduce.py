@@ -385,3 +385,22 @@ def test_true_delay_section(rep, problems):
     # The LMI bound is a certified lower bound on the exact delay margin.
     assert td.delay_margin is not None and td.lk_bound is not None
     assert 0.5 * td.delay_margin <= td.lk_bound <= td.delay_margin
+
+
+def test_digital_limits_beside_the_continuous_ones(rep):
+    """Section 5's digital control system: the limits at 1, 5 and 20 kHz. References: the
+    continuous limits (Figure 4(A), 7(A)) they must approach from below as the rate grows, and
+    paper 4.1's sum rule (Kp,master + Kp,slave at the teleoperator's limit equals the
+    effector's limit), which the sampled-data loop keeps exactly: the symmetric pair's
+    characteristic polynomial depends on the sum of the position gains, sampled or not."""
+    d = rep.digital
+    assert d is not None and [r.rate for r in d.rows] == [1e3, 5e3, 20e3]
+    slave_kp = rep.figure("fig7a").problem.gains["slave.Kp"]
+    assert d.continuous.effector_limit == pytest.approx(32805.690343, rel=1e-9)
+    prev = 0.0
+    for r in d.rows:
+        assert prev < r.effector_limit < d.continuous.effector_limit
+        prev = r.effector_limit
+        # the limits are exact crossings (1e-12 relative); the sum to 1e-9
+        assert r.teleop_limit + slave_kp == pytest.approx(r.effector_limit, rel=1e-9)
+        assert 0 < r.effector_omega <= math.pi * r.rate
