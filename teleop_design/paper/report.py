@@ -250,6 +250,12 @@ def _digital(d: DigitalLimits) -> list[str]:
         "| --- | --- | --- | --- | --- | --- | --- |",
         *rows,
         "",
+        "Sampling costs stiffness long before the Nyquist frequency: the crossing stays near "
+        "the continuous jitter mode (about 1000 rad/s) while the hold's half-sample lag eats "
+        "its phase margin. Paper 4.1's sum rule (Kp,master + Kp,slave at the teleoperator's "
+        "limit equals the effector's limit) holds at every rate, as the symmetric pair's "
+        "characteristic polynomial depends on the sum of the position gains, sampled or not.",
+        "",
     ]
 
 
