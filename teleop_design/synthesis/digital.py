@@ -98,8 +98,9 @@ def scenario_constraints(
     sampled delay margin of the system without its channel delay, the contact range by
     continuation in ``Ke``, drag and mass from the fundamental free-space impedance.
 
-    With ``first_failure`` the constraints are computed cheapest first and the first one that
-    fails raises :class:`_Violated` (what :func:`feasible` asks).
+    With ``first_failure`` the constraints are computed cheapest first, the first one that
+    fails raises :class:`_Violated` (what :func:`feasible` asks), and the delay and contact
+    ranges are searched only up to their requirement (an unbounded value above it meets it).
     """
     c = spec.constraints
     if first_failure:
@@ -143,14 +144,17 @@ def scenario_constraints(
         value = 0.0
         if stable:
             bare = system.with_channels(Channel())
-            dm = delay_margin_sampled(bare, gains, search=2.0 * c.delay_max)
+            # feasibility needs the delays up to delay_max only; the value, twice that
+            reach = (1.0 + 1e-9) * c.delay_max if first_failure else 2.0 * c.delay_max
+            dm = delay_margin_sampled(bare, gains, search=reach)
             value = math.inf if dm.margin is None else float(dm.margin)
         out.append(cv("delay_max", value, c.delay_max, ">=", "s"))
     if c.Ke_max is not None:
         value = 0.0
         if stable:
-            cr = contact_range(system, gains, Ke_max=_CONTACT_SEARCH * c.Ke_max)
-            if keep is not None:
+            reach = (1.0 + 1e-9) * c.Ke_max if first_failure else _CONTACT_SEARCH * c.Ke_max
+            cr = contact_range(system, gains, Ke_max=reach)
+            if keep is not None and not first_failure:
                 keep["contact"] = (_CONTACT_SEARCH * c.Ke_max, cr)
             value = math.inf if cr.critical_Ke is None else float(cr.critical_Ke)
         out.append(cv("Ke_max", value, c.Ke_max, ">=", "N/m",
