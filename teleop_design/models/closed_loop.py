@@ -320,17 +320,8 @@ class ClosedLoop:
         """
         known = tuple(self.A.terms)
         base = self.gains if origin is None else _checked_line(origin, known)
-        dirn = _checked_line(direction, known)
-
-        def line(aff: Affine) -> Affine:
-            const = aff.at(base)
-            term = np.zeros_like(const)
-            for gain, coef in dirn.items():
-                if coef and gain in aff.terms:
-                    term = term + coef * aff.terms[gain]
-            return Affine(const, {name: term})
-
-        return self.mapped(line, {name: float(nominal)})
+        return self.mapped(line_map(base, _checked_line(direction, known), name),
+                           {name: float(nominal)})
 
     def realize(self, gains: Mapping[str, float] | None = None) -> Realized:
         """Numerical matrices at the given gains (default: nominal), in standard form.
@@ -532,6 +523,21 @@ def _gain_units(plant: LoopPlant) -> dict[str, str]:
         if rows.size and per:
             out[k] = plant.controls[int(rows[0])].unit + per
     return out
+
+
+def line_map(base: Mapping[str, float], direction: Mapping[str, float],
+             name: str) -> Callable[[Affine], Affine]:
+    """The map taking an affine matrix to the line ``base + k · direction`` in its gains, as
+    an affine matrix in the one parameter ``name`` (what ``along`` applies to every matrix)."""
+    def line(aff: Affine) -> Affine:
+        const = aff.at(base)
+        term = np.zeros_like(const)
+        for gain, coef in direction.items():
+            if coef and gain in aff.terms:
+                term = term + coef * aff.terms[gain]
+        return Affine(const, {name: term})
+
+    return line
 
 
 def _checked_line(values: Mapping[str, float], known: Sequence[str]) -> dict[str, float]:

@@ -46,7 +46,14 @@ from numpy.typing import NDArray
 from ..errors import ModelError, RequestError
 from ..ranges import Range, check_number
 from .affine import Affine
-from .closed_loop import LoopPlant, _checked_line, _exact_null_space, _gain_units, check_gains
+from .closed_loop import (
+    LoopPlant,
+    _checked_line,
+    _exact_null_space,
+    _gain_units,
+    check_gains,
+    line_map,
+)
 from .lti import Signal
 
 __all__ = [
@@ -335,17 +342,8 @@ class SampledLoop:
         ``k``; as :meth:`~teleop_design.models.ClosedLoop.along`."""
         known = self.gain_names
         base = self.gains if origin is None else _checked_line(origin, known)
-        dirn = _checked_line(direction, known)
-
-        def line(aff: Affine) -> Affine:
-            const = aff.at(base)
-            term = np.zeros_like(const)
-            for gain, coef in dirn.items():
-                if coef and gain in aff.terms:
-                    term = term + coef * aff.terms[gain]
-            return Affine(const, {name: term})
-
-        return self.mapped(line, {name: float(nominal)})
+        return self.mapped(line_map(base, _checked_line(direction, known), name),
+                           {name: float(nominal)})
 
     def mapped(self, f: Callable[[Affine], Affine], gains: Mapping[str, float]) -> SampledLoop:
         """The loop with ``f`` applied to every affine matrix and nominal ``gains``."""

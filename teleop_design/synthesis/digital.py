@@ -326,18 +326,12 @@ def verify_digital(spec: DesignSpec, gains: Mapping[str, float], *, slew: Any, w
     """:func:`~teleop_design.synthesis.verification.verify` of a digital problem (see the
     module docstring); ``slew`` and ``wall`` are resolved settings."""
     from .evaluate import evaluate
-    from .verification import Verification, _fmt, _simulation_issues
+    from .verification import Verification, _simulation_issues, evaluation_issues
 
     system = spec.scenarios[0].system
     g = dict(gains)
-    issues: list[str] = []
     ev = evaluate(spec, g)
-    for c in ev.violated:
-        where = "" if c.scenario == "nominal" else f" (scenario {c.scenario!r})"
-        issues.append(f"constraint {c.name} fails{where}: {_fmt(c.value, c.unit)} against "
-                      f"{c.sense} {_fmt(c.limit, c.unit)}")
-    if not all(math.isfinite(v) for v in ev.objectives.values()):
-        issues.append("an objective could not be computed at these gains")
+    issues = evaluation_issues(ev)
     sp = sampled_spectrum(system, g)
     sa = float(sp.spectral_abscissa)
     decided = sp.stability != "undecided"

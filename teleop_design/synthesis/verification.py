@@ -191,15 +191,8 @@ def verify(
         from .digital import verify_digital
 
         return verify_digital(spec, g, slew=slew, wall=wall, with_margins=with_margins)
-    issues: list[str] = []
-
     ev = evaluate(spec, g)
-    for c in ev.violated:
-        where = "" if c.scenario == "nominal" else f" (scenario {c.scenario!r})"
-        issues.append(f"constraint {c.name} fails{where}: {_fmt(c.value, c.unit)} against "
-                      f"{c.sense} {_fmt(c.limit, c.unit)}")
-    if not all(math.isfinite(v) for v in ev.objectives.values()):
-        issues.append("an objective could not be computed at these gains")
+    issues = evaluation_issues(ev)
 
     known = first_scenario_analyses(spec, g)  # what evaluate() just computed on this loop
     roots = known["roots"] if "roots" in known else delay_spectrum(loop, count=loop.n_dynamic)
@@ -243,6 +236,19 @@ def verify(
         g, ev, roots.roots, sa, bool(roots.converged), marg, contact, float(k_is),
         fs.stiffness, fs.drag, fs.mass, ratio, slew_res, wall_res, tuple(issues),
     )
+
+
+def evaluation_issues(ev: Evaluation) -> list[str]:
+    """One line per constraint that fails (with its scenario), and one if an objective could
+    not be computed: the verification's first issues."""
+    issues = []
+    for c in ev.violated:
+        where = "" if c.scenario == "nominal" else f" (scenario {c.scenario!r})"
+        issues.append(f"constraint {c.name} fails{where}: {_fmt(c.value, c.unit)} against "
+                      f"{c.sense} {_fmt(c.limit, c.unit)}")
+    if not all(math.isfinite(v) for v in ev.objectives.values()):
+        issues.append("an objective could not be computed at these gains")
+    return issues
 
 
 def _simulation_issues(slew: SlewResult, wall: WallResult) -> list[str]:
