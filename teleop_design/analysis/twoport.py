@@ -671,7 +671,9 @@ def llewellyn(
     gains
         Gain values.
     omega_range
-        ``(low, high)`` in rad/s; default :func:`frequency_range`.
+        ``(low, high)`` in rad/s; default :func:`frequency_range` (under a digital controller:
+        up to the Nyquist frequency, on the fundamental two-port; the clamped system's
+        stability is then not checked, ``clamped_stable`` ``None``).
     points_per_decade
         Grid density.
 
@@ -680,9 +682,23 @@ def llewellyn(
     RequestError
         Not a teleoperator, or a bad range.
     """
-    loop = _teleop_loop(system, gains)
-    prob = _hybrid_problem(loop)
-    poles = prob.poles()
+    from .sampled import response as _sampled
+
+    if _sampled.is_sampled(system):
+        # the fundamental two-port of the sampled-data loop, up to the Nyquist frequency; the
+        # clamped system's poles are not formed (its stability is not part of the verdict)
+        sloop = _sampled.as_sampled(system, gains)
+        prob = _sampled._hybrid_problem(sloop)
+        poles = None
+        marks_loop = [p for p in sloop.poles() if np.isfinite(p)]
+        if omega_range is None:
+            grid0 = _sampled._default_omega(system, sloop)
+            omega_range = (float(grid0[0]), float(grid0[-1]))
+    else:
+        loop = _teleop_loop(system, gains)
+        prob = _hybrid_problem(loop)
+        poles = prob.poles()
+        marks_loop = list(spectrum(loop).poles)
     if omega_range is None:
         lo, hi = frequency_range(loop, extra=poles if poles is not None else ())
     else:
@@ -693,7 +709,7 @@ def llewellyn(
         raise RequestError(f"points_per_decade must be at least 2, got {points_per_decade}")
     count = max(int(np.ceil(points_per_decade * np.log10(hi / lo))), 10)
     grid = list(np.geomspace(lo, hi, count))
-    marks = list(spectrum(loop).poles) + (list(poles) if poles is not None else [])
+    marks = marks_loop + (list(poles) if poles is not None else [])
     grid += [abs(p.imag) for p in marks if lo < abs(p.imag) < hi]
     grid += [abs(p) for p in marks if lo < abs(p) < hi]
     w = np.unique(np.asarray(grid, float))

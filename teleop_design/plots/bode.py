@@ -93,8 +93,12 @@ def plot_impedance(response: HybridResponse, fig: Figure | None = None, *,
         mag.grid(True, which="both", lw=0.3)
         ph.grid(True, which="both", lw=0.3)
         if nyquist is not None:
+            # the response ends at the Nyquist frequency: leave room right of it for the line
             for ax in (mag, ph):
-                ax.axvline(nyquist, color="C3", ls=":", lw=1.0,
-                           label=f"Nyquist π/Ts = {nyquist:.4g} rad/s" if ax is mag else None)
-            mag.legend(fontsize=8, loc="best")
+                ax.axvline(nyquist, color="C3", ls=":", lw=1.2,
+                           label=f"Nyquist π/Ts = {nyquist:.4g} rad/s"
+                           if (ax is mag and j == 0) else None)
+                ax.set_xlim(right=max(float(w[-1]), nyquist) * 2.0)
+            if j == 0:
+                mag.legend(fontsize=8, loc="best")
     return fig
