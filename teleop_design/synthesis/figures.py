@@ -90,7 +90,8 @@ def design_loci(spec: DesignSpec, gains: Mapping[str, float], *, points: int = L
     from ..analysis.path import path_along
 
     system = spec.scenarios[0].system
-    loop = system.closed_loop(gains)
+    # a digital law holds its channel delay in the sampled loop's memory: the full locus
+    delayed = not getattr(system, "digital", False) and system.closed_loop(gains).has_delay
     out = []
     for var in spec.variables:
         value = float(gains[var.targets[0]])
@@ -99,7 +100,7 @@ def design_loci(spec: DesignSpec, gains: Mapping[str, float], *, points: int = L
             note = (f"slave.Kp held at {gains.get('slave.Kp', 0.0):.5g} "
                     f"{system.gain_unit('slave.Kp')}")
         unit = system.gain_unit(var.targets[0])
-        if loop.has_delay:
+        if delayed:
             d = delay_locus(system, list(var.targets), var.low, var.high, points=points,
                             gains=_values(var, points, value), at=gains)
             locus = RootLocus(" = ".join(var.targets), unit, d.gains, d.roots,

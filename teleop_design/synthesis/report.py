@@ -302,10 +302,14 @@ def _wall_lines(v: Verification) -> list[str]:
     if not w.contact:
         return [head, "  the slave never reached the wall"]
     settle = "does not settle" if w.settling_time is None else f"settles in {_g(w.settling_time, 3)} s"
+    if w.wall_position == 0.0 and w.contact_time == 0.0:  # held on the wall: no strike
+        first = f"  peak wall force {_g(w.peak_force, 4)} N, {settle} (5 % band)"
+    else:
+        first = (f"  strike at {_g(w.strike_speed, 3)} m/s, peak wall force "
+                 f"{_g(w.peak_force, 4)} N, {w.bounces} bounce(s), {settle} (5 % band)")
     return [
         head,
-        f"  strike at {_g(w.strike_speed, 3)} m/s, peak wall force {_g(w.peak_force, 4)} N, "
-        f"{w.bounces} bounce(s), {settle} (5 % band)",
+        first,
         f"  steady wall force {_g(w.steady_wall_force[0], 4)} N and {_g(w.steady_wall_force[1], 4)}"
         f" N (ratio {_g(w.steady_ratio, 4)} to the operator's force; the springs to ground take "
         f"the rest)",
@@ -317,7 +321,11 @@ def _wall_lines(v: Verification) -> list[str]:
 
 
 def _has_delay(spec: DesignSpec) -> bool:
-    return bool(spec.scenarios[0].system.closed_loop(spec.base_gains).has_delay)
+    """Whether the continuous law meets an exact delay (a digital law holds it in memory)."""
+    system = spec.scenarios[0].system
+    if getattr(system, "digital", False):
+        return False
+    return bool(system.closed_loop(spec.base_gains).has_delay)
 
 
 def _sim_heading(spec: DesignSpec) -> str:
@@ -474,8 +482,10 @@ def design_markdown(
     L += _table(["constraint", "value", "limit", "verdict", "scenario"],
                 [[*_constraint_row(c), c.scenario] for c in v.evaluation.constraints])
     L += ["### Margins and contact range", ""] + [f"- {x}" for x in _margin_lines(v)] + [""]
-    L += [f"Rightmost characteristic roots (rad/s{', exact delays' if _has_delay(spec) else ''}): "
-          f"{_roots_text(v.roots, 12)}.", ""]
+    what = ("Rightmost poles of the sampled-data loop (rad/s, z mapped to s = ln z / Ts)"
+            if getattr(spec.scenarios[0].system, "digital", False) else
+            f"Rightmost characteristic roots (rad/s{', exact delays' if _has_delay(spec) else ''})")
+    L += [f"{what}: {_roots_text(v.roots, 12)}.", ""]
     loci = [k for k in files if k.startswith("locus:")]
     if loci:
         L += ["### Root loci at the recommendation", "",
