@@ -108,8 +108,8 @@ def test_effector_filtered_velocity_matches_its_recursion():
     a = np.exp(-wc * Ts)
     # DC gain of the estimate on a unit ramp: (1-a)/(1-a z^-1) * (1 - z^-1)/Ts on x_k = k Ts
     # settles to exactly 1 m/s; the loop's memory rows realize that recursion.
-    prev = loop.states.index(next(s for s in loop.states if "prev" in s.name))
-    filt = loop.states.index(next(s for s in loop.states if "velocity" in s.name))
+    prev = loop.states.index(next(s for s in loop.states if s.name == "controller.local.x3[k-1]"))
+    filt = loop.states.index(next(s for s in loop.states if s.name.endswith("(filtered)")))
     F = loop.F.const
     assert F[filt, filt] == pytest.approx(a, rel=1e-15)
     assert F[filt, prev] == pytest.approx(-(1 - a) / Ts, rel=1e-14)

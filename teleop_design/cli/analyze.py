@@ -206,6 +206,7 @@ def analyze_report(problem: Problem) -> dict[str, Any]:
             "natural_frequency": "rad/s",
             "damping": "1",
             "spectral_abscissa": "rad/s",
+            "spectral_radius": "1",
             "metrics": METRIC_UNITS,
             "margins": MARGIN_UNITS,
             "params": {k: unit for k, (unit, _) in PARAM_INFO.items()},

@@ -28,6 +28,8 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
 
     Keys: ``title``, ``source``, ``vary``, ``tied`` (the gains ``vary`` sets together, equal:
     ``["master.Kp", "slave.Kp"]`` for a bare ``Kp`` of a teleoperator; else ``null``),
+    ``sample_period`` (a digital controller's ``Ts`` in s, its crossings those of the unit
+    circle; ``null`` for a continuous one),
     ``unit``, ``range`` (``[low, high]`` actually
     covered, ``null`` for an infinite end), ``fixed_gains``, ``crossings`` (each with
     ``gain`` in ``unit``, ``omega`` in rad/s, ``null`` for a pole through infinity,
@@ -57,6 +59,8 @@ def locus_report(problem: Problem, locus: RootLocus) -> dict[str, Any]:
         "source": problem.source,
         "vary": lim.vary,
         "tied": tied,
+        "sample_period": (None if problem.system.controller is None
+                          else problem.system.controller.Ts),
         "unit": unit,
         "range": [finite_or_none(lim.low), finite_or_none(lim.high)],
         "fixed_gains": fixed,

@@ -326,8 +326,14 @@ def format_locus(report: Mapping[str, Any]) -> str:
             "fixed gains: "
             + ", ".join(f"{k} = {num(v)} {units[k]}" for k, v in report["fixed_gains"].items())
         )
+    axis = "imaginary-axis"
+    if report.get("sample_period") is not None:
+        axis = "unit-circle"
+        lines.append(f"sampled-data loop at Ts = {num(report['sample_period'])} s: poles z "
+                     "mapped to s = ln z / Ts; a crossing of the unit circle at z = e^(jθ) "
+                     "is at omega = θ / Ts")
     if report["crossings"]:
-        lines.append("imaginary-axis crossings:")
+        lines.append(f"{axis} crossings:")
         for c in report["crossings"]:
             w = c["omega"]
             where = "omega = inf (a pole through infinity)" if w is None else (
@@ -338,7 +344,7 @@ def format_locus(report: Mapping[str, Any]) -> str:
                 f"  [{c['method']}]"
             )
     else:
-        lines.append("imaginary-axis crossings: none in the range")
+        lines.append(f"{axis} crossings: none in the range")
     if report["stable_intervals"]:
         lines.append(f"stable for {vary} in:")
         for a, b in report["stable_intervals"]:

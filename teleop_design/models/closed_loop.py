@@ -162,6 +162,9 @@ class LoopPlant:
     velocity_rows: Mapping[int, int] = field(default_factory=dict)
     """Measurement row of a velocity -> row of the position it is the derivative of (what a
     digital controller's velocity estimate differences; :mod:`~teleop_design.models.digital`)."""
+    measurements: tuple[str, ...] = ()
+    """The name of each measurement row (``"slave.x_d"``: the slave's desired position, the
+    master's through the channel), where the builder gives them."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "Cy_delayed", _terms(self.Cy_delayed))

@@ -491,19 +491,24 @@ def sample_loop(
     # -- the controller's memory: per group, previous positions, filter states, history ---
     states = list(plant.states)
     offset = n
+
+    def row(i: int) -> str:
+        return plant.measurements[i] if i < len(plant.measurements) else f"y{i}"
+
     for grp in groups:
         grp.prev = {p: offset + i for i, (_, p) in enumerate(grp.est)}
         offset += len(grp.est)
-        states += [Signal(f"controller.{grp.name}.prev[{p}]", "") for _, p in grp.est]
+        states += [Signal(f"controller.{grp.name}.{row(p)}[k-1]", "m") for _, p in grp.est]
         if controller.velocity == "filtered":
             grp.filt = {v: offset + i for i, (v, _) in enumerate(grp.est)}
             offset += len(grp.est)
-            states += [Signal(f"controller.{grp.name}.velocity[{v}]", "") for v, _ in grp.est]
+            states += [Signal(f"controller.{grp.name}.{row(v)}[k-1] (filtered)", "m/s")
+                       for v, _ in grp.est]
         for j in range(1, grp.samples + 2):  # hist[j-1]: indices of c_{k-j}
             grp.hist.append([offset + i for i in range(len(grp.ctrl))])
             offset += len(grp.ctrl)
-            states += [Signal(f"controller.{grp.name}.u{c}[k-{j}]", plant.controls[c].unit)
-                       for c in grp.ctrl]
+            states += [Signal(f"controller.{grp.name}.{plant.controls[c].name}[k-{j}]",
+                              plant.controls[c].unit) for c in grp.ctrl]
     N = offset
     names = tuple(Ks)
 

@@ -173,6 +173,7 @@ class Effector:
             inputs=(Signal("x_d", "m"), Signal("v_d", "m/s"), Signal("F_ext", "N")),
             outputs=P.outputs,
             velocity_rows={3: 2},  # v3 from x3; v_d is the reference's own
+            measurements=("x_d", "v_d", "x3", "v3", "F"),
         )
 
     def closed_loop(self, gains: Mapping[str, float] | None = None) -> ClosedLoop:
@@ -456,6 +457,8 @@ class Teleoperator:
             inputs=(Signal("F_h", "N"), Signal("F_e", "N")),
             outputs=_TELEOP_OUTPUTS,
             velocity_rows={1: 0, 3: 2, 6: 5, 8: 7},  # per side: v_d from x_d, v3 from x3
+            measurements=tuple(f"{side}.{m}" for side in ("master", "slave")
+                               for m in ("x_d", "v_d", "x3", "v3", "F")),
         )
 
     def _measurements(

@@ -76,7 +76,12 @@ def plot_study(result: StudyResult, *, x: str | None = None, fig: Figure | None 
     label = {"delay": "channel delay T", "Ts": "sample rate 1/Ts"}.get(x, x)
     ax.set_xlabel(label + (f" ({unit})" if unit else ""))
     if x == "Ts":
+        from matplotlib.ticker import ScalarFormatter
+
         ax.set_xscale("log")
+        for axis in (ax.xaxis,):  # plain numbers of kHz, not powers of ten
+            axis.set_major_formatter(ScalarFormatter())
+            axis.set_minor_formatter(ScalarFormatter())
     limit = f" with slew drag ≤ {spec.max_drag:g} N·s/m" if spec.max_drag is not None else \
         " (the knee)"
     ax.set_ylabel(f"achievable k_is (N/m){limit}")

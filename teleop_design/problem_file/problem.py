@@ -651,7 +651,8 @@ class _Err:
             raise self(dotted, f"must be finite{within}, got {value!r}")
         if rng is not None and math.isfinite(value) and value not in rng:
             if value < 0 <= rng.low:
-                raise self(dotted, f"must be non-negative{within}, got {value:g}")
+                word = "non-negative" if rng.low == 0 or rng.zero else "positive"
+                raise self(dotted, f"must be {word}{within}, got {value:g}")
             if value == 0:
                 raise self(dotted, f"must be positive{within}, got 0")
             raise self(dotted, f"is outside its range{within}, got {value:g}")

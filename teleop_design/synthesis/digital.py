@@ -148,7 +148,10 @@ def scenario_constraints(
             reach = (1.0 + 1e-9) * c.delay_max if first_failure else 2.0 * c.delay_max
             dm = delay_margin_sampled(bare, gains, search=reach)
             value = math.inf if dm.margin is None else float(dm.margin)
-        out.append(cv("delay_max", value, c.delay_max, ">=", "s"))
+        # the scan reaches its top only: "none up to there", not "none at all"
+        out.append(cv("delay_max", value, c.delay_max, ">=", "s",
+                      searched_to=(1.0 + 1e-9) * c.delay_max if first_failure
+                      else 2.0 * c.delay_max))
     if c.Ke_max is not None:
         value = 0.0
         if stable:
@@ -179,15 +182,23 @@ def scenario_constraints(
 def feasible(spec: DesignSpec, gains: Mapping[str, float]) -> bool:
     """Whether ``gains`` meet every constraint in every scenario (and give finite
     objectives), stopping at the first that fails: what the pull-back asks of each scale."""
+    return _first_failure(spec, gains) is None
+
+
+def _first_failure(spec: DesignSpec, gains: Mapping[str, float]) -> str | None:
+    """The first constraint that fails at ``gains`` (``"objectives"`` where an objective is
+    not finite or cannot be computed), or ``None`` where every one holds."""
     from .evaluate import _cv, objectives
 
     try:
         for sc in spec.scenarios:
             scenario_constraints(spec, sc.system, gains, _cv, first_failure=True)
         objs = objectives(spec.scenarios[0].system, gains, tuple(spec.objectives))
-    except (_Violated, RequestError):
-        return False
-    return all(math.isfinite(v) for v in objs.values())
+    except _Violated as exc:
+        return str(exc)
+    except RequestError:
+        return "objectives"
+    return None if all(math.isfinite(v) for v in objs.values()) else "objectives"
 
 
 def _order(system: System) -> int:
@@ -289,33 +300,43 @@ def _pull_back(spec: DesignSpec, gains: Mapping[str, float],
 
     used = 0
     hi, lo = 1.0, None
+    binding = _first_failure(spec, gains)  # what fails at the proposal itself
     # a first guess where the common gain margin binds: the gains scaled by margin / need
     first = _margin_guess(spec, gains)
     if first is not None:
         used += 1
-        if feasible(spec, at(first)):
+        why = _first_failure(spec, at(first))
+        if why is None:
             lo = first
         else:
-            hi = first
+            hi, binding = first, why
     scale = hi
     for _ in range(_PULL_HALVINGS if lo is None else 0):
         scale *= 0.5
         used += 1
-        if feasible(spec, at(scale)):
+        why = _first_failure(spec, at(scale))
+        if why is None:
             lo = scale
             break
-        hi = scale
+        hi, binding = scale, why
     if lo is None:
         return None, used
     while hi - lo > _PULL_RTOL * lo:
         mid = 0.5 * (lo + hi)
         used += 1
-        if feasible(spec, at(mid)):
+        why = _first_failure(spec, at(mid))
+        if why is None:
             lo = mid
         else:
-            hi = mid
+            hi, binding = mid, why
     ev = evaluate(spec, at(lo))
-    return (ev if ev.feasible else None), used + 1
+    if not ev.feasible:
+        return None, used + 1
+    # the constraint that stops the ray is active, though the bisection leaves it within
+    # _PULL_RTOL of the scale rather than within evaluate's activity tolerance
+    ev = replace(ev, constraints=tuple(
+        replace(c, active=True) if c.name == binding else c for c in ev.constraints))
+    return ev, used + 1
 
 
 # --------------------------------------------------------------------------- verification
