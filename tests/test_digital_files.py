@@ -114,3 +114,20 @@ Kp = { low = 200.0, high = 20000.0, scale = "log", tied = true }
         study_from_dict({"problem": str(problem), "conditions": {"Ts": [1e-3, 0.0]}},
                         base=tmp_path)
     assert info.value.key == "conditions.Ts[1]"
+
+
+def test_impedance_of_the_shipped_digital_problem_ends_at_nyquist():
+    import json
+    import math
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-m", "teleop_design", "impedance",
+                          "problems/digital_teleoperator.toml", "--json"],
+                         capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+    d = json.loads(res.stdout)
+    assert d["nyquist"] == pytest.approx(math.pi / 2e-4, rel=1e-15)
+    assert d["omega"][-1] == pytest.approx(d["nyquist"], rel=1e-12)
+    # Llewellyn's test ran on the fundamental two-port over the same range
+    assert d["llewellyn"]["omega_range"][1] == pytest.approx(d["nyquist"], rel=1e-12)
