@@ -39,9 +39,10 @@ from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..models.digital import SampledLoop
 from ..models.system import Effector, System, Teleoperator, as_loop
+from ._dispatch import digital as _digital
+from ._dispatch import is_digital as _is_digital
 from .crossings import Crossing, stability_limits
 from .path import parameter_loop, path_along
-from .sampled import response as _sampled
 from .twoport import _hybrid_problem, frequency_range, port_problem
 
 __all__ = [
@@ -135,8 +136,8 @@ def static_contact(
         The handle (the master's load, or the effector's load) cannot move (order 3), or the
         static problem is singular.
     """
-    if _sampled.is_sampled(system):  # a digital controller: the sampled-data loop at DC
-        return _sampled.static_contact(system, gains)
+    if _is_digital(system):  # a digital controller: the sampled-data loop at DC
+        return _digital("static_contact")(system, gains)
     loop = as_loop(system, gains)
     if _kind(loop) == "effector":
         if _row_is_zero(loop, "x5"):
@@ -248,8 +249,8 @@ def free_space_impedance(
     RequestError
         ``terms < 3``, a fixed handle (order 3), or a singular ``K(0)``.
     """
-    if _sampled.is_sampled(system):  # a digital controller: the fundamental, sampled data
-        return _sampled.free_space_impedance(system, gains, terms)
+    if _is_digital(system):  # a digital controller: the fundamental, sampled data
+        return _digital("free_space_impedance")(system, gains, terms)
     if isinstance(terms, bool) or not isinstance(terms, int) or terms < 3:
         raise RequestError(f"terms must be an integer of at least 3, got {terms!r}")
     loop = as_loop(system, gains)
@@ -313,8 +314,8 @@ def force_bandwidth(
     RequestError
         Not a teleoperator.
     """
-    if _sampled.is_sampled(system):  # a digital controller: up to the Nyquist frequency
-        return _sampled.force_bandwidth(system, gains, points_per_decade=points_per_decade)
+    if _is_digital(system):  # a digital controller: up to the Nyquist frequency
+        return _digital("force_bandwidth")(system, gains, points_per_decade=points_per_decade)
     loop = as_loop(system, gains)
     if _kind(loop) != "teleoperator":
         raise NotApplicable("the force-reflection bandwidth needs a teleoperator")
@@ -409,7 +410,7 @@ def contact_range(
     if not isinstance(system, (Teleoperator, Effector)):
         raise RequestError("contact_range needs an Effector or a Teleoperator")
     if system.digital:
-        from .sampled.margins import contact_range_sampled
+        contact_range_sampled = _digital("contact_range_sampled")
 
         return contact_range_sampled(system, gains, Ke_max=Ke_max)
     vary = "slave.Ke" if isinstance(system, Teleoperator) else "Ke"
@@ -525,8 +526,8 @@ def criteria(system: System | ClosedLoop, gains: Mapping[str, float] | None = No
     check_instance(system, (Effector, Teleoperator, ClosedLoop, SampledLoop), "system",
                    "an Effector, a Teleoperator, a ClosedLoop or a SampledLoop")
     check_mapping(gains, "gains")
-    if _sampled.is_sampled(system):  # a digital controller: the sampled-data criteria
-        teleop = _sampled._kind(_sampled.as_sampled(system, gains)) == "teleoperator"
+    if _is_digital(system):  # a digital controller: the sampled-data criteria
+        teleop = _digital("kind")(system, gains) == "teleoperator"
     else:
         loop = as_loop(system, gains)  # bad gains are errors, not inapplicable criteria
         teleop = _kind(loop) == "teleoperator"

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 from .._args import check_instance
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
+from ._dispatch import digital as _digital
 from .path import Path
 from .poles import finite_eigvals
 
@@ -95,7 +96,7 @@ def crossings(path: Path, low: float = 0.0, high: float = np.inf) -> tuple[Cross
     """
     check_instance(path, Path, "path", "a Path (teleop_design.analysis.path.path_along)")
     if _sampled(path):  # a digital loop: unit-circle crossings (analysis.sampled.stability)
-        from .sampled.stability import sampled_crossings
+        sampled_crossings = _digital("sampled_crossings")
 
         return sampled_crossings(path, low, high)
     _check_range(low, high)
@@ -127,7 +128,7 @@ def stability_limits(path: Path, low: float = 0.0, high: float = np.inf) -> Stab
     discrete ones mapped to ``s``) gives its unit-circle limits.
     """
     if _sampled(path):
-        from .sampled.stability import sampled_limits
+        sampled_limits = _digital("sampled_limits")
 
         return sampled_limits(path, low, high)
     cs = crossings(path, low, high)
@@ -149,9 +150,7 @@ def stability_limits(path: Path, low: float = 0.0, high: float = np.inf) -> Stab
 
 def _sampled(path: Path) -> bool:
     """Whether ``path`` is a sampled-data loop's (its matrix a transition ``F``)."""
-    from .sampled.stability import SampledPath  # the package imports this module
-
-    return isinstance(path, SampledPath)
+    return bool(getattr(path, "sampled", False))
 
 
 def _check_range(low: float, high: float) -> None:

@@ -12,6 +12,7 @@ from scipy.optimize import linear_sum_assignment
 from .._args import check_count, check_real
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
+from ._dispatch import digital as _digital
 from .crossings import StabilityLimits, _rank_one, _sampled, stability_limits
 from .path import Path
 from .poles import finite_eigvals
@@ -62,7 +63,7 @@ def locus_poles(path: Path, gains: Array) -> CArray:
     LAPACK's balancing eigensolver in one vectorised call.
     """
     if _sampled(path):  # the discrete poles mapped to s
-        from .sampled.stability import log_poles, sampled_locus_poles
+        log_poles, sampled_locus_poles = _digital("log_poles"), _digital("sampled_locus_poles")
 
         return log_poles(sampled_locus_poles(path, gains), path.Ts)  # type: ignore[attr-defined]
     gains = np.asarray(gains, dtype=float)
@@ -101,7 +102,7 @@ def sort_branches(poles: CArray) -> CArray:
 def locus_zeros(path: Path) -> CArray | None:
     """Finite zeros of the rank-one loop ``cᵀ (sE − A0)⁻¹ b`` (where the branches end)."""
     if _sampled(path):
-        from .sampled.stability import sampled_locus_zeros
+        sampled_locus_zeros = _digital("sampled_locus_zeros")
 
         return sampled_locus_zeros(path)  # type: ignore[arg-type]
     if path.A0 is None or path.A1 is None:
@@ -149,7 +150,7 @@ def root_locus(
         An empty or non-numeric range, or bad explicit gains.
     """
     if _sampled(path):  # a digital loop: branches followed in the z-plane
-        from .sampled.stability import sampled_root_locus
+        sampled_root_locus = _digital("sampled_root_locus")
 
         return sampled_root_locus(path, low, high, gains=gains,  # type: ignore[arg-type]
                                   max_points=max_points, max_step=max_step)

@@ -30,6 +30,8 @@ from .._threads import with_single_blas_thread
 from ..errors import RequestError
 from ..models.closed_loop import ClosedLoop
 from ..models.system import System, Teleoperator, as_loop, gain_unit
+from ._dispatch import digital as _digital
+from ._dispatch import is_digital as _is_digital
 from .crossings import StabilityLimits, stability_limits
 from .path import Path, path_along
 from .poles import damping, spectrum
@@ -52,13 +54,6 @@ DELAY_SEARCH = 4.0
 delays (the search costs seconds per gain: its frequency bound grows with the range)."""
 
 
-def _digital(system: object) -> bool:
-    """Whether ``system`` runs a digital controller (or is a sampled-data loop)."""
-    from ..models.digital import SampledLoop
-
-    return isinstance(system, SampledLoop) or bool(getattr(system, "digital", False))
-
-
 def _poles(loop: ClosedLoop) -> tuple[np.ndarray, float]:
     """The poles (rightmost roots with delays) and the spectral abscissa, rad/s."""
     if loop.has_delay:
@@ -74,7 +69,7 @@ def _poles(loop: ClosedLoop) -> tuple[np.ndarray, float]:
 def spectral_abscissa(system: System | ClosedLoop, gains: Mapping[str, float] | None = None) -> float:
     """Largest real part of the closed-loop poles, rad/s (the exact delay system's roots
     where a channel is a pure delay)."""
-    if _digital(system):
+    if _is_digital(system):
         from .poles import spectrum
 
         return float(spectrum(system, gains).spectral_abscissa)
@@ -88,8 +83,8 @@ def min_damping(system: System | ClosedLoop, gains: Mapping[str, float] | None =
     A pole counts as complex when ``|Im s| > 1e-9 |s|``. With exact delays, the rightmost
     ``n`` characteristic roots (``n`` the model order) are the ones considered.
     """
-    if _digital(system):
-        from .sampled.margins import min_damping_sampled
+    if _is_digital(system):
+        min_damping_sampled = _digital("min_damping_sampled")
 
         return min_damping_sampled(system, gains)
     return _min_damping(_poles(as_loop(system, gains))[0])
@@ -178,8 +173,8 @@ def gain_margin(
     RequestError
         An unknown gain.
     """
-    if _digital(system):
-        from .sampled.margins import gain_margin_sampled
+    if _is_digital(system):
+        gain_margin_sampled = _digital("gain_margin_sampled")
 
         return gain_margin_sampled(system, gains, name)
     return _gain_margin(system, gains, name, delay_search, None)
@@ -222,8 +217,8 @@ def gain_margins(
     delay_search: float = DELAY_SEARCH,
 ) -> dict[str, GainMargin]:
     """:func:`gain_margin` of every nonzero gain, keyed like ``"master.Kp"``."""
-    if _digital(system):
-        from .sampled.margins import gain_margins_sampled
+    if _is_digital(system):
+        gain_margins_sampled = _digital("gain_margins_sampled")
 
         return gain_margins_sampled(system, gains)
     return _gain_margins(system, gains, delay_search, None)
@@ -289,8 +284,8 @@ def common_gain_margin(
     RequestError
         Every gain is zero (nothing to scale).
     """
-    if _digital(system):
-        from .sampled.margins import common_gain_margin_sampled
+    if _is_digital(system):
+        common_gain_margin_sampled = _digital("common_gain_margin_sampled")
 
         return common_gain_margin_sampled(system, gains)
     return _common_gain_margin(as_loop(system, gains), delay_search, None)
@@ -393,8 +388,8 @@ def margins(
         Not a system or a loop (``key="system"``), or an unknown gain.
     """
     check_mapping(gains, "gains")
-    if _digital(system):
-        from .sampled.margins import margins_sampled
+    if _is_digital(system):
+        margins_sampled = _digital("margins_sampled")
 
         return margins_sampled(system, gains, delay_search=delay_search)
     loop = as_loop(system, gains)

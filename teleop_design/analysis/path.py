@@ -23,6 +23,7 @@ from ..models.digital import SampledLoop
 from ..models.system import GAINS, Effector, System, Teleoperator, as_loop
 from ..params import PARAM_INFO, POSITIVE, suggest
 from ..ranges import beyond_ranges
+from ._dispatch import digital as _digital
 
 __all__ = ["Path", "parameter_loop", "path_along", "vary_names"]
 
@@ -63,6 +64,11 @@ class Path:
     build: Callable[[float], Array]
     n_dynamic: int
     lower: float
+
+    @property
+    def sampled(self) -> bool:
+        """Whether this is a sampled-data loop's path (its matrix a transition ``F``)."""
+        return False
 
     @property
     def affine(self) -> bool:
@@ -178,7 +184,7 @@ def path_along(system: System | ClosedLoop | SampledLoop, gains: Mapping[str, fl
     check_mapping(gains, "gains")
     check_instance(vary, str, "vary", "the name of a gain or a parameter")
     if isinstance(system, SampledLoop) or getattr(system, "digital", False):
-        from .sampled.stability import sampled_path
+        sampled_path = _digital("sampled_path")
 
         return sampled_path(system, gains, vary)
     if isinstance(system, ClosedLoop):

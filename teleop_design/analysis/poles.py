@@ -16,6 +16,7 @@ from .._threads import with_single_blas_thread
 from ..models.closed_loop import ClosedLoop
 from ..models.digital import SampledLoop
 from ..models.system import System, as_loop
+from ._dispatch import digital as _digital
 
 __all__ = ["Spectrum", "spectrum", "eigvals_scaled", "damping", "finite_eigvals", "distance_to_axis"]
 
@@ -172,7 +173,7 @@ def spectrum(system: System | ClosedLoop | SampledLoop,
         Gain values.
     """
     if isinstance(system, SampledLoop) or getattr(system, "digital", False):
-        from .sampled.stability import sampled_spectrum
+        sampled_spectrum = _digital("sampled_spectrum")
 
         return sampled_spectrum(system, gains)
     loop = as_loop(system, gains)

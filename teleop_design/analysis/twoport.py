@@ -72,6 +72,8 @@ from ..errors import RequestError
 from ..models.affine import Affine
 from ..models.closed_loop import ClosedLoop
 from ..models.system import System, as_loop
+from ._dispatch import digital as _digital
+from ._dispatch import is_digital as _is_digital
 from .lowfreq import Bordered, bordered_matrices
 from .phase import hybrid_delays
 from .poles import finite_eigvals, spectrum
@@ -512,10 +514,8 @@ def hybrid_response(
         Not a teleoperator, non-positive frequencies, or a frequency at a pole of the
         clamped-master system.
     """
-    from .sampled import response as _sampled
-
-    if _sampled.is_sampled(system):  # a digital controller: the fundamental, to Nyquist
-        return _sampled.hybrid_response(system, gains, omega)
+    if _is_digital(system):  # a digital controller: the fundamental, to Nyquist
+        return _digital("hybrid_response")(system, gains, omega)
     loop = _teleop_loop(system, gains)
     prob = _hybrid_problem(loop)
     if omega is None:
@@ -682,17 +682,15 @@ def llewellyn(
     RequestError
         Not a teleoperator, or a bad range.
     """
-    from .sampled import response as _sampled
-
-    if _sampled.is_sampled(system):
+    if _is_digital(system):
         # the fundamental two-port of the sampled-data loop, up to the Nyquist frequency; the
         # clamped system's poles are not formed (its stability is not part of the verdict)
-        sloop = _sampled.as_sampled(system, gains)
-        prob = _sampled._hybrid_problem(sloop)
+        sloop = _digital("as_sampled")(system, gains)
+        prob = _digital("hybrid_problem")(sloop)
         poles = None
         marks_loop = [p for p in sloop.poles() if np.isfinite(p)]
         if omega_range is None:
-            grid0 = _sampled._default_omega(system, sloop)
+            grid0 = _digital("default_omega")(system, sloop)
             omega_range = (float(grid0[0]), float(grid0[-1]))
     else:
         loop = _teleop_loop(system, gains)

@@ -21,7 +21,7 @@ objectives and constraint values. The method is thus exact in what it reports an
 approximate only in where it looks: at a slow rate the continuous counterpart's front lies
 beyond the sampled one and the pull-back does the work.
 
-:func:`verify_digital` is the verification of one design with the controller running at
+:func:`~teleop_design.synthesis.verification.verify` checks one design with the controller running at
 ``Ts``: the sampled-data spectrum, every constraint, the margins, the contact range, and two
 time simulations of the continuous plant with the law at ``Ts``
 (:func:`~teleop_design.analysis.sampled.simulate.simulate_sampled`): the slew in free space
@@ -34,8 +34,7 @@ simulation does not take yet.
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -45,7 +44,6 @@ from ..analysis.criteria import contact_range, free_space_impedance, static_cont
 from ..analysis.sampled.margins import (
     common_gain_margin_sampled,
     delay_margin_sampled,
-    margins_sampled,
 )
 from ..analysis.sampled.simulate import simulate_sampled
 from ..analysis.sampled.stability import sampled_spectrum
@@ -53,11 +51,12 @@ from ..analysis.twoport import llewellyn
 from ..errors import RequestError
 from ..models.channel import Channel
 from ..models.system import System, Teleoperator
-from .result import ConstraintValue, Evaluation, Front
+from .result import ConstraintValue, Evaluation
 from .spec import OBJECTIVE_UNITS, DesignSpec, Scenario
+from .values import _cv, objectives
 
-__all__ = ["continuous_counterpart", "digital_front", "feasible", "is_digital",
-           "scenario_constraints", "verify_digital"]
+__all__ = ["accept_proposals", "continuous_counterpart", "feasible", "is_digital",
+           "scenario_constraints", "slew_trial_digital", "wall_trial_digital"]
 
 _PULL_HALVINGS = 10  # the smallest scale tried is 2^-10
 _PULL_RTOL = 5e-3  # bisection of the scale to 0.5 % of it
@@ -188,8 +187,6 @@ def feasible(spec: DesignSpec, gains: Mapping[str, float]) -> bool:
 def _first_failure(spec: DesignSpec, gains: Mapping[str, float]) -> str | None:
     """The first constraint that fails at ``gains`` (``"objectives"`` where an objective is
     not finite or cannot be computed), or ``None`` where every one holds."""
-    from .evaluate import _cv, objectives
-
     try:
         for sc in spec.scenarios:
             scenario_constraints(spec, sc.system, gains, _cv, first_failure=True)
@@ -216,36 +213,21 @@ def _min_damping(poles: np.ndarray, n: int) -> float:
 # --------------------------------------------------------------------------- the front
 
 
-def digital_front(spec: DesignSpec, method: str, points: int, *,
-                  progress: Callable[[float], None] | None = None,
-                  rng: np.random.Generator | None = None, workers: int = 1) -> Front:
-    """The front of a digital problem by ``method``: proposals on the continuous counterpart,
-    each evaluated exactly in the sampled-data loop and pulled back along its ray where it
-    fails (see the module docstring)."""
-    from .base import assemble_front
-    from .evaluate import evaluate
-    from .front import pareto_front
-
-    t0 = time.perf_counter()
-
-    def part(lo: float, hi: float) -> Callable[[float], None] | None:
-        if progress is None:
-            return None
-        return lambda f: progress(lo + (hi - lo) * float(f))
-
-    cont = continuous_counterpart(spec)
-    proposed = pareto_front(cont, method=method, points=points, progress=part(0.0, 0.6),
-                            rng=rng, workers=workers)
-    extra = dict(proposed.extra)
-    if not proposed.points:
-        extra["digital"] = ("the continuous counterpart proposed no design: "
-                            f"{proposed.message}")
-        return replace(proposed, extra=extra)
+def accept_proposals(
+    spec: DesignSpec, proposed: Sequence[Mapping[str, float]],
+    evaluate: Callable[[DesignSpec, Mapping[str, float]], Evaluation],
+    progress: Callable[[float], None] | None = None,
+) -> tuple[list[Evaluation], int, int]:
+    """Each design proposed on the continuous counterpart, evaluated exactly in the
+    sampled-data loop and pulled back along its ray where it fails (the module docstring):
+    the accepted evaluations, how many were pulled back, and the model evaluations made.
+    ``evaluate`` is :func:`~teleop_design.synthesis.evaluate.evaluate` (passed in: the
+    evaluation dispatches here for a digital scenario)."""
     evaluations: list[Evaluation] = []
     count = 0
     pulled = 0
-    for i, p in enumerate(proposed.points):
-        g = dict(p.gains)
+    for i, gains in enumerate(proposed):
+        g = dict(gains)
         count += 1
         if feasible(spec, g):
             ev: Evaluation | None = evaluate(spec, g)
@@ -257,14 +239,8 @@ def digital_front(spec: DesignSpec, method: str, points: int, *,
         if ev is not None:
             evaluations.append(ev)
         if progress is not None:
-            progress(0.6 + 0.4 * (i + 1) / len(proposed.points))
-    extra["digital"] = (
-        f"{len(proposed.points)} designs proposed on the continuous counterpart, each "
-        f"evaluated in the sampled-data loop; {pulled} pulled back along their ray to meet "
-        f"every constraint, {len(proposed.points) - len(evaluations)} dropped")
-    return assemble_front(spec, method, evaluations, points=points,
-                          count=proposed.evaluations + count,
-                          seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)
+            progress((i + 1) / len(proposed))
+    return evaluations, pulled, count
 
 
 def _margin_guess(spec: DesignSpec, gains: Mapping[str, float]) -> float | None:
@@ -340,58 +316,6 @@ def _pull_back(spec: DesignSpec, gains: Mapping[str, float],
 
 
 # --------------------------------------------------------------------------- verification
-
-
-def verify_digital(spec: DesignSpec, gains: Mapping[str, float], *, slew: Any, wall: Any,
-                   with_margins: bool = True) -> Any:
-    """:func:`~teleop_design.synthesis.verification.verify` of a digital problem (see the
-    module docstring); ``slew`` and ``wall`` are resolved settings."""
-    from .evaluate import evaluate
-    from .verification import Verification, _simulation_issues, evaluation_issues
-
-    system = spec.scenarios[0].system
-    g = dict(gains)
-    ev = evaluate(spec, g)
-    issues = evaluation_issues(ev)
-    sp = sampled_spectrum(system, g)
-    sa = float(sp.spectral_abscissa)
-    decided = sp.stability != "undecided"
-    if not decided:
-        issues.append(f"stability undecided at this conditioning: {sp.reason}")
-    if not sa < 0:
-        issues.append(f"unstable: the sampled-data loop's spectral radius is "
-                      f"{sp.spectral_radius:.9g} (rightmost pole at {sa:.5g} rad/s)")
-    marg = None
-    if with_margins:
-        try:
-            marg = margins_sampled(system, g)
-        except RequestError:
-            marg = None
-    ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))
-    contact = contact_range(system, g, Ke_max=ke_top)
-    fs = free_space_impedance(system, g)
-    try:
-        sc = static_contact(system, g)
-        k_is, ratio = sc.stiffness, sc.force_reflection_ratio
-    except RequestError:
-        k_is, ratio = math.nan, None
-    slew_res = wall_res = None
-    loop = system.sampled_loop(g)
-    outputs = {o.name for o in loop.outputs}
-    movable = isinstance(system, Teleoperator) and not any(
-        system.device(side).port_fixed for side in ("master", "slave"))
-    if movable and {"x_h", "v_h", "x_e", "v_e"} <= outputs:
-        slew_res = slew_trial_digital(system, g, slew, fs.stiffness, fs.drag)
-        wall_res = wall_trial_digital(system, g, wall,
-                                      float(ratio) if ratio is not None else math.nan, contact)
-        issues += _simulation_issues(slew_res, wall_res)
-    poles = np.asarray(sp.poles, complex)
-    poles = poles[np.isfinite(poles)]
-    poles = poles[np.lexsort((poles.imag, -poles.real))][: loop.n_plant]
-    return Verification(
-        g, ev, poles, sa, decided, marg, contact, float(k_is), fs.stiffness, fs.drag, fs.mass,
-        ratio, slew_res, wall_res, tuple(issues),
-    )
 
 
 _MAX_GRID = 400_000  # the simulations' grid points at most (memory: states x points)

@@ -27,9 +27,7 @@ from .._args import check_instance, check_mapping
 from .._threads import with_single_blas_thread
 from ..analysis.criteria import (
     contact_range,
-    force_bandwidth,
     free_space_impedance,
-    intersystem_stiffness,
     static_contact,
 )
 from ..analysis.crossings import stability_limits
@@ -41,27 +39,10 @@ from ..models.channel import Channel
 from ..models.system import System, Teleoperator
 from .result import ConstraintValue, Evaluation
 from .spec import OBJECTIVE_UNITS, DesignSpec
+from .values import _cv, objectives
 
 __all__ = ["evaluate", "objectives", "stiffness_and_drag", "force_reflection"]
 
-_ACTIVE_RTOL = 1e-3  # a constraint within 0.1 % of its bound counts as active
-
-
-@with_single_blas_thread
-def objectives(system: System, gains: Mapping[str, float], names: tuple[str, ...]) -> dict[str, float]:
-    """The named objectives at ``gains`` (SI: N/m, N·s/m, kg, rad/s)."""
-    out: dict[str, float] = {}
-    if "intersystem_stiffness" in names:
-        out["intersystem_stiffness"] = float(intersystem_stiffness(system, gains))
-    if "drag" in names or "mass" in names:
-        z = free_space_impedance(system, gains)
-        if "drag" in names:
-            out["drag"] = float(z.drag)
-        if "mass" in names:
-            out["mass"] = float(z.mass)
-    if "force_bandwidth" in names:
-        out["force_bandwidth"] = float(force_bandwidth(system, gains).omega)
-    return out
 
 
 def stiffness_and_drag(spec: DesignSpec, point: Any) -> tuple[float, float]:
@@ -152,15 +133,6 @@ def _worse(a: ConstraintValue, b: ConstraintValue) -> bool:
     if a.satisfied != b.satisfied:
         return not a.satisfied
     return a.value < b.value if a.sense == ">=" else a.value > b.value
-
-
-def _cv(name: str, value: float, limit: float, sense: str, unit: str,
-        searched_to: float | None = None) -> ConstraintValue:
-    ok = value >= limit if sense == ">=" else value <= limit
-    scale = max(abs(limit), 1e-12)
-    active = bool(ok and abs(value - limit) <= _ACTIVE_RTOL * scale)
-    return ConstraintValue(name, float(value), float(limit), sense, bool(ok), active, unit,  # type: ignore[arg-type]
-                           searched_to=searched_to)
 
 
 def _scenario(

@@ -70,7 +70,7 @@ def pareto_front(
 
     Under a digital controller (``docs/digital.md``) the method proposes designs on the
     continuous counterpart and each is evaluated, and pulled back where it fails, in the
-    sampled-data loop (:func:`~teleop_design.synthesis.digital.digital_front`).
+    sampled-data loop (:mod:`~teleop_design.synthesis.digital`).
 
     Returns
     -------
@@ -105,9 +105,7 @@ def pareto_front(
     rng = np.random.default_rng(0) if rng is None else rng
     system = spec.scenarios[0].system
     if getattr(system, "digital", False):
-        from .digital import digital_front
-
-        front = digital_front(spec, method, n, progress=progress, rng=rng, workers=int(workers))
+        front = _digital_front(spec, method, n, progress=progress, rng=rng, workers=int(workers))
         return replace(front, gain_units={g: system.gain_unit(g) for g in system.gain_names})
     if method == "grid":
         from .grid import grid_front
@@ -127,3 +125,40 @@ def pareto_front(
         front = lmi_front(spec, n, progress=progress)
     system = spec.scenarios[0].system
     return replace(front, gain_units={g: system.gain_unit(g) for g in system.gain_names})
+
+
+def _digital_front(spec: DesignSpec, method: str, points: int, *,
+                   progress: Progress | None, rng: np.random.Generator, workers: int) -> Front:
+    """The front of a digital problem by ``method``: proposals on the continuous counterpart,
+    each evaluated exactly in the sampled-data loop and pulled back along its ray where it
+    fails (:mod:`~teleop_design.synthesis.digital`)."""
+    import time
+
+    from .base import assemble_front
+    from .digital import accept_proposals, continuous_counterpart
+    from .evaluate import evaluate
+
+    t0 = time.perf_counter()
+
+    def part(lo: float, hi: float) -> Progress | None:
+        if progress is None:
+            return None
+        return lambda f: progress(lo + (hi - lo) * float(f))
+
+    proposed = pareto_front(continuous_counterpart(spec), method=method, points=points,
+                            progress=part(0.0, 0.6), rng=rng, workers=workers)
+    extra = dict(proposed.extra)
+    if not proposed.points:
+        extra["digital"] = ("the continuous counterpart proposed no design: "
+                            f"{proposed.message}")
+        return replace(proposed, extra=extra)
+    evaluations, pulled, count = accept_proposals(
+        spec, [p.gains for p in proposed.points], evaluate, part(0.6, 1.0))
+    n = len(proposed.points)
+    extra["digital"] = (
+        f"{n} designs proposed on the continuous counterpart, each evaluated in the "
+        f"sampled-data loop; {pulled} pulled back along their ray to meet every constraint, "
+        f"{n - len(evaluations)} dropped")
+    return assemble_front(spec, method, evaluations, points=points,
+                          count=proposed.evaluations + count,
+                          seconds=time.perf_counter() - t0, extra=extra, exhaustive=False)

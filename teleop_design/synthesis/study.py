@@ -36,14 +36,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .study_files import STUDY_SCHEMA
+
 if TYPE_CHECKING:
     from ..problem_file.study_file import Condition, StudySpec
 
 __all__ = ["STUDY_SCHEMA", "StudyError", "StudyResult", "available_cores", "run_condition",
            "study"]
 
-STUDY_SCHEMA = 1
-"""The version of a condition record's layout (``"study_schema"`` in each)."""
 DEFAULT_RETRIES = 2
 """How many more times a condition whose worker died is run (``retries``)."""
 

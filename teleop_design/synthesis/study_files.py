@@ -30,10 +30,11 @@ from ..errors import ProblemFileError
 
 if TYPE_CHECKING:
     from ..problem_file.study_file import Condition, StudySpec
-    from .study import StudyResult
 
-__all__ = ["IDENTITY", "MAP_FILES", "StudyDirectory", "write_atomic"]
+__all__ = ["IDENTITY", "MAP_FILES", "STUDY_SCHEMA", "StudyDirectory", "write_atomic"]
 
+STUDY_SCHEMA = 1
+"""Version of a condition's record and of the map (a kept record of another is recomputed)."""
 IDENTITY = "study.json"
 """The file naming the study a directory holds."""
 MAP_FILES = ("map.json", "map.csv")
@@ -119,7 +120,6 @@ class StudyDirectory:
             rec = json.loads(f.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             return None
-        from .study import STUDY_SCHEMA
 
         if not isinstance(rec, dict) or rec.get("fingerprint") != self.fingerprint \
                 or rec.get("study_schema") != STUDY_SCHEMA or rec.get("key") != condition.key \
@@ -135,8 +135,9 @@ class StudyDirectory:
             raise ProblemFileError(str(self.path), "out",
                                    f"cannot be written ({exc.strerror or exc})") from None
 
-    def write_map(self, result: StudyResult) -> list[Path]:
-        """``map.json`` and ``map.csv``; their paths."""
+    def write_map(self, result: Any) -> list[Path]:
+        """``map.json`` and ``map.csv`` of ``result`` (a
+        :class:`~teleop_design.synthesis.study.StudyResult`); their paths."""
         import csv
         import io
 

@@ -188,9 +188,7 @@ def verify(
         kw = spec.constraints.Ke_max if spec.constraints.Ke_max else _DEFAULT_KW
         wall = replace(wall, stiffness=float(kw))
     if system.digital:
-        from .digital import verify_digital
-
-        return verify_digital(spec, g, slew=slew, wall=wall, with_margins=with_margins)
+        return _verify_digital(spec, g, slew=slew, wall=wall, with_margins=with_margins)
     ev = evaluate(spec, g)
     issues = evaluation_issues(ev)
 
@@ -235,6 +233,60 @@ def verify(
     return Verification(
         g, ev, roots.roots, sa, bool(roots.converged), marg, contact, float(k_is),
         fs.stiffness, fs.drag, fs.mass, ratio, slew_res, wall_res, tuple(issues),
+    )
+
+
+def _verify_digital(spec: DesignSpec, gains: Mapping[str, float], *, slew: SlewSettings,
+                    wall: WallSettings, with_margins: bool = True) -> Verification:
+    """:func:`verify` of a digital problem: the sampled-data spectrum, every constraint, the
+    margins, the contact range, and the two simulations with the law at ``Ts``
+    (:mod:`~teleop_design.synthesis.digital`); ``slew`` and ``wall`` are resolved."""
+    from ..analysis.sampled.stability import sampled_spectrum
+    from .digital import slew_trial_digital, wall_trial_digital
+
+    system = spec.scenarios[0].system
+    g = dict(gains)
+    ev = evaluate(spec, g)
+    issues = evaluation_issues(ev)
+    sp = sampled_spectrum(system, g)
+    sa = float(sp.spectral_abscissa)
+    decided = sp.stability != "undecided"
+    if not decided:
+        issues.append(f"stability undecided at this conditioning: {sp.reason}")
+    if not sa < 0:
+        issues.append(f"unstable: the sampled-data loop's spectral radius is "
+                      f"{sp.spectral_radius:.9g} (rightmost pole at {sa:.5g} rad/s)")
+    marg = None
+    if with_margins:
+        try:
+            marg = margins(system, g)
+        except RequestError:
+            marg = None
+    ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))  # type: ignore[arg-type]
+    contact = contact_range(system, g, Ke_max=ke_top)
+    fs = free_space_impedance(system, g)
+    try:
+        sc = static_contact(system, g)
+        k_is, ratio = sc.stiffness, sc.force_reflection_ratio
+    except RequestError:
+        k_is, ratio = math.nan, None
+    slew_res: SlewResult | None = None
+    wall_res: WallResult | None = None
+    loop = system.sampled_loop(g)
+    outputs = {o.name for o in loop.outputs}
+    movable = isinstance(system, Teleoperator) and not any(
+        system.device(side).port_fixed for side in ("master", "slave"))
+    if movable and {"x_h", "v_h", "x_e", "v_e"} <= outputs:
+        slew_res = slew_trial_digital(system, g, slew, fs.stiffness, fs.drag)
+        wall_res = wall_trial_digital(system, g, wall,
+                                      float(ratio) if ratio is not None else math.nan, contact)
+        issues += _simulation_issues(slew_res, wall_res)
+    poles = np.asarray(sp.poles, complex)
+    poles = poles[np.isfinite(poles)]
+    poles = poles[np.lexsort((poles.imag, -poles.real))][: loop.n_plant]
+    return Verification(
+        g, ev, poles, sa, decided, marg, contact, float(k_is), fs.stiffness, fs.drag, fs.mass,
+        ratio, slew_res, wall_res, tuple(issues),
     )
 
 

@@ -20,6 +20,7 @@ import scipy.linalg as sla
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
 from ...models.system import CHANNELS, Effector, System, Teleoperator
+from .._dispatch import digital as _digital
 from .roots import (
     _M,
     Array,
@@ -241,7 +242,7 @@ def delay_margin(
             key="directions",
         )
     if system.digital:
-        from ..sampled.margins import delay_margin_sampled
+        delay_margin_sampled = _digital("delay_margin_sampled")
 
         return delay_margin_sampled(system, gains, directions=directions)
     chosen = CHANNELS if directions == "both" else (directions,)

@@ -584,3 +584,8 @@ def force_bandwidth(system: object, gains: Mapping[str, float] | None = None, *,
     u = brentq(lambda v: float(np.log(ratio(np.exp(v))[0]) - target), np.log(w[i - 1]),
                np.log(w[i]), xtol=1e-14, rtol=1e-14)
     return ForceBandwidth(float(np.exp(u)), h0, side, hi)  # type: ignore[arg-type]
+
+
+def kind(system: object, gains: Mapping[str, float] | None = None) -> str:
+    """``"teleoperator"`` or ``"effector"``: the kind of a digital system or sampled loop."""
+    return _kind(as_sampled(system, gains))

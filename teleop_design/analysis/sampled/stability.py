@@ -235,6 +235,11 @@ class SampledPath(Path):
 
     Ts: float = 1.0
 
+    @property
+    def sampled(self) -> bool:
+        """``True``: a sampled-data loop's path."""
+        return True
+
     def poles_z(self, k: float) -> CArray:
         """Eigenvalues of ``F(k)``, balanced (NaN where ``F(k)`` leaves float64's range)."""
         with np.errstate(over="ignore", invalid="ignore"):
