@@ -17,6 +17,10 @@ oscillation fails), the slave reached the wall, and the time-domain drag and for
 agree with the Taylor-series values within :data:`~teleop_design.synthesis.trials.CONSISTENCY`
 (5 %). Each failure is named in ``Verification.issues``.
 
+Under a digital controller the roots are the sampled-data loop's poles (its unit-circle
+decision) and the simulations run the law at ``Ts``
+(:mod:`~teleop_design.synthesis.digital`: the slew, and the slave held on the wall).
+
 :func:`nearest_verified` replaces a recommendation that failed by the nearest front point
 that passes.
 """
@@ -177,7 +181,9 @@ def verify(
     """
     system = spec.scenarios[0].system
     g = dict(gains)
-    loop = system.closed_loop(g)  # checks the gain names
+    digital = bool(system.digital)
+    # checks the gain names; a digital law: the sampled-data loop (docs/digital.md)
+    loop = system.sampled_loop(g) if digital else system.closed_loop(g)
     slew = SlewSettings() if slew is None else slew
     wall = WallSettings() if wall is None else wall
     if simulate_s is not None:
@@ -187,18 +193,30 @@ def verify(
     if wall.stiffness is None:
         kw = spec.constraints.Ke_max if spec.constraints.Ke_max else _DEFAULT_KW
         wall = replace(wall, stiffness=float(kw))
-    if system.digital:
-        return _verify_digital(spec, g, slew=slew, wall=wall, with_margins=with_margins)
     ev = evaluate(spec, g)
     issues = evaluation_issues(ev)
 
     known = first_scenario_analyses(spec, g)  # what evaluate() just computed on this loop
-    roots = known["roots"] if "roots" in known else delay_spectrum(loop, count=loop.n_dynamic)
-    sa = float(roots.spectral_abscissa)
-    if not roots.converged:
-        issues.append("the characteristic roots did not converge to the required accuracy")
-    if not sa < 0:
-        issues.append(f"unstable: the rightmost root has real part {sa:.5g} rad/s")
+    if digital:
+        from ..analysis.sampled.stability import sampled_spectrum
+
+        sp = sampled_spectrum(loop)
+        poles = np.asarray(sp.poles, complex)
+        poles = poles[np.isfinite(poles)]
+        root_values = poles[np.lexsort((poles.imag, -poles.real))][: loop.n_plant]
+        sa, converged = float(sp.spectral_abscissa), sp.stability != "undecided"
+        if not converged:
+            issues.append(f"stability undecided at this conditioning: {sp.reason}")
+        if not sa < 0:
+            issues.append(f"unstable: the sampled-data loop's spectral radius is "
+                          f"{sp.spectral_radius:.9g} (rightmost pole at {sa:.5g} rad/s)")
+    else:
+        roots = known["roots"] if "roots" in known else delay_spectrum(loop, count=loop.n_dynamic)
+        root_values, sa, converged = roots.roots, float(roots.spectral_abscissa), roots.converged
+        if not converged:
+            issues.append("the characteristic roots did not converge to the required accuracy")
+        if not sa < 0:
+            issues.append(f"unstable: the rightmost root has real part {sa:.5g} rad/s")
     marg = None
     if with_margins:
         try:
@@ -226,67 +244,19 @@ def verify(
     movable = isinstance(system, Teleoperator) and not any(
         system.device(side).port_fixed for side in ("master", "slave"))
     if movable and {"x_h", "v_h", "x_e", "v_e"} <= outputs:
-        slew_res = slew_trial(system, g, slew, fs.stiffness, fs.drag)  # type: ignore[arg-type]
-        wall_res = wall_trial(system, g, wall, fs, float(ratio) if ratio is not None else math.nan,  # type: ignore[arg-type]
-                         contact)
+        r = float(ratio) if ratio is not None else math.nan
+        if digital:  # the law at Ts (synthesis/digital.py)
+            from .digital import slew_trial_digital, wall_trial_digital
+
+            slew_res = slew_trial_digital(system, g, slew, fs.stiffness, fs.drag)
+            wall_res = wall_trial_digital(system, g, wall, r, contact)
+        else:
+            slew_res = slew_trial(system, g, slew, fs.stiffness, fs.drag)  # type: ignore[arg-type]
+            wall_res = wall_trial(system, g, wall, fs, r, contact)  # type: ignore[arg-type]
         issues += _simulation_issues(slew_res, wall_res)
     return Verification(
-        g, ev, roots.roots, sa, bool(roots.converged), marg, contact, float(k_is),
+        g, ev, root_values, sa, bool(converged), marg, contact, float(k_is),
         fs.stiffness, fs.drag, fs.mass, ratio, slew_res, wall_res, tuple(issues),
-    )
-
-
-def _verify_digital(spec: DesignSpec, gains: Mapping[str, float], *, slew: SlewSettings,
-                    wall: WallSettings, with_margins: bool = True) -> Verification:
-    """:func:`verify` of a digital problem: the sampled-data spectrum, every constraint, the
-    margins, the contact range, and the two simulations with the law at ``Ts``
-    (:mod:`~teleop_design.synthesis.digital`); ``slew`` and ``wall`` are resolved."""
-    from ..analysis.sampled.stability import sampled_spectrum
-    from .digital import slew_trial_digital, wall_trial_digital
-
-    system = spec.scenarios[0].system
-    g = dict(gains)
-    ev = evaluate(spec, g)
-    issues = evaluation_issues(ev)
-    sp = sampled_spectrum(system, g)
-    sa = float(sp.spectral_abscissa)
-    decided = sp.stability != "undecided"
-    if not decided:
-        issues.append(f"stability undecided at this conditioning: {sp.reason}")
-    if not sa < 0:
-        issues.append(f"unstable: the sampled-data loop's spectral radius is "
-                      f"{sp.spectral_radius:.9g} (rightmost pole at {sa:.5g} rad/s)")
-    marg = None
-    if with_margins:
-        try:
-            marg = margins(system, g)
-        except RequestError:
-            marg = None
-    ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))  # type: ignore[arg-type]
-    contact = contact_range(system, g, Ke_max=ke_top)
-    fs = free_space_impedance(system, g)
-    try:
-        sc = static_contact(system, g)
-        k_is, ratio = sc.stiffness, sc.force_reflection_ratio
-    except RequestError:
-        k_is, ratio = math.nan, None
-    slew_res: SlewResult | None = None
-    wall_res: WallResult | None = None
-    loop = system.sampled_loop(g)
-    outputs = {o.name for o in loop.outputs}
-    movable = isinstance(system, Teleoperator) and not any(
-        system.device(side).port_fixed for side in ("master", "slave"))
-    if movable and {"x_h", "v_h", "x_e", "v_e"} <= outputs:
-        slew_res = slew_trial_digital(system, g, slew, fs.stiffness, fs.drag)
-        wall_res = wall_trial_digital(system, g, wall,
-                                      float(ratio) if ratio is not None else math.nan, contact)
-        issues += _simulation_issues(slew_res, wall_res)
-    poles = np.asarray(sp.poles, complex)
-    poles = poles[np.isfinite(poles)]
-    poles = poles[np.lexsort((poles.imag, -poles.real))][: loop.n_plant]
-    return Verification(
-        g, ev, poles, sa, decided, marg, contact, float(k_is), fs.stiffness, fs.drag, fs.mass,
-        ratio, slew_res, wall_res, tuple(issues),
     )
 
 
