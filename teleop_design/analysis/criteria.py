@@ -71,7 +71,8 @@ class NotApplicable(RequestError):
 _HALF_POWER = 2.0  # |h12|² leaves |h12(0)|² by this factor: 10 log10 2 = 3.0103 dB
 
 
-def _kind(loop: ClosedLoop) -> Literal["teleoperator", "effector"]:
+def _kind(loop: ClosedLoop | SampledLoop) -> Literal["teleoperator", "effector"]:
+    """The kind of system a loop (continuous or sampled-data) closes, from its inputs."""
     names = {s.name for s in loop.inputs}
     if {"F_h", "F_e"} <= names:
         return "teleoperator"

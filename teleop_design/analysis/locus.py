@@ -55,6 +55,26 @@ class RootLocus:
     limits: StabilityLimits
 
 
+def explicit_gains(gains: object) -> Array:
+    """A locus's explicit values as a 1-D float array.
+
+    Raises
+    ------
+    RequestError
+        Not 1 to :data:`MAX_POINTS` finite numbers (``key="gains"``).
+    """
+    try:
+        ks = np.asarray(gains, dtype=float)
+    except (TypeError, ValueError):
+        ks = np.array([np.nan])
+    if ks.ndim != 1 or not 0 < ks.size <= MAX_POINTS or not np.all(np.isfinite(ks)):
+        raise RequestError(
+            f"explicit gains must be a 1-D array of 1 to {MAX_POINTS} finite numbers",
+            key="gains",
+        )
+    return ks
+
+
 @with_single_blas_thread
 def locus_poles(path: Path, gains: Array) -> CArray:
     """Finite poles at each value of ``gains`` (unsorted within a row), shape ``(K, n)``.
@@ -159,15 +179,7 @@ def root_locus(
     limits = stability_limits(path, low, high)
     low = limits.low
     if gains is not None:
-        try:
-            ks = np.asarray(gains, dtype=float)
-        except (TypeError, ValueError):
-            ks = np.array([np.nan])
-        if ks.ndim != 1 or not 0 < ks.size <= MAX_POINTS or not np.all(np.isfinite(ks)):
-            raise RequestError(
-                f"explicit gains must be a 1-D array of 1 to {MAX_POINTS} finite numbers",
-                key="gains",
-            )
+        ks = explicit_gains(gains)
         ks = np.sort(ks)
         raw = locus_poles(path, ks)
     else:

@@ -202,18 +202,29 @@ def spectrum(system: System | ClosedLoop | SampledLoop,
                     distance=beta, stability=verdict, drift=drift)
 
 
-def _rest_unstable(A: NDArray[np.float64], R: NDArray[np.float64]) -> bool:
-    """Whether the loop's poles other than its drift (``A R = 0``) include one clearly right of
-    the axis: the deflated ``Q^T A Q`` on the complement ``Q`` of ``R``."""
+def deflated(A: NDArray[np.float64], R: NDArray[np.float64]
+             ) -> tuple[NDArray[np.float64], NDArray[np.complex128], float] | None:
+    """``A`` without its drift ``R`` (orthonormal columns): the balanced ``Qᵀ A Q`` on the
+    complement ``Q`` of ``R``, its eigenvalues and their backward error ``10 n ε ‖·‖₂``;
+    ``None`` where nothing is left."""
     n = A.shape[0]
     full, _ = np.linalg.qr(np.hstack([R, np.eye(n)]))
     Q = full[:, R.shape[1]:n]
     Ar = Q.T @ A @ Q
     if Ar.size == 0:
-        return False
+        return None
     Ab, _ = sla.matrix_balance(Ar, permute=False)
     w = np.linalg.eigvals(Ab)
-    delta = 10 * w.size * _EPS * float(np.linalg.norm(Ab, 2))
+    return Ab, w, 10 * w.size * _EPS * float(np.linalg.norm(Ab, 2))
+
+
+def _rest_unstable(A: NDArray[np.float64], R: NDArray[np.float64]) -> bool:
+    """Whether the loop's poles other than its drift (``A R = 0``) include one clearly right of
+    the axis (:func:`deflated`)."""
+    rest = deflated(A, R)
+    if rest is None:
+        return False
+    Ab, w, delta = rest
     return bool(np.max(w.real) > 2 * delta and distance_to_axis(Ab, w) > 2 * delta)
 
 

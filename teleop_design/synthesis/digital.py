@@ -229,11 +229,12 @@ def accept_proposals(
     for i, gains in enumerate(proposed):
         g = dict(gains)
         count += 1
-        if feasible(spec, g):
+        binding = _first_failure(spec, g)
+        if binding is None:
             ev: Evaluation | None = evaluate(spec, g)
             count += 1
         else:
-            ev, used = _pull_back(spec, g, evaluate)
+            ev, used = _pull_back(spec, g, evaluate, binding)
             count += used
             pulled += ev is not None
         if ev is not None:
@@ -261,12 +262,13 @@ def _margin_guess(spec: DesignSpec, gains: Mapping[str, float]) -> float | None:
 
 
 def _pull_back(spec: DesignSpec, gains: Mapping[str, float],
-               evaluate: Callable[[DesignSpec, Mapping[str, float]], Evaluation]
-               ) -> tuple[Evaluation | None, int]:
+               evaluate: Callable[[DesignSpec, Mapping[str, float]], Evaluation],
+               binding: str) -> tuple[Evaluation | None, int]:
     """The design on the ray of ``gains``' variables at the largest scale in ``(0, 1)`` that
     meets every constraint, and the feasibility checks it took; ``None`` where no scale down
-    to ``2^-10`` does. Each scale is checked by :func:`feasible` (the first failing constraint
-    ends it); the one kept is evaluated in full."""
+    to ``2^-10`` does. ``binding`` is the constraint that fails at the proposal itself. Each
+    scale is checked by :func:`feasible` (the first failing constraint ends it); the one kept
+    is evaluated in full."""
     values = {v.name: float(gains[v.targets[0]]) for v in spec.variables}
 
     def at(scale: float) -> dict[str, float]:
@@ -276,7 +278,6 @@ def _pull_back(spec: DesignSpec, gains: Mapping[str, float],
 
     used = 0
     hi, lo = 1.0, None
-    binding = _first_failure(spec, gains)  # what fails at the proposal itself
     # a first guess where the common gain margin binds: the gains scaled by margin / need
     first = _margin_guess(spec, gains)
     if first is not None:

@@ -75,6 +75,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..._threads import with_single_blas_thread
 from ...errors import RequestError
 from ...models.digital import SampledLoop
+from ..criteria import _kind
 
 __all__ = [
     "as_sampled",
@@ -404,15 +405,6 @@ def fundamental_response(
 
 
 # --------------------------------------------------------------------------- criteria
-
-
-def _kind(loop: SampledLoop) -> str:
-    names = {s.name for s in loop.inputs}
-    if {"F_h", "F_e"} <= names:
-        return "teleoperator"
-    if "F_ext" in names:
-        return "effector"
-    raise RequestError("the loop is neither a teleoperator (F_h, F_e) nor an effector (F_ext)")
 
 
 def _row_is_zero(loop: SampledLoop, output: str) -> bool:

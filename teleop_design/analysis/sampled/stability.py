@@ -54,9 +54,9 @@ from ...models.digital import SampledLoop, sample_loop
 from ...models.system import GAINS, Effector, Teleoperator
 from ...params import PARAM_INFO, POSITIVE, suggest
 from ..crossings import Crossing, StabilityLimits, _check_range, _dedupe, _interior, _rank_one
-from ..locus import MAX_POINTS, RootLocus, _initial_grid, sort_branches
+from ..locus import MAX_POINTS, RootLocus, _initial_grid, explicit_gains, sort_branches
 from ..path import Path, _parameter_sides, _parameter_value, _with_parameter, vary_names
-from ..poles import Spectrum, finite_eigvals
+from ..poles import Spectrum, deflated, finite_eigvals
 
 __all__ = [
     "SampledPath", "as_sampled", "sampled_spectrum", "sampled_path", "sampled_crossings",
@@ -204,16 +204,11 @@ def sampled_spectrum(system: object, gains: Mapping[str, float] | None = None) -
 
 def _rest_unstable(F: Array, R: Array) -> bool:
     """Whether the eigenvalues of ``F`` other than its drift (``F R = R``) include one clearly
-    outside the unit circle: the deflated ``Qᵀ F Q`` on the complement ``Q`` of ``R``."""
-    n = F.shape[0]
-    full, _ = np.linalg.qr(np.hstack([R, np.eye(n)]))
-    Q = full[:, R.shape[1]:n]
-    Fr = Q.T @ F @ Q
-    if Fr.size == 0:
+    outside the unit circle (:func:`~teleop_design.analysis.poles.deflated`)."""
+    rest = deflated(F, R)
+    if rest is None:
         return False
-    Fb, _ = sla.matrix_balance(Fr, permute=False)
-    z = np.linalg.eigvals(Fb)
-    delta = 10 * z.size * _EPS * float(np.linalg.norm(Fb, 2))
+    Fb, z, delta = rest
     return bool(np.max(np.abs(z)) > 1 + 2 * delta and distance_to_circle(Fb, z) > 2 * delta)
 
 
@@ -850,15 +845,7 @@ def sampled_root_locus(
     limits = sampled_limits(path, low, high)
     low = limits.low
     if gains is not None:
-        try:
-            ks = np.asarray(gains, dtype=float)
-        except (TypeError, ValueError):
-            ks = np.array([np.nan])
-        if ks.ndim != 1 or not 0 < ks.size <= MAX_POINTS or not np.all(np.isfinite(ks)):
-            raise RequestError(
-                f"explicit gains must be a 1-D array of 1 to {MAX_POINTS} finite numbers",
-                key="gains")
-        ks = np.sort(ks)
+        ks = np.sort(explicit_gains(gains))
         raw = sampled_locus_poles(path, ks)
     else:
         ks = _initial_grid(path, low, high, limits)
