@@ -32,7 +32,8 @@ and for the ``[design]`` table :data:`DESIGN_RANGES`: ``common_gain_margin`` 1 t
 ``min_damping`` 0 to 1, ``spectral_abscissa`` -1e6 to 1e6 rad/s, ``delay_max`` 0 to 1 s,
 ``Ke_max`` 0 to 1e9 N/m, ``max_drag`` 0 to 1e8 N·s/m, ``max_mass`` 0 to 1e6 kg,
 ``min_force_reflection`` and ``max_force_reflection`` 0 to 1000, ``force_reflection`` 1e-3 to
-1e3, and each variable's ``low`` and ``high`` within its gain's range.
+1e3, ``Ts_min`` 1e-6 to 1 s (the range of a controller's ``Ts``), and each variable's ``low``
+and ``high`` within its gain's range (the sample period ``Ts``'s within ``controller.Ts``'s).
 
 Whether a zero (a massless drive, no inductance) leaves the equations proper is checked when
 a model is built, where the structure is known. Analyses that sweep a parameter beyond its
@@ -150,6 +151,7 @@ DESIGN_RANGES: dict[str, Range] = {
     "min_force_reflection": Range(0.0, 1e3, "1"),
     "max_force_reflection": Range(0.0, 1e3, "1"),
     "force_reflection": Range(1e-3, 1e3, "1"),
+    "Ts_min": Range(1e-6, 1.0, "s"),
 }
 """Accepted values of the ``[design]`` entries (constraints under ``design.constraints``).
 

@@ -45,6 +45,7 @@ MARGIN_UNITS = {
 """Units of the ``"margins"`` object of ``analyze --json``."""
 OBJECTIVE_UNITS = {
     "intersystem_stiffness": "N/m", "drag": "N·s/m", "mass": "kg", "force_bandwidth": "rad/s",
+    "sample_rate": "Hz",
 }
 """Units of the design objectives."""
 

@@ -58,7 +58,7 @@ from .lti import Signal
 
 __all__ = [
     "CONTROLLER_RANGES", "VELOCITY_ESTIMATES", "DigitalController", "Segment", "SampledLoop",
-    "sample_loop",
+    "period_text", "sample_loop",
 ]
 
 Array = NDArray[np.float64]
@@ -139,6 +139,18 @@ class DigitalController:
         object.__setattr__(self, "compute_delay", tc)
         object.__setattr__(self, "velocity_cutoff", cutoff)
 
+    def at_period(self, Ts: float) -> DigitalController:
+        """The same controller at sample period ``Ts`` (s): its computation delay the same
+        fraction of the period, its velocity estimate unchanged.
+
+        Raises
+        ------
+        RequestError
+            ``Ts`` outside its range (``key="controller.Ts"``).
+        """
+        Ts = check_number(Ts, CONTROLLER_RANGES["Ts"], "controller.Ts")
+        return replace(self, Ts=Ts, compute_delay=min(self.compute_delay / self.Ts * Ts, Ts))
+
     @property
     def rate(self) -> float:
         """Sample rate, Hz."""
@@ -170,6 +182,20 @@ class DigitalController:
                    "measured": "measured velocity"}[self.velocity]
         return (f"{_hz(self.rate)} (Ts = {_seconds(self.Ts)}), computation delay "
                 f"{_seconds(self.compute_delay)}, {vel}")
+
+
+def period_text(Ts: float, digits: int = 4) -> str:
+    """A sample period and its rate in words, ``"Ts = 0.4 ms (2.5 kHz)"`` (``digits``
+    significant figures)."""
+    def num(x: float, units: tuple[tuple[str, float], ...]) -> str:
+        for unit, scale in units:
+            if x >= scale:
+                return f"{x / scale:.{digits}g} {unit}"
+        return f"{x / units[-1][1]:.{digits}g} {units[-1][0]}"
+
+    Ts = float(Ts)
+    return (f"Ts = {num(Ts, (('s', 1.0), ('ms', 1e-3), ('µs', 1e-6)))} "
+            f"({num(1.0 / Ts, (('MHz', 1e6), ('kHz', 1e3), ('Hz', 1.0)))})")
 
 
 def _hz(f: float) -> str:

@@ -15,7 +15,16 @@ from ..errors import ModelError, ParameterError, ProblemFileError, RequestError
 from ..models.system import GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, Params, suggest
 from ..ranges import DESIGN_RANGES, GAIN_RANGES
-from ..synthesis.spec import METHODS, OBJECTIVES, Constraints, DesignSpec, Scenario, Variable
+from ..models.digital import CONTROLLER_RANGES
+from ..synthesis.spec import (
+    METHODS,
+    OBJECTIVES,
+    Constraints,
+    DesignSpec,
+    SamplePeriod,
+    Scenario,
+    Variable,
+)
 
 __all__ = ["parse_design"]
 
@@ -26,7 +35,7 @@ _DESIGN_KEYS = ("method", "points", "objectives", "force_reflection", "variables
 _VAR_KEYS = ("low", "high", "scale", "tied")
 _CON_KEYS = ("common_gain_margin", "min_damping", "spectral_abscissa", "delay_max", "Ke_max",
              "max_drag", "max_mass", "min_force_reflection", "max_force_reflection",
-             "llewellyn")
+             "llewellyn", "Ts_min")
 
 
 def parse_design(
@@ -74,26 +83,65 @@ def parse_design(
     ):
         raise err("design.objectives",
                   f"must be two different names of {', '.join(OBJECTIVES)}, got {objectives!r}")
+    period = _sample_period(table, system, err)
     variables = _variables(table, system, err)
     ratio = _force_reflection(table, system, variables, err)
     constraints = _constraints(table, system, err)
     scenarios = _scenarios(table, system, err)
     try:
         return DesignSpec(method, points, (objectives[0], objectives[1]), tuple(variables),
-                          constraints, tuple(scenarios), dict(base_gains), ratio)
+                          constraints, tuple(scenarios), dict(base_gains), ratio,
+                          sample_period=period)
     except RequestError as exc:  # a check across tables (a force gain without a sensor)
         raise err(exc.key or "design", str(exc)) from None
 
 
+def _sample_period(table: Mapping[str, Any], system: System, err: _Err) -> SamplePeriod | None:
+    """``design.variables.Ts``: the digital controller's sample period as a design variable
+    (``low``, ``high`` in s, log scale), ``None`` where it is not one."""
+    vt = table.get("variables", {})
+    if not isinstance(vt, dict) or "Ts" not in vt:
+        return None
+    key = "design.variables.Ts"
+    spec = vt["Ts"]
+    if getattr(system, "controller", None) is None:
+        raise err(key, "is the digital controller's sample period: add a [controller] table "
+                       "(Ts, compute_delay: the computation delay is kept the same fraction "
+                       "of the period)")
+    if not isinstance(spec, dict):
+        raise err(key, "must be a table such as { low = 1e-4, high = 2e-3 } (s)")
+    if "tied" in spec:
+        raise err(f"{key}.tied", "the sample period is not a gain: there is nothing to tie")
+    _keys(spec, ("low", "high", "scale"), key, err)
+    scale = spec.get("scale", "log")
+    if scale != "log":
+        raise err(f"{key}.scale", f"the sample period is searched on a log scale: give "
+                                  f"'log' or leave it out, got {scale!r}")
+    low, high = _num(spec, "low", key, err), _num(spec, "high", key, err)
+    rng = CONTROLLER_RANGES["Ts"]
+    for which, x in (("low", low), ("high", high)):
+        if x not in rng:
+            raise err(f"{key}.{which}", f"is outside its range ({rng.describe()}), got {x:g}")
+    if not low < high:
+        raise err(key, f"needs low < high, got low = {low:g} s, high = {high:g} s")
+    return SamplePeriod(low, high)
+
+
 def _variables(table: Mapping[str, Any], system: System, err: _Err) -> list[Variable]:
-    """``[design.variables]``: each a gain (or a tied pair) with its bounds and scale."""
+    """``[design.variables]``: each a gain (or a tied pair) with its bounds and scale (the
+    sample period ``Ts`` is read by :func:`_sample_period`)."""
     is_tele = isinstance(system, Teleoperator)
     gain_names = system.gain_names
     variables: list[Variable] = []
     vt = table.get("variables", {})
     if not isinstance(vt, dict) or not vt:
         raise err("design.variables", "must be a table naming at least one gain to design")
+    if set(vt) == {"Ts"}:
+        raise err("design.variables", "must name at least one gain to design besides the "
+                                      "sample period Ts")
     for name, spec in vt.items():
+        if name == "Ts":
+            continue
         key = f"design.variables.{name}"
         if not isinstance(spec, dict):
             raise err(key, "must be a table such as { low = 1e3, high = 3e4, scale = \"log\" }")

@@ -344,8 +344,7 @@ def _with_period(controller: Any, Ts: float) -> Any:
     try:
         if controller is None:
             return DigitalController(Ts)
-        return replace(controller, Ts=Ts,
-                       compute_delay=controller.compute_delay / controller.Ts * Ts)
+        return controller.at_period(Ts)
     except TeleopError as exc:
         raise ModelError(str(exc), key="Ts") from None
 

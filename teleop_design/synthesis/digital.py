@@ -55,7 +55,8 @@ from .result import ConstraintValue, Evaluation
 from .spec import OBJECTIVE_UNITS, DesignSpec, Scenario
 from .values import _cv, objectives
 
-__all__ = ["accept_proposals", "continuous_counterpart", "feasible", "is_digital",
+__all__ = ["accept_proposals", "at_sample_period", "continuous_counterpart", "feasible",
+           "is_digital",
            "scenario_constraints", "slew_trial_digital", "wall_trial_digital"]
 
 _PULL_HALVINGS = 10  # the smallest scale tried is 2^-10
@@ -69,9 +70,41 @@ def is_digital(spec: DesignSpec) -> bool:
 
 
 def continuous_counterpart(spec: DesignSpec) -> DesignSpec:
-    """The same problem with the continuous law in every scenario."""
+    """The same problem with the continuous law in every scenario (without ``Ts_min``, which
+    bounds a sample period, nor the sample period as a variable: a front over it proposes on
+    the counterpart's front of stiffness against drag)."""
+    objectives = spec.objectives
+    if spec.sample_period is not None:
+        objectives = ("intersystem_stiffness", "drag")
     return replace(spec, scenarios=tuple(
-        Scenario(sc.name, sc.system.with_controller(None)) for sc in spec.scenarios))
+        Scenario(sc.name, sc.system.with_controller(None)) for sc in spec.scenarios),
+        constraints=replace(spec.constraints, Ts_min=None), sample_period=None,
+        objectives=objectives)
+
+
+def at_sample_period(spec: DesignSpec, Ts: float) -> DesignSpec:
+    """The problem with its digital controller at sample period ``Ts`` (s) in every scenario,
+    the computation delay the same fraction of the period
+    (:meth:`~teleop_design.models.DigitalController.at_period`). A problem whose sample period
+    is a variable becomes the fixed-rate problem of stiffness against drag at ``Ts``.
+
+    Raises
+    ------
+    RequestError
+        A scenario without a digital controller (``key="controller"``), or ``Ts`` outside
+        its range (``key="controller.Ts"``).
+    """
+    scenarios = []
+    for sc in spec.scenarios:
+        controller = getattr(sc.system, "controller", None)
+        if controller is None:
+            raise RequestError(f"scenario {sc.name!r} has no digital controller to run at "
+                               f"Ts = {Ts:g} s", key="controller")
+        scenarios.append(Scenario(sc.name, sc.system.with_controller(controller.at_period(Ts))))
+    objectives = spec.objectives
+    if spec.sample_period is not None:
+        objectives = ("intersystem_stiffness", "drag")
+    return replace(spec, scenarios=tuple(scenarios), sample_period=None, objectives=objectives)
 
 
 # --------------------------------------------------------------------------- evaluation
@@ -111,12 +144,15 @@ def scenario_constraints(
                 raise _Violated(value.name)
             return value
 
+    out = []
+    if c.Ts_min is not None:  # the computer's limit: not a function of the gains
+        out.append(cv("Ts_min", float(system.controller.Ts), c.Ts_min, ">=", "s"))  # type: ignore[union-attr]
     sp = sampled_spectrum(system, gains)
     if keep is not None:
         keep["spectrum"] = sp
     sa = float(sp.spectral_abscissa)
     decided = sp.stability != "undecided"
-    out = [cv("stable", -sa if decided else min(-sa, 0.0), 0.0, ">=", "rad/s")]
+    out.append(cv("stable", -sa if decided else min(-sa, 0.0), 0.0, ">=", "rad/s"))
     stable = bool(sp.stable)
     if c.spectral_abscissa is not None:
         out.append(cv("spectral_abscissa", sa, c.spectral_abscissa, "<=", "rad/s"))

@@ -70,7 +70,9 @@ def pareto_front(
 
     Under a digital controller (``docs/digital.md``) the method proposes designs on the
     continuous counterpart and each is evaluated, and pulled back where it fails, in the
-    sampled-data loop (:mod:`~teleop_design.synthesis.digital`).
+    sampled-data loop (:mod:`~teleop_design.synthesis.digital`). With the sample period a
+    design variable the front is the stiffest design at each of ``points`` sample periods
+    (:mod:`~teleop_design.synthesis.rate`), each point carrying its period.
 
     Returns
     -------
@@ -104,6 +106,9 @@ def pareto_front(
                            key="workers")
     rng = np.random.default_rng(0) if rng is None else rng
     system = spec.scenarios[0].system
+    if spec.sample_period is not None:
+        front = _rate_front(spec, method, n, progress=progress, rng=rng, workers=int(workers))
+        return replace(front, gain_units={g: system.gain_unit(g) for g in system.gain_names})
     if getattr(system, "digital", False):
         front = _digital_front(spec, method, n, progress=progress, rng=rng, workers=int(workers))
         return replace(front, gain_units={g: system.gain_unit(g) for g in system.gain_names})
@@ -125,6 +130,26 @@ def pareto_front(
         front = lmi_front(spec, n, progress=progress)
     system = spec.scenarios[0].system
     return replace(front, gain_units={g: system.gain_unit(g) for g in system.gain_names})
+
+
+def _rate_front(spec: DesignSpec, method: str, points: int, *,
+                progress: Progress | None, rng: np.random.Generator, workers: int) -> Front:
+    """The front of stiffness against sample rate: the continuous counterpart's front of
+    stiffness against drag by ``method``, then the stiffest accepted design at each of
+    ``points`` sample periods (:func:`~teleop_design.synthesis.rate.rate_front`)."""
+    import time
+
+    from .digital import continuous_counterpart
+    from .evaluate import evaluate
+    from .rate import rate_front
+
+    t0 = time.perf_counter()
+    first = None if progress is None else (lambda f: progress(0.4 * float(f)))
+    rest = None if progress is None else (lambda f: progress(0.4 + 0.6 * float(f)))
+    proposed = pareto_front(continuous_counterpart(spec), method=method, points=points,
+                            progress=first, rng=rng, workers=workers)
+    return rate_front(spec, proposed, evaluate, points=points, progress=rest,
+                      seconds=time.perf_counter() - t0)
 
 
 def _digital_front(spec: DesignSpec, method: str, points: int, *,

@@ -46,6 +46,7 @@ _CONSTRAINT_TEXT = {
     "max_drag": "slew drag",
     "max_mass": "apparent mass",
     "llewellyn": "Llewellyn absolute stability (smallest η)",
+    "Ts_min": "sample period",
 }
 
 
@@ -150,6 +151,8 @@ def _constraints_text(spec: DesignSpec) -> list[str]:
         out.append(f"apparent mass <= {_g(c.max_mass)} kg")
     if c.llewellyn:
         out.append("Llewellyn absolute stability")
+    if c.Ts_min is not None:
+        out.append(f"sample period >= {_g(1e3 * c.Ts_min)} ms (the computer's fastest)")
     return out or ["stability only"]
 
 
@@ -162,6 +165,10 @@ def describe_problem(spec: DesignSpec) -> list[str]:
         f"channel: {_channel_text(system)}",
         "variables: " + "; ".join(_variable_text(system, v) for v in spec.variables),
     ]
+    if spec.sample_period is not None:
+        sp = spec.sample_period
+        lines[-1] += (f"; Ts in [{_g(1e3 * sp.low)}, {_g(1e3 * sp.high)}] ms, log scale (the "
+                      "controller's sample period)")
     if spec.force_reflection is not None:
         lines.append(f"force reflection: slave.Kp = {_g(spec.force_reflection)} × master.Kp")
     fixed = {k: v for k, v in spec.base_gains.items()
@@ -204,7 +211,7 @@ def _constraint_row(c: ConstraintValue) -> tuple[str, str, str, str]:
     if c.name == "stable":
         value = f"rightmost root at {_g(-c.value)} rad/s"
         limit = "< 0 rad/s"
-    elif c.name == "delay_max":
+    elif c.name in ("delay_max", "Ts_min"):
         value, limit = f"{_g(1e3 * c.value)} ms", f"{c.sense} {_g(1e3 * c.limit)} ms"
     else:
         u = "" if c.unit == "1" else c.unit

@@ -67,6 +67,11 @@ class FrontPoint:
     constraints: tuple[ConstraintValue, ...]
     active: tuple[str, ...]
     """Names of the constraints that bind at this point."""
+    sample_period: float | None = None
+    """The digital controller's sample period at this point, s, where the front is over it
+    (the sample period a design variable, :class:`~teleop_design.synthesis.spec.SamplePeriod`):
+    its gains, objectives and constraints are those of the loop run at this period. ``None``
+    on any other front (a fixed controller's period is the problem's)."""
 
 
 class FrontStatus(Enum):
@@ -128,7 +133,15 @@ class Front:
         out = {g: self.gain_units.get(g) or GAIN_UNITS.get(g.rpartition(".")[2], "")
                for g in self.gain_names}
         out.update({o: OBJECTIVE_UNITS.get(o, "") for o in self.objectives})
+        if self.over_sample_period:
+            out["sample_period"] = "s"
         return out
+
+    @property
+    def over_sample_period(self) -> bool:
+        """Whether the points carry their own sample period (a front over the sample
+        period, :attr:`FrontPoint.sample_period`)."""
+        return any(p.sample_period is not None for p in self.points)
 
     def to_numpy(self) -> FrontArrays:
         """The gains and objectives of the points as float arrays (a gain a point lacks is 0,
@@ -152,7 +165,9 @@ class Front:
     def to_records(self) -> list[dict[str, Any]]:
         """One dict per point: every gain (``"master.Kp"``, …) and both objectives
         (``"intersystem_stiffness"``, ``"drag"``, …), floats in SI units (:attr:`units`), and
-        ``"active"``, the constraints that bind there (a tuple of names).
+        ``"active"``, the constraints that bind there (a tuple of names); on a front over the
+        sample period also ``"sample_period"`` (s; the rate is the objective
+        ``"sample_rate"``, Hz).
 
         ``pandas.DataFrame(front.to_records())`` is a table of the front, one row per point.
         """
@@ -162,6 +177,8 @@ class Front:
             rec: dict[str, Any] = {g: float(arrays.gains[i, j]) for j, g in enumerate(arrays.names)}
             rec.update({o: float(arrays.objectives[i, j])
                         for j, o in enumerate(arrays.objective_names)})
+            if self.over_sample_period:
+                rec["sample_period"] = p.sample_period
             rec["active"] = tuple(p.active)
             out.append(rec)
         return out

@@ -21,9 +21,18 @@
     min_force_reflection = 0.5           # static force on a rigid wall / operator force
     max_force_reflection = 2.0           # (1): the range the operator feels
     llewellyn = false                    # absolute stability of the two-port
+    Ts_min = 1e-4                        # s: the shortest sample period the computer runs
     [[design.scenarios]]                 # more parameter sets that must all meet everything
     name = "payload 1 kg"
     params.slave = { M6 = 1.0 }
+
+Under a ``[controller]`` the sample period may be a variable too, traded against the stiffness
+(``docs/digital.md``)::
+
+    objectives = ["intersystem_stiffness", "sample_rate"]
+    [design.variables]
+    Ts = { low = 1e-4, high = 2e-3 }     # s, log scale
+    Kp = { low = 200.0, high = 2e4, scale = "log", tied = true }
 
 Gains not named as variables keep their value from ``[gains]``. This module holds the types;
 :func:`teleop_design.problem_file.parse_design` reads the table into a :class:`DesignSpec`.
@@ -44,20 +53,26 @@ from ..models.system import Effector, System, Teleoperator
 from ..params import suggest
 
 __all__ = [
-    "Variable", "Constraints", "Scenario", "DesignSpec", "OBJECTIVES", "OBJECTIVE_UNITS",
-    "METHODS", "SENSE",
+    "Variable", "SamplePeriod", "Constraints", "Scenario", "DesignSpec", "OBJECTIVES",
+    "OBJECTIVE_UNITS", "METHODS", "SENSE", "RATE_OBJECTIVES",
 ]
 
 Method = Literal["grid", "nlp", "placement", "lmi"]
 from .methods import METHODS  # noqa: E402  (the names alone, for the light command-line parser)
 
-OBJECTIVES: tuple[str, ...] = ("intersystem_stiffness", "drag", "mass", "force_bandwidth")
-"""Objectives a front may trade: k_is (N/m), slew drag (N·s/m), apparent mass (kg), rad/s."""
+OBJECTIVES: tuple[str, ...] = ("intersystem_stiffness", "drag", "mass", "force_bandwidth",
+                               "sample_rate")
+"""Objectives a front may trade: k_is (N/m), slew drag (N·s/m), apparent mass (kg), force
+bandwidth (rad/s), and the digital controller's sample rate ``1/Ts`` (Hz; only with the sample
+period as a design variable, :class:`SamplePeriod`)."""
+RATE_OBJECTIVES: tuple[str, str] = ("intersystem_stiffness", "sample_rate")
+"""The objectives of a front over the sample period: the stiffest design at each rate."""
 SENSE: dict[str, Literal["max", "min"]] = {
     "intersystem_stiffness": "max",
     "drag": "min",
     "mass": "min",
     "force_bandwidth": "max",
+    "sample_rate": "min",
 }
 """Whether each objective is maximised or minimised."""
 OBJECTIVE_UNITS: dict[str, str] = {
@@ -65,8 +80,8 @@ OBJECTIVE_UNITS: dict[str, str] = {
     "drag": "N·s/m",
     "mass": "kg",
     "force_bandwidth": "rad/s",
+    "sample_rate": "Hz",
 }
-
 
 
 @dataclass(frozen=True)
@@ -85,12 +100,30 @@ class Variable:
 
 
 @dataclass(frozen=True)
+class SamplePeriod:
+    """The digital controller's sample period as a design variable: ``low`` to ``high``, s,
+    searched on a log scale (``[design.variables] Ts = { low = ..., high = ... }``).
+
+    The front then trades the intersystem stiffness against the sample rate ``1/Ts``
+    (:data:`RATE_OBJECTIVES`): each point is the stiffest design at its period
+    (:mod:`~teleop_design.synthesis.rate`). The controller's computation delay stays the same
+    fraction of the period."""
+
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
 class Constraints:
     """Optional constraints; ``None`` means not imposed. Units: rad/s, s, N/m, N·s/m, kg.
 
     ``min_force_reflection`` and ``max_force_reflection`` bound the static force reflection
     ratio (1): the force the slave applies to a rigid environment over the operator's force
-    (:func:`~teleop_design.analysis.criteria.static_contact`), in every scenario."""
+    (:func:`~teleop_design.analysis.criteria.static_contact`), in every scenario.
+
+    ``Ts_min`` (s) is the shortest sample period the controller's computer can run: it needs a
+    digital controller, whose fixed ``Ts`` must meet it, or bounds the sample period where that
+    is a design variable (:class:`SamplePeriod`)."""
 
     common_gain_margin: float | None = None
     min_damping: float | None = None
@@ -102,6 +135,7 @@ class Constraints:
     min_force_reflection: float | None = None
     max_force_reflection: float | None = None
     llewellyn: bool = False
+    Ts_min: float | None = None
 
 
 @dataclass(frozen=True)
@@ -120,7 +154,11 @@ class DesignSpec:
     ------
     RequestError
         A variable setting ``Kf`` on a side whose device has no force sensor, in any
-        scenario (``key="design.variables.<name>"``).
+        scenario (``key="design.variables.<name>"``); a ``sample_period`` without a digital
+        controller or with objectives other than :data:`RATE_OBJECTIVES`
+        (``design.variables.Ts``), the objective ``sample_rate`` without it
+        (``design.objectives``); a ``Ts_min`` without a digital controller, above its fixed
+        ``Ts`` or above the sample period's ``high`` (``design.constraints.Ts_min``).
     """
 
     method: Method
@@ -132,8 +170,10 @@ class DesignSpec:
     base_gains: Mapping[str, float]
     force_reflection: float | None = None
     extra: Mapping[str, Any] = field(default_factory=dict)
+    sample_period: SamplePeriod | None = None
 
     def __post_init__(self) -> None:
+        self._check_period()
         for var in self.variables:
             for target in var.targets:
                 side, _, base = target.rpartition(".")
@@ -147,6 +187,50 @@ class DesignSpec:
                             f"design variable {var.name} sets {target}, a force gain, and "
                             f"{where} has no force sensor (declare its force port, or leave "
                             f"{target} out of the design)", key=f"design.variables.{var.name}")
+
+    def _check_period(self) -> None:
+        """The sample period's variable, the ``sample_rate`` objective and ``Ts_min``."""
+        controllers = [getattr(sc.system, "controller", None) for sc in self.scenarios]
+        digital = all(c is not None for c in controllers) and bool(controllers)
+        sp, ts_min = self.sample_period, self.constraints.Ts_min
+        if sp is not None:
+            if not digital:
+                raise RequestError(
+                    "the sample period is a design variable of a digital controller: add a "
+                    "[controller] table (its compute_delay is kept the same fraction of Ts)",
+                    key="design.variables.Ts")
+            if set(self.objectives) != set(RATE_OBJECTIVES):
+                raise RequestError(
+                    "the sample period as a design variable trades the stiffness against the "
+                    "sample rate: use objectives = [\"intersystem_stiffness\", "
+                    f"\"sample_rate\"], got {list(self.objectives)}", key="design.variables.Ts")
+            if not (0 < sp.low < sp.high and math.isfinite(sp.high)):
+                raise RequestError(f"the sample period needs 0 < low < high, got low = "
+                                   f"{sp.low:g} s, high = {sp.high:g} s",
+                                   key="design.variables.Ts")
+        elif "sample_rate" in self.objectives:
+            raise RequestError(
+                "the objective sample_rate needs the sample period as a design variable "
+                "([design.variables] Ts = { low = ..., high = ... }, s)", key="design.objectives")
+        if ts_min is None:
+            return
+        if not digital:
+            raise RequestError(
+                "Ts_min bounds a digital controller's sample period, and this system has no "
+                "[controller]", key="design.constraints.Ts_min")
+        if sp is not None:
+            if ts_min > sp.high:
+                raise RequestError(
+                    f"cannot be met: Ts_min = {ts_min:g} s is longer than the longest sample "
+                    f"period designed, design.variables.Ts.high = {sp.high:g} s",
+                    key="design.constraints.Ts_min")
+            return
+        Ts = min(float(c.Ts) for c in controllers)  # type: ignore[union-attr]
+        if Ts < ts_min:
+            raise RequestError(
+                f"cannot be met: the controller runs at Ts = {Ts:g} s, shorter than the "
+                f"shortest sample period the computer can run, Ts_min = {ts_min:g} s (lengthen "
+                "controller.Ts, or make Ts a design variable)", key="design.constraints.Ts_min")
 
     def gains(self, values: Mapping[str, float] | list[float] | tuple[float, ...]) -> dict[str, float]:
         """Full gain dictionary from variable values (by name, or in variable order).
