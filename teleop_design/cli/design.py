@@ -46,8 +46,11 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
 
     Keys: ``title``, ``source``, ``method``, ``status`` (``ok``, ``infeasible``, ``failed``),
     ``message``, ``objectives``, ``points`` (each: ``gains`` keyed like ``"master.Kp"``,
-    ``intersystem_stiffness`` N/m, ``drag`` N·s/m, ``objectives``, ``constraints``: name ->
-    :func:`~teleop_design.cli.output.constraint_json`, ``active``), ``hypervolume``
+    ``intersystem_stiffness`` N/m, ``drag`` N·s/m, ``sample_period`` s and ``sample_rate`` Hz
+    (the point's own where the sample period is a design variable, the controller's under a
+    fixed one, ``null`` for a continuous law), ``objectives``, ``constraints``: name ->
+    :func:`~teleop_design.cli.output.constraint_json`, ``active``), ``sample_periods`` (s: the
+    levels of a front over the sample period, else ``null``), ``hypervolume``
     (product of the objectives' units) against ``reference``, ``evaluations`` (model
     evaluations), ``seconds``, ``controller`` (a digital controller's rate and each command
     part's delay in samples, :func:`~teleop_design.cli.analyze.controller_summary`; ``null``
@@ -59,10 +62,15 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
     points = []
     for p in front.points:
         k_is, drag = stiffness_and_drag(spec, p)
+        Ts = p.sample_period
+        if Ts is None and problem.system.controller is not None and spec.sample_period is None:
+            Ts = problem.system.controller.Ts
         points.append(json_ready({
             "gains": _gains_json(p.gains),
             "intersystem_stiffness": k_is,
             "drag": drag,
+            "sample_period": Ts,
+            "sample_rate": None if Ts is None else 1.0 / Ts,
             "objectives": {k: float(v) for k, v in p.objectives.items()},
             "constraints": {c.name: constraint_json(c) for c in p.constraints},
             "active": list(p.active),
@@ -74,6 +82,8 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
         "title": problem.title,
         "source": problem.source,
         "controller": controller_summary(problem.system),
+        "sample_periods": None if spec.sample_period is None else json_ready(
+            list(front.extra.get("sample_periods", ()))),
         "digital": front.extra.get("digital"),
         "method": front.method,
         "status": front.status.value,
@@ -89,6 +99,9 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
                       for k in spec.scenarios[0].system.gain_names},
             "intersystem_stiffness": "N/m",
             "drag": "N·s/m",
+            "sample_period": "s",
+            "sample_rate": "Hz",
+            "sample_periods": "s",
             "objectives": {o: OBJECTIVE_UNITS[o] for o in front.objectives},
             "hypervolume": f"({OBJECTIVE_UNITS[o1]})·({OBJECTIVE_UNITS[o2]})",
             "reference": [OBJECTIVE_UNITS[o1], OBJECTIVE_UNITS[o2]],
@@ -197,7 +210,9 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
     """The design as a JSON-ready dictionary.
 
     Keys: ``title``, ``source``, ``default_problem`` (and ``defaults``, the lines describing
-    it), ``gains`` (``null`` without a recommendation), ``intersystem_stiffness`` (N/m),
+    it), ``gains`` (``null`` without a recommendation), ``sample_period`` (s) and
+    ``sample_rate`` (Hz) the digital controller runs the design at (the recommended point's
+    where the sample period is designed; ``null`` for a continuous law), ``intersystem_stiffness`` (N/m),
     ``drag`` (N·s/m), ``mass`` (kg), ``free_stiffness`` (N/m), ``force_reflection_ratio``,
     ``verified`` (true only when every constraint held in the independent check and both
     simulations stayed bounded and settled), ``issues``, ``recommendation`` (``status``,
@@ -217,6 +232,9 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
         out["defaults"] = _default_note(dp)
     out.update({
         "gains": None if v is None else _gains_json(v.gains),
+        "sample_period": None if v is None else _design_period(dp, result),
+        "sample_rate": None if v is None or _design_period(dp, result) is None
+        else 1.0 / _design_period(dp, result),
         "intersystem_stiffness": None if v is None else json_ready(float(v.intersystem_stiffness)),
         "drag": None if v is None else json_ready(float(v.drag)),
         "mass": None if v is None else json_ready(float(v.mass)),
@@ -251,7 +269,7 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
         "gains": {k: dp.spec.scenarios[0].system.gain_unit(k)
                   for k in dp.spec.scenarios[0].system.gain_names},
         "intersystem_stiffness": "N/m", "drag": "N·s/m", "mass": "kg", "free_stiffness": "N/m",
-        "force_reflection_ratio": "1", "roots": "rad/s", "spectral_abscissa": "rad/s",
+        "sample_period": "s", "sample_rate": "Hz", "force_reflection_ratio": "1", "roots": "rad/s", "spectral_abscissa": "rad/s",
         "margins": MARGIN_UNITS, "contact_range": "N/m",
         "recommendation": {"max_drag": "N·s/m", "smallest_drag": "N·s/m", "knee_prominence": "1"},
         "simulations": {
@@ -266,6 +284,14 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
         },
     }
     return out
+
+
+def _design_period(dp: DesignProblem, result: Any) -> float | None:
+    """The sample period the recommended design runs at, s (``None``: a continuous law)."""
+    if result.sample_period is not None:
+        return float(result.sample_period)
+    c = dp.problem.system.controller
+    return None if c is None else float(c.Ts)
 
 
 def _slew_json(s: Any) -> dict[str, Any] | None:
@@ -341,7 +367,7 @@ def run_design(args: argparse.Namespace, out: TextIO) -> int:
     note = _default_note(dp)
     report = design_report(dp, result)
     if report_dir is not None:
-        data = report_data(result, dp.spec)
+        data = report_data(result, result.verified_spec or dp.spec)
         written = write_outputs(
             report_dir,
             lambda where: write_design_report(result, dp.spec, where, title=dp.problem.title,

@@ -501,7 +501,13 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     point, the names in a first header row and their units in a second, as in the CSV; gains
     below the rounding of the front's largest are 0 (:func:`zero_below_rounding`)."""
     lines = [f"{report['title']}  ({report['source']})"]
-    if report.get("controller"):
+    over = report.get("sample_periods") is not None  # a front over the sample period
+    if over:
+        c = report["controller"]
+        lines.append(f"controller: digital, sample period designed (each point at its own: "
+                     f"computation delay {num(c['compute_delay'] / c['Ts'], 4)} of the period, "
+                     f"{c['velocity']} velocity)")
+    elif report.get("controller"):
         lines.append(f"controller: digital, {report['controller']['text']}")
     u = report["units"]
     lines.append(
@@ -516,16 +522,18 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     pts = report["points"]
     if pts:
         names = list(pts[0]["gains"])
-        head = [*names, "intersystem_stiffness", "drag", "active"]
+        rate = ["sample_period", "sample_rate"] if over else []
+        head = [*names, *rate, "intersystem_stiffness", "drag", "active"]
         known = u.get("gains", {})
-        units = [known.get(n) or gain_unit(n) for n in names] + [u["intersystem_stiffness"],
-                                                                  u["drag"], ""]
+        units = ([known.get(n) or gain_unit(n) for n in names] + ["s", "Hz"][:len(rate)]
+                 + [u["intersystem_stiffness"], u["drag"], ""])
         width = max(12, *(len(h) for h in head))
         lines.append("  " + "  ".join(f"{h:>{width}}" for h in head))
         lines.append("  " + "  ".join(f"{'(' + x + ')' if x else '':>{width}}" for x in units))
         gains = {n: zero_below_rounding([p["gains"][n] for p in pts]) for n in names}
         for i, p in enumerate(pts):
             cells = [f"{num(gains[n][i], 6):>{width}}" for n in names]
+            cells += [f"{num(p[r], 4):>{width}}" for r in rate]
             cells += [f"{num(p['intersystem_stiffness'], 6):>{width}}",
                       f"{num(p['drag'], 6):>{width}}"]
             cells.append(f"{', '.join(p['active']) or '-':>{width}}")
@@ -539,7 +547,8 @@ def format_pareto(report: Mapping[str, Any]) -> str:
 def csv_table(report: Mapping[str, Any]) -> list[list[str]]:
     """The rows of ``pareto --csv``: names (no units), units, then one row per point.
 
-    Columns: each gain, ``intersystem_stiffness``, ``drag``, each constraint's value (as in
+    Columns: each gain, on a front over the sample period ``sample_period`` (s) and
+    ``sample_rate`` (Hz), ``intersystem_stiffness``, ``drag``, each constraint's value (as in
     :func:`constraint_json`: ``stable`` is the spectral abscissa) followed, for a constraint
     searched only up to a bound, by ``<name>.searched_to``; then ``active`` (``;``-separated).
     An unbounded or not-found value is ``inf`` (the ``searched_to`` column tells which). Values
@@ -552,9 +561,10 @@ def csv_table(report: Mapping[str, Any]) -> list[list[str]]:
     gains = list(first["gains"])
     cons = list(first["constraints"])
     searched = {c for c in cons if any(p["constraints"][c]["searched_to"] is not None for p in pts)}
-    names = [*gains, "intersystem_stiffness", "drag"]
+    rate = ["sample_period", "sample_rate"] if report.get("sample_periods") is not None else []
+    names = [*gains, *rate, "intersystem_stiffness", "drag"]
     known = report.get("units", {}).get("gains", {})
-    units = [known.get(g) or gain_unit(g) for g in gains] + [
+    units = [known.get(g) or gain_unit(g) for g in gains] + ["s", "Hz"][:len(rate)] + [
         OBJECTIVE_UNITS["intersystem_stiffness"], OBJECTIVE_UNITS["drag"]]
     for c in cons:
         unit = first["constraints"][c]["unit"]
@@ -572,6 +582,7 @@ def csv_table(report: Mapping[str, Any]) -> list[list[str]]:
 
     for p in pts:
         row = [repr(p["gains"][g]) for g in gains]
+        row += [cell(p[r]) for r in rate]
         row += [cell(p["intersystem_stiffness"]), cell(p["drag"])]
         for c in cons:
             row.append(cell(p["constraints"][c]["value"]))

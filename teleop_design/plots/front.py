@@ -23,6 +23,7 @@ __all__ = ["plot_front"]
 _LABELS = {
     "intersystem_stiffness": "intersystem stiffness k_is",
     "drag": "slew drag b_fs",
+    "sample_rate": "sample rate 1/Ts",
     "mass": "apparent mass m_fs",
     "force_bandwidth": "force-reflection bandwidth",
 }

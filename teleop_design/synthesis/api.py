@@ -55,6 +55,22 @@ class DesignResult:
     problem: Problem | None = None
 
     @property
+    def sample_period(self) -> float | None:
+        """The recommended design's sample period, s, on a front over the sample period
+        (the design is verified with the controller at it); ``None`` otherwise."""
+        p = self.recommendation.point
+        return None if p is None else p.sample_period
+
+    @property
+    def verified_spec(self) -> DesignSpec | None:
+        """The problem the recommendation was verified on: :attr:`spec`, or on a front over
+        the sample period, :attr:`spec` with the controller at the recommended period."""
+        p = self.recommendation.point
+        if self.spec is None or p is None:
+            return self.spec
+        return _verification.point_spec(self.spec, p)
+
+    @property
     def verified(self) -> bool:
         """Whether a design was recommended and passed every check."""
         return self.verification is not None and self.verification.verified
@@ -96,6 +112,10 @@ def design(
 ) -> DesignResult:
     """The Pareto front of a problem, the recommended design on it, and its verification.
 
+    Where the problem's sample period is a design variable the front is stiffness against
+    sample rate (:mod:`~teleop_design.synthesis.rate`) and the recommendation is verified with
+    the controller at its own period (:attr:`DesignResult.sample_period`).
+
     Where the first choice fails its verification, the nearest front point that passes is
     recommended instead (:func:`~teleop_design.synthesis.verification.nearest_verified`, status
     ``NEAREST_VERIFIED``).
@@ -122,7 +142,7 @@ def design(
     refine
         Add front points where the recommendation lies until it stops moving
         (:func:`~teleop_design.synthesis.recommend.refine_front`), so that it does not depend on
-        ``points``.
+        ``points`` (not on a front over the sample period, whose points are its periods).
     on_stage
         Called with each stage's name as it starts (:data:`STAGES`).
 
@@ -157,7 +177,7 @@ def design(
     stage("front")
     front = pareto_front(spec, method=method, points=points, progress=progress, rng=rng,
                          workers=workers)
-    if refine:
+    if refine and spec.sample_period is None:  # a front over Ts has no drag levels to add
         stage("refine")
         front = refine_front(front, spec, max_drag=max_drag, rng=rng, workers=workers)
     stage("recommend")
@@ -165,8 +185,8 @@ def design(
     ver = None
     if rec.point is not None:
         stage("verify")
-        ver = _verification.verify(spec, rec.point.gains, simulate_s=simulate_s,
-                                   with_margins=with_margins)
+        ver = _verification.verify(_verification.point_spec(spec, rec.point), rec.point.gains,
+                                   simulate_s=simulate_s, with_margins=with_margins)
         if not ver.verified:
             stage("nearest")
             rec, ver = _verification.nearest_verified(front, spec, rec, ver,

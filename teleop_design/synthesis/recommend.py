@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from .._threads import with_single_blas_thread
 from ..errors import RequestError
+from ..models.digital import period_text
 from .evaluate import objectives
 from .pareto import (
     chord_distance,
@@ -203,7 +204,9 @@ def recommend(front: Front, spec: DesignSpec, *, max_drag: float | None = None) 
     -------
     Recommendation
         With status ``DRAG_UNREACHABLE`` (naming the smallest drag on the front) when no
-        point meets ``max_drag``, ``NO_DESIGN`` when the front is empty.
+        point meets ``max_drag``, ``NO_DESIGN`` when the front is empty. On a front over the
+        sample period (stiffness against sample rate) the knee is that front's, and the
+        message names the point's period and rate.
 
     Raises
     ------
@@ -249,6 +252,9 @@ def recommend(front: Front, spec: DesignSpec, *, max_drag: float | None = None) 
         status = RecommendationStatus.MAX_DRAG
         msg = (f"the stiffest design with drag <= {max_drag:.5g} N·s/m (point {i + 1} of "
                f"{len(front.points)}): intersystem_stiffness = {k[i]:.5g} N/m, drag = {b[i]:.5g} N·s/m")
+    Ts = front.points[i].sample_period
+    if Ts is not None:  # a front over the sample period: the rate is the point's
+        msg += f", at {period_text(Ts)}"
     return Recommendation(status, front.points[i], int(i), float(k[i]), float(b[i]), max_drag,
                           smallest, msg, **shape)
 

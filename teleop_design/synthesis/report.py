@@ -384,7 +384,11 @@ def format_design(
         lines.append(f"{title or ''}{f'  ({source})' if source else ''}".strip())
     lines += list(note)
     system = spec.scenarios[0].system
-    if getattr(system, "digital", False):
+    if spec.sample_period is not None and result.sample_period is not None:
+        run = result.verified_spec.scenarios[0].system  # type: ignore[union-attr]
+        lines.append(f"controller: digital, sample period designed; the recommendation runs "
+                     f"at {run.sampled_loop({}).describe()}")
+    elif getattr(system, "digital", False):
         lines.append(f"controller: digital, {system.sampled_loop({}).describe()}")
     lines.append(_front_line(result.front))
     if result.front.message:
@@ -417,7 +421,7 @@ def format_design(
     what = ("rightmost poles of the sampled-data loop, z mapped to s = ln z / Ts" if getattr(
         spec.scenarios[0].system, "digital", False) else "rightmost roots")
     lines.append(f"{what} (rad/s): {_roots_text(v.roots)}")
-    lines.append(f"simulations ({_sim_heading(spec)}):")
+    lines.append(f"simulations ({_sim_heading(result.verified_spec or spec)}):")
     lines += [f"  {x}" for x in _slew_lines(v) + _wall_lines(v)]
     lines += _verdict(v)
     return "\n".join(lines)
@@ -464,12 +468,15 @@ def design_markdown(
         L += [f"![Pareto front]({files['front']})", ""]
     if front.points:
         names = [var.name for var in spec.variables]
+        over = front.over_sample_period
         header = ["#", *[f"{n} ({_unit(system, var.targets[0])})" for n, var in zip(names, spec.variables)],
+                  *(["Ts (ms)"] if over else []),
                   *[f"{o} ({OBJECTIVE_UNITS[o]})" for o in front.objectives], "active"]
         rows = []
         for i, p in enumerate(front.points):
             mark = " ★" if rec.index == i else ""
             rows.append([f"{i + 1}{mark}", *[_g(p.gains[var.targets[0]], 5) for var in spec.variables],
+                         *([_g(1e3 * p.sample_period, 4)] if over and p.sample_period else []),
                          *[_g(p.objectives[o]) for o in front.objectives],
                          ", ".join(p.active) or "—"])
         L += _table(header, rows)
@@ -502,7 +509,7 @@ def design_markdown(
     if "impedance" in files:
         L += ["### Impedance and hybrid parameters", "",
               f"![impedance]({files['impedance']})", ""]
-    L += [f"## Simulations ({_sim_heading(spec)})", ""]
+    L += [f"## Simulations ({_sim_heading(result.verified_spec or spec)})", ""]
     L += [f"- {x.strip()}" for x in _slew_lines(v)] + [""]
     if "slew" in files:
         L += [f"![slew]({files['slew']})", ""]

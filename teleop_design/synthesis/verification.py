@@ -49,7 +49,7 @@ from ..models.system import Teleoperator
 from .evaluate import evaluate, first_scenario_analyses
 from .pareto import to_minimization
 from .recommend import Recommendation, RecommendationStatus, stiffness_drag
-from .result import Evaluation, Front
+from .result import Evaluation, Front, FrontPoint
 from .spec import SENSE, DesignSpec
 from .trials import (
     CONSISTENCY,
@@ -62,7 +62,7 @@ from .trials import (
 )
 
 __all__ = ["MAX_SIMULATE_S", "Verification", "verify", "nearest_verified", "FALLBACK_TRIES",
-           "check_simulate_s"]
+           "check_simulate_s", "point_spec"]
 
 CArray = NDArray[np.complex128]
 
@@ -351,7 +351,8 @@ def nearest_verified(
              and (rec.max_drag is None or b[i] <= rec.max_drag)]
     rejected = [(int(rec.index), tuple(first.issues))]
     for i in order[:max(int(tries), 0)]:
-        ver = verify(spec, front.points[i].gains, simulate_s=simulate_s, with_margins=with_margins)
+        ver = verify(point_spec(spec, front.points[i]), front.points[i].gains,
+                     simulate_s=simulate_s, with_margins=with_margins)
         if ver.verified:
             why = first.issues[0] if first.issues else "not verified"
             msg = (f"{rec.message}, failed its verification ({why}); recommended instead: the "
@@ -363,3 +364,14 @@ def nearest_verified(
                     ver)
         rejected.append((i, tuple(ver.issues)))
     return replace(rec, rejected=tuple(rejected)), first
+
+
+def point_spec(spec: DesignSpec, point: FrontPoint) -> DesignSpec:
+    """The problem a front point is verified on: ``spec`` itself, or where the point carries
+    its own sample period (a front over it), ``spec`` with the controller at that period
+    (:func:`~teleop_design.synthesis.digital.at_sample_period`)."""
+    if point.sample_period is None:
+        return spec
+    from .digital import at_sample_period
+
+    return at_sample_period(spec, point.sample_period)
