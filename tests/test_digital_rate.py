@@ -80,8 +80,7 @@ def _transition_by_hand(system: Teleoperator, gains: dict[str, float], Ts: float
 
 def _rho(Ts: float, kp: float) -> float:
     """Spectral radius of the hand-built loop at ``Ts`` with both Kp at ``kp``."""
-    system = Teleoperator()
-    F = _transition_by_hand(system, {"master.Kp": kp, "slave.Kp": kp}, Ts)
+    F = _transition_by_hand(Teleoperator(), {"master.Kp": kp, "slave.Kp": kp}, Ts)
     return float(np.max(np.abs(np.linalg.eigvals(F))))
 
 
@@ -185,7 +184,6 @@ def test_sample_periods_are_log_spaced_from_ts_min():
 
 def test_each_point_is_feasible_at_its_own_sample_period_in_an_independent_model(spec, front):
     assert front.points, front.message
-    system = Teleoperator()
     for p in front.points:
         Ts = p.sample_period
         assert TS_MIN <= Ts <= HIGH

@@ -12,10 +12,10 @@ from dataclasses import replace
 from typing import Any
 
 from ..errors import ModelError, ParameterError, ProblemFileError, RequestError
+from ..models.digital import CONTROLLER_RANGES
 from ..models.system import GAINS, Effector, System, Teleoperator
 from ..params import PARAM_INFO, Params, suggest
 from ..ranges import DESIGN_RANGES, GAIN_RANGES
-from ..models.digital import CONTROLLER_RANGES
 from ..synthesis.spec import (
     METHODS,
     OBJECTIVES,
