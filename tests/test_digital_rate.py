@@ -264,3 +264,14 @@ def test_the_design_is_verified_at_its_own_sample_period(spec, front):
     t = v.slew.simulation.t
     assert np.min(np.abs(t[:, None] - Ts * np.arange(1, 30)[None, :]), axis=0).max() < 1e-12
     assert result.verified_spec.scenarios[0].system.controller.Ts == Ts
+
+
+def test_a_study_of_a_problem_designing_the_sample_period_is_refused(tmp_path):
+    from teleop_design.errors import ProblemFileError
+    from teleop_design.problem_file.study_file import study_from_dict
+
+    p = _file(tmp_path, CONTROLLER, RATE, TS)
+    with pytest.raises(ProblemFileError) as info:
+        study_from_dict({"problem": str(p), "conditions": {"delay": [0.0, 1e-3]}},
+                        base=tmp_path)
+    assert info.value.key == "problem" and "design.variables.Ts" in str(info.value)

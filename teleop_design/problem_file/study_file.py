@@ -199,6 +199,12 @@ def study_from_dict(table: Mapping[str, Any], source: str = "<dict>", *,
         raise err("problem", f"must be the path of a problem file, got {prob!r}")
     if problem.design is None:
         raise err("problem", f"{problem.source} has no [design] table")
+    designed = problem.design.get("variables", {})
+    if isinstance(designed, Mapping) and "Ts" in designed:
+        raise err("problem", f"{problem.source} designs the sample period (design.variables.Ts): "
+                  "a study maps one design per condition; sweep the period with [conditions] "
+                  "Ts = [...] and a problem at a fixed [controller] Ts, or design it with "
+                  "teleop-design design")
     method = table.get("method")
     if method is not None:
         from ..synthesis.spec import METHODS
