@@ -132,7 +132,8 @@ def nlp_front(
         ``"cases"`` (the loops whose roots were constrained, added ones included),
         ``"unverified"`` (levels without a verified point: not converged, or failed the
         check), ``"second_optimum"`` (whether the second objective's optimum was verified;
-        without it the front is the first optimum alone), ``"rounds"`` (IPOPT runs).
+        without it the front is the first optimum alone), ``"rounds"`` (IPOPT runs), ``"filled"``
+        (levels added in gaps of the verified front).
 
     Raises
     ------
@@ -185,12 +186,14 @@ def nlp_front(
         found.append(b)
         levels, unverified = _checked_levels(form, a, b, points - 2, workers, tick)
         found, improved, probes = _improve(form, found + levels, rng, len(spec.variables) >= 3)
+        found, filled = _fill_gaps(form, found, points)
     else:
         unverified = points - 2
-        improved = probes = 0
+        improved = probes = filled = 0
     extra: dict[str, object] = {"starts": 2 * starts + 1, "levels": points - 2,
                                 "unverified": unverified, "second_optimum": b is not None,
                                 "rounds": form.rounds, "improved": improved, "probes": probes,
+                                "filled": filled,
                                 "cases": tuple(c.label for c in form.cases)}
     if progress is not None:
         progress(1.0)
@@ -252,7 +255,8 @@ def _levels(form: _Formulation, a: NlpPoint, b: NlpPoint, count: int,
     range over the front, so the points spread evenly along a curved front as along a
     straight one. A level that does not converge from that end (a local infeasibility: the
     ε-region lies beyond a hill of the second objective) is tried from the other end; a gap
-    where both fail is not tried again.
+    where both fail is not tried again. A level is placed by its first objective clipped to
+    the gap's ends (the NLP's value before the check can lie beyond them).
     """
     spec = form.spec
     j0, j1 = spec.objectives
@@ -281,7 +285,11 @@ def _levels(form: _Formulation, a: NlpPoint, b: NlpPoint, count: int,
             dead.add((lo[1], hi[1]))
             continue
         out.append(sol)
-        pts.insert(i + 1, (sol.objectives[j0], sol.objectives[j1], sol.state))
+        # placed by its first objective clipped to the gap's ends: on a front it lies between
+        # them, and a value beyond (the NLP has not yet met a root that the check will add)
+        # would make the gap beside it look widest and draw every later level into it
+        x0 = min(max(sol.objectives[j0], min(lo[0], hi[0])), max(lo[0], hi[0]))
+        pts.insert(i + 1, (x0, sol.objectives[j1], sol.state))
     return out
 
 
@@ -337,7 +345,7 @@ def _improve(form: _Formulation, found: list[NlpPoint], rng: np.random.Generator
                        reverse=direction < 0)
         for i in order:
             pt = levels[i]
-            eps = float(pt.bound)  # type: ignore[arg-type]
+            eps = _own_level(spec, pt)
             pool = ends + levels + seeds
             # the neighbour on the side the pass comes from (by the second objective)
             key = pt.objectives[j1]
@@ -354,6 +362,90 @@ def _improve(form: _Formulation, found: list[NlpPoint], rng: np.random.Generator
                 levels[i] = new
                 improved += 1
     return ends + levels, improved, len(seeds)
+
+
+def _own_level(spec: DesignSpec, pt: NlpPoint) -> float:
+    """The ε at which a re-solve of ``pt``'s level must beat it: its bound, tightened to its
+    own second objective where that lies strictly inside the bound (an inactive ε-constraint).
+    A better first objective at this ε then dominates ``pt``; at the looser bound it could
+    move the point along the front and reopen the gap it filled."""
+    j1 = spec.objectives[1]
+    own = pt.objectives[j1]
+    bound = float(pt.bound)  # type: ignore[arg-type]
+    if not math.isfinite(own):
+        return bound
+    return min(bound, own) if SENSE[j1] == "min" else max(bound, own)
+
+
+def _fill_gaps(form: _Formulation, found: list[NlpPoint], points: int,
+               tick: Callable[[], None] | None = None) -> tuple[list[NlpPoint], int]:
+    """Levels in the widest gaps of the *verified* front, while a gap is wider than twice
+    the even spacing of ``points`` points, at most ``points // 2`` of them (docs/nlp.md,
+    *Gaps*).
+
+    The sweep places its levels by the NLP's objectives before the check, which may move a
+    point far (a root the NLP did not track); a level that the check rejects, or that the
+    passes move, can so leave a gap. Each new level is solved at the gap's middle, warm from
+    the end nearer the first optimum, then from the other, and checked at once; a gap where
+    neither gives a verified point is not tried again. Returns the points and how many
+    levels were added."""
+    spec = form.spec
+    j0, j1 = spec.objectives
+    ends, rest = found[:2], list(found[2:])
+    dead: set[tuple[float, float]] = set()
+    added = 0
+    while added < points // 2:
+        front = _nondominated(spec, ends + rest)
+        if len(front) < 2:
+            break
+        xs = [(p.objectives[j0], p.objectives[j1]) for p in front]
+        r0 = (max(x for x, _ in xs) - min(x for x, _ in xs)) or 1.0
+        r1 = (max(y for _, y in xs) - min(y for _, y in xs)) or 1.0
+        widths = [math.hypot((p[0] - q[0]) / r0, (p[1] - q[1]) / r1)
+                  for p, q in zip(xs[:-1], xs[1:])]
+        even = sum(widths) / max(points - 1, 1)
+        gaps = [(w, i) for i, w in enumerate(widths)
+                if w > 2.0 * even and (xs[i][1], xs[i + 1][1]) not in dead]
+        if not gaps:
+            break
+        _, i = max(gaps)
+        lo, hi = front[i], front[i + 1]
+        eps = 0.5 * (lo.objectives[j1] + hi.objectives[j1])
+        near, far = (hi, lo) if _first(spec, hi.objectives[j0]) > _first(spec, lo.objectives[j0]) \
+            else (lo, hi)
+        new = None
+        for start in (near, far):
+            sol = form.solve(start.warm.state, eps, 0)
+            if not sol.converged:
+                continue
+            pt = form.check(sol, time.perf_counter(), form.evaluations)
+            if pt.verified:
+                new = pt
+                break
+        if tick is not None:
+            tick()
+        if new is None:
+            dead.add((xs[i][1], xs[i + 1][1]))
+            continue
+        rest.append(new)
+        added += 1
+    return ends + rest, added
+
+
+def _nondominated(spec: DesignSpec, pts: list[NlpPoint]) -> list[NlpPoint]:
+    """The verified points that no other dominates, sorted by the second objective."""
+    j0, j1 = spec.objectives
+    keyed = [(_first(spec, p.objectives[j0]), _first_of(spec, j1, p.objectives[j1]), p)
+             for p in pts if p.verified]
+    out = [c for c in keyed
+           if not any(o[0] >= c[0] and o[1] >= c[1] and (o[0] > c[0] or o[1] > c[1])
+                      for o in keyed)]
+    return [c[2] for c in sorted(out, key=lambda c: c[2].objectives[j1])]
+
+
+def _first_of(spec: DesignSpec, name: str, x: float) -> float:
+    """``x`` as a value to maximise, by the sense of objective ``name``."""
+    return x if SENSE[name] == "max" else -x
 
 
 def _toward_first(spec: DesignSpec, p: tuple[float, float, Any], q: tuple[float, float, Any]) -> bool:
