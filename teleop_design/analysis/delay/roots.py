@@ -36,6 +36,9 @@ Terms = Sequence[tuple[float, Array]]
 
 _NODE_FACTOR = 1.5  # nodes per unit of R(α) τ_max (resolves |s| τ_max ≤ 0.7 N, docs/delay.md)
 _NODE_EXTRA = 8
+_ARN_TOL = 1e-8
+_ARN_NCV = lambda k: 2 * k + 1
+_BAND = 1.0  # eigenvalues with |λ| τ_max ≤ _BAND N seed Newton's method (docs/delay.md)
 _MIN_NODES = 10
 MAX_NODES = 2000
 """The most collocation nodes ``max_nodes`` may allow (an eigenvalue problem of n·N rows)."""
@@ -205,13 +208,15 @@ def _characteristic_roots(
     ceiling = max_nodes  # lowered to the full rule's nodes once a count says roots are missing
     while True:
         roots, res, ok, next_re = _roots_at(A0, terms, N, want, solver)
+        grown = 2 * N  # the next nodes, unless a count says how high the missing roots lie
         check = "unresolved"
         # Fewer roots than wanted are accepted only once two doublings found no new one (a
         # nilpotent delay coupling leaves finitely many roots).
         short = short + 1 if previous is not None and _same(previous, roots) else 0
         if roots.size and (roots.size >= want or short >= 2):
             alpha = _count_line(roots, next_re)
-            got = _count_right(A0, terms, alpha, _radius(A0, terms, alpha))
+            contour = _Contour(A0, terms, alpha, _radius(A0, terms, alpha), _COUNT_BUDGET)
+            got = contour.count
             if got is not None:
                 if got == int(np.sum(roots.real > alpha)):
                     check = "count"
@@ -219,13 +224,14 @@ def _characteristic_roots(
                 # Every root right of α has |s| ≤ R(α), which the full rule's nodes resolve:
                 # beyond them more nodes only repeat the eigensolver's miss (issue 7's hangs).
                 ceiling = min(max_nodes, max(N, _nodes(_radius(A0, terms, alpha), tau_max)))
+                grown = _nodes_for_missing(contour, got, roots, N, tau_max)
             elif short >= 1:
                 check = "nodes"
                 break
         previous = roots
         if N >= ceiling:
             break
-        N = min(2 * N, ceiling)
+        N = min(grown, ceiling)
     converged = ok and check != "unresolved" and roots.size > 0
     if strict and not converged and N >= ceiling:
         raise RequestError(
@@ -238,6 +244,37 @@ def _characteristic_roots(
         )
     sa = float(np.max(roots.real)) if roots.size else math.nan
     return DelayRoots(roots, sa, res, N, bool(converged), check)
+
+
+def _nodes_for_missing(
+    contour: _Contour, got: int, roots: CArray, N: int, tau_max: float
+) -> int:
+    """The nodes to try after ``N`` where ``contour`` counts ``got`` roots right of its line,
+    more than ``roots`` holds there.
+
+    Where the count below the top of the seeded band (``|Im s| < _BAND N / τ_max``) is short
+    of ``got``, the missing roots lie above it: the height ``ω`` that holds them all is
+    bracketed by counts below ``ω`` (bisected on ``log ω`` to 10 %), and the nodes are the
+    ones whose band reaches ``1.1 |α + jω|`` (at least ``1.25 N``). Otherwise (a root missed
+    inside the band, or a count that cannot be followed) the nodes are doubled. Either way
+    the count decides afterwards whether the roots are complete (``docs/delay.md``).
+    """
+    lo = _BAND * N / tau_max
+    c = contour.below(lo)
+    if c is None or c >= got:
+        return 2 * N
+    hi = contour.H
+    while hi > 1.1 * lo:
+        mid = math.sqrt(lo * hi)
+        c = contour.below(mid)
+        if c is None:
+            return 2 * N
+        if c >= got:
+            hi = mid
+        else:
+            lo = mid
+    x = max(abs(contour.alpha), float(np.max(np.abs(roots.real))))
+    return max(math.ceil(1.25 * N), math.ceil(1.1 * math.hypot(hi, x) * tau_max / _BAND))
 
 
 def _full_rule(
@@ -509,6 +546,8 @@ def _newton(
     real = abs(s.imag) == 0
     scale = max(abs(s), 1.0)
     for _ in range(maxit):
+        if -s.real * max(t for t, _ in terms or [(0.0, None)]) > 700.0:
+            return s, v, False  # so far left that e^(−sτ) overflows: not a wanted root
         M, dM = _M(A, terms, s)
         J = np.zeros((n + 1, n + 1), complex)
         J[:n, :n] = M
@@ -558,7 +597,7 @@ def _roots_at(
         lam = np.linalg.eigvals(_generator(A, terms, N))
     else:
         lam = _arnoldi_eigs(A, terms, N, want)
-    keep = (np.abs(lam) * tau_max <= 0.7 * N) & (lam.imag >= -1e-9 * np.abs(lam))
+    keep = (np.abs(lam) * tau_max <= _BAND * N) & (lam.imag >= -1e-9 * np.abs(lam))
     idx = np.flatnonzero(keep)
     idx = idx[np.lexsort((-lam[idx].imag, -lam[idx].real))]
     found: list[tuple[complex, CArray]] = []
@@ -649,49 +688,86 @@ def _count_right(
     A: Array, terms: Terms, alpha: float, R: float, budget: int = _COUNT_BUDGET
 ) -> int | None:
     """Roots of ``det M`` with ``Re s > α`` (the argument principle), or ``None`` where the
-    contour would take more than ``budget`` samples or cannot be followed.
+    contour would take more than ``budget`` samples or cannot be followed (see
+    :class:`_Contour`)."""
+    return _Contour(A, terms, alpha, R, budget).count
+
+
+class _Contour:
+    """The argument principle on ``det M`` right of ``Re s = α``: :attr:`count` roots.
 
     Every such root lies in ``|s| ≤ R``; the contour is the rectangle
     ``[α, R'] × [−R', R']`` (``R' = 1.02 R + 1``), and since ``det M(s̄)`` is the conjugate of
     ``det M(s)`` the half from ``R'`` up, across and down to ``α`` turns by ``π`` per root.
     Each side is sampled about every ``1/(2 τ_max)`` rad/s, and halved wherever the phase
-    turns by more than 0.5 rad between two samples (``docs/delay.md``).
+    turns by more than 0.5 rad between two samples (``docs/delay.md``). :attr:`count` is
+    ``None`` where the contour would take more than ``budget`` samples or cannot be
+    followed. :meth:`below` counts the roots of the same half-plane with ``|Im s| < ω``,
+    reusing the refined samples of the two vertical sides.
     """
-    tau_max = max(t for t, _ in terms)
-    H = 1.02 * R + 1.0
-    right = max(H, alpha + 1.0)
-    if not (math.isfinite(H) and math.isfinite(alpha)):
-        return None
-    h = 0.5 / tau_max
-    # (start, end, samples) of each side in order. Only the left side meets e^(−sτ) turning
-    # at full speed near the roots; on the others |e^(−sτ)| decays or is constant and
-    # |s| > R, so a coarse start is refined where needed.
-    sides = [
-        (complex(right, 0.0), complex(right, H), 256),
-        (complex(right, H), complex(alpha, H), 256),
-        (complex(alpha, H), complex(alpha, 0.0), max(256, math.ceil(H / h))),
-    ]
-    pieces = []
-    for a, b, m in sides:
-        pieces.append(np.linspace(0.0, 1.0, m + 1)[:-1] * (b - a) + a)
-    s = np.r_[np.concatenate(pieces), complex(alpha, 0.0)]
-    if s.size > budget:
-        return None
-    f = _det_phase(A, terms, s)
+
+    def __init__(self, A: Array, terms: Terms, alpha: float, R: float, budget: int) -> None:
+        self.A, self.terms, self.alpha, self.budget = A, terms, alpha, budget
+        tau_max = max(t for t, _ in terms)
+        self.H = H = 1.02 * R + 1.0
+        self.right = right = max(H, alpha + 1.0)
+        self.count: int | None = None
+        self.s = np.zeros(0, complex)
+        self.f = np.zeros(0, complex)
+        if not (math.isfinite(H) and math.isfinite(alpha)):
+            return
+        h = 0.5 / tau_max
+        # (start, end, samples) of each side in order. Only the left side meets e^(−sτ)
+        # turning at full speed near the roots; on the others |e^(−sτ)| decays or is constant
+        # and |s| > R, so a coarse start is refined where needed.
+        sides = [
+            (complex(right, 0.0), complex(right, H), 256),
+            (complex(right, H), complex(alpha, H), 256),
+            (complex(alpha, H), complex(alpha, 0.0), max(256, math.ceil(H / h))),
+        ]
+        if sum(m for _, _, m in sides) >= budget:
+            return
+        s = np.r_[_path(sides), complex(alpha, 0.0)]
+        self.count, self.s, self.f = _winding(A, terms, s, _det_phase(A, terms, s), budget)
+
+    def below(self, omega: float) -> int | None:
+        """Roots with ``Re s > α`` and ``|Im s| < ω`` (``0 < ω < R'``), or ``None``."""
+        if self.count is None or not 0.0 < omega < self.H:
+            return None
+        s, f, a, r = self.s, self.f, self.alpha, self.right
+        up = (s.real == r) & (s.imag < omega)  # the right side, upwards
+        down = (s.real == a) & (s.imag < omega)  # the left side, downwards
+        top = np.r_[_path([(complex(r, omega), complex(a, omega), 256)]), complex(a, omega)]
+        path = np.r_[s[up], top, s[down]]
+        phase = np.r_[f[up], _det_phase(self.A, self.terms, top), f[down]]
+        return _winding(self.A, self.terms, path, phase, self.budget)[0]
+
+
+def _path(sides: Sequence[tuple[complex, complex, int]]) -> CArray:
+    """Samples of a polyline: each side from its start (included) to its end (excluded)."""
+    return np.concatenate([np.linspace(0.0, 1.0, m + 1)[:-1] * (b - a) + a for a, b, m in sides])
+
+
+def _winding(
+    A: Array, terms: Terms, s: CArray, f: CArray, budget: int
+) -> tuple[int | None, CArray, CArray]:
+    """Half-turns of ``det M`` along the polyline through ``s`` (``f`` its phase there), every
+    step halved until the phase turns by at most 0.5 rad; ``None`` where it cannot be
+    followed within ``budget`` samples. Also the refined samples and phases."""
     for _ in range(40):
         if not np.all(np.isfinite(f)) or np.any(f == 0):
-            return None
+            return None, s, f
         step = np.angle(f[1:] / f[:-1])
         bad = np.flatnonzero(np.abs(step) > 0.5)
         if bad.size == 0:
-            return int(round(float(np.sum(step)) / math.pi))
+            return int(round(float(np.sum(step)) / math.pi)), s, f
         if s.size + bad.size > budget:
-            return None
+            return None, s, f
         mid = 0.5 * (s[bad] + s[bad + 1])
         fm = _det_phase(A, terms, mid)
         s = np.insert(s, bad + 1, mid)
         f = np.insert(f, bad + 1, fm)
-    return None
+    return None, s, f
 
 
 def _arnoldi_eigs(A: Array, terms: Terms, N: int, want: int) -> CArray:
@@ -715,7 +791,7 @@ def _arnoldi_eigs(A: Array, terms: Terms, N: int, want: int) -> CArray:
         ell = _lagrange(x, 1.0 - 2.0 * t / tau_max)
         top += ell[:, None, None] * M[None]
     size = n * (N + 1)
-    band = 0.7 * N / tau_max
+    band = _BAND * N / tau_max
     k = min(max(2 * want + 8, 24), size - 2)
     D1 = c * D[1:]
 
@@ -752,7 +828,7 @@ def _arnoldi_eigs(A: Array, terms: Terms, N: int, want: int) -> CArray:
         Sop = LinearOperator((size, size), matvec=solve, dtype=complex)
         try:
             lam = eigs(Gop, k=k, sigma=sigma, OPinv=Sop, which="LM", v0=v0,
-                       return_eigenvectors=False, tol=1e-8, maxiter=2000)
+                       return_eigenvectors=False, tol=_ARN_TOL, maxiter=2000, ncv=_ARN_NCV(k))
         except ArpackNoConvergence as e:
             lam = e.eigenvalues
         lam = np.asarray(lam, complex)
