@@ -12,10 +12,12 @@ T = 0.5 / 2 / 10 / 100 / 1000 ms. For each delay:
 
 Accuracy is against a reference: each root Newton-refined on the exact characteristic
 matrix (``_newton``, a backward error of about 1e-16). "missed" counts the roots right of α
-that one method has and the other lacks. Times are the best of a few repeats; ratios are
-tdcpy / this library and Padé / this library. Run:
+that one method has and the other lacks. The two are timed alternately, ``--repeats`` times
+(default 7 below 50 ms of delay, 3 above); the times shown are medians and the ratio
+tdcpy / this library is the median of the repeats' ratios (on a shared machine a run's load
+changes within seconds). Run:
 
-    OPENBLAS_NUM_THREADS=1 PYTHONPATH=. /tmp/venv/bin/python benchmarks/bench_roots.py
+    OPENBLAS_NUM_THREADS=1 PYTHONPATH=. /tmp/venv/bin/python benchmarks/bench_roots.py [--repeats R] [T_ms ...]
 """
 
 from __future__ import annotations
@@ -34,12 +36,17 @@ GAINS = {"master.Kp": 2000.0, "slave.Kp": 2000.0}  # V/m, problems/design_defaul
 DELAYS = (0.5e-3, 2e-3, 10e-3, 100e-3, 1.0)
 
 
+def timed(f: Callable[[], object]) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = f()
+    return time.perf_counter() - t0, out
+
+
 def best(f: Callable[[], object], repeats: int) -> tuple[float, object]:
     out, t = None, []
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = f()
-        t.append(time.perf_counter() - t0)
+        dt, out = timed(f)
+        t.append(dt)
     return min(t), out
 
 
@@ -54,30 +61,39 @@ def missing(a: np.ndarray, b: np.ndarray, alpha: float) -> int:
     return int(sum(not np.any(np.abs(a - z) <= 1e-8 * max(abs(z), 1.0)) for z in b))
 
 
-def row(T: float) -> str:
+def row(T: float, repeats: int | None = None) -> str:
     import tdcpy
 
     p = preset("paper")
     loop = Teleoperator(p, p).with_channels(Channel("delay", T)).closed_loop(GAINS)
     r = loop.realize()
     n = r.A.shape[0]
-    reps = 3 if T < 0.05 else 1
+    reps = repeats or (7 if T < 0.05 else 3)
 
     def own_roots():  # each repeat computes (characteristic_roots keeps its last results)
         _CACHE.clear()
         return characteristic_roots(r.A, r.delayed, count=n)
 
-    t_own, own = best(own_roots, reps)
+    own_roots()  # first call: imports and caches of scipy
+    t_own, own = timed(own_roots)
     A0, terms, _ = _balance(r.A, [(t, M) for t, M in r.delayed])
     lo = float(np.min(own.roots.real))
     alpha = lo - 1e-3 * max(1.0, abs(lo))
     mats = np.stack([r.A] + [M for _, M in r.delayed], axis=2)
     tds = tdcpy.RDDE(A=mats, hA=np.array([0.0] + [t for t, _ in r.delayed]))
     try:
-        t_tdc, (tdc, _) = best(lambda: tdcpy.roots(tds, r=alpha), reps)
+        own_t, tdc_t = [], []
+        for _ in range(reps):  # alternately, so both see the same load
+            own_t.append(timed(own_roots)[0])
+            dt, (tdc, _) = timed(lambda: tdcpy.roots(tds, r=alpha))
+            tdc_t.append(dt)
+        ratio = float(np.median(np.array(tdc_t) / np.array(own_t)))
+        t_own, t_tdc = float(np.median(own_t)), float(np.median(tdc_t))
         tdc = np.asarray(tdc, complex)
         tdc = np.r_[tdc, tdc[tdc.imag > 0].conj()]
-        tdc_txt = f"{t_tdc * 1e3:9.1f} ms ({t_tdc / t_own:6.2f}x)"
+        spread = np.array(tdc_t) / np.array(own_t)
+        tdc_txt = (f"{t_tdc * 1e3:9.1f} ms ({ratio:6.2f}x, {spread.min():.2f}–{spread.max():.2f}"
+                   f" over {reps})")
     except Exception as e:  # noqa: BLE001 - a benchmark row says what tdcpy did
         tdc, t_tdc = np.zeros(0, complex), float("nan")
         tdc_txt = f"failed: {type(e).__name__}"
@@ -94,7 +110,11 @@ def row(T: float) -> str:
 
 
 if __name__ == "__main__":
-    import sys
+    import argparse
 
-    for T in [float(a) * 1e-3 for a in sys.argv[1:]] or DELAYS:
-        print(row(T), flush=True)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("delays_ms", nargs="*", type=float)
+    ap.add_argument("--repeats", type=int, default=None)
+    args = ap.parse_args()
+    for T in [a * 1e-3 for a in args.delays_ms] or DELAYS:
+        print(row(T, args.repeats), flush=True)

@@ -36,8 +36,6 @@ Terms = Sequence[tuple[float, Array]]
 
 _NODE_FACTOR = 1.5  # nodes per unit of R(α) τ_max (resolves |s| τ_max ≤ 0.7 N, docs/delay.md)
 _NODE_EXTRA = 8
-_ARN_TOL = 1e-8
-_ARN_NCV = lambda k: 2 * k + 1
 _BAND = 1.0  # eigenvalues with |λ| τ_max ≤ _BAND N seed Newton's method (docs/delay.md)
 _MIN_NODES = 10
 MAX_NODES = 2000
@@ -49,7 +47,7 @@ RT_LIMIT = 2.0e4
 
 The completeness check follows ``det M(s)`` along a contour of height ``R``, sampled about
 every ``1/(2 τ_max)`` rad/s; beyond the limit it would take millions of samples."""
-DENSE_ROWS = 400
+DENSE_ROWS = 800
 """Collocation matrices with more rows than this are solved by shift-and-invert Arnoldi."""
 _COUNT_BUDGET = 1_500_000  # samples of det M on the completeness contour
 Rule = Literal["rightmost", "full"]
@@ -488,19 +486,39 @@ def _lagrange(x: Array, t: float) -> Array:
     return q / q.sum()
 
 
-def _generator(A: Array, terms: Terms, N: int) -> Array:
-    """Chebyshev collocation of the infinitesimal generator, nodes ``θ_j = τ_max (x_j − 1)/2``."""
-    n = A.shape[0]
+def _blocks(
+    A: Array, terms: Terms, N: int
+) -> tuple[Array, Array, NDArray[np.intp], Array]:
+    """The blocks of the collocation ``G`` on the delayed history (``docs/delay.md``).
+
+    Only the states in the columns ``J`` of some ``A_k`` are ever read delayed, so the
+    history kept at the nodes ``θ_1 … θ_N`` is ``x_J`` (``m = |J|`` of the ``n`` states); the
+    other states' histories are a decoupled block of ``G`` whose eigenvalues are those of
+    ``c D₁[:, 1:]`` alone, no root's. Returns ``T₀`` (``n × n``, on ``x(0)``), ``T``
+    (``N × n × m``, on the nodes' ``x_J``), ``J`` and ``D₁ = c D[1:]`` (``c = 2/τ_max``).
+    """
     tau_max = max(t for t, _ in terms)
     x, D = _cheb(N)
-    G = np.zeros((n * (N + 1), n * (N + 1)))
-    top = np.zeros((N + 1, n, n))
-    top[0] += A
+    J = np.flatnonzero(np.any([M != 0 for _, M in terms], axis=(0, 1)))
+    T0 = A.copy()
+    T = np.zeros((N, A.shape[0], J.size))
     for t, M in terms:
         ell = _lagrange(x, 1.0 - 2.0 * t / tau_max)
-        top += ell[:, None, None] * M[None]
-    G[:n] = np.hstack(list(top))
-    G[n:] = np.kron((2.0 / tau_max) * D[1:], np.eye(n))
+        T0 += ell[0] * M
+        T += ell[1:, None, None] * M[None][:, :, J]
+    return T0, T, J, (2.0 / tau_max) * D[1:]
+
+
+def _generator(A: Array, terms: Terms, N: int) -> Array:
+    """Chebyshev collocation of the infinitesimal generator, nodes ``θ_j = τ_max (x_j − 1)/2``,
+    on ``(x(0), x_J(θ_1), …, x_J(θ_N))`` (:func:`_blocks`), ``n + m N`` rows."""
+    T0, T, J, D1 = _blocks(A, terms, N)
+    n, m = A.shape[0], J.size
+    G = np.zeros((n + m * N, n + m * N))
+    G[:n, :n] = T0
+    G[:n, n:] = np.hstack(list(T)) if N else 0.0
+    G[n:, J] = np.kron(D1[:, :1], np.eye(m)).reshape(m * N, m) if m else 0.0
+    G[n:, n:] = np.kron(D1[:, 1:], np.eye(m))
     return G
 
 
@@ -593,7 +611,8 @@ def _roots_at(
     """
     tau_max = max(t for t, _ in terms)
     n = A.shape[0]
-    if solver == "dense" or (solver == "auto" and n * (N + 1) <= DENSE_ROWS):
+    m = int(np.count_nonzero(np.any([M != 0 for _, M in terms], axis=(0, 1))))
+    if solver == "dense" or (solver == "auto" and n + m * N <= DENSE_ROWS):
         lam = np.linalg.eigvals(_generator(A, terms, N))
     else:
         lam = _arnoldi_eigs(A, terms, N, want)
@@ -771,64 +790,57 @@ def _winding(
 
 
 def _arnoldi_eigs(A: Array, terms: Terms, N: int, want: int) -> CArray:
-    """Eigenvalues of the collocation matrix near the imaginary axis in the resolved band
-    ``|λ| ≤ 0.7 N / τ_max``, by shift-and-invert Arnoldi (ARPACK) at shifts ``σ = x₀ + jω``.
+    """Eigenvalues of the collocation matrix near the imaginary axis in the seeded band
+    ``|λ| ≤ _BAND N / τ_max``, by shift-and-invert Arnoldi (ARPACK) at shifts ``σ = jω``.
 
     ``(G − σ I)⁻¹`` is applied with one ``N × N`` scalar LU and one ``n × n`` solve per shift:
-    the last ``N`` block rows of ``G − σ I`` are ``(c D₁ − σ) ⊗ I`` with ``c = 2/τ_max``
-    (``docs/delay.md``). Each shift finds the ``k`` eigenvalues nearest it, so every
-    eigenvalue within the ``k``-th one's distance; the next shift is placed that far up.
+    the last ``N`` block rows of ``G − σ I`` are ``(D₁ − σ) ⊗ I_m`` on the history ``x_J``
+    (:func:`_blocks`, ``docs/delay.md``). Each shift finds the ``k`` eigenvalues nearest it,
+    so every eigenvalue within the ``k``-th one's distance; the next shift is placed that far
+    up.
     """
     from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
     n = A.shape[0]
     tau_max = max(t for t, _ in terms)
-    x, D = _cheb(N)
-    c = 2.0 / tau_max
-    top = np.zeros((N + 1, n, n))
-    top[0] += A
-    for t, M in terms:
-        ell = _lagrange(x, 1.0 - 2.0 * t / tau_max)
-        top += ell[:, None, None] * M[None]
-    size = n * (N + 1)
+    T0, T, J, D1 = _blocks(A, terms, N)
+    m = J.size
+    size = n + m * N
     band = _BAND * N / tau_max
     k = min(max(2 * want + 8, 24), size - 2)
-    D1 = c * D[1:]
 
     def matvec(v: CArray) -> CArray:
-        X = v.reshape(N + 1, n)
-        out = np.empty_like(X, dtype=complex)
-        out[0] = np.einsum("jab,jb->a", top, X)
-        out[1:] = D1 @ X
-        return out.ravel()
+        X = v[n:].reshape(N, m)
+        out = np.empty(size, complex)
+        out[:n] = T0 @ v[:n] + np.einsum("jab,jb->a", T, X)
+        out[n:] = (D1[:, :1] * v[J][None, :] + D1[:, 1:] @ X).ravel()
+        return out
 
-    # x0: right of the rightmost eigenvalue of A + Σ A_k (the roots with low |s| τ) and 0
-    x0 = 0.0
     found: list[CArray] = []
     omega = 0.0
     v0 = np.ones(size, complex) / math.sqrt(size)
     while omega <= band:
-        sigma = complex(x0, omega)
+        sigma = complex(0.0, omega)
         E = D1[:, 1:] - sigma * np.eye(N)
         lu = sla.lu_factor(E)
         g = sla.lu_solve(lu, D1[:, 0])
-        K = top[0] - sigma * np.eye(n) - np.einsum("j,jab->ab", g, top[1:])
+        K = T0 - sigma * np.eye(n)
+        K[:, J] -= np.einsum("j,jab->ab", g, T)
         Klu = sla.lu_factor(K)
 
-        def solve(y: CArray, lu=lu, g=g, Klu=Klu, sigma=sigma) -> CArray:
-            Y = y.reshape(N + 1, n)
-            Z = sla.lu_solve(lu, Y[1:], check_finite=False)
-            x0v = sla.lu_solve(Klu, Y[0] - np.einsum("jab,jb->a", top[1:], Z), check_finite=False)
-            out = np.empty((N + 1, n), complex)
-            out[0] = x0v
-            out[1:] = Z - g[:, None] * x0v[None, :]
-            return out.ravel()
+        def solve(y: CArray, lu=lu, g=g, Klu=Klu) -> CArray:
+            Z = sla.lu_solve(lu, y[n:].reshape(N, m), check_finite=False)
+            x0 = sla.lu_solve(Klu, y[:n] - np.einsum("jab,jb->a", T, Z), check_finite=False)
+            out = np.empty(size, complex)
+            out[:n] = x0
+            out[n:] = (Z - g[:, None] * x0[J][None, :]).ravel()
+            return out
 
         Gop = LinearOperator((size, size), matvec=matvec, dtype=complex)
         Sop = LinearOperator((size, size), matvec=solve, dtype=complex)
         try:
             lam = eigs(Gop, k=k, sigma=sigma, OPinv=Sop, which="LM", v0=v0,
-                       return_eigenvectors=False, tol=_ARN_TOL, maxiter=2000, ncv=_ARN_NCV(k))
+                       return_eigenvectors=False, tol=1e-8, maxiter=2000)
         except ArpackNoConvergence as e:
             lam = e.eigenvalues
         lam = np.asarray(lam, complex)
