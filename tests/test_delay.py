@@ -676,6 +676,33 @@ def test_two_by_two_oscillator_roots_and_the_safeguard():
     assert np.all(np.abs(r.roots[:2] - top[np.argsort(-top.imag)]) <= 1e-10 * 100)
 
 
+def test_undelayed_states_driven_by_a_delayed_one_keep_their_roots():
+    # x1' = a x1 + b x1(t − τ) drives x2..x5' = d x1 + B x (B = [[−0.1, 40], [−40, −0.1]] ⊕
+    # diag(0.2, −1.5), no delay): M(s) is block triangular, so det M(s) = (s − a − b e^(−sτ))
+    # det(s I − B) and the roots are the Lambert-W roots of (a, b) and the eigenvalues of B,
+    # −0.1 ± 40j, 0.2, −1.5. Only x1 is read delayed (one history of the five states is
+    # kept), and ±40j at |s| τ = 40 lies beyond the band of the first 10 nodes: the count
+    # finds it missing and the nodes grow to reach it.
+    a, b, tau = -0.5, 2.0, 1.0
+    B = np.zeros((4, 4))
+    B[:2, :2] = [[-0.1, 40.0], [-40.0, -0.1]]
+    B[2, 2], B[3, 3] = 0.2, -1.5
+    A = np.zeros((5, 5))
+    A[0, 0] = a
+    A[1:, 1:] = B
+    A[1:, 0] = [1.0, -2.0, 0.5, 3.0]
+    Ad = np.zeros((5, 5))
+    Ad[0, 0] = b
+    r = characteristic_roots(A, [(tau, Ad)], count=9)
+    assert r.converged and r.check == "count" and r.n_nodes > 10
+    exact = np.r_[_lambert(a, b, tau, range(-10, 11)), -0.1 + 40j, -0.1 - 40j, 0.2, -1.5]
+    # 1e-10 as in the Lambert-W test above: Newton-refined simple roots, |M'(s)| ≥ 1
+    assert _nearest_rel(r.roots, exact) <= 1e-10
+    assert np.any(np.abs(r.roots - (-0.1 + 40j)) <= 1e-10 * 40)
+    # the rightmost ones: no root of the closed form right of the leftmost returned is left out
+    assert np.sum(exact.real > r.roots.real.min() + 1e-9) <= r.roots.size
+
+
 def test_dense_and_arnoldi_give_the_same_rightmost_roots():
     # The eigensolver only seeds Newton's method on the exact equation: both paths must
     # give the same refined roots (1e-10 relative, as above), on the oscillator (a matrix

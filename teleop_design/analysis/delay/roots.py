@@ -534,12 +534,20 @@ def _M(A: Array, terms: Terms, s: complex) -> tuple[CArray, CArray]:
     return M, dM
 
 
-def _backward_error(A: Array, terms: Terms, s: complex, v: CArray) -> float:
+def _norms(A: Array, terms: Terms) -> tuple[float, list[float]]:
+    """``‖A‖₂`` and every ``‖A_k‖₂`` (the scale of :func:`_backward_error`)."""
+    return float(np.linalg.norm(A, 2)), [float(np.linalg.norm(Ak, 2)) for _, Ak in terms]
+
+
+def _backward_error(
+    A: Array, terms: Terms, s: complex, v: CArray,
+    norms: tuple[float, list[float]] | None = None,
+) -> float:
+    """``‖M(s) v‖ / ((|s| + ‖A‖ + Σ‖A_k‖ |e^(−sτ_k)|) ‖v‖)`` (``norms`` from :func:`_norms`)."""
+    a, ak = _norms(A, terms) if norms is None else norms
     with np.errstate(over="ignore", invalid="ignore"):  # non-finite: reported as inf
         M, _ = _M(A, terms, s)
-        scale = abs(s) + np.linalg.norm(A, 2) + sum(
-            np.linalg.norm(Ak, 2) * abs(np.exp(-s * t)) for t, Ak in terms
-        )
+        scale = abs(s) + a + sum(nk * abs(np.exp(-s * t)) for (t, _), nk in zip(terms, ak))
         e = float(np.linalg.norm(M @ v) / (max(scale, 1e-300) * np.linalg.norm(v)))
     return e if math.isfinite(e) else math.inf
 
@@ -563,8 +571,9 @@ def _newton(
     w = v.copy()
     real = abs(s.imag) == 0
     scale = max(abs(s), 1.0)
+    tau_max = max((t for t, _ in terms), default=0.0)
     for _ in range(maxit):
-        if -s.real * max(t for t, _ in terms or [(0.0, None)]) > 700.0:
+        if -s.real * tau_max > 700.0:
             return s, v, False  # so far left that e^(−sτ) overflows: not a wanted root
         M, dM = _M(A, terms, s)
         J = np.zeros((n + 1, n + 1), complex)
@@ -646,8 +655,9 @@ def _roots_at(
         total += 1 if s.imag == 0 else 2
     full: list[complex] = []
     res: list[float] = []
+    norms = _norms(A, terms)
     for s, v in found:
-        e = _backward_error(A, terms, s, v)
+        e = _backward_error(A, terms, s, v, norms)
         full.append(s)
         res.append(e)
         if s.imag != 0:
