@@ -2,10 +2,11 @@
 generator, every eigenvalue refined by Newton's method on the exact characteristic equation.
 
 ``dx/dt = A x(t) + Σ_k A_k x(t − τ_k)`` has the characteristic matrix
-``M(s) = s I − A − Σ_k A_k e^(−s τ_k)``; the nodes are doubled until the argument principle
-on ``det M`` shows the roots found are all those right of a line left of them (the rightmost
-rule), the eigensolver is dense or shift-and-invert Arnoldi with a structured inverse. The
-method and its stated limit: ``docs/delay.md``.
+``M(s) = s I − A − Σ_k A_k e^(−s τ_k)``; the nodes grow until the argument principle on
+``det M`` shows the roots found are all those right of a line left of them (the rightmost
+rule), the collocation keeps only the delayed states' history, and the eigensolver is dense
+or shift-and-invert Arnoldi with a structured inverse. The method and its stated limit:
+``docs/delay.md``.
 """
 
 from __future__ import annotations
@@ -123,10 +124,11 @@ def characteristic_roots(
         :data:`RT_LIMIT`, ``docs/delay.md``), or where the rightmost roots still need more
         than ``max_nodes`` nodes, instead of returning ``converged=False``.
     rule
-        ``"rightmost"`` (default): nodes doubled from ``min_nodes`` until the roots found
+        ``"rightmost"`` (default): nodes grown from ``min_nodes`` until the roots found
         are all the roots right of a line left of them (argument principle on the exact
-        ``det M(s)``; where that contour is too long, until two node counts give the same
-        roots); ``"full"``: the node rule ``N = ceil(1.5 R(α) τ_max) + 8`` that resolves
+        ``det M(s)``; where a count is short, the next nodes reach the height of the missing
+        roots, else they are doubled; where that contour is too long, until two doublings
+        give the same roots); ``"full"``: the node rule ``N = ceil(1.5 R(α) τ_max) + 8`` that resolves
         every root of modulus up to the bound ``R(α)`` (``docs/delay.md``).
     solver
         The eigensolver of the collocation matrix: ``"dense"`` (LAPACK), ``"arnoldi"``
@@ -611,7 +613,7 @@ def _roots_at(
 ) -> tuple[CArray, Array, bool, float | None]:
     """Refined rightmost roots from the collocation with ``N`` nodes.
 
-    The resolved eigenvalues (``|λ| τ_max ≤ 0.7 N``) of the upper half-plane are refined
+    The seeded eigenvalues (``|λ| τ_max ≤ _BAND N``) of the upper half-plane are refined
     from the right until ``want`` roots (conjugates counted) are in hand and the next
     eigenvalue lies left of all of them; a Newton iteration that fails is dropped, one that
     converges elsewhere still gives a true root. Also returns the real part of the first
