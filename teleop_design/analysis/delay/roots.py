@@ -225,6 +225,10 @@ def _characteristic_roots(
                 # beyond them more nodes only repeat the eigensolver's miss (issue 7's hangs).
                 ceiling = min(max_nodes, max(N, _nodes(_radius(A0, terms, alpha), tau_max)))
                 grown = _nodes_for_missing(contour, got, roots, N, tau_max)
+                if got > 2 * want:
+                    # α lies far left of the want-th root: more nodes move it right, and
+                    # the roots right of the final line may need far fewer than these
+                    grown = min(grown, 2 * N)
             elif short >= 1:
                 check = "nodes"
                 break
@@ -255,7 +259,8 @@ def _nodes_for_missing(
     Where the count below the top of the seeded band (``|Im s| < _BAND N / τ_max``) is short
     of ``got``, the missing roots lie above it: the height ``ω`` that holds them all is
     bracketed by counts below ``ω`` (bisected on ``log ω`` to 10 %), and the nodes are the
-    ones whose band reaches ``1.1 |α + jω|`` (at least ``1.25 N``). Otherwise (a root missed
+    ones whose band reaches ``1.1 |α + jω|`` (at least ``1.25 N``; the caller caps it at
+    ``2 N`` where ``got`` is more than twice the roots wanted). Otherwise (a root missed
     inside the band, or a count that cannot be followed) the nodes are doubled. Either way
     the count decides afterwards whether the roots are complete (``docs/delay.md``).
     """
