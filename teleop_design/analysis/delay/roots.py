@@ -48,8 +48,9 @@ RT_LIMIT = 2.0e4
 
 The completeness check follows ``det M(s)`` along a contour of height ``R``, sampled about
 every ``1/(2 τ_max)`` rad/s; beyond the limit it would take millions of samples."""
-DENSE_ROWS = 800
-"""Collocation matrices with more rows than this are solved by shift-and-invert Arnoldi."""
+DENSE_ROWS = 400
+"""Collocation matrices with more rows than this are solved by shift-and-invert Arnoldi, unless
+``m² N ≤ 3000`` (``m`` delayed states, ``N`` nodes; see :func:`_dense`)."""
 _COUNT_BUDGET = 1_500_000  # samples of det M on the completeness contour
 Rule = Literal["rightmost", "full"]
 Solver = Literal["auto", "dense", "arnoldi"]
@@ -134,7 +135,7 @@ def characteristic_roots(
         The eigensolver of the collocation matrix: ``"dense"`` (LAPACK), ``"arnoldi"``
         (shift-and-invert Arnoldi, ARPACK, with shifts along the imaginary axis and the
         structured inverse of ``docs/delay.md``), ``"auto"`` (dense up to
-        :data:`DENSE_ROWS` rows). The roots do not depend on it: each is refined by
+        :data:`DENSE_ROWS` rows, or where few states are delayed). The roots do not depend on it: each is refined by
         Newton's method on the exact characteristic matrix.
 
     Returns
@@ -628,7 +629,7 @@ def _roots_at(
     tau_max = max(t for t, _ in terms)
     n = A.shape[0]
     m = int(np.count_nonzero(np.any([M != 0 for _, M in terms], axis=(0, 1))))
-    if solver == "dense" or (solver == "auto" and n + m * N <= DENSE_ROWS):
+    if solver == "dense" or (solver == "auto" and _dense(n, m, N)):
         lam = np.linalg.eigvals(_generator(A, terms, N))
     else:
         lam = _arnoldi_eigs(A, terms, N, want)
@@ -683,6 +684,18 @@ def _roots_at(
         next_re = cut if next_re is None else max(next_re, cut)
     roots, resid = roots[:k], resid[:k]
     return roots, resid, bool(np.all(resid <= 1e-10)), next_re
+
+
+def _dense(n: int, m: int, N: int) -> bool:
+    """Whether the dense eigensolver is the cheaper for ``n + m N`` rows (``solver="auto"``).
+
+    The dense solve costs about ``(n + m N)³``; the Arnoldi sweep of the band about ``m N²``
+    (shifts in proportion to the ``m N`` eigenvalues of the band, each an ``N × N`` LU and
+    solves). On the paper's teleoperator at 1 s (``n = 10``, ``m`` = 2, 5, 10 delayed
+    states, 410 to 1210 rows) the two cross near ``m² N = 3000``; up to :data:`DENSE_ROWS`
+    rows the dense one was never slower.
+    """
+    return n + m * N <= DENSE_ROWS or m * m * N <= 3000
 
 
 def _same(a: CArray, b: CArray) -> bool:
