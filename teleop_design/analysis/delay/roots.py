@@ -2,10 +2,11 @@
 generator, every eigenvalue refined by Newton's method on the exact characteristic equation.
 
 ``dx/dt = A x(t) + Σ_k A_k x(t − τ_k)`` has the characteristic matrix
-``M(s) = s I − A − Σ_k A_k e^(−s τ_k)``; the nodes are doubled until the argument principle
-on ``det M`` shows the roots found are all those right of a line left of them (the rightmost
-rule), the eigensolver is dense or shift-and-invert Arnoldi with a structured inverse. The
-method and its stated limit: ``docs/delay.md``.
+``M(s) = s I − A − Σ_k A_k e^(−s τ_k)``; the nodes grow until the argument principle on
+``det M`` shows the roots found are all those right of a line left of them (the rightmost
+rule), the collocation keeps only the delayed states' history, and the eigensolver is dense
+or shift-and-invert Arnoldi with a structured inverse. The method and its stated limit:
+``docs/delay.md``.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ Terms = Sequence[tuple[float, Array]]
 
 _NODE_FACTOR = 1.5  # nodes per unit of R(α) τ_max (resolves |s| τ_max ≤ 0.7 N, docs/delay.md)
 _NODE_EXTRA = 8
+_BAND = 1.0  # eigenvalues with |λ| τ_max ≤ _BAND N seed Newton's method (docs/delay.md)
 _MIN_NODES = 10
 MAX_NODES = 2000
 """The most collocation nodes ``max_nodes`` may allow (an eigenvalue problem of n·N rows)."""
@@ -47,7 +49,8 @@ RT_LIMIT = 2.0e4
 The completeness check follows ``det M(s)`` along a contour of height ``R``, sampled about
 every ``1/(2 τ_max)`` rad/s; beyond the limit it would take millions of samples."""
 DENSE_ROWS = 400
-"""Collocation matrices with more rows than this are solved by shift-and-invert Arnoldi."""
+"""Collocation matrices with more rows than this are solved by shift-and-invert Arnoldi, unless
+``m² N ≤ 3000`` (``m`` delayed states, ``N`` nodes; see :func:`_dense`)."""
 _COUNT_BUDGET = 1_500_000  # samples of det M on the completeness contour
 Rule = Literal["rightmost", "full"]
 Solver = Literal["auto", "dense", "arnoldi"]
@@ -122,16 +125,17 @@ def characteristic_roots(
         :data:`RT_LIMIT`, ``docs/delay.md``), or where the rightmost roots still need more
         than ``max_nodes`` nodes, instead of returning ``converged=False``.
     rule
-        ``"rightmost"`` (default): nodes doubled from ``min_nodes`` until the roots found
+        ``"rightmost"`` (default): nodes grown from ``min_nodes`` until the roots found
         are all the roots right of a line left of them (argument principle on the exact
-        ``det M(s)``; where that contour is too long, until two node counts give the same
-        roots); ``"full"``: the node rule ``N = ceil(1.5 R(α) τ_max) + 8`` that resolves
+        ``det M(s)``; where a count is short, the next nodes reach the height of the missing
+        roots, else they are doubled; where that contour is too long, until two doublings
+        give the same roots); ``"full"``: the node rule ``N = ceil(1.5 R(α) τ_max) + 8`` that resolves
         every root of modulus up to the bound ``R(α)`` (``docs/delay.md``).
     solver
         The eigensolver of the collocation matrix: ``"dense"`` (LAPACK), ``"arnoldi"``
         (shift-and-invert Arnoldi, ARPACK, with shifts along the imaginary axis and the
         structured inverse of ``docs/delay.md``), ``"auto"`` (dense up to
-        :data:`DENSE_ROWS` rows). The roots do not depend on it: each is refined by
+        :data:`DENSE_ROWS` rows, or where few states are delayed). The roots do not depend on it: each is refined by
         Newton's method on the exact characteristic matrix.
 
     Returns
@@ -205,13 +209,15 @@ def _characteristic_roots(
     ceiling = max_nodes  # lowered to the full rule's nodes once a count says roots are missing
     while True:
         roots, res, ok, next_re = _roots_at(A0, terms, N, want, solver)
+        grown = 2 * N  # the next nodes, unless a count says how high the missing roots lie
         check = "unresolved"
         # Fewer roots than wanted are accepted only once two doublings found no new one (a
         # nilpotent delay coupling leaves finitely many roots).
         short = short + 1 if previous is not None and _same(previous, roots) else 0
         if roots.size and (roots.size >= want or short >= 2):
             alpha = _count_line(roots, next_re)
-            got = _count_right(A0, terms, alpha, _radius(A0, terms, alpha))
+            contour = _Contour(A0, terms, alpha, _radius(A0, terms, alpha), _COUNT_BUDGET)
+            got = contour.count
             if got is not None:
                 if got == int(np.sum(roots.real > alpha)):
                     check = "count"
@@ -219,13 +225,18 @@ def _characteristic_roots(
                 # Every root right of α has |s| ≤ R(α), which the full rule's nodes resolve:
                 # beyond them more nodes only repeat the eigensolver's miss (issue 7's hangs).
                 ceiling = min(max_nodes, max(N, _nodes(_radius(A0, terms, alpha), tau_max)))
+                grown = _nodes_for_missing(contour, got, roots, N, tau_max)
+                if got > 2 * want:
+                    # α lies far left of the want-th root: more nodes move it right, and
+                    # the roots right of the final line may need far fewer than these
+                    grown = min(grown, 2 * N)
             elif short >= 1:
                 check = "nodes"
                 break
         previous = roots
         if N >= ceiling:
             break
-        N = min(2 * N, ceiling)
+        N = min(grown, ceiling)
     converged = ok and check != "unresolved" and roots.size > 0
     if strict and not converged and N >= ceiling:
         raise RequestError(
@@ -238,6 +249,38 @@ def _characteristic_roots(
         )
     sa = float(np.max(roots.real)) if roots.size else math.nan
     return DelayRoots(roots, sa, res, N, bool(converged), check)
+
+
+def _nodes_for_missing(
+    contour: _Contour, got: int, roots: CArray, N: int, tau_max: float
+) -> int:
+    """The nodes to try after ``N`` where ``contour`` counts ``got`` roots right of its line,
+    more than ``roots`` holds there.
+
+    Where the count below the top of the seeded band (``|Im s| < _BAND N / τ_max``) is short
+    of ``got``, the missing roots lie above it: the height ``ω`` that holds them all is
+    bracketed by counts below ``ω`` (bisected on ``log ω`` to 10 %), and the nodes are the
+    ones whose band reaches ``1.1 |α + jω|`` (at least ``1.25 N``; the caller caps it at
+    ``2 N`` where ``got`` is more than twice the roots wanted). Otherwise (a root missed
+    inside the band, or a count that cannot be followed) the nodes are doubled. Either way
+    the count decides afterwards whether the roots are complete (``docs/delay.md``).
+    """
+    lo = _BAND * N / tau_max
+    c = contour.below(lo)
+    if c is None or c >= got:
+        return 2 * N
+    hi = contour.H
+    while hi > 1.1 * lo:
+        mid = math.sqrt(lo * hi)
+        c = contour.below(mid)
+        if c is None:
+            return 2 * N
+        if c >= got:
+            hi = mid
+        else:
+            lo = mid
+    x = max(abs(contour.alpha), float(np.max(np.abs(roots.real))))
+    return max(math.ceil(1.25 * N), math.ceil(1.1 * math.hypot(hi, x) * tau_max / _BAND))
 
 
 def _full_rule(
@@ -451,19 +494,39 @@ def _lagrange(x: Array, t: float) -> Array:
     return q / q.sum()
 
 
-def _generator(A: Array, terms: Terms, N: int) -> Array:
-    """Chebyshev collocation of the infinitesimal generator, nodes ``θ_j = τ_max (x_j − 1)/2``."""
-    n = A.shape[0]
+def _blocks(
+    A: Array, terms: Terms, N: int
+) -> tuple[Array, Array, NDArray[np.intp], Array]:
+    """The blocks of the collocation ``G`` on the delayed history (``docs/delay.md``).
+
+    Only the states in the columns ``J`` of some ``A_k`` are ever read delayed, so the
+    history kept at the nodes ``θ_1 … θ_N`` is ``x_J`` (``m = |J|`` of the ``n`` states); the
+    other states' histories are a decoupled block of ``G`` whose eigenvalues are those of
+    ``c D₁[:, 1:]`` alone, no root's. Returns ``T₀`` (``n × n``, on ``x(0)``), ``T``
+    (``N × n × m``, on the nodes' ``x_J``), ``J`` and ``D₁ = c D[1:]`` (``c = 2/τ_max``).
+    """
     tau_max = max(t for t, _ in terms)
     x, D = _cheb(N)
-    G = np.zeros((n * (N + 1), n * (N + 1)))
-    top = np.zeros((N + 1, n, n))
-    top[0] += A
+    J = np.flatnonzero(np.any([M != 0 for _, M in terms], axis=(0, 1)))
+    T0 = A.copy()
+    T = np.zeros((N, A.shape[0], J.size))
     for t, M in terms:
         ell = _lagrange(x, 1.0 - 2.0 * t / tau_max)
-        top += ell[:, None, None] * M[None]
-    G[:n] = np.hstack(list(top))
-    G[n:] = np.kron((2.0 / tau_max) * D[1:], np.eye(n))
+        T0 += ell[0] * M
+        T += ell[1:, None, None] * M[None][:, :, J]
+    return T0, T, J, (2.0 / tau_max) * D[1:]
+
+
+def _generator(A: Array, terms: Terms, N: int) -> Array:
+    """Chebyshev collocation of the infinitesimal generator, nodes ``θ_j = τ_max (x_j − 1)/2``,
+    on ``(x(0), x_J(θ_1), …, x_J(θ_N))`` (:func:`_blocks`), ``n + m N`` rows."""
+    T0, T, J, D1 = _blocks(A, terms, N)
+    n, m = A.shape[0], J.size
+    G = np.zeros((n + m * N, n + m * N))
+    G[:n, :n] = T0
+    G[:n, n:] = np.hstack(list(T)) if N else 0.0
+    G[n:, J] = np.kron(D1[:, :1], np.eye(m)).reshape(m * N, m) if m else 0.0
+    G[n:, n:] = np.kron(D1[:, 1:], np.eye(m))
     return G
 
 
@@ -479,12 +542,20 @@ def _M(A: Array, terms: Terms, s: complex) -> tuple[CArray, CArray]:
     return M, dM
 
 
-def _backward_error(A: Array, terms: Terms, s: complex, v: CArray) -> float:
+def _norms(A: Array, terms: Terms) -> tuple[float, list[float]]:
+    """``‖A‖₂`` and every ``‖A_k‖₂`` (the scale of :func:`_backward_error`)."""
+    return float(np.linalg.norm(A, 2)), [float(np.linalg.norm(Ak, 2)) for _, Ak in terms]
+
+
+def _backward_error(
+    A: Array, terms: Terms, s: complex, v: CArray,
+    norms: tuple[float, list[float]] | None = None,
+) -> float:
+    """``‖M(s) v‖ / ((|s| + ‖A‖ + Σ‖A_k‖ |e^(−sτ_k)|) ‖v‖)`` (``norms`` from :func:`_norms`)."""
+    a, ak = _norms(A, terms) if norms is None else norms
     with np.errstate(over="ignore", invalid="ignore"):  # non-finite: reported as inf
         M, _ = _M(A, terms, s)
-        scale = abs(s) + np.linalg.norm(A, 2) + sum(
-            np.linalg.norm(Ak, 2) * abs(np.exp(-s * t)) for t, Ak in terms
-        )
+        scale = abs(s) + a + sum(nk * abs(np.exp(-s * t)) for (t, _), nk in zip(terms, ak))
         e = float(np.linalg.norm(M @ v) / (max(scale, 1e-300) * np.linalg.norm(v)))
     return e if math.isfinite(e) else math.inf
 
@@ -508,7 +579,10 @@ def _newton(
     w = v.copy()
     real = abs(s.imag) == 0
     scale = max(abs(s), 1.0)
+    tau_max = max((t for t, _ in terms), default=0.0)
     for _ in range(maxit):
+        if -s.real * tau_max > 700.0:
+            return s, v, False  # so far left that e^(−sτ) overflows: not a wanted root
         M, dM = _M(A, terms, s)
         J = np.zeros((n + 1, n + 1), complex)
         J[:n, :n] = M
@@ -545,7 +619,7 @@ def _roots_at(
 ) -> tuple[CArray, Array, bool, float | None]:
     """Refined rightmost roots from the collocation with ``N`` nodes.
 
-    The resolved eigenvalues (``|λ| τ_max ≤ 0.7 N``) of the upper half-plane are refined
+    The seeded eigenvalues (``|λ| τ_max ≤ _BAND N``) of the upper half-plane are refined
     from the right until ``want`` roots (conjugates counted) are in hand and the next
     eigenvalue lies left of all of them; a Newton iteration that fails is dropped, one that
     converges elsewhere still gives a true root. Also returns the real part of the first
@@ -554,11 +628,12 @@ def _roots_at(
     """
     tau_max = max(t for t, _ in terms)
     n = A.shape[0]
-    if solver == "dense" or (solver == "auto" and n * (N + 1) <= DENSE_ROWS):
+    m = int(np.count_nonzero(np.any([M != 0 for _, M in terms], axis=(0, 1))))
+    if solver == "dense" or (solver == "auto" and _dense(n, m, N)):
         lam = np.linalg.eigvals(_generator(A, terms, N))
     else:
         lam = _arnoldi_eigs(A, terms, N, want)
-    keep = (np.abs(lam) * tau_max <= 0.7 * N) & (lam.imag >= -1e-9 * np.abs(lam))
+    keep = (np.abs(lam) * tau_max <= _BAND * N) & (lam.imag >= -1e-9 * np.abs(lam))
     idx = np.flatnonzero(keep)
     idx = idx[np.lexsort((-lam[idx].imag, -lam[idx].real))]
     found: list[tuple[complex, CArray]] = []
@@ -588,8 +663,9 @@ def _roots_at(
         total += 1 if s.imag == 0 else 2
     full: list[complex] = []
     res: list[float] = []
+    norms = _norms(A, terms)
     for s, v in found:
-        e = _backward_error(A, terms, s, v)
+        e = _backward_error(A, terms, s, v, norms)
         full.append(s)
         res.append(e)
         if s.imag != 0:
@@ -608,6 +684,18 @@ def _roots_at(
         next_re = cut if next_re is None else max(next_re, cut)
     roots, resid = roots[:k], resid[:k]
     return roots, resid, bool(np.all(resid <= 1e-10)), next_re
+
+
+def _dense(n: int, m: int, N: int) -> bool:
+    """Whether the dense eigensolver is the cheaper for ``n + m N`` rows (``solver="auto"``).
+
+    The dense solve costs about ``(n + m N)³``; the Arnoldi sweep of the band about ``m N²``
+    (shifts in proportion to the ``m N`` eigenvalues of the band, each an ``N × N`` LU and
+    solves). On the paper's teleoperator at 1 s (``n = 10``, ``m`` = 2, 5, 10 delayed
+    states, 410 to 1210 rows) the two cross near ``m² N = 3000``; up to :data:`DENSE_ROWS`
+    rows the dense one was never slower.
+    """
+    return n + m * N <= DENSE_ROWS or m * m * N <= 3000
 
 
 def _same(a: CArray, b: CArray) -> bool:
@@ -649,104 +737,134 @@ def _count_right(
     A: Array, terms: Terms, alpha: float, R: float, budget: int = _COUNT_BUDGET
 ) -> int | None:
     """Roots of ``det M`` with ``Re s > α`` (the argument principle), or ``None`` where the
-    contour would take more than ``budget`` samples or cannot be followed.
+    contour would take more than ``budget`` samples or cannot be followed (see
+    :class:`_Contour`)."""
+    return _Contour(A, terms, alpha, R, budget).count
+
+
+class _Contour:
+    """The argument principle on ``det M`` right of ``Re s = α``: :attr:`count` roots.
 
     Every such root lies in ``|s| ≤ R``; the contour is the rectangle
     ``[α, R'] × [−R', R']`` (``R' = 1.02 R + 1``), and since ``det M(s̄)`` is the conjugate of
     ``det M(s)`` the half from ``R'`` up, across and down to ``α`` turns by ``π`` per root.
     Each side is sampled about every ``1/(2 τ_max)`` rad/s, and halved wherever the phase
-    turns by more than 0.5 rad between two samples (``docs/delay.md``).
+    turns by more than 0.5 rad between two samples (``docs/delay.md``). :attr:`count` is
+    ``None`` where the contour would take more than ``budget`` samples or cannot be
+    followed. :meth:`below` counts the roots of the same half-plane with ``|Im s| < ω``,
+    reusing the refined samples of the two vertical sides.
     """
-    tau_max = max(t for t, _ in terms)
-    H = 1.02 * R + 1.0
-    right = max(H, alpha + 1.0)
-    if not (math.isfinite(H) and math.isfinite(alpha)):
-        return None
-    h = 0.5 / tau_max
-    # (start, end, samples) of each side in order. Only the left side meets e^(−sτ) turning
-    # at full speed near the roots; on the others |e^(−sτ)| decays or is constant and
-    # |s| > R, so a coarse start is refined where needed.
-    sides = [
-        (complex(right, 0.0), complex(right, H), 256),
-        (complex(right, H), complex(alpha, H), 256),
-        (complex(alpha, H), complex(alpha, 0.0), max(256, math.ceil(H / h))),
-    ]
-    pieces = []
-    for a, b, m in sides:
-        pieces.append(np.linspace(0.0, 1.0, m + 1)[:-1] * (b - a) + a)
-    s = np.r_[np.concatenate(pieces), complex(alpha, 0.0)]
-    if s.size > budget:
-        return None
-    f = _det_phase(A, terms, s)
+
+    def __init__(self, A: Array, terms: Terms, alpha: float, R: float, budget: int) -> None:
+        self.A, self.terms, self.alpha, self.budget = A, terms, alpha, budget
+        tau_max = max(t for t, _ in terms)
+        self.H = H = 1.02 * R + 1.0
+        self.right = right = max(H, alpha + 1.0)
+        self.count: int | None = None
+        self.s = np.zeros(0, complex)
+        self.f = np.zeros(0, complex)
+        if not (math.isfinite(H) and math.isfinite(alpha)):
+            return
+        h = 0.5 / tau_max
+        # (start, end, samples) of each side in order. Only the left side meets e^(−sτ)
+        # turning at full speed near the roots; on the others |e^(−sτ)| decays or is constant
+        # and |s| > R, so a coarse start is refined where needed.
+        sides = [
+            (complex(right, 0.0), complex(right, H), 256),
+            (complex(right, H), complex(alpha, H), 256),
+            (complex(alpha, H), complex(alpha, 0.0), max(256, math.ceil(H / h))),
+        ]
+        if sum(m for _, _, m in sides) >= budget:
+            return
+        s = np.r_[_path(sides), complex(alpha, 0.0)]
+        self.count, self.s, self.f = _winding(A, terms, s, _det_phase(A, terms, s), budget)
+
+    def below(self, omega: float) -> int | None:
+        """Roots with ``Re s > α`` and ``|Im s| < ω`` (``0 < ω < R'``), or ``None``."""
+        if self.count is None or not 0.0 < omega < self.H:
+            return None
+        s, f, a, r = self.s, self.f, self.alpha, self.right
+        up = (s.real == r) & (s.imag < omega)  # the right side, upwards
+        down = (s.real == a) & (s.imag < omega)  # the left side, downwards
+        top = np.r_[_path([(complex(r, omega), complex(a, omega), 256)]), complex(a, omega)]
+        path = np.r_[s[up], top, s[down]]
+        phase = np.r_[f[up], _det_phase(self.A, self.terms, top), f[down]]
+        return _winding(self.A, self.terms, path, phase, self.budget)[0]
+
+
+def _path(sides: Sequence[tuple[complex, complex, int]]) -> CArray:
+    """Samples of a polyline: each side from its start (included) to its end (excluded)."""
+    return np.concatenate([np.linspace(0.0, 1.0, m + 1)[:-1] * (b - a) + a for a, b, m in sides])
+
+
+def _winding(
+    A: Array, terms: Terms, s: CArray, f: CArray, budget: int
+) -> tuple[int | None, CArray, CArray]:
+    """Half-turns of ``det M`` along the polyline through ``s`` (``f`` its phase there), every
+    step halved until the phase turns by at most 0.5 rad; ``None`` where it cannot be
+    followed within ``budget`` samples. Also the refined samples and phases."""
     for _ in range(40):
         if not np.all(np.isfinite(f)) or np.any(f == 0):
-            return None
+            return None, s, f
         step = np.angle(f[1:] / f[:-1])
         bad = np.flatnonzero(np.abs(step) > 0.5)
         if bad.size == 0:
-            return int(round(float(np.sum(step)) / math.pi))
+            return int(round(float(np.sum(step)) / math.pi)), s, f
         if s.size + bad.size > budget:
-            return None
+            return None, s, f
         mid = 0.5 * (s[bad] + s[bad + 1])
         fm = _det_phase(A, terms, mid)
         s = np.insert(s, bad + 1, mid)
         f = np.insert(f, bad + 1, fm)
-    return None
+    return None, s, f
 
 
 def _arnoldi_eigs(A: Array, terms: Terms, N: int, want: int) -> CArray:
-    """Eigenvalues of the collocation matrix near the imaginary axis in the resolved band
-    ``|λ| ≤ 0.7 N / τ_max``, by shift-and-invert Arnoldi (ARPACK) at shifts ``σ = x₀ + jω``.
+    """Eigenvalues of the collocation matrix near the imaginary axis in the seeded band
+    ``|λ| ≤ _BAND N / τ_max``, by shift-and-invert Arnoldi (ARPACK) at shifts ``σ = jω``.
 
     ``(G − σ I)⁻¹`` is applied with one ``N × N`` scalar LU and one ``n × n`` solve per shift:
-    the last ``N`` block rows of ``G − σ I`` are ``(c D₁ − σ) ⊗ I`` with ``c = 2/τ_max``
-    (``docs/delay.md``). Each shift finds the ``k`` eigenvalues nearest it, so every
-    eigenvalue within the ``k``-th one's distance; the next shift is placed that far up.
+    the last ``N`` block rows of ``G − σ I`` are ``(D₁ − σ) ⊗ I_m`` on the history ``x_J``
+    (:func:`_blocks`, ``docs/delay.md``). Each shift finds the ``k`` eigenvalues nearest it,
+    so every eigenvalue within the ``k``-th one's distance; the next shift is placed that far
+    up.
     """
     from scipy.sparse.linalg import ArpackNoConvergence, LinearOperator, eigs
 
     n = A.shape[0]
     tau_max = max(t for t, _ in terms)
-    x, D = _cheb(N)
-    c = 2.0 / tau_max
-    top = np.zeros((N + 1, n, n))
-    top[0] += A
-    for t, M in terms:
-        ell = _lagrange(x, 1.0 - 2.0 * t / tau_max)
-        top += ell[:, None, None] * M[None]
-    size = n * (N + 1)
-    band = 0.7 * N / tau_max
+    T0, T, J, D1 = _blocks(A, terms, N)
+    m = J.size
+    size = n + m * N
+    band = _BAND * N / tau_max
     k = min(max(2 * want + 8, 24), size - 2)
-    D1 = c * D[1:]
 
     def matvec(v: CArray) -> CArray:
-        X = v.reshape(N + 1, n)
-        out = np.empty_like(X, dtype=complex)
-        out[0] = np.einsum("jab,jb->a", top, X)
-        out[1:] = D1 @ X
-        return out.ravel()
+        X = v[n:].reshape(N, m)
+        out = np.empty(size, complex)
+        out[:n] = T0 @ v[:n] + np.einsum("jab,jb->a", T, X)
+        out[n:] = (D1[:, :1] * v[J][None, :] + D1[:, 1:] @ X).ravel()
+        return out
 
-    # x0: right of the rightmost eigenvalue of A + Σ A_k (the roots with low |s| τ) and 0
-    x0 = 0.0
     found: list[CArray] = []
     omega = 0.0
     v0 = np.ones(size, complex) / math.sqrt(size)
     while omega <= band:
-        sigma = complex(x0, omega)
+        sigma = complex(0.0, omega)
         E = D1[:, 1:] - sigma * np.eye(N)
         lu = sla.lu_factor(E)
         g = sla.lu_solve(lu, D1[:, 0])
-        K = top[0] - sigma * np.eye(n) - np.einsum("j,jab->ab", g, top[1:])
+        K = T0 - sigma * np.eye(n)
+        K[:, J] -= np.einsum("j,jab->ab", g, T)
         Klu = sla.lu_factor(K)
 
-        def solve(y: CArray, lu=lu, g=g, Klu=Klu, sigma=sigma) -> CArray:
-            Y = y.reshape(N + 1, n)
-            Z = sla.lu_solve(lu, Y[1:], check_finite=False)
-            x0v = sla.lu_solve(Klu, Y[0] - np.einsum("jab,jb->a", top[1:], Z), check_finite=False)
-            out = np.empty((N + 1, n), complex)
-            out[0] = x0v
-            out[1:] = Z - g[:, None] * x0v[None, :]
-            return out.ravel()
+        def solve(y: CArray, lu=lu, g=g, Klu=Klu) -> CArray:
+            Z = sla.lu_solve(lu, y[n:].reshape(N, m), check_finite=False)
+            x0 = sla.lu_solve(Klu, y[:n] - np.einsum("jab,jb->a", T, Z), check_finite=False)
+            out = np.empty(size, complex)
+            out[:n] = x0
+            out[n:] = (Z - g[:, None] * x0[J][None, :]).ravel()
+            return out
 
         Gop = LinearOperator((size, size), matvec=matvec, dtype=complex)
         Sop = LinearOperator((size, size), matvec=solve, dtype=complex)
