@@ -38,7 +38,7 @@ _API = {
     "problem_from_dict": ".problem_file",
     # design problems and their results
     "Constraints": ".synthesis.spec", "DesignSpec": ".synthesis.spec", "Scenario": ".synthesis.spec",
-    "Variable": ".synthesis.spec",
+    "Variable": ".synthesis.spec", "SamplePeriod": ".synthesis.spec",
     "Front": ".synthesis.result", "FrontPoint": ".synthesis.result", "FrontStatus": ".synthesis.result",
     "Evaluation": ".synthesis.result",
     "DesignResult": ".synthesis.api", "design": ".synthesis.api",

@@ -8,6 +8,9 @@ controller with no computation delay and no channel delay (as in test_digital_de
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import control
 import numpy as np
 import pytest
@@ -27,6 +30,7 @@ from teleop_design import (
 from teleop_design.synthesis.rate import sample_periods
 from teleop_design.synthesis.spec import SamplePeriod
 
+PROBLEMS = Path(__file__).resolve().parents[1] / "teleop_design" / "problems"
 LOW, HIGH, TS_MIN = 2e-4, 2e-3, 3e-4  # s: Ts_min cuts the designed range from below
 MARGIN = 1.5
 
@@ -207,7 +211,7 @@ def test_each_point_is_feasible_at_its_own_sample_period_in_an_independent_model
 def test_the_independent_stiffness_limit_bounds_each_point_and_falls_with_ts(front):
     """At each point's Ts the largest stable Kp along the ray, Kp*, found by bisection on the
     hand-built loop, bounds the point: Kp <= Kp* / 1.5; where the gain margin is active the
-    point sits on that bound within the pull-back's 0.5 % (plus the bisection's 1e-4)."""
+    point sits on that bound within the pull-back's 0.1 % (plus the bisection's 1e-4)."""
     limits = []
     for p in front.points:
         kp_star = _kp_limit(p.sample_period)
@@ -220,7 +224,10 @@ def test_the_independent_stiffness_limit_bounds_each_point_and_falls_with_ts(fro
     # follows it: every level kept, each faster one stiffer
     limits.sort()
     assert all(a[1] > b[1] for a, b in zip(limits, limits[1:])), limits
-    assert len(front.points) == len(front.extra["sample_periods"]) == 3
+    # every level kept: the three asked and those the refinement added around the knee
+    assert len(front.extra["sample_periods"]) == 3
+    assert len(front.points) == 3 + front.extra["refined_periods"]
+    assert set(front.extra["sample_periods"]) <= {p.sample_period for p in front.points}
     k = [p.objectives["intersystem_stiffness"] for p in
          sorted(front.points, key=lambda q: q.sample_period)]
     assert all(a > b for a, b in zip(k, k[1:])), k
@@ -275,3 +282,19 @@ def test_a_study_of_a_problem_designing_the_sample_period_is_refused(tmp_path):
         study_from_dict({"problem": str(p), "conditions": {"delay": [0.0, 1e-3]}},
                         base=tmp_path)
     assert info.value.key == "problem" and "design.variables.Ts" in str(info.value)
+
+
+@pytest.mark.slow
+def test_the_recommended_rate_hardly_moves_with_the_points():
+    """The shipped rate problem with 3 and 6 periods: unrefined, its knee sat at 2.24 kHz and
+    1.66 kHz (and 862 Hz with 12), moving with the front's fast end, the first sampled period
+    on the plateau. Refined (periods added around the knee and the plateau's start until the
+    knee stays put or neighbours are within 1 %), the two recommendations' rates agree within
+    10 %: the knee of this smooth front (prominence about 0.1) is itself only that sharp, the
+    refinement's 1 % brackets being finer than that."""
+    rates = []
+    for n in (3, 6):
+        r = design(PROBLEMS / "digital_rate.toml", points=n)
+        assert r.verified
+        rates.append(r.sample_rate)
+    assert abs(math.log(rates[0] / rates[1])) < math.log(1.10), rates

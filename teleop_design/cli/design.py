@@ -41,6 +41,24 @@ def _gains_json(gains: Mapping[str, float]) -> dict[str, float]:
     return {k: float(v) for k, v in gains.items()}
 
 
+def _controller_json(problem: Problem, spec: Any, summary: Any) -> dict[str, Any] | None:
+    """The controller of the JSON documents: :func:`~teleop_design.cli.analyze.controller_summary`
+    of the problem's, or, where the sample period is designed, its range (``designed``:
+    ``low``, ``high`` in s) with the law's other settings (the computation delay as a
+    fraction of the period) instead of the file's placeholder period."""
+    c = problem.system.controller
+    if c is None or spec.sample_period is None:
+        return summary(problem.system)
+    sp = spec.sample_period
+    return {
+        "designed": {"low": sp.low, "high": sp.high, "Ts_min": spec.constraints.Ts_min},
+        "compute_delay_fraction": c.compute_delay / c.Ts,
+        "velocity": c.velocity, "velocity_cutoff": c.velocity_cutoff,
+        "text": (f"sample period designed over {sp.low:.6g} to {sp.high:.6g} s, computation "
+                 f"delay {c.compute_delay / c.Ts:.6g} of the period, {c.velocity} velocity"),
+    }
+
+
 def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
     """The Pareto front as a JSON-ready dictionary.
 
@@ -53,8 +71,8 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
     levels of a front over the sample period, else ``null``), ``hypervolume``
     (product of the objectives' units) against ``reference``, ``evaluations`` (model
     evaluations), ``seconds``, ``controller`` (a digital controller's rate and each command
-    part's delay in samples, :func:`~teleop_design.cli.analyze.controller_summary`; ``null``
-    for a continuous one), ``digital`` (under a digital controller, how the designs proposed on
+    part's delay in samples, :func:`~teleop_design.cli.analyze.controller_summary`; where the
+    sample period is designed, its range instead; ``null`` for a continuous one), ``digital`` (under a digital controller, how the designs proposed on
     the continuous counterpart fared in the sampled-data loop; else ``null``) and ``units``.
     """
     from ..synthesis.evaluate import stiffness_and_drag
@@ -81,7 +99,7 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
     return {
         "title": problem.title,
         "source": problem.source,
-        "controller": controller_summary(problem.system),
+        "controller": _controller_json(problem, spec, controller_summary),
         "sample_periods": None if spec.sample_period is None else json_ready(
             list(front.extra.get("sample_periods", ()))),
         "digital": front.extra.get("digital"),

@@ -504,9 +504,11 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     over = report.get("sample_periods") is not None  # a front over the sample period
     if over:
         c = report["controller"]
-        lines.append(f"controller: digital, sample period designed (each point at its own: "
-                     f"computation delay {num(c['compute_delay'] / c['Ts'], 4)} of the period, "
-                     f"{c['velocity']} velocity)")
+        lines.append(f"controller: digital, sample period designed from "
+                     f"{num(c['designed']['low'], 4)} to {num(c['designed']['high'], 4)} s "
+                     f"(each point at its own: computation delay "
+                     f"{num(c['compute_delay_fraction'], 4)} of the period, {c['velocity']} "
+                     f"velocity)")
     elif report.get("controller"):
         lines.append(f"controller: digital, {report['controller']['text']}")
     u = report["units"]

@@ -62,6 +62,13 @@ class DesignResult:
         return None if p is None else p.sample_period
 
     @property
+    def sample_rate(self) -> float | None:
+        """The recommended design's sample rate ``1 / sample_period``, Hz, on a front over the
+        sample period; ``None`` otherwise."""
+        Ts = self.sample_period
+        return None if Ts is None else 1.0 / Ts
+
+    @property
     def verified_spec(self) -> DesignSpec | None:
         """The problem the recommendation was verified on: :attr:`spec`, or on a front over
         the sample period, :attr:`spec` with the controller at the recommended period."""

@@ -13,7 +13,7 @@ Every design method works on a problem whose system has a
    free-space impedance at ``s = 0``): nothing of the continuous counterpart is kept.
 3. **Pull-back.** A design the sampled loop does not accept is moved along the ray of its
    variables toward zero (each variable at least its lower bound) to the largest scale that
-   meets every constraint, found by halving and then bisection to 0.5 % of the scale; a
+   meets every constraint, found by halving and then bisection to 0.1 % of the scale; a
    design no scale down to 2^-10 rescues is dropped.
 
 The front is the non-dominated set of the accepted designs, each with its exact sampled-data
@@ -60,7 +60,8 @@ __all__ = ["accept_proposals", "at_sample_period", "continuous_counterpart", "fe
            "scenario_constraints", "slew_trial_digital", "wall_trial_digital"]
 
 _PULL_HALVINGS = 10  # the smallest scale tried is 2^-10
-_PULL_RTOL = 5e-3  # bisection of the scale to 0.5 % of it
+_PULL_RTOL = 1e-3  # bisection of the scale to 0.1 % of it: the constraint that stops the ray
+# then lies within evaluate's activity tolerance (values._ACTIVE_RTOL) of its bound
 _CONTACT_SEARCH = 2.0  # as evaluate: the critical Ke searched to twice Ke_max
 
 
@@ -345,8 +346,8 @@ def _pull_back(spec: DesignSpec, gains: Mapping[str, float],
     ev = evaluate(spec, at(lo))
     if not ev.feasible:
         return None, used + 1
-    # the constraint that stops the ray is active, though the bisection leaves it within
-    # _PULL_RTOL of the scale rather than within evaluate's activity tolerance
+    # the constraint that stops the ray is active (the bisection leaves it within _PULL_RTOL
+    # of the scale; a constraint that moves faster than the scale may sit a little farther)
     ev = replace(ev, constraints=tuple(
         replace(c, active=True) if c.name == binding else c for c in ev.constraints))
     return ev, used + 1

@@ -39,7 +39,7 @@ import numpy as np
 from ..errors import TeleopError
 from ..models.digital import period_text
 from .digital import accept_proposals, at_sample_period
-from .pareto import hypervolume
+from .pareto import hypervolume, knee
 from .result import Evaluation, Front, FrontPoint, FrontStatus
 from .spec import SENSE, DesignSpec
 from .values import objectives
@@ -83,6 +83,7 @@ def rate_front(
     points: int,
     progress: Callable[[float], None] | None = None,
     seconds: float = 0.0,
+    refine: bool = True,
 ) -> Front:
     """The front of stiffness against sample rate from the continuous counterpart's front
     ``proposed`` (module docstring).
@@ -103,6 +104,10 @@ def rate_front(
         Called with the fraction done (0 to 1).
     seconds
         Wall time already spent on ``proposed``, s (added to the front's).
+    refine
+        Add periods where the recommendation is decided (:func:`_refine`): around the knee,
+        and between the fastest kept period and the next faster one (where the stiffness
+        stops growing), so that the knee does not depend on ``points``.
 
     Returns
     -------
@@ -124,17 +129,27 @@ def rate_front(
                      seconds + time.perf_counter() - t0, extra)
     count = proposed.evaluations
     pulled = 0
-    found: list[FrontPoint] = []
-    for i, Ts in enumerate(periods):
-        at = at_sample_period(spec, float(Ts))
-        best, used, moved = _stiffest(at, proposed.points, evaluate)
+    tried: dict[float, FrontPoint | None] = {}
+
+    def level(Ts: float) -> None:
+        nonlocal count, pulled
+        best, used, moved = _stiffest(at_sample_period(spec, Ts), proposed.points, evaluate)
         count += used
         pulled += moved
-        if best is not None:
-            found.append(_point(best, float(Ts)))
+        tried[Ts] = None if best is None else _point(best, Ts)
+
+    for i, Ts in enumerate(periods):
+        level(float(Ts))
         if progress is not None:
-            progress((i + 1) / len(periods))
-    extra["digital"] = _account(len(proposed.points), periods, len(found), pulled)
+            progress(0.8 * (i + 1) / len(periods))
+    added = _refine(spec, tried, level, len(periods)) if refine and len(periods) > 1 else 0
+    if progress is not None:
+        progress(1.0)
+    found = [p for p in tried.values() if p is not None]
+    kept = _nondominated(found, spec.objectives)
+    extra["digital"] = _account(len(proposed.points), periods, len(found), pulled, added,
+                                len(found) - len(kept))
+    extra["refined_periods"] = added
     elapsed = seconds + time.perf_counter() - t0
     if not found:
         message = (f"the {proposed.method} method failed: none of the "
@@ -145,7 +160,7 @@ def rate_front(
                    f"shorter design.variables.Ts.low, or looser constraints)")
         return Front(proposed.method, tuple(spec.objectives), (), 0.0, reference,
                      FrontStatus.FAILED, message, count, elapsed, extra)
-    pts = _nondominated(found, spec.objectives)
+    pts = kept
     v = np.array([[p.objectives[o] for o in spec.objectives] for p in pts], float)
     hv = hypervolume(v, senses, np.asarray(reference, float))
     return Front(proposed.method, tuple(spec.objectives), pts, float(hv), reference,
@@ -209,9 +224,72 @@ def _point(ev: Evaluation, Ts: float) -> FrontPoint:
                       tuple(c.name for c in ev.constraints if c.active), sample_period=Ts)
 
 
-def _account(proposed: int, periods: np.ndarray, found: int, pulled: int) -> str:
-    return (f"{proposed} designs proposed on the continuous counterpart (stiffness against "
-            f"drag); at each of {len(periods)} sample periods from {period_text(periods[0])} "
-            f"to {period_text(periods[-1])} the stiffest the sampled-data loop accepts, pulled "
-            f"back along its ray where it fails ({pulled} pulled back): {found} periods with "
-            f"a design")
+_REFINE_RATIO = 1.01  # periods are refined until neighbours are within 1 % of each other
+_REFINE_MAX = 12  # at most this many periods added
+
+
+def _refine(spec: DesignSpec, tried: dict[float, FrontPoint | None],
+            level: Callable[[float], None], points: int) -> int:
+    """Add periods (geometric midpoints) where the recommendation is decided, until the knee
+    stays at the same period or neighbours are within :data:`_REFINE_RATIO`; at most
+    :data:`_REFINE_MAX`. Returns how many were added.
+
+    Two brackets are refined: around the knee (its neighbours on the front), and the
+    plateau's start, between the fastest period the front keeps and the next faster period
+    tried (whose design was no stiffer, or which had none): the front's fast end sets the
+    scale of the rate axis in which the knee is found, so it must not depend on the sampling
+    either. With no knee, the widest step between kept periods is halved instead."""
+    senses = [SENSE[o] for o in spec.objectives]
+    added = 0
+    last: float | None = None
+    while added < _REFINE_MAX:
+        kept = _nondominated([p for p in tried.values() if p is not None], spec.objectives)
+        if len(kept) < 2:
+            return added
+        periods = sorted(tried)
+        fast = min(float(p.sample_period) for p in kept)  # type: ignore[arg-type]
+        want: list[float] = []
+        faster = [t for t in periods if t < fast]
+        if faster and fast / faster[-1] > _REFINE_RATIO:
+            want.append(math.sqrt(fast * faster[-1]))
+        v = np.array([[p.objectives[o] for o in spec.objectives] for p in kept], float)
+        i = knee(v, senses)
+        if i is None:
+            # no knee among the kept points (too few to show the bend): the widest step
+            # between kept periods is halved
+            ks = sorted(float(p.sample_period) for p in kept)  # type: ignore[arg-type]
+            r, a, b = max((b / a, a, b) for a, b in zip(ks[:-1], ks[1:]))
+            if r > _REFINE_RATIO:
+                want.append(math.sqrt(a * b))
+        else:
+            Ts = float(kept[i].sample_period)  # type: ignore[arg-type]
+            if last is not None and abs(math.log(Ts / last)) < math.log(_REFINE_RATIO) \
+                    and not want:
+                return added
+            last = Ts
+            j = periods.index(Ts)
+            for nb in (periods[j - 1] if j > 0 else None,
+                       periods[j + 1] if j + 1 < len(periods) else None):
+                if nb is not None and max(nb, Ts) / min(nb, Ts) > _REFINE_RATIO:
+                    want.append(math.sqrt(nb * Ts))
+        want = [t for t in want if t not in tried]
+        if not want:
+            return added
+        for t in want[: _REFINE_MAX - added]:
+            level(t)
+            added += 1
+    return added
+
+
+def _account(proposed: int, periods: np.ndarray, found: int, pulled: int, added: int = 0,
+             dropped: int = 0) -> str:
+    more = f" and {added} added where the knee and the plateau lie" if added else ""
+    out = (f"{proposed} designs proposed on the continuous counterpart (stiffness against "
+           f"drag); at each of {len(periods)} sample periods from {period_text(periods[0])} "
+           f"to {period_text(periods[-1])}{more}, the stiffest the sampled-data loop accepts, "
+           f"pulled back along its ray where it fails ({pulled} pull-backs in all): {found} "
+           f"periods with a design")
+    if dropped:
+        out += (f", {dropped} of them dropped: no stiffer than a slower period's "
+                f"(the stiffness no longer grows with the rate there)")
+    return out
