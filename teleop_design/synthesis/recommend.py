@@ -452,10 +452,20 @@ class _Levels:
         from .front import pareto_front  # the methods are loaded on first use
 
         self.levels.append(float(level))
-        c = replace(self.spec.constraints, max_drag=float(level))
-        f = pareto_front(replace(self.spec, constraints=c), method=self.base.method, points=2,
-                         rng=self.rng, workers=self.workers)
-        self.evaluations += f.evaluations
+        warm = None
+        if self.base.method == "nlp" and self.spec.objectives[1] == "drag":
+            from .nlp import nlp_level
+
+            # the ε-level of the front's own formulation, warm from its neighbours
+            warm = nlp_level(self.spec, float(level))
+        if warm is not None:
+            f, count = warm
+        else:
+            c = replace(self.spec.constraints, max_drag=float(level))
+            f = pareto_front(replace(self.spec, constraints=c), method=self.base.method,
+                             points=2, rng=self.rng, workers=self.workers)
+            count = f.evaluations
+        self.evaluations += count
         if f.status is not FrontStatus.OK or not f.points:
             return False
         j = 1 - self.base.objectives.index("drag")

@@ -20,6 +20,6 @@ cases, solves, the active-set check), :mod:`.program` (the CasADi program and on
 
 from .point import NlpPoint, NlpStatus
 from .settings import NlpSettings
-from .sweep import nlp_front, nlp_point
+from .sweep import nlp_front, nlp_level, nlp_point
 
-__all__ = ["NlpStatus", "NlpPoint", "NlpSettings", "nlp_point", "nlp_front"]
+__all__ = ["NlpStatus", "NlpPoint", "NlpSettings", "nlp_point", "nlp_front", "nlp_level"]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import time
 from collections import OrderedDict
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -75,6 +76,7 @@ class _Formulation:
         self.evaluations = 0
         self.rounds = 0
         self.capacity: list[int] = []
+        self._solved: dict[tuple[Any, ...], _Solved] = {}  # solve() by its inputs
         self.ports: dict[str, _Port] = {}
         phi0 = self.phi(_start_vector(spec, None))
         for sc in spec.scenarios:
@@ -193,8 +195,29 @@ class _Formulation:
     def solve(self, state: _State, bound: float | None, which: int,
               keep: float | None = None) -> _Solved:
         """One IPOPT run from ``state`` (the ε-constraint applies only with ``which == 0``;
-        ``keep`` holds the first objective at least that good, for a lexicographic step)."""
-        state = _State(state.t.copy(), [list(r) for r in state.roots])
+        ``keep`` holds the first objective at least that good, for a lexicographic step).
+
+        A solve asked again from the same state (its values) with the same bounds, cases and
+        root slots (a pass of the sweep re-solving a level from the neighbour it was first
+        solved from) is the same deterministic IPOPT run: its result is returned again (a
+        copy) instead of run twice."""
+        key = self._solve_key(state, bound, which, keep)
+        hit = self._solved.get(key)
+        if hit is not None:
+            return replace(hit, state=_copy_state(hit.state))
+        out = self._solve(state, bound, which, keep)
+        self._solved[key] = replace(out, state=_copy_state(out.state))
+        return out
+
+    def _solve_key(self, state: _State, bound: float | None, which: int,
+                   keep: float | None) -> tuple[Any, ...]:
+        roots = tuple(tuple((r.s, np.asarray(r.v).tobytes()) for r in rs) for rs in state.roots)
+        return (np.asarray(state.t, float).tobytes(), roots, bound, which, keep,
+                len(self.cases), tuple(self.capacity))
+
+    def _solve(self, state: _State, bound: float | None, which: int,
+               keep: float | None) -> _Solved:
+        state = _copy_state(state)
         phi = self.phi(state.t)
         self._complete(state, phi)
         eps = bound if which == 0 else None
@@ -292,6 +315,11 @@ class _Formulation:
         port = self.ports[self.spec.scenarios[0].name]
         vals = _port_values(port, _port_unknowns(port, self.phi(t)))
         return {n: float(vals[n]) for n in self.spec.objectives}
+
+
+def _copy_state(state: _State) -> _State:
+    """A state whose root lists can be changed without changing ``state``'s."""
+    return _State(state.t.copy(), [list(r) for r in state.roots])
 
 
 def _port_needs(spec: DesignSpec, scenario: str) -> set[str]:

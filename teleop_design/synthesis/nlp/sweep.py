@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import replace
 from typing import Any, Literal
@@ -29,7 +30,7 @@ from .point import NlpPoint, NlpStatus, _Solved, _Warm
 from .settings import DEFAULT, NlpSettings
 from .variables import _start_vector
 
-__all__ = ["nlp_point", "nlp_front"]
+__all__ = ["nlp_point", "nlp_front", "nlp_level"]
 
 
 @with_single_blas_thread
@@ -194,7 +195,63 @@ def nlp_front(
                                 "cases": tuple(c.label for c in form.cases)}
     if progress is not None:
         progress(1.0)
+    _remember(spec, form, found)
     return _make_front(spec, form, found, t0, extra)
+
+
+# The last fronts' formulations and points, keyed by the problem (its identity: the entry
+# holds it, so the id cannot be reused while the entry lives): the knee's refinement
+# (:func:`nlp_level`) solves its levels in the front's own formulation, warm from the front's
+# points, instead of a new multistart sweep.
+_WARM_SIZE = 2
+_WARM: OrderedDict[int, tuple[DesignSpec, _Formulation, list[NlpPoint]]] = OrderedDict()
+
+
+def _remember(spec: DesignSpec, form: _Formulation, found: list[NlpPoint]) -> None:
+    _WARM[id(spec)] = (spec, form, [p for p in found if p.verified and isinstance(p.warm, _Warm)])
+    _WARM.move_to_end(id(spec))
+    while len(_WARM) > _WARM_SIZE:
+        _WARM.popitem(last=False)
+
+
+def nlp_level(spec: DesignSpec, bound: float) -> tuple[Front, int] | None:
+    """The best design with the second objective within ``bound`` (``<=``, ``>=`` where it
+    is maximised), solved in the formulation of the last :func:`nlp_front` of ``spec``
+    (the same object) warm from its two points nearest the bound on either side, the better
+    converged solve checked first (the other where it fails): ``(a front of that point,
+    evaluations)``, the front empty (status FAILED) where neither passes; ``None`` where no
+    front of ``spec`` is remembered.
+
+    A level of the front itself is solved the same way (:func:`nlp_front`, warm from the
+    end of its gap); the knee's refinement (:func:`~teleop_design.synthesis.recommend.
+    refine_front`) adds its levels so.
+    """
+    hit = _WARM.get(id(spec))
+    if hit is None or hit[0] is not spec or not hit[2]:
+        return None
+    t0 = time.perf_counter()
+    _, form, pts = hit
+    ev0 = form.evaluations
+    j0, j1 = spec.objectives
+    below = [p for p in pts if (p.objectives[j1] <= bound) == (SENSE[j1] == "min")]
+    above = [p for p in pts if p not in below]
+    near = [min(side, key=lambda p: abs(p.objectives[j1] - bound)) for side in (above, below)
+            if side]
+    sols = [form.solve(p.warm.state, float(bound), 0) for p in near]  # type: ignore[union-attr]
+    found: list[NlpPoint] = []
+    for sol in sorted((x for x in sols if x.converged), key=lambda x: _rank(spec, x)):
+        pt = form.check(sol, time.perf_counter(), form.evaluations)
+        if pt.verified:
+            found.append(pt)
+            pts.append(pt)
+            break
+    extra: dict[str, object] = {"level": float(bound), "solves": len(sols)}
+    if not found:
+        return (Front("nlp", spec.objectives, (), 0.0, reference_point(spec), FrontStatus.FAILED,
+                      "no warm-started solve of the level passed the check",
+                      form.evaluations - ev0, time.perf_counter() - t0, extra),
+                form.evaluations - ev0)
+    return _make_front(spec, form, found, t0, extra), form.evaluations - ev0
 
 
 def _check_settings(settings: object) -> None:
