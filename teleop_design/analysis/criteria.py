@@ -386,7 +386,8 @@ class ContactRange:
 
 @with_single_blas_thread
 def contact_range(
-    system: System | ClosedLoop, gains: Mapping[str, float] | None = None, *, Ke_max: float = 1e9
+    system: System | ClosedLoop, gains: Mapping[str, float] | None = None, *, Ke_max: float = 1e9,
+    roots: Any = None,
 ) -> ContactRange:
     """Stable intervals of the slave's environment stiffness ``Ke`` (its ``B6``, ``M6`` kept).
 
@@ -396,6 +397,12 @@ def contact_range(
     delay channel they are the exact crossings of the delay system
     (:func:`teleop_design.analysis.delay.delay_limits`) over ``[0, Ke_max]`` N/m. The load of
     an order-3 slave is fixed: ``Ke`` does not enter and the range is all or nothing.
+
+    ``roots``: the loop's rightmost roots at ``gains``
+    (:func:`~teleop_design.analysis.delay.delay_spectrum`, the model order of them), where
+    the caller has them. Where the system's own ``Ke`` is 0 they are the roots at the
+    range's lower end: its stability and the crossing sweep's fine frequencies are read from
+    them instead of computed again (the same range). Otherwise they are not used.
 
     Raises
     ------
@@ -429,7 +436,13 @@ def contact_range(
                 "the exact delay is too long for the loop's rates at every Ke: the contact "
                 "range cannot be searched"
             )
-        lim = delay_limits(ploop, vary, 0.0, top)
+        known = roots0 = None
+        if roots is not None and ploop.gains.get(vary) == 0.0:
+            # the system's own loop is the free one (Ke = 0): its certified roots decide the
+            # first interval and place the sweep's fine frequencies
+            known = (0.0, bool(roots.spectral_abscissa < 0))
+            roots0 = roots.roots
+        lim = delay_limits(ploop, vary, 0.0, top, known=known, roots0=roots0)
     else:
         top = np.inf
         lim = stability_limits(path_along(system, gains or {}, vary), 0.0, np.inf)

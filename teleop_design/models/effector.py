@@ -20,6 +20,7 @@ sensor), ``F`` (force sensor) and ``x5``, ``v5`` (load position and velocity).
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from typing import Literal
 
 import numpy as np
@@ -71,6 +72,14 @@ def effector_plant(params: Params, order: int = 5) -> Block:
         the range float64 computes with (``[1e-100, 1e100]`` in SI units; for instance
         ``G = 1e-300``, whose ``Jm·G²`` underflows to zero). ``key`` names the parameter.
     """
+    key = (params, type(order), order)
+    try:
+        hit = _PLANTS.get(key)
+    except TypeError:  # an unhashable value: built (and refused) below
+        key, hit = None, None
+    if hit is not None:
+        _PLANTS.move_to_end(key)
+        return hit
     try:
         with np.errstate(all="ignore"):  # overflow and underflow are refused just below
             block = _build(params, order)
@@ -78,7 +87,23 @@ def effector_plant(params: Params, order: int = 5) -> Block:
         block = None
     if block is None or not _representable(block, params):
         raise _range_error(params, order)
+    if key is not None:
+        for a in (block.A, block.B, block.C, block.D, block.E):
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)  # shared from here on
+        _PLANTS[key] = block
+        while len(_PLANTS) > _PLANTS_SIZE:
+            _PLANTS.popitem(last=False)
     return block
+
+
+# The last plants built, by their parameters (a frozen Params, compared by value) and order:
+# every closed loop of a design rebuilds both sides' plants (a system validates its devices
+# by building them, a loop builds them again, a parameter path at three values of Ke), from
+# a handful of parameter sets. A plant is a deterministic function of them, so a remembered
+# one is what a new build gives; its arrays are read-only, as it is shared.
+_PLANTS_SIZE = 256
+_PLANTS: OrderedDict[tuple[object, ...], Block] = OrderedDict()
 
 
 def _build(params: Params, order: int) -> Block:

@@ -166,7 +166,7 @@ def _scenario(
         out.append(_cv("delay_max", _delay_range(system, gains, c.delay_max) if stable else 0.0,
                        c.delay_max, ">=", "s"))
     if c.Ke_max is not None:
-        out.append(_cv("Ke_max", _contact(system, gains, c.Ke_max, keep) if stable else 0.0,
+        out.append(_cv("Ke_max", _contact(system, gains, c.Ke_max, keep, roots) if stable else 0.0,
                        c.Ke_max, ">=", "N/m", searched_to=_CONTACT_SEARCH * c.Ke_max))
     if c.max_drag is not None or c.max_mass is not None:
         z = free_space_impedance(system, gains)
@@ -273,9 +273,11 @@ def _delay_range(system: Teleoperator, gains: Mapping[str, float], t_max: float)
 
 
 def _contact(system: System, gains: Mapping[str, float], ke_max: float,
-             keep: dict[str, Any] | None = None) -> float:
-    """The smallest destabilizing Ke (N/m), searched to twice ``ke_max`` (``inf`` beyond)."""
-    cr = contact_range(system, gains, Ke_max=_CONTACT_SEARCH * ke_max)
+             keep: dict[str, Any] | None = None, roots: Any = None) -> float:
+    """The smallest destabilizing Ke (N/m), searched to twice ``ke_max`` (``inf`` beyond);
+    ``roots``: the loop's, already computed (:func:`contact_range` reads them where they
+    are the free-space loop's)."""
+    cr = contact_range(system, gains, Ke_max=_CONTACT_SEARCH * ke_max, roots=roots)
     if keep is not None:
         keep["contact"] = (_CONTACT_SEARCH * ke_max, cr)
     return math.inf if cr.critical_Ke is None else float(cr.critical_Ke)

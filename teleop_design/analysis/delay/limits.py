@@ -71,6 +71,7 @@ def delay_limits(
     *,
     gains: Mapping[str, float] | None = None,
     known: tuple[float, bool] | None = None,
+    roots0: CArray | None = None,
 ) -> StabilityLimits:
     """Exact crossings of the delay system along a gain in ``[low, high]``, and the stable
     intervals between them.
@@ -96,7 +97,13 @@ def delay_limits(
     known
         ``(k, stable)``: the loop's stability at one gain ``k``, established by the caller
         from its own certified roots (the margins: the nominal gains); the interval that
-        holds ``k`` strictly inside takes it instead of a root computation.
+        holds ``k`` strictly inside, or at its end where that end is ``low`` or ``high``
+        (a loop stable at ``k`` has no root on the axis there, so ``k`` is no crossing),
+        takes it instead of a root computation.
+    roots0
+        The rightmost roots (rad/s) of the loop at a value 0 of the varied gain, where the
+        caller has them (the free-space loop of a contact range): they place the fine
+        frequencies of the crossing sweep instead of a root computation of their own.
 
     Raises
     ------
@@ -104,7 +111,8 @@ def delay_limits(
         An unknown gain, an empty or unbounded range, or a gain that changes the loop's
         algebraic part (the second-order effector's force gain).
     """
-    names, (A0, A1, terms0, terms1), rated = _crossings(system, vary, low, high, gains, True)
+    names, (A0, A1, terms0, terms1), rated = _crossings(system, vary, low, high, gains, True,
+                                                        roots0)
     found = [c for c, _ in rated]
     bounds = sorted({low, high, *(c.gain for c in found)})
     into_above = {c.gain for c, sure in rated if sure and c.direction == "unstable"}
@@ -113,7 +121,8 @@ def delay_limits(
     for a, b in zip(bounds[:-1], bounds[1:]):
         if a in into_above or b in into_below:
             continue  # a root just crossed into the right half-plane: unstable throughout
-        if known is not None and a < known[0] < b:
+        if known is not None and (a < known[0] < b or known[0] == a == low
+                                  or known[0] == b == high):
             stable = bool(known[1])
         else:
             k = 0.5 * (a + b)
@@ -164,7 +173,7 @@ def gain_crossings(
 
 def _crossings(
     system: System | ClosedLoop, vary: str | Sequence[str], low: float, high: float,
-    gains: Mapping[str, float] | None, rated: bool = False,
+    gains: Mapping[str, float] | None, rated: bool = False, roots0: CArray | None = None,
 ) -> tuple[list[str], tuple[Array, Array, list[tuple[float, Array]], list[tuple[float, Array]]],
            list[Any]]:
     """The checks of :func:`delay_limits`, the loop in standard affine form and its
@@ -180,7 +189,7 @@ def _crossings(
     affine = _standard_affine(loop, names)
     for k in (low, high):
         _check_at(*affine, k, f"at {' = '.join(names)} = {k:.4g} the loop has")
-    found = _gain_crossings(*affine, low, high)
+    found = _gain_crossings(*affine, low, high, roots0)
     return names, affine, found if rated else [c for c, _ in found]
 
 
@@ -307,12 +316,15 @@ def _standard_affine(
 
 
 def _gain_crossings(
-    A0: Array, A1: Array, terms0: Terms, terms1: Terms, low: float, high: float
+    A0: Array, A1: Array, terms0: Terms, terms1: Terms, low: float, high: float,
+    roots0: CArray | None = None,
 ) -> list[tuple[Crossing, bool]]:
     """The crossings in ``[low, high]``, sorted by gain then frequency, each with whether it
     is transversal: a simple root (the second smallest singular value of ``M(jω)`` above
     ``1e-6`` of the largest) whose real part moves with the gain at a rate of at least
-    ``1e-6`` of the rate of the root itself, so that its direction is decided."""
+    ``1e-6`` of the rate of the root itself, so that its direction is decided. ``roots0``:
+    the rightmost roots at gain 0 if known (the sweep's fine frequencies; a balancing is a
+    similarity, so they are the balanced loop's too)."""
     K = max(abs(low), abs(high))
     A0b, tb, _ = _balance(A0, list(terms0) + [(0.0, A1)] + list(terms1))
     nt = len(terms0)
@@ -332,7 +344,8 @@ def _gain_crossings(
     feats = np.r_[
         np.linalg.eigvals(A0b),
         np.linalg.eigvals(A0b + sum((M for _, M in terms0b), np.zeros_like(A0b))),
-        characteristic_roots(A0b, terms0b, count=A0b.shape[0], max_nodes=60).roots,
+        characteristic_roots(A0b, terms0b, count=A0b.shape[0], max_nodes=60).roots
+        if roots0 is None else np.asarray(roots0, complex),
     ]
 
     def at(k: float) -> tuple[Array, list[tuple[float, Array]]]:
