@@ -265,40 +265,49 @@ def _blocks(law: PiecewiseAffineInputs, Phi: Array, GB: Array, Gam: Array, r,  #
         return mats[mode]
 
     steps = np.arange(L)
+    # a whole number of steps of delay reads the history at a sample (no interpolation)
+    whole = [float(lag).is_integer() for lag in lags]
+    v = np.empty((L, q))
     k0 = 0
     while True:
-        zk = C @ x[k0]
-        mode = 0 if law.mode is None else int(law.mode(zk[None, :])[0])
+        if law.mode is None:
+            mode = 0
+        else:
+            mode = int(law.mode((C @ x[k0])[None, :])[0])
         j = min(L, K - 1 - k0)
         if j == 0:
+            zk = C @ x[k0]
             w[k0] = law.reference[k0] + law.gains[mode] @ zk + law.offsets[mode]
-            z[k0] = C @ x[k0]
+            z[k0] = zk
             return
         ks = k0 + steps[:j]
-        v = np.empty((j, q))
-        v[:, :mdim] = law.reference[ks] + law.offsets[mode]
+        vj = v[:j]
+        vj[:, :mdim] = law.reference[k0:k0 + j] + law.offsets[mode]
         col = mdim
-        for lag, h in zip(lags, hist):
-            pos = ks - lag
-            i = np.floor(np.maximum(pos, 0.0)).astype(int)
-            f = np.where(pos <= 0, 0.0, pos - i)
-            past = (1.0 - f)[:, None] * h[i] + f[:, None] * h[np.minimum(i + 1, ks)]
-            v[:, col:col + h.shape[1]] = past
+        for lag, h, exact in zip(lags, hist, whole):
+            if exact:
+                past = h[np.maximum(ks - int(lag), 0)]
+            else:
+                pos = ks - lag
+                i = np.floor(np.maximum(pos, 0.0)).astype(int)
+                f = np.where(pos <= 0, 0.0, pos - i)
+                past = (1.0 - f)[:, None] * h[i] + f[:, None] * h[np.minimum(i + 1, ks)]
+            vj[:, col:col + h.shape[1]] = past
             col += h.shape[1]
         P, T = block_mats(mode)
-        X = (P[:j * n] @ x[k0] + T[:j * n, :j * q] @ v.ravel()).reshape(j, n)
-        xs = np.vstack((x[k0][None, :], X[:-1]))  # states at the block's steps
-        zs = xs @ C.T
+        X = (P[:j * n] @ x[k0] + T[:j * n, :j * q] @ vj.ravel()).reshape(j, n)
+        # the states at the block's steps are x[k0] and X[:-1]: written in place (a row past
+        # a mode change is overwritten by the next block, which starts there)
+        x[k0 + 1:k0 + j + 1] = X
+        zs = x[k0:k0 + j] @ C.T
         if law.mode is not None and j > 1:
             # the law's mode at each step of the block, its outputs computed as above
             wrong = np.flatnonzero(law.mode(zs[1:]) != mode)
             if wrong.size:
                 j = int(wrong[0]) + 1  # steps k0..k0+j-1 keep the mode; restart at k0+j
-                X, xs, zs = X[:j], xs[:j], zs[:j]
-        ws = law.reference[k0:k0 + j] + zs @ law.gains[mode].T + law.offsets[mode]
-        w[k0:k0 + j] = ws
+                X, zs = X[:j], zs[:j]
+        w[k0:k0 + j] = law.reference[k0:k0 + j] + zs @ law.gains[mode].T + law.offsets[mode]
         z[k0:k0 + j] = zs
-        x[k0 + 1:k0 + j + 1] = X
         for V, h in zip(rows, hist):
             h[k0 + 1:k0 + j + 1] = X @ V.T
         k0 += j
