@@ -309,9 +309,12 @@ def refine_front(
 ) -> Front:
     """``front`` with points added where its recommendation lies, until it stops moving.
 
-    Each added point is the stiffest design with a slew drag of at most a level ``L``: the
-    best end of :func:`~teleop_design.synthesis.front.pareto_front` (same method, two points) on
-    ``spec`` with the constraint ``max_drag = L`` (the point keeps ``spec``'s own constraints).
+    Each added point is the stiffest design with a slew drag of at most a level ``L``: on an
+    ``nlp`` front of drag as its second objective, one more ε-level of that front's sweep
+    (:func:`~teleop_design.synthesis.nlp.nlp_level`, warm from the front's neighbours of
+    ``L``); otherwise, or where it finds none, the best end of
+    :func:`~teleop_design.synthesis.front.pareto_front` (same method, two points) on ``spec``
+    with the constraint ``max_drag = L`` (the point keeps ``spec``'s own constraints).
     With ``max_drag`` the one level is ``max_drag`` itself (where the front's drag range
     holds it and no point is within ``tolerance`` below). Otherwise the knee is searched
     along the drag (``docs/knee.md``): from the point farthest from the chord on the ideal
@@ -460,12 +463,13 @@ class _Levels:
             warm = nlp_level(self.spec, float(level))
         if warm is not None:
             f, count = warm
-        else:
+            self.evaluations += count
+        if warm is None or not f.points:
+            # no front to warm start from, or no warm solve passed: a sweep of its own
             c = replace(self.spec.constraints, max_drag=float(level))
             f = pareto_front(replace(self.spec, constraints=c), method=self.base.method,
                              points=2, rng=self.rng, workers=self.workers)
-            count = f.evaluations
-        self.evaluations += count
+            self.evaluations += f.evaluations
         if f.status is not FrontStatus.OK or not f.points:
             return False
         j = 1 - self.base.objectives.index("drag")
