@@ -42,9 +42,13 @@ Array = NDArray[np.float64]
 InputLaw = Callable[[float, Array], Array]
 
 BLOCK_STEPS = 64
-"""Most steps advanced by one block product (fewer where the shortest delay is shorter): a
-block costs ``(L n)·(L q)`` multiply-adds, so its cost per step grows with ``L`` while the
-Python overhead per step falls as ``1/L``; 64 is near the least total at ``n = 10``."""
+"""Most steps advanced by one block (fewer where the shortest delay is shorter): the delayed
+inputs of a block are read from the history at its start, so a block is at most the shortest
+delay long; the Python overhead per step falls as ``1/L``."""
+SUB_STEPS = 16
+"""Steps of one sub-block product within a block: a sub-block costs ``(S n)·(S q)``
+multiply-adds for its inputs and ``(S n)·n`` for its start, so 16 keeps the matrices in cache
+at ``n = 10`` while a 64-step block takes four of them."""
 
 
 @dataclass(frozen=True)
@@ -246,28 +250,36 @@ def _blocks(law: PiecewiseAffineInputs, Phi: Array, GB: Array, Gam: Array, r,  #
     hist = [x @ V.T for V in rows]  # filled as the blocks advance
     mats: dict[int, tuple[Array, Array]] = {}
 
+    # A block of L steps is advanced in sub-blocks of S: the inputs' part of every sub-block
+    # in one product (their inputs are all known at the block's start), then the sub-blocks
+    # in turn from the state each ends at. The same recurrence as one (L n)·(L q) product,
+    # with a Toeplitz matrix S/L the size (and no L-wide matrix read per block).
+    S = min(SUB_STEPS, L)
+    nsub_max = -(-L // S)
+
     def block_mats(mode: int) -> tuple[Array, Array]:
         if mode not in mats:
             Pm = Phi + GB @ law.gains[mode] @ C
-            P = np.empty((L, n, n))
-            H = np.empty((L, n, q))
+            P = np.empty((S, n, n))
+            H = np.empty((S, n, q))
             Pk, Hk = np.eye(n), Bu
-            for j in range(L):
+            for j in range(S):
                 H[j] = Hk
                 Pk = Pm @ Pk
                 P[j] = Pk
                 Hk = Pm @ Hk
-            T = np.zeros((L, n, L, q))
-            for j in range(L):
+            T = np.zeros((S, n, S, q))
+            for j in range(S):
                 for i in range(j + 1):
                     T[j, :, i, :] = H[j - i]
-            mats[mode] = (P.reshape(L * n, n), T.reshape(L * n, L * q))
+            mats[mode] = (P.reshape(S * n, n), T.reshape(S * n, S * q))
         return mats[mode]
 
     steps = np.arange(L)
     # a whole number of steps of delay reads the history at a sample (no interpolation)
     whole = [float(lag).is_integer() for lag in lags]
-    v = np.empty((L, q))
+    v = np.zeros((nsub_max * S, q))  # the block's known inputs; rows past j are zero
+    Xbuf = np.empty((nsub_max * S, n))
     k0 = 0
     while True:
         if law.mode is None:
@@ -295,7 +307,14 @@ def _blocks(law: PiecewiseAffineInputs, Phi: Array, GB: Array, Gam: Array, r,  #
             vj[:, col:col + h.shape[1]] = past
             col += h.shape[1]
         P, T = block_mats(mode)
-        X = (P[:j * n] @ x[k0] + T[:j * n, :j * q] @ vj.ravel()).reshape(j, n)
+        nsub = -(-j // S)
+        v[j:nsub * S] = 0.0  # (a causal block: zero inputs past j change no state up to j)
+        forced = T @ v[:nsub * S].reshape(nsub, S * q).T  # (S n, nsub)
+        xc = x[k0]
+        for b in range(nsub):
+            Xbuf[b * S:(b + 1) * S] = (P @ xc + forced[:, b]).reshape(S, n)
+            xc = Xbuf[(b + 1) * S - 1]
+        X = Xbuf[:j]
         # the states at the block's steps are x[k0] and X[:-1]: written in place (a row past
         # a mode change is overwritten by the next block, which starts there)
         x[k0 + 1:k0 + j + 1] = X
