@@ -501,6 +501,43 @@ def test_contact_range_with_exact_delay_brackets(ref):
             assert (ref.spectral_abscissa(s.A) < 0) == inside
 
 
+@pytest.mark.parametrize(("T", "g"), [
+    (1e-5, {"master.Kp": 22790.0, "slave.Kp": 1e4}),  # unstable in free space, crossings
+    (2e-3, {"master.Kp": 2430.9, "slave.Kp": 2430.9,  # the default problem's knee: stable,
+            "master.Kf": 0.00346, "slave.Kf": 0.00346}),  # no crossing up to 2e5 N/m
+])
+def test_contact_range_reads_the_free_loops_roots(ref, T, g):
+    """Given the loop's own roots at Ke = 0 (what evaluate() has computed), the range takes
+    the first interval's stability and the sweep's fine frequencies from them: the same
+    crossings and intervals as computed without them, the gains to 1e-7 relative (each is
+    refined to a backward error of 1e-9; 1e-7 is far above that and far below any physical
+    meaning), and each crossing confirmed by a Padé [8/8] model of the delay on both sides
+    (python-control, eigenvalues; at 10 µs the model is exact to far below 1e-5 of a gain)."""
+    from teleop_design.analysis.delay import delay_spectrum
+
+    t = Teleoperator(to_slave=Channel("delay", T), to_master=Channel("delay", T))
+    loop = t.closed_loop(g)
+    roots = delay_spectrum(loop, count=loop.n_dynamic)
+    cr = contact_range(t, g, Ke_max=2e5, roots=roots)
+    plain = contact_range(t, g, Ke_max=2e5)
+    assert len(cr.crossings) == len(plain.crossings)
+    for a, b in zip(cr.crossings, plain.crossings):
+        assert a.direction == b.direction
+        assert math.isclose(a.gain, b.gain, rel_tol=1e-7)
+    assert len(cr.stable_intervals) == len(plain.stable_intervals)
+    for a, b in zip(cr.stable_intervals, plain.stable_intervals):
+        assert np.allclose(a, b, rtol=1e-7, atol=0.0)
+    assert (cr.critical_Ke is None) == (plain.critical_Ke is None)
+    assert (roots.spectral_abscissa < 0) == (cr.critical_Ke != 0.0)
+    p = preset()
+    for c in cr.crossings:
+        for f in (1 - 1e-5, 1 + 1e-5):
+            s = ref.teleop_loop(p, p.replace(Ke=c.gain * f), (5, 5), g,
+                                to_slave=("pade", T, 8), to_master=("pade", T, 8))
+            inside = any(a < c.gain * f < b for a, b in cr.stable_intervals)
+            assert (ref.spectral_abscissa(s.A) < 0) == inside
+
+
 # --------------------------------------------------------------------------- invariance
 
 

@@ -580,3 +580,18 @@ def test_as_loop_is_the_one_normaliser():
                        tuple((d.tau, d.matrix) for d in loop.delayed), loop.gains,
                        loop.states, loop.inputs, loop.outputs, loop.n_dynamic)
     assert all(d.channels == () for d in plain.delayed)
+
+
+def test_a_remembered_plant_is_shared_read_only() -> None:
+    # effector_plant remembers plants by their parameters: a second equal Params (built
+    # apart) gets equal matrices, and they cannot be changed in place (which would change
+    # every loop built from them)
+    from teleop_design.models.effector import effector_plant
+    from teleop_design.params import preset
+
+    a = effector_plant(preset().replace(M6=0.5), 5)
+    b = effector_plant(preset().replace(M6=0.5), 5)
+    for x, y in zip((a.E, a.A, a.B, a.C, a.D), (b.E, b.A, b.B, b.C, b.D)):
+        assert np.array_equal(x, y)
+        with pytest.raises(ValueError):
+            x[0, 0] = 1.0
