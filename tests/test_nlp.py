@@ -146,6 +146,34 @@ def test_warm_started_levels_equal_cold_starts(default_spec):
         prev = warm
 
 
+def test_a_warm_level_of_the_front_equals_a_multistart_sweep_within_the_drag(default_spec):
+    """The knee's refinement adds a level as one more ε-level of the front's own sweep, warm
+    from the front's points either side (nlp_level); the reference is a sweep of its own:
+    the stiffer end of a two-point multistart front of the problem with max_drag = L. The
+    same design to REL_SAME (two solves of one level; max_drag's back-off of 1e-7 is far
+    inside it)."""
+    from teleop_design.synthesis.front import pareto_front
+    from teleop_design.synthesis.nlp import nlp_level
+
+    front = nlp_front(default_spec, 4)
+    drags = sorted(p.objectives["drag"] for p in front.points)
+    level = 0.5 * (drags[1] + drags[2])
+    got = nlp_level(default_spec, level, front.points)
+    assert got is not None
+    warm, count = got
+    assert warm.status is FrontStatus.OK and len(warm.points) == 1 and count > 0
+    c = replace(default_spec.constraints, max_drag=level)
+    ref = pareto_front(replace(default_spec, constraints=c), method="nlp", points=2)
+    best = max(ref.points, key=lambda p: p.objectives["intersystem_stiffness"])
+    for n in default_spec.objectives:
+        assert warm.points[0].objectives[n] == pytest.approx(best.objectives[n], rel=REL_SAME)
+    # within the level to IPOPT's constraint tolerance (1e-9 on the scaled bound, the exact
+    # drag against the NLP's own formula adding rounding): 1e-8 relative
+    assert warm.points[0].objectives["drag"] <= level * (1 + 1e-8)
+    # a front none of whose points the sweep computed has nothing to start from
+    assert nlp_level(default_spec, level, ref.points) is None
+
+
 def test_no_feasible_neighbour_dominates_a_front_point(default_spec, default_front):
     """Local optimality, checked by evaluate alone: around an interior front point, no
     design a little way off in the variables is feasible and better in both objectives."""

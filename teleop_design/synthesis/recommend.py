@@ -460,7 +460,7 @@ class _Levels:
             from .nlp import nlp_level
 
             # the ε-level of the front's own formulation, warm from its neighbours
-            warm = nlp_level(self.spec, float(level))
+            warm = nlp_level(self.spec, float(level), self.points)
         if warm is not None:
             f, count = warm
             self.evaluations += count

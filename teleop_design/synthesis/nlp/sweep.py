@@ -214,13 +214,15 @@ def _remember(spec: DesignSpec, form: _Formulation, found: list[NlpPoint]) -> No
         _WARM.popitem(last=False)
 
 
-def nlp_level(spec: DesignSpec, bound: float) -> tuple[Front, int] | None:
+def nlp_level(spec: DesignSpec, bound: float,
+              points: Sequence[Any] | None = None) -> tuple[Front, int] | None:
     """The best design with the second objective within ``bound`` (``<=``, ``>=`` where it
     is maximised), solved in the formulation of the last :func:`nlp_front` of ``spec``
     (the same object) warm from its two points nearest the bound on either side, the better
     converged solve checked first (the other where it fails): ``(a front of that point,
     evaluations)``, the front empty (status FAILED) where neither passes; ``None`` where no
-    front of ``spec`` is remembered.
+    front of ``spec`` is remembered. ``points`` (front points, by their gains): warm start
+    only from those of them the sweep computed (``None`` where it computed none of them).
 
     A level of the front itself is solved the same way (:func:`nlp_front`, warm from the
     end of its gap); the knee's refinement (:func:`~teleop_design.synthesis.recommend.
@@ -231,6 +233,11 @@ def nlp_level(spec: DesignSpec, bound: float) -> tuple[Front, int] | None:
         return None
     t0 = time.perf_counter()
     _, form, pts = hit
+    if points is not None:
+        wanted = {_key(p.gains) for p in points}
+        pts = [p for p in pts if _key(p.gains) in wanted]
+        if not pts:
+            return None
     ev0 = form.evaluations
     j0, j1 = spec.objectives
     below = [p for p in pts if (p.objectives[j1] <= bound) == (SENSE[j1] == "min")]
@@ -243,7 +250,7 @@ def nlp_level(spec: DesignSpec, bound: float) -> tuple[Front, int] | None:
         pt = form.check(sol, time.perf_counter(), form.evaluations)
         if pt.verified:
             found.append(pt)
-            pts.append(pt)
+            hit[2].append(pt)  # a later level may start from it
             break
     extra: dict[str, object] = {"level": float(bound), "solves": len(sols)}
     if not found:
