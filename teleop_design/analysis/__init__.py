@@ -1,4 +1,4 @@
 """Analyses of a closed loop: poles, root loci and exact stability limits."""
 
-# the digital implementations (the sampled package) are imported on the first digital
-# analysis and register themselves then (_dispatch.py)
+# the digital implementations register themselves for the generic analyses (_dispatch.py)
+from . import sampled  # noqa: E402, F401

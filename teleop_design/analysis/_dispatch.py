@@ -3,8 +3,8 @@
 The generic analyses (``spectrum``, ``margins``, ``criteria``, ...) take a system with a
 digital controller and hand it to :mod:`teleop_design.analysis.sampled`, which builds on
 their result types and helpers. So that this does not make an import circle, the sampled
-package registers its implementations here when it is imported (by :func:`digital`, on the
-first lookup, if nothing imported it before) and the generic analyses look them up by name.
+package registers its implementations here (it is imported by ``analysis/__init__.py``, so
+they are registered before any analysis runs) and the generic analyses look them up by name.
 """
 
 from __future__ import annotations
@@ -23,10 +23,7 @@ def register(**implementations: Callable[..., Any]) -> None:
 
 
 def digital(name: str) -> Callable[..., Any]:
-    """The digital implementation registered as ``name`` (the sampled package imported, and
-    so registered, on the first digital analysis: a continuous job never loads it)."""
-    if name not in _DIGITAL:
-        from . import sampled  # noqa: F401  (registers its implementations)
+    """The digital implementation registered as ``name``."""
     return _DIGITAL[name]
 
 
