@@ -46,13 +46,15 @@ def front(spec):
     return pareto_front(spec)
 
 
-def _transition_by_hand(system: Teleoperator, gains: dict[str, float]) -> np.ndarray:
+def _transition_by_hand(system: Teleoperator, gains: dict[str, float],
+                        Ts: float = TS) -> np.ndarray:
     """``ξ_{k+1} = F ξ_k`` with ``ξ = [x_k; u_{k−1}; positions_{k−1}]``: the plant by
-    ``control.c2d`` (ZOH), ``u_k = K (y_k)`` with each velocity the backward difference of its
-    position, and the force sensor reading the command held before ``t_k``."""
+    ``control.c2d`` (ZOH) at ``Ts``, ``u_k = K (y_k)`` with each velocity the backward
+    difference of its position, no computation delay, and the force sensor reading the
+    command held before ``t_k`` (also used by test_digital_rate.py)."""
     plant = system.loop_plant()
     n, m = plant.Bu.shape
-    d = control.c2d(control.ss(plant.A, plant.Bu, np.eye(n), np.zeros((n, m))), TS, "zoh")
+    d = control.c2d(control.ss(plant.A, plant.Bu, np.eye(n), np.zeros((n, m))), Ts, "zoh")
     Phi, Gam = np.asarray(d.A), np.asarray(d.B)
     K = sum(g * plant.structure[k] for k, g in gains.items())
     pos = sorted(set(plant.velocity_rows.values()))
@@ -63,7 +65,7 @@ def _transition_by_hand(system: Teleoperator, gains: dict[str, float]) -> np.nda
     Y[:, :n] = plant.Cy
     Y[:, n:n + m] = plant.Dyu
     for v, p in plant.velocity_rows.items():
-        Y[v] = (Y[p] - np.eye(N)[n + m + pos.index(p)]) / TS
+        Y[v] = (Y[p] - np.eye(N)[n + m + pos.index(p)]) / Ts
     U = K @ Y  # u_k
     F = np.zeros((N, N))
     F[:n, :n] = Phi

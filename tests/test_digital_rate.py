@@ -11,9 +11,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import control
 import numpy as np
 import pytest
+
+# the hand-built discretization (c2d and the law added as matrices), shared with the fixed-rate
+# design's tests
+from test_digital_design import _transition_by_hand
 
 from teleop_design import (
     Constraints,
@@ -53,33 +56,6 @@ def spec() -> DesignSpec:
 @pytest.fixture(scope="module")
 def front(spec):
     return pareto_front(spec)
-
-
-def _transition_by_hand(system: Teleoperator, gains: dict[str, float], Ts: float) -> np.ndarray:
-    """``ξ_{k+1} = F ξ_k``, ``ξ = [x_k; u_{k−1}; positions_{k−1}]``: the plant by
-    ``control.c2d`` (ZOH) at ``Ts``, ``u_k = K y_k`` with each velocity the backward
-    difference of its position, no computation delay."""
-    plant = system.loop_plant()
-    n, m = plant.Bu.shape
-    d = control.c2d(control.ss(plant.A, plant.Bu, np.eye(n), np.zeros((n, m))), Ts, "zoh")
-    Phi, Gam = np.asarray(d.A), np.asarray(d.B)
-    K = sum(g * plant.structure[k] for k, g in gains.items())
-    pos = sorted(set(plant.velocity_rows.values()))
-    npos = len(pos)
-    N = n + m + npos
-    Y = np.zeros((plant.Cy.shape[0], N))
-    Y[:, :n] = plant.Cy
-    Y[:, n:n + m] = plant.Dyu
-    for v, p in plant.velocity_rows.items():
-        Y[v] = (Y[p] - np.eye(N)[n + m + pos.index(p)]) / Ts
-    U = K @ Y
-    F = np.zeros((N, N))
-    F[:n, :n] = Phi
-    F[:n] += Gam @ U
-    F[n:n + m] = U
-    for i, p in enumerate(pos):
-        F[n + m + i] = np.r_[plant.Cy[p], plant.Dyu[p], np.zeros(npos)]
-    return F
 
 
 def _rho(Ts: float, kp: float) -> float:
