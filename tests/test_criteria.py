@@ -484,6 +484,19 @@ def test_contact_range_none_and_order3():
     assert cr.stable_intervals == ((0.0, math.inf),) and cr.crossings == ()
 
 
+def _crossings_confirmed_by_pade(ref, cr, g: dict[str, float], T: float) -> None:
+    """Each crossing of ``cr`` changes the stability of a Padé [8/8] model of the delay ``T``
+    on both sides (python-control, eigenvalues) just where the range says: stable just inside
+    a stable interval, unstable just outside (1e-5 relative either side)."""
+    p = preset()
+    for c in cr.crossings:
+        for f in (1 - 1e-5, 1 + 1e-5):
+            s = ref.teleop_loop(p, p.replace(Ke=c.gain * f), (5, 5), g,
+                                to_slave=("pade", T, 8), to_master=("pade", T, 8))
+            inside = any(a < c.gain * f < b for a, b in cr.stable_intervals)
+            assert (ref.spectral_abscissa(s.A) < 0) == inside
+
+
 def test_contact_range_with_exact_delay_brackets(ref):
     """With a pure delay the range comes from the delay system's crossings (delay_limits);
     checked against a Padé [8/8] model of the 10 µs delay (python-control, eigenvalues)."""
@@ -492,13 +505,7 @@ def test_contact_range_with_exact_delay_brackets(ref):
     t = Teleoperator(to_slave=Channel("delay", T), to_master=Channel("delay", T))
     cr = contact_range(t, g)
     assert cr.searched_to == 1e9
-    p = preset()
-    for c in cr.crossings:
-        for f in (1 - 1e-5, 1 + 1e-5):
-            s = ref.teleop_loop(p, p.replace(Ke=c.gain * f), (5, 5), g,
-                                to_slave=("pade", T, 8), to_master=("pade", T, 8))
-            inside = any(a < c.gain * f < b for a, b in cr.stable_intervals)
-            assert (ref.spectral_abscissa(s.A) < 0) == inside
+    _crossings_confirmed_by_pade(ref, cr, g, T)
 
 
 @pytest.mark.parametrize(("T", "g"), [
@@ -529,13 +536,7 @@ def test_contact_range_reads_the_free_loops_roots(ref, T, g):
         assert np.allclose(a, b, rtol=1e-7, atol=0.0)
     assert (cr.critical_Ke is None) == (plain.critical_Ke is None)
     assert (roots.spectral_abscissa < 0) == (cr.critical_Ke != 0.0)
-    p = preset()
-    for c in cr.crossings:
-        for f in (1 - 1e-5, 1 + 1e-5):
-            s = ref.teleop_loop(p, p.replace(Ke=c.gain * f), (5, 5), g,
-                                to_slave=("pade", T, 8), to_master=("pade", T, 8))
-            inside = any(a < c.gain * f < b for a, b in cr.stable_intervals)
-            assert (ref.spectral_abscissa(s.A) < 0) == inside
+    _crossings_confirmed_by_pade(ref, cr, g, T)
 
 
 # --------------------------------------------------------------------------- invariance
