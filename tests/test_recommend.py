@@ -20,6 +20,7 @@ References, none from the code under test:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -170,6 +171,37 @@ def test_verified_design(delay_case) -> None:
     # every value a user reads is finite and in range
     assert v.slew.peak_force > 0 and v.wall.peak_force >= v.wall.steady_wall_force[1] > 0
     assert 0 < v.slew.peak_tracking_error < 0.05  # m
+
+
+def _same(a: object, b: object) -> bool:
+    """Bit for bit: dataclasses field by field, arrays element by element (NaN equal)."""
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        return type(a) is type(b) and all(_same(getattr(a, f.name), getattr(b, f.name))
+                                          for f in dataclasses.fields(a))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and np.array_equal(a, b, equal_nan=True)
+    if isinstance(a, (tuple, list)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))  # type: ignore[arg-type]
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)  # type: ignore[union-attr,index]
+    if isinstance(a, float) and math.isnan(a):
+        return isinstance(b, float) and math.isnan(b)
+    return a == b
+
+
+def test_verification_in_worker_processes_is_the_same(delay_case) -> None:
+    """With two workers the margins and the slew run in forked processes beside the contact
+    range and the wall strike: the same computations, so the same verification bit for bit
+    (the reference is the one-process run)."""
+    spec, gains, v = delay_case
+    assert _same(verify(spec, gains, workers=2), v)
+
+
+@pytest.mark.parametrize("bad", [0, 257, 1.5, True, "2"])
+def test_verify_refuses_bad_workers(free_spec, bad) -> None:
+    with pytest.raises(RequestError, match="workers") as err:
+        verify(free_spec, free_spec.gains([1000.0]), workers=bad)
+    assert err.value.key == "workers"
 
 
 def test_slew_drag_matches_the_series(delay_case) -> None:

@@ -145,7 +145,9 @@ def design(
     simulate_s, with_margins
         See :func:`~teleop_design.synthesis.verification.verify`.
     workers
-        Passed to :func:`~teleop_design.synthesis.front.pareto_front` (1 to 256).
+        Processes (1 to 256): the front's method (:func:`~teleop_design.synthesis.front.pareto_front`)
+        and the verification (:func:`~teleop_design.synthesis.verification.verify`: the
+        margins and the slew beside the contact range and the wall strike) use them.
     refine
         Add front points where the recommendation lies until it stops moving
         (:func:`~teleop_design.synthesis.recommend.refine_front`), so that it does not depend on
@@ -193,12 +195,14 @@ def design(
     if rec.point is not None:
         stage("verify")
         ver = _verification.verify(_verification.point_spec(spec, rec.point), rec.point.gains,
-                                   simulate_s=simulate_s, with_margins=with_margins)
+                                   simulate_s=simulate_s, with_margins=with_margins,
+                                   workers=workers)
         if not ver.verified:
             stage("nearest")
             rec, ver = _verification.nearest_verified(front, spec, rec, ver,
                                                       simulate_s=simulate_s,
-                                                      with_margins=with_margins)
+                                                      with_margins=with_margins,
+                                                      workers=workers)
     return DesignResult(front, rec, ver, spec, prob)
 
 

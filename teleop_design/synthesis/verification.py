@@ -28,8 +28,9 @@ that passes.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,7 +46,7 @@ from ..analysis.criteria import (
 from ..analysis.delay import delay_spectrum
 from ..analysis.margins import Margins, margins
 from ..errors import RequestError
-from ..models.system import Teleoperator
+from ..models.system import System, Teleoperator
 from .evaluate import evaluate, first_scenario_analyses
 from .pareto import to_minimization
 from .recommend import Recommendation, RecommendationStatus, stiffness_drag
@@ -148,6 +149,7 @@ def verify(
     slew: SlewSettings | None = None,
     wall: WallSettings | None = None,
     with_margins: bool = True,
+    workers: int = 1,
 ) -> Verification:
     """Check ``gains`` against ``spec`` by analyses and simulations independent of any optimizer.
 
@@ -168,6 +170,10 @@ def verify(
         and common gain margins, delay margin). Under a long exact delay this is the slowest
         part (tens of seconds); ``verified`` does not depend on it, since the constrained
         margins are checked by :func:`~teleop_design.synthesis.evaluate.evaluate`.
+    workers
+        Processes (1 to 256): with two or more, the margins and the slew run in forked
+        worker processes while this one computes the contact range and the wall strike (the
+        same computations, so the same results; where the platform cannot fork, all run here).
 
     Returns
     -------
@@ -177,8 +183,9 @@ def verify(
     Raises
     ------
     RequestError
-        A bad ``simulate_s``, or gains the system does not have.
+        A bad ``simulate_s`` or ``workers``, or gains the system does not have.
     """
+    workers = check_workers(workers)
     system = spec.scenarios[0].system
     g = dict(gains)
     digital = bool(system.digital)
@@ -217,47 +224,108 @@ def verify(
             issues.append("the characteristic roots did not converge to the required accuracy")
         if not sa < 0:
             issues.append(f"unstable: the rightmost root has real part {sa:.5g} rad/s")
-    marg = None
-    if with_margins:
-        try:
-            marg = margins(system, g)
-        except RequestError:
-            # a margin the exact analyses cannot give here (a per-gain margin of a force gain
-            # on a second-order side under an exact delay); the constrained margins are
-            # checked by evaluate() anyway
-            marg = None
-    ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))  # type: ignore[arg-type]
-    if "contact" in known and known["contact"][0] == ke_top:
-        contact = known["contact"][1]
-    else:
-        contact = contact_range(system, g, Ke_max=ke_top)
     fs = free_space_impedance(system, g)
     try:
         sc = static_contact(system, g)
         k_is, ratio = sc.stiffness, sc.force_reflection_ratio
     except RequestError:
         k_is, ratio = math.nan, None
-
-    slew_res: SlewResult | None = None
-    wall_res: WallResult | None = None
     outputs = {o.name for o in loop.outputs}
     movable = isinstance(system, Teleoperator) and not any(
         system.device(side).port_fixed for side in ("master", "slave"))
-    if movable and {"x_h", "v_h", "x_e", "v_e"} <= outputs:
-        r = float(ratio) if ratio is not None else math.nan
-        if digital:  # the law at Ts (synthesis/digital.py)
-            from .digital import slew_trial_digital, wall_trial_digital
+    trials = movable and {"x_h", "v_h", "x_e", "v_e"} <= outputs
+    ke_top = 2.0 * max(spec.constraints.Ke_max or 0.0, float(wall.stiffness))  # type: ignore[arg-type]
 
-            slew_res = slew_trial_digital(system, g, slew, fs.stiffness, fs.drag)
-            wall_res = wall_trial_digital(system, g, wall, r, contact)
+    with _Pool(workers) as pool:
+        # the margins and the slew need nothing of the rest: in the workers, if any
+        marg_job = pool.submit(_margins_or_none, system, g) if with_margins else None
+        slew_job = (pool.submit(_slew, system, g, slew, fs.stiffness, fs.drag, digital)
+                    if trials else None)
+        if "contact" in known and known["contact"][0] == ke_top:
+            contact = known["contact"][1]
         else:
-            slew_res = slew_trial(system, g, slew, fs.stiffness, fs.drag)  # type: ignore[arg-type]
-            wall_res = wall_trial(system, g, wall, fs, r, contact)  # type: ignore[arg-type]
+            contact = contact_range(system, g, Ke_max=ke_top)
+        wall_res: WallResult | None = None
+        if trials:
+            r = float(ratio) if ratio is not None else math.nan
+            if digital:  # the law at Ts (synthesis/digital.py)
+                from .digital import wall_trial_digital
+
+                wall_res = wall_trial_digital(system, g, wall, r, contact)
+            else:
+                wall_res = wall_trial(system, g, wall, fs, r, contact)  # type: ignore[arg-type]
+        marg = pool.result(marg_job)
+        slew_res: SlewResult | None = pool.result(slew_job)
+    if slew_res is not None and wall_res is not None:
         issues += _simulation_issues(slew_res, wall_res)
     return Verification(
         g, ev, root_values, sa, bool(converged), marg, contact, float(k_is),
         fs.stiffness, fs.drag, fs.mass, ratio, slew_res, wall_res, tuple(issues),
     )
+
+
+def check_workers(workers: object) -> int:
+    """``workers`` checked: an integer from 1 to 256 (``RequestError`` naming ``workers``)."""
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) \
+            or not 1 <= workers <= 256:
+        raise RequestError(f"workers must be an integer from 1 to 256, got {workers!r}",
+                           key="workers")
+    return int(workers)
+
+
+def _margins_or_none(system: System, gains: Mapping[str, float]) -> Margins | None:
+    try:
+        return margins(system, gains)
+    except RequestError:
+        # a margin the exact analyses cannot give here (a per-gain margin of a force gain on
+        # a second-order side under an exact delay); the constrained margins are checked by
+        # evaluate() anyway
+        return None
+
+
+def _slew(system: Teleoperator, gains: Mapping[str, float], settings: SlewSettings,
+          k_fs: float, b_fs: float, digital: bool) -> SlewResult:
+    if digital:  # the law at Ts (synthesis/digital.py)
+        from .digital import slew_trial_digital
+
+        return slew_trial_digital(system, gains, settings, k_fs, b_fs)
+    return slew_trial(system, gains, settings, k_fs, b_fs)  # type: ignore[arg-type]
+
+
+class _Pool:
+    """Calls run in forked worker processes (``workers`` of 2 or more, where the platform
+    forks), or here, at :meth:`result`, in the order they were submitted."""
+
+    def __init__(self, workers: int) -> None:
+        self.pool: Any = None
+        if workers > 1:
+            import multiprocessing as mp
+
+            if "fork" in mp.get_all_start_methods():
+                from concurrent.futures import ProcessPoolExecutor
+
+                self.pool = ProcessPoolExecutor(max_workers=min(int(workers), 2),
+                                                mp_context=mp.get_context("fork"))
+
+    def __enter__(self) -> _Pool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        if self.pool is None:
+            return (fn, args)
+        return self.pool.submit(fn, *args)
+
+    def result(self, job: Any) -> Any:
+        if job is None:
+            return None
+        if self.pool is None:
+            fn, args = job
+            return fn(*args)
+        return job.result()
 
 
 def evaluation_issues(ev: Evaluation) -> list[str]:
@@ -317,6 +385,7 @@ def nearest_verified(
     tries: int = FALLBACK_TRIES,
     simulate_s: float | None = None,
     with_margins: bool = True,
+    workers: int = 1,
 ) -> tuple[Recommendation, Verification]:
     """Where the recommended point failed its verification, the nearest front point that
     passes.
@@ -336,7 +405,7 @@ def nearest_verified(
         The recommendation and its verification.
     tries
         Most points verified after the first choice.
-    simulate_s, with_margins
+    simulate_s, with_margins, workers
         See :func:`verify`.
     """
     if first.verified or rec.point is None or rec.index is None or len(front.points) < 2:
@@ -352,7 +421,7 @@ def nearest_verified(
     rejected = [(int(rec.index), tuple(first.issues))]
     for i in order[:max(int(tries), 0)]:
         ver = verify(point_spec(spec, front.points[i]), front.points[i].gains,
-                     simulate_s=simulate_s, with_margins=with_margins)
+                     simulate_s=simulate_s, with_margins=with_margins, workers=workers)
         if ver.verified:
             why = first.issues[0] if first.issues else "not verified"
             msg = (f"{rec.message}, failed its verification ({why}); recommended instead: the "
