@@ -517,8 +517,15 @@ def _toward_first(spec: DesignSpec, p: tuple[float, float, Any], q: tuple[float,
     return p[0] > q[0] if SENSE[spec.objectives[0]] == "max" else p[0] < q[0]
 
 
+_HOLD_REL = 1e-6
+"""How closely a lexicographic step holds the optimised objective (relative). At 1e-7 the band
+is near IPOPT's own tolerances in the scaled variables (``tol`` 1e-8, ``constr_viol_tol``
+1e-9), and on the default problem the second optimum's step ran its 100 iterations without
+converging (its result discarded); at 1e-6 it converges in 7."""
+
+
 def _lexicographic(form: _Formulation, sol: _Solved) -> _Solved:
-    """The other objective improved with this one held (to 1e-7 relative): a
+    """The other objective improved with this one held (to :data:`_HOLD_REL` relative): a
     single-objective optimum that is not unique (a gain without effect on it) becomes the
     non-dominated one. ``sol`` itself where the step does not converge."""
     if not sol.converged:
@@ -527,13 +534,13 @@ def _lexicographic(form: _Formulation, sol: _Solved) -> _Solved:
     j0, j1 = spec.objectives
     if sol.which == 0:
         x = sol.objectives[j0]
-        keep = x - 1e-7 * abs(x) if SENSE[j0] == "max" else x + 1e-7 * abs(x)
+        keep = x - _HOLD_REL * abs(x) if SENSE[j0] == "max" else x + _HOLD_REL * abs(x)
         out = form.solve(sol.state, None, 1, keep)
         better = out.objectives[j1] < sol.objectives[j1] if SENSE[j1] == "min" \
             else out.objectives[j1] > sol.objectives[j1]
     else:
         y = sol.objectives[j1]
-        eps = y + 1e-7 * abs(y) if SENSE[j1] == "min" else y - 1e-7 * abs(y)
+        eps = y + _HOLD_REL * abs(y) if SENSE[j1] == "min" else y - _HOLD_REL * abs(y)
         out = form.solve(sol.state, eps, 0)
         better = out.objectives[j0] > sol.objectives[j0] if SENSE[j0] == "max" \
             else out.objectives[j0] < sol.objectives[j0]
