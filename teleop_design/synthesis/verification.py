@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._args import check_real
+from .._args import check_count, check_real
 from .._threads import with_single_blas_thread
 from ..analysis.criteria import (
     ContactRange,
@@ -185,7 +185,7 @@ def verify(
     RequestError
         A bad ``simulate_s`` or ``workers``, or gains the system does not have.
     """
-    workers = check_workers(workers)
+    workers = check_count(workers, "workers", 1, 256)
     system = spec.scenarios[0].system
     g = dict(gains)
     digital = bool(system.digital)
@@ -262,15 +262,6 @@ def verify(
         g, ev, root_values, sa, bool(converged), marg, contact, float(k_is),
         fs.stiffness, fs.drag, fs.mass, ratio, slew_res, wall_res, tuple(issues),
     )
-
-
-def check_workers(workers: object) -> int:
-    """``workers`` checked: an integer from 1 to 256 (``RequestError`` naming ``workers``)."""
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) \
-            or not 1 <= workers <= 256:
-        raise RequestError(f"workers must be an integer from 1 to 256, got {workers!r}",
-                           key="workers")
-    return int(workers)
 
 
 def _margins_or_none(system: System, gains: Mapping[str, float]) -> Margins | None:
