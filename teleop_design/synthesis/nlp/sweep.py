@@ -22,6 +22,7 @@ from ..base import (
     reference_point,
     unmeetable_limit,
 )
+from ..pareto import nondominated
 from ..result import Front, FrontStatus
 from ..spec import SENSE, DesignSpec
 from .checker import _Checker, _evaluate_cost
@@ -497,19 +498,14 @@ def _fill_gaps(form: _Formulation, found: list[NlpPoint], points: int,
 
 
 def _nondominated(spec: DesignSpec, pts: list[NlpPoint]) -> list[NlpPoint]:
-    """The verified points that no other dominates, sorted by the second objective."""
-    j0, j1 = spec.objectives
-    keyed = [(_first(spec, p.objectives[j0]), _first_of(spec, j1, p.objectives[j1]), p)
-             for p in pts if p.verified]
-    out = [c for c in keyed
-           if not any(o[0] >= c[0] and o[1] >= c[1] and (o[0] > c[0] or o[1] > c[1])
-                      for o in keyed)]
-    return [c[2] for c in sorted(out, key=lambda c: c[2].objectives[j1])]
-
-
-def _first_of(spec: DesignSpec, name: str, x: float) -> float:
-    """``x`` as a value to maximise, by the sense of objective ``name``."""
-    return x if SENSE[name] == "max" else -x
+    """The verified points that no other dominates (:func:`~teleop_design.synthesis.pareto.nondominated`),
+    sorted by the second objective."""
+    ok = [p for p in pts if p.verified]
+    if not ok:
+        return []
+    values = np.array([[p.objectives[o] for o in spec.objectives] for p in ok], float)
+    keep = nondominated(values, [SENSE[o] for o in spec.objectives])
+    return sorted((p for p, k in zip(ok, keep) if k), key=lambda p: p.objectives[spec.objectives[1]])
 
 
 def _toward_first(spec: DesignSpec, p: tuple[float, float, Any], q: tuple[float, float, Any]) -> bool:
