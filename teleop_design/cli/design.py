@@ -41,14 +41,16 @@ def _gains_json(gains: Mapping[str, float]) -> dict[str, float]:
     return {k: float(v) for k, v in gains.items()}
 
 
-def _controller_json(problem: Problem, spec: Any, summary: Any) -> dict[str, Any] | None:
+def _controller_json(problem: Problem, spec: Any) -> dict[str, Any] | None:
     """The controller of the JSON documents: :func:`~teleop_design.cli.analyze.controller_summary`
     of the problem's, or, where the sample period is designed, its range (``designed``:
     ``low``, ``high`` in s) with the law's other settings (the computation delay as a
     fraction of the period) instead of the file's placeholder period."""
+    from .analyze import controller_summary
+
     c = problem.system.controller
     if c is None or spec.sample_period is None:
-        return summary(problem.system)
+        return controller_summary(problem.system)
     sp = spec.sample_period
     return {
         "designed": {"low": sp.low, "high": sp.high, "Ts_min": spec.constraints.Ts_min},
@@ -93,13 +95,11 @@ def pareto_report(problem: Problem, spec: Any, front: Any) -> dict[str, Any]:
             "constraints": {c.name: constraint_json(c) for c in p.constraints},
             "active": list(p.active),
         }))
-    from .analyze import controller_summary
-
     o1, o2 = front.objectives
     return {
         "title": problem.title,
         "source": problem.source,
-        "controller": _controller_json(problem, spec, controller_summary),
+        "controller": _controller_json(problem, spec),
         "sample_periods": None if spec.sample_period is None else json_ready(
             list(front.extra.get("sample_periods", ()))),
         "digital": front.extra.get("digital"),
@@ -241,6 +241,7 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
     ``units``.
     """
     rec, v = result.recommendation, result.verification
+    Ts = None if v is None else _design_period(dp, result)
     out: dict[str, Any] = {
         "title": dp.problem.title,
         "source": dp.problem.source,
@@ -250,9 +251,8 @@ def design_report(dp: DesignProblem, result: Any) -> dict[str, Any]:
         out["defaults"] = _default_note(dp)
     out.update({
         "gains": None if v is None else _gains_json(v.gains),
-        "sample_period": None if v is None else _design_period(dp, result),
-        "sample_rate": None if v is None or _design_period(dp, result) is None
-        else 1.0 / _design_period(dp, result),
+        "sample_period": Ts,
+        "sample_rate": None if Ts is None else 1.0 / Ts,
         "intersystem_stiffness": None if v is None else json_ready(float(v.intersystem_stiffness)),
         "drag": None if v is None else json_ready(float(v.drag)),
         "mass": None if v is None else json_ready(float(v.mass)),

@@ -502,14 +502,7 @@ def format_pareto(report: Mapping[str, Any]) -> str:
     below the rounding of the front's largest are 0 (:func:`zero_below_rounding`)."""
     lines = [f"{report['title']}  ({report['source']})"]
     over = report.get("sample_periods") is not None  # a front over the sample period
-    if over:
-        c = report["controller"]
-        lines.append(f"controller: digital, sample period designed from "
-                     f"{num(c['designed']['low'], 4)} to {num(c['designed']['high'], 4)} s "
-                     f"(each point at its own: computation delay "
-                     f"{num(c['compute_delay_fraction'], 4)} of the period, {c['velocity']} "
-                     f"velocity)")
-    elif report.get("controller"):
+    if report.get("controller"):  # a designed period's sentence gives its range
         lines.append(f"controller: digital, {report['controller']['text']}")
     u = report["units"]
     lines.append(
